@@ -1,0 +1,298 @@
+//! One closed-loop inverse-kinematics (CLIK) cycle per call (SPEC §5).
+//!
+//! ```text
+//! e  = x_d − x(q)                                   (angles wrapped)
+//! q̇  = J⁺_λ·(ẋ_d + K·e) + k_g·∇w(q)                  Mode::Paper (gradient not projected)
+//! q̇  = J⁺_λ·(ẋ_d + K·e) + (I − J⁺_λ·J)·k_n·∇w(q)     Mode::NullSpace
+//! q_next = q + Ts·q̇, then limit shaping (see [`crate::limits`])
+//! ```
+//! `q` is the joint vector fed back to the controller: the robot's measured angles in closed
+//! loop. The shaper works on the sequence of set-points the controller has sent, so the
+//! guarantee on range, velocity and acceleration holds for that sequence whatever `q` says.
+
+use crate::kinematics::{self, Joints};
+use crate::limits::{self, JointLimits, Shaped};
+use crate::model::{Model, N_JOINTS};
+use crate::objective::{self, Objective, Terms};
+use crate::task::Task;
+use nalgebra::{Matrix6, Vector6};
+
+/// How the objective gradient enters the joint velocity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The paper's mode: k_g·∇w added unprojected, so the arm may leave the path where w
+    /// changes (close to a singularity or a limit for ω′).
+    Paper,
+    /// Gradient projected into the null space of the task: the task is not disturbed.
+    NullSpace,
+}
+
+/// Damping of the least-squares inverse J⁺_λ = Jᵀ(J·Jᵀ + λ²I)⁻¹.
+///
+/// λ² = λ_max²·(1 − (w/w_0)²) for w = √det(J·Jᵀ) < w_0, and 0 above (Nakamura & Hanafusa):
+/// no damping away from singularities, full damping at one.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Damping {
+    /// Largest damping λ_max (m or rad, the unit of the task rows).
+    pub lambda_max: f64,
+    /// Manipulability w_0 below which damping starts.
+    pub w_threshold: f64,
+}
+
+/// Controller configuration (all SI: s, 1/s, rad).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ControllerConfig {
+    /// Task rows followed.
+    #[serde(skip, default = "Task::five_d")]
+    pub task: Task,
+    /// How the gradient is used.
+    pub mode: Mode,
+    /// Objective climbed.
+    pub objective: Objective,
+    /// Task-space feedback gain K (1/s); the discrete loop needs 0 < K·Ts < 2.
+    pub k: f64,
+    /// Gradient gain in paper mode (rad/s per unit of ∇w).
+    pub k_g: f64,
+    /// Gradient gain in null-space mode.
+    pub k_n: f64,
+    /// Damping of the pseudo-inverse.
+    pub damping: Damping,
+    /// Cycle time Ts (s): 0.004 for KR C4 RSI, 0.012 for KR C2.
+    pub ts: f64,
+}
+
+/// Default ω′ sharpness for joint limits, k1 (P is at most 0.25⁴ ≈ 0.0039 on the KR 500).
+pub const DEFAULT_K1: f64 = 5000.0;
+/// Default ω′ sharpness for singularities, k2 (D = det(J·Jᵀ) of the 5-D task).
+pub const DEFAULT_K2: f64 = 5.0;
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            task: Task::five_d(),
+            mode: Mode::Paper,
+            objective: Objective::Modified { k1: DEFAULT_K1, k2: DEFAULT_K2 },
+            k: 50.0,
+            k_g: 0.05,
+            k_n: 1.0,
+            damping: Damping { lambda_max: 0.05, w_threshold: 0.05 },
+            ts: 0.004,
+        }
+    }
+}
+
+/// Why a configuration is refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ConfigError {
+    /// A number that must be finite and positive is not.
+    #[error("{0} must be a finite positive number, got {1}")]
+    NotPositive(&'static str, f64),
+    /// A number that must be finite and non-negative is not.
+    #[error("{0} must be a finite number ≥ 0, got {1}")]
+    Negative(&'static str, f64),
+    /// Discrete stability 0 < K·Ts < 2 violated.
+    #[error("K·Ts = {0} must lie in (0, 2) for a stable loop (K = {1} 1/s, Ts = {2} s)")]
+    Unstable(f64, f64, f64),
+}
+
+impl ControllerConfig {
+    /// Check the numbers.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |n, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(ConfigError::NotPositive(n, v)) };
+        let nonneg = |n, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(ConfigError::Negative(n, v)) };
+        pos("ts", self.ts)?;
+        pos("k", self.k)?;
+        nonneg("k_g", self.k_g)?;
+        nonneg("k_n", self.k_n)?;
+        nonneg("lambda_max", self.damping.lambda_max)?;
+        nonneg("w_threshold", self.damping.w_threshold)?;
+        match self.objective {
+            Objective::NelsonKhosla { k1 } => pos("k1", k1)?,
+            Objective::Modified { k1, k2 } => {
+                pos("k1", k1)?;
+                pos("k2", k2)?;
+            }
+            _ => {}
+        }
+        let kt = self.k * self.ts;
+        if kt >= 2.0 {
+            return Err(ConfigError::Unstable(kt, self.k, self.ts));
+        }
+        Ok(())
+    }
+}
+
+/// What the controller is given each cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CycleInput {
+    /// Fed-back joint angles (rad): measured in closed loop.
+    pub q: Joints,
+    /// Desired pose (x, y, z m; r, p, h rad).
+    pub x_desired: Vector6<f64>,
+    /// Desired pose rate (m/s, rad/s of the Euler angles); zeros if unknown.
+    pub xd_desired: Vector6<f64>,
+}
+
+/// Faults the cycle detected (the output is then a braking, safe set-point).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fault {
+    /// The desired pose or rate had NaN or ∞.
+    DesiredNotFinite,
+    /// The fed-back joint angles had NaN or ∞ (the last set-point is used instead).
+    MeasuredNotFinite,
+}
+
+/// What one cycle returns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CycleOutput {
+    /// Next joint set-point (rad), inside every limit.
+    pub q_setpoint: Joints,
+    /// Set-point velocity (rad/s).
+    pub v_setpoint: Joints,
+    /// Tool pose at the fed-back q.
+    pub pose: Vector6<f64>,
+    /// Task error e (first m entries).
+    pub error: Vector6<f64>,
+    /// det(J·Jᵀ) of the task Jacobian at q.
+    pub det: f64,
+    /// Joint-limit product P at q.
+    pub p: f64,
+    /// Value of the configured objective at q.
+    pub objective: f64,
+    /// Damping λ used.
+    pub lambda: f64,
+    /// Limit shaping result flags per joint ([`crate::limits::active`]).
+    pub active: [u8; N_JOINTS],
+    /// Uniform scale applied by limit shaping.
+    pub scale: f64,
+    /// Fault, if any.
+    pub fault: Option<Fault>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct State {
+    q: Joints,
+    v: Joints,
+}
+
+/// A CLIK controller: configuration plus the last set-point (its only state).
+#[derive(Clone, Debug)]
+pub struct Controller {
+    config: ControllerConfig,
+    limits: JointLimits,
+    state: Option<State>,
+}
+
+impl Controller {
+    /// A controller for `model`; the first cycle starts at rest at the fed-back q.
+    pub fn new(model: &Model, config: ControllerConfig) -> Result<Controller, ConfigError> {
+        config.validate()?;
+        Ok(Controller { config, limits: JointLimits::of(model), state: None })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The limits the shaper enforces.
+    pub fn limits(&self) -> &JointLimits {
+        &self.limits
+    }
+
+    /// Restart at rest at `q` (rad).
+    pub fn reset(&mut self, q: Joints) {
+        self.state = Some(State { q, v: Joints::zeros() });
+    }
+
+    /// Last set-point and its velocity, if any cycle ran.
+    pub fn last_setpoint(&self) -> Option<(Joints, Joints)> {
+        self.state.map(|s| (s.q, s.v))
+    }
+
+    /// Brake: one cycle toward rest within the acceleration limits (no kinematics).
+    pub fn brake(&mut self, fallback_q: &Joints) -> Shaped {
+        let st = *self.state.get_or_insert(State { q: *fallback_q, v: Joints::zeros() });
+        let s = limits::shape(&self.limits, &st.q, &st.v, &Joints::zeros(), self.config.ts);
+        self.state = Some(State { q: s.q, v: s.v });
+        s
+    }
+
+    /// Run one control cycle.
+    pub fn cycle(&mut self, model: &Model, input: &CycleInput) -> CycleOutput {
+        let q_ok = input.q.iter().all(|x| x.is_finite());
+        let st = match self.state {
+            Some(s) => s,
+            None if q_ok => State { q: input.q, v: Joints::zeros() },
+            None => State { q: model.centres(), v: Joints::zeros() },
+        };
+        self.state = Some(st);
+        let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());
+        let fault = if !desired_ok {
+            Some(Fault::DesiredNotFinite)
+        } else if !q_ok {
+            Some(Fault::MeasuredNotFinite)
+        } else {
+            None
+        };
+        let q = if q_ok { input.q } else { st.q };
+        let cfg = &self.config;
+        let task = &cfg.task;
+        let m = task.dim();
+        let frames = kinematics::forward(model, &q);
+        let pose = kinematics::tool_pose(&frames);
+        let need_grad = !matches!(cfg.objective, Objective::None);
+        let (j, terms) = if need_grad {
+            let tj = task.jacobian_with_derivatives(&frames);
+            (tj.j, Some(Terms::new(model, &q, &tj, m)))
+        } else {
+            (task.jacobian(&frames), None)
+        };
+        let det = terms.map_or_else(|| objective::gram_det(&j, m), |t| t.d);
+        let p = terms.map_or_else(|| objective::limit_product(model, &q).0, |t| t.p);
+        let (obj_value, grad) = terms.map_or((0.0, Joints::zeros()), |t| objective::evaluate(&cfg.objective, &t));
+
+        let w = det.sqrt();
+        let w0 = cfg.damping.w_threshold;
+        let lambda2 = if w < w0 { cfg.damping.lambda_max.powi(2) * (1.0 - (w / w0).powi(2)) } else { 0.0 };
+        // A = J·Jᵀ + λ²I on the task block, identity on the unused rows.
+        let mut a = j * j.transpose();
+        for r in 0..6 {
+            a[(r, r)] += if r < m { lambda2 } else { 1.0 };
+        }
+        let error = if desired_ok { task.error(&input.x_desired, &pose) } else { Vector6::zeros() };
+        let wish = match (fault, a.cholesky()) {
+            (None, Some(ch)) => {
+                let y = task.select(&input.xd_desired) + error * cfg.k;
+                let mut qdot = j.transpose() * ch.solve(&y);
+                match cfg.mode {
+                    Mode::Paper => qdot += grad * cfg.k_g,
+                    Mode::NullSpace => {
+                        let jpj: Matrix6<f64> = j.transpose() * ch.solve(&j);
+                        qdot += (Matrix6::identity() - jpj) * grad * cfg.k_n;
+                    }
+                }
+                // q_next = q + Ts·q̇, expressed as a set-point velocity from the last set-point.
+                (q - st.q) / cfg.ts + qdot
+            }
+            _ => Joints::zeros(),
+        };
+        let s = limits::shape(&self.limits, &st.q, &st.v, &wish, cfg.ts);
+        self.state = Some(State { q: s.q, v: s.v });
+        CycleOutput {
+            q_setpoint: s.q,
+            v_setpoint: s.v,
+            pose,
+            error,
+            det,
+            p,
+            objective: obj_value,
+            lambda: lambda2.sqrt(),
+            active: s.active,
+            scale: s.scale,
+            fault,
+        }
+    }
+}

@@ -1,0 +1,255 @@
+//! Forward kinematics, geometric Jacobian and its exact derivatives (base frame, m, rad).
+//!
+//! All results live in fixed-size stack values; nothing here allocates.
+
+use crate::model::{Model, N_JOINTS};
+use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector3, Vector6};
+
+/// Joint vector (rad).
+pub type Joints = Vector6<f64>;
+
+/// Everything forward kinematics computes at one configuration (base frame).
+#[derive(Clone, Copy, Debug)]
+pub struct Frames {
+    /// World unit axis of each joint.
+    pub axis: [Vector3<f64>; N_JOINTS],
+    /// World position of each joint origin (m).
+    pub origin: [Vector3<f64>; N_JOINTS],
+    /// Flange position (m).
+    pub flange_pos: Vector3<f64>,
+    /// Flange orientation.
+    pub flange_rot: Matrix3<f64>,
+    /// Tool (cabin point) position (m).
+    pub tool_pos: Vector3<f64>,
+    /// Tool orientation.
+    pub tool_rot: Matrix3<f64>,
+}
+
+/// Forward kinematics of all joints, the flange and the tool.
+pub fn forward(model: &Model, q: &Joints) -> Frames {
+    let mut rot = Matrix3::identity();
+    let mut pos = Vector3::zeros();
+    let mut axis = [Vector3::zeros(); N_JOINTS];
+    let mut origin = [Vector3::zeros(); N_JOINTS];
+    for (i, j) in model.joints.iter().enumerate() {
+        pos += rot * j.origin;
+        let a = rot * j.axis;
+        axis[i] = a;
+        origin[i] = pos;
+        rot *= Rotation3::from_axis_angle(&Unit::new_unchecked(j.axis), q[i]).into_inner();
+    }
+    let flange_rot = rot * model.flange.rotation.to_rotation_matrix().into_inner();
+    let flange_pos = pos + rot * model.flange.translation.vector;
+    let tool_rot = flange_rot * model.tool.rotation.to_rotation_matrix().into_inner();
+    let tool_pos = flange_pos + flange_rot * model.tool.translation.vector;
+    Frames { axis, origin, flange_pos, flange_rot, tool_pos, tool_rot }
+}
+
+/// Geometric Jacobian of the tool point: rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) in the base
+/// frame, columns joints. `v = J_v q̇` (m/s), `ω = J_ω q̇` (rad/s).
+pub fn geometric_jacobian(f: &Frames) -> Matrix6<f64> {
+    let mut j = Matrix6::zeros();
+    for i in 0..N_JOINTS {
+        let v = f.axis[i].cross(&(f.tool_pos - f.origin[i]));
+        j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+        j.fixed_view_mut::<3, 1>(3, i).copy_from(&f.axis[i]);
+    }
+    j
+}
+
+/// Exact partial derivatives of the geometric Jacobian: `d[k] = ∂J/∂q_k`.
+///
+/// For revolute joints with world axes z_i: ∂z_i/∂q_k = z_k × z_i (k < i, else 0);
+/// ∂(J_v)_i/∂q_k = z_k × (J_v)_i for k < i and z_i × (J_v)_k for k ≥ i.
+pub fn geometric_jacobian_derivatives(f: &Frames, j: &Matrix6<f64>) -> [Matrix6<f64>; N_JOINTS] {
+    let mut d = [Matrix6::zeros(); N_JOINTS];
+    let jv = |c: usize| -> Vector3<f64> { j.fixed_view::<3, 1>(0, c).into_owned() };
+    for (k, dk) in d.iter_mut().enumerate() {
+        let zk = f.axis[k];
+        for i in 0..N_JOINTS {
+            let (dv, dw) = if k < i {
+                (zk.cross(&jv(i)), zk.cross(&f.axis[i]))
+            } else {
+                (f.axis[i].cross(&jv(k)), Vector3::zeros())
+            };
+            dk.fixed_view_mut::<3, 1>(0, i).copy_from(&dv);
+            dk.fixed_view_mut::<3, 1>(3, i).copy_from(&dw);
+        }
+    }
+    d
+}
+
+/// Tool position and orientation as one 6-vector (x, y, z, r, p, h): m and ZYX Euler angles
+/// (rad), R = Rz(h)·Ry(p)·Rx(r), the order of KUKA's A, B, C (h = A, p = B, r = C).
+pub fn tool_pose(f: &Frames) -> Vector6<f64> {
+    let e = crate::euler::from_matrix(&f.tool_rot);
+    Vector6::new(f.tool_pos.x, f.tool_pos.y, f.tool_pos.z, e.x, e.y, e.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::{assert_close, random_joints};
+
+    fn deg(v: [f64; 6]) -> Joints {
+        Joints::from_iterator(v.iter().map(|d| d.to_radians()))
+    }
+
+    #[test]
+    fn zero_pose_by_hand() {
+        let m = Model::kr500();
+        let f = forward(&m, &Joints::zeros());
+        // 0.5 + 1.3 + 1.025 + 0.29 forward, 1.045 + 0.055 up.
+        assert_close(&f.flange_pos, &Vector3::new(3.115, 0.0, 1.1), 1e-12);
+        assert_close(&f.tool_pos, &Vector3::new(3.115, 0.0, 2.084), 1e-12);
+        assert_close(&f.tool_rot, &Matrix3::identity(), 1e-12);
+    }
+
+    #[test]
+    fn home_pose_by_hand() {
+        // Home (0, -90, 90, 0, 0, 0): upper arm vertical, forearm horizontal at 1.045+1.3+0.055.
+        let m = Model::kr500();
+        let f = forward(&m, &deg([0.0, -90.0, 90.0, 0.0, 0.0, 0.0]));
+        assert_close(&f.origin[2], &Vector3::new(0.5, 0.0, 2.345), 1e-12);
+        assert_close(&f.origin[4], &Vector3::new(1.525, 0.0, 2.4), 1e-12);
+        assert_close(&f.flange_pos, &Vector3::new(1.815, 0.0, 2.4), 1e-12);
+        assert_close(&f.tool_pos, &Vector3::new(1.815, 0.0, 3.384), 1e-12);
+        assert_close(&f.tool_rot, &Matrix3::identity(), 1e-12);
+    }
+
+    #[test]
+    fn a1_turns_clockwise_seen_from_above() {
+        // KUKA A1 axis points down: +90° moves the arm from +x to -y.
+        let m = Model::kr500();
+        let f = forward(&m, &deg([90.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+        assert_close(&f.flange_pos, &Vector3::new(0.0, -3.115, 1.1), 1e-12);
+    }
+
+    #[test]
+    fn level_flange_when_a2_a3_a5_sum_to_zero() {
+        let m = Model::kr500();
+        let f = forward(&m, &deg([30.0, -70.0, 40.0, 0.0, 30.0, 0.0]));
+        // Approach axis horizontal, flange z axis vertical.
+        assert!((f.flange_rot[(2, 2)] - 1.0).abs() < 1e-12);
+        let p = tool_pose(&f);
+        assert!(p[3].abs() < 1e-12 && p[4].abs() < 1e-12);
+    }
+
+    /// Standard DH table of SPEC §1, an independent formulation of the same arm.
+    fn dh_flange(q: &Joints) -> (Vector3<f64>, Matrix3<f64>) {
+        use std::f64::consts::FRAC_PI_2 as H;
+        let rows = [
+            (0.5, -H, 1.045, -q[0]),
+            (1.3, 0.0, 0.0, q[1]),
+            (0.055, -H, 0.0, q[2] - H),
+            (0.0, H, 1.025, -q[3]),
+            (0.0, -H, 0.0, q[4]),
+            (0.0, 0.0, 0.29, -q[5]),
+        ];
+        let mut t = nalgebra::Matrix4::<f64>::identity();
+        for (a, al, d, th) in rows {
+            let (st, ct) = th.sin_cos();
+            let (sa, ca) = f64::sin_cos(al);
+            let a_i = nalgebra::Matrix4::new(
+                ct, -st * ca, st * sa, a * ct, st, ct * ca, -ct * sa, a * st, 0.0, sa, ca, d, 0.0, 0.0, 0.0, 1.0,
+            );
+            t *= a_i;
+        }
+        (t.fixed_view::<3, 1>(0, 3).into_owned(), t.fixed_view::<3, 3>(0, 0).into_owned())
+    }
+
+    #[test]
+    fn matches_dh_table_on_random_poses() {
+        let m = Model::kr500();
+        let (_, r0_dh) = dh_flange(&Joints::zeros());
+        let r0 = forward(&m, &Joints::zeros()).flange_rot;
+        // Constant frame difference between the DH end frame and ours.
+        let c = r0_dh.transpose() * r0;
+        for q in random_joints(&m, 200, 7) {
+            let f = forward(&m, &q);
+            let (p, r) = dh_flange(&q);
+            assert_close(&f.flange_pos, &p, 1e-12);
+            assert_close(&f.flange_rot, &(r * c), 1e-12);
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let m = Model::kr500();
+        for q in random_joints(&m, 50, 11) {
+            let f = forward(&m, &q);
+            let j = geometric_jacobian(&f);
+            let h = 1e-6;
+            for k in 0..6 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[k] += h;
+                qm[k] -= h;
+                let (fp, fm) = (forward(&m, &qp), forward(&m, &qm));
+                let dv = (fp.tool_pos - fm.tool_pos) / (2.0 * h);
+                // ω from dR·Rᵀ (skew part).
+                let dr = (fp.tool_rot - fm.tool_rot) / (2.0 * h) * f.tool_rot.transpose();
+                let w = Vector3::new(dr[(2, 1)], dr[(0, 2)], dr[(1, 0)]);
+                assert_close(&j.fixed_view::<3, 1>(0, k).into_owned(), &dv, 1e-7);
+                assert_close(&j.fixed_view::<3, 1>(3, k).into_owned(), &w, 1e-7);
+            }
+        }
+    }
+
+    #[test]
+    fn jacobian_derivatives_match_finite_differences() {
+        let m = Model::kr500();
+        for q in random_joints(&m, 30, 13) {
+            let f = forward(&m, &q);
+            let d = geometric_jacobian_derivatives(&f, &geometric_jacobian(&f));
+            let h = 1e-6;
+            for k in 0..6 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[k] += h;
+                qm[k] -= h;
+                let fd = (geometric_jacobian(&forward(&m, &qp)) - geometric_jacobian(&forward(&m, &qm))) / (2.0 * h);
+                assert_close(&d[k], &fd, 1e-7);
+            }
+        }
+    }
+
+    #[test]
+    fn flange_matches_exact_opw_solver() {
+        // rs-opw-kinematics: an independent closed-form FK/IK for the same arm (its own
+        // parameterisation of the KUKA geometry). Compare flange positions on random poses and
+        // check that its IK recovers a joint vector whose FK (ours) equals the pose.
+        use rs_opw_kinematics::kinematic_traits::Kinematics;
+        use rs_opw_kinematics::kinematics_impl::OPWKinematics;
+        use rs_opw_kinematics::parameters::opw_kinematics::Parameters;
+        let m = Model::kr500();
+        let params = Parameters {
+            a1: 0.5,
+            a2: -0.055,
+            b: 0.0,
+            c1: 1.045,
+            c2: 1.3,
+            c3: 1.025,
+            c4: 0.29,
+            offsets: [0.0, -std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0],
+            sign_corrections: [-1, 1, 1, -1, 1, -1],
+            dof: 6,
+        };
+        let opw = OPWKinematics::new(params);
+        for q in random_joints(&m, 100, 17) {
+            let qa = [q[0], q[1], q[2], q[3], q[4], q[5]];
+            let pose = opw.forward(&qa);
+            let ours = forward(&m, &q);
+            let p = pose.translation;
+            assert_close(&ours.flange_pos, &Vector3::new(p.x, p.y, p.z), 1e-9);
+            let sols = opw.inverse(&pose);
+            assert!(!sols.is_empty());
+            for s in sols {
+                let qs = Joints::from_column_slice(&s);
+                let fs = forward(&m, &qs);
+                assert_close(&fs.flange_pos, &ours.flange_pos, 1e-7);
+                assert_close(&fs.flange_rot, &ours.flange_rot, 1e-7);
+            }
+        }
+    }
+}

@@ -1,0 +1,32 @@
+//! regler: closed-loop, singularity-aware inverse kinematics for a 6R arm used as a motion
+//! simulator (default: KUKA KR 500).
+//!
+//! Pure computation, no I/O in the control path. Units: m, rad, s; poses are
+//! (x, y, z, r, p, h) with ZYX Euler angles, all in the robot base frame.
+//!
+//! * [`model`] — robot data (TOML, KR 500 embedded)
+//! * [`kinematics`], [`euler`], [`task`] — FK, Jacobians and their derivatives
+//! * [`objective`] — ω1, ω2, P, ω, ω_NK, ω′ with exact gradients
+//! * [`limits`] — range / velocity / acceleration shaping
+//! * [`controller`] — one CLIK cycle per call
+//! * [`ik`] — start configuration on a trajectory's first point
+//! * [`trajectory`], [`sim`] — desired motions, plants, closed and open loops
+
+pub mod controller;
+pub mod euler;
+pub mod ik;
+pub mod kinematics;
+pub mod limits;
+pub mod model;
+pub mod objective;
+pub mod sim;
+pub mod task;
+pub mod trajectory;
+
+#[cfg(test)]
+pub(crate) mod testutil;
+
+pub use controller::{Controller, ControllerConfig, CycleInput, CycleOutput, Mode};
+pub use model::Model;
+pub use objective::Objective;
+pub use task::Task;

@@ -1,0 +1,290 @@
+//! Limit shaping: turns a wished set-point velocity into one that keeps every joint inside
+//! its range, velocity limit and acceleration limit, whatever the wish (rad, rad/s, s).
+//!
+//! The state is the previous set-point q₀ and set-point velocity v₀ = (q₀ − q₋₁)/Ts. The
+//! next set-point is q₁ = q₀ + Ts·v with v in a per-joint interval [lo, hi], the intersection of
+//! * |v| ≤ v_max,
+//! * |v − v₀| ≤ a_max·Ts,
+//! * braking: from q₁ the joint can still stop before its range limit with deceleration
+//!   a_max: Ts·v + v²/(2·a_max) ≤ q_max − q₀ (and mirrored for q_min). The discrete stopping
+//!   distance never exceeds v²/(2·a_max), so this is conservative, and it is recursively
+//!   feasible: if v₀ obeyed it last cycle, v = max(v₀ − a_max·Ts, 0) obeys it now.
+//!
+//! Within the intervals the wish is scaled uniformly (all joints by the same factor, so the
+//! direction of motion is kept): first v = s·v_wish, else v = v₀ + s·(v_wish − v₀) (the
+//! direction of the velocity change is kept), with the largest s ∈ [0, 1] that fits. Only if
+//! neither fits (an inconsistent start state) is each joint clamped on its own.
+
+use crate::model::{Model, N_JOINTS};
+use nalgebra::Vector6;
+
+/// Per-joint limits in the form the shaper uses (rad, rad/s, rad/s²).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimits {
+    /// Lower range limit (−∞ if unlimited).
+    pub q_min: [f64; N_JOINTS],
+    /// Upper range limit (+∞ if unlimited).
+    pub q_max: [f64; N_JOINTS],
+    /// Velocity limit (> 0).
+    pub v_max: [f64; N_JOINTS],
+    /// Acceleration limit (> 0).
+    pub a_max: [f64; N_JOINTS],
+}
+
+impl JointLimits {
+    /// Limits of a model.
+    pub fn of(model: &Model) -> JointLimits {
+        let (q_min, q_max) = model.range_arrays();
+        JointLimits {
+            q_min,
+            q_max,
+            v_max: std::array::from_fn(|i| model.joints[i].max_velocity),
+            a_max: std::array::from_fn(|i| model.joints[i].max_acceleration),
+        }
+    }
+}
+
+/// Which limit shaped a joint this cycle (bit flags, one byte per joint).
+pub mod active {
+    /// Range (position or braking distance) bound was binding.
+    pub const RANGE: u8 = 1;
+    /// Velocity bound was binding.
+    pub const VELOCITY: u8 = 2;
+    /// Acceleration bound was binding.
+    pub const ACCELERATION: u8 = 4;
+}
+
+/// Result of one shaping step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shaped {
+    /// Next set-point q₁ (rad).
+    pub q: Vector6<f64>,
+    /// Set-point velocity v = (q₁ − q₀)/Ts (rad/s).
+    pub v: Vector6<f64>,
+    /// Uniform scale applied to the wish (1 = unchanged).
+    pub scale: f64,
+    /// Per-joint flags from [`active`].
+    pub active: [u8; N_JOINTS],
+}
+
+/// Largest v with Ts·v + v²/(2a) ≤ d (d ≥ 0), i.e. the braking bound toward a limit d away.
+fn braking_speed(d: f64, a: f64, ts: f64) -> f64 {
+    if d <= 0.0 {
+        return 0.0;
+    }
+    if !d.is_finite() {
+        return f64::INFINITY;
+    }
+    // v = a·(−Ts + √(Ts² + 2d/a)), written to avoid cancellation for small d.
+    let root = (ts * ts + 2.0 * d / a).sqrt();
+    2.0 * d / (ts + root)
+}
+
+/// Per-joint admissible velocity interval and which bound set each side.
+fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, u8, u8) {
+    let (vm, am) = (l.v_max[i], l.a_max[i]);
+    let mut lo = -vm;
+    let mut hi = vm;
+    let (mut flo, mut fhi) = (active::VELOCITY, active::VELOCITY);
+    let acc_lo = v0 - am * ts;
+    let acc_hi = v0 + am * ts;
+    if acc_lo > lo {
+        lo = acc_lo;
+        flo = active::ACCELERATION;
+    }
+    if acc_hi < hi {
+        hi = acc_hi;
+        fhi = active::ACCELERATION;
+    }
+    let up = braking_speed(l.q_max[i] - q0, am, ts);
+    let down = -braking_speed(q0 - l.q_min[i], am, ts);
+    if up < hi {
+        hi = up;
+        fhi = active::RANGE;
+    }
+    if down > lo {
+        lo = down;
+        flo = active::RANGE;
+    }
+    (lo, hi, flo, fhi)
+}
+
+/// Fit `base + s·(w − base)` into [lo, hi] with the largest uniform s ∈ [0, 1]. A joint whose
+/// binding bound is its range (braking) bound is saturated on its own at that bound and the
+/// others are scaled again, so that one joint at its limit does not freeze the others.
+/// None if `base` itself is outside the intervals.
+#[allow(clippy::too_many_arguments)]
+fn fit(
+    base: &Vector6<f64>,
+    w: &Vector6<f64>,
+    lo: &[f64; 6],
+    hi: &[f64; 6],
+    flo: &[u8; 6],
+    fhi: &[u8; 6],
+) -> Option<(Vector6<f64>, f64, [u8; N_JOINTS])> {
+    for i in 0..N_JOINTS {
+        // Small tolerance for rounding of a state exactly on its bound.
+        let tol = 1e-12 * (1.0 + base[i].abs());
+        if base[i] < lo[i] - tol || base[i] > hi[i] + tol {
+            return None;
+        }
+    }
+    let mut act = [0u8; N_JOINTS];
+    let mut fixed = [false; N_JOINTS];
+    let mut v = *w;
+    let dir = w - base;
+    loop {
+        let mut s: f64 = 1.0;
+        let mut arg: Option<(usize, bool)> = None;
+        for i in (0..N_JOINTS).filter(|&i| !fixed[i]) {
+            if w[i] > hi[i] && dir[i] > 0.0 {
+                let si = ((hi[i] - base[i]) / dir[i]).max(0.0);
+                if si < s {
+                    s = si;
+                    arg = Some((i, true));
+                }
+            } else if w[i] < lo[i] && dir[i] < 0.0 {
+                let si = ((lo[i] - base[i]) / dir[i]).max(0.0);
+                if si < s {
+                    s = si;
+                    arg = Some((i, false));
+                }
+            }
+        }
+        match arg {
+            Some((i, upper)) if (if upper { fhi[i] } else { flo[i] }) == active::RANGE => {
+                fixed[i] = true;
+                v[i] = if upper { hi[i] } else { lo[i] };
+                act[i] |= active::RANGE;
+            }
+            _ => {
+                for i in (0..N_JOINTS).filter(|&i| !fixed[i]) {
+                    v[i] = (base[i] + s * dir[i]).clamp(lo[i], hi[i]);
+                    if s < 1.0 {
+                        let tol = 1e-9 * (1.0 + v[i].abs());
+                        if v[i] >= hi[i] - tol && dir[i] > 0.0 {
+                            act[i] |= fhi[i];
+                        }
+                        if v[i] <= lo[i] + tol && dir[i] < 0.0 {
+                            act[i] |= flo[i];
+                        }
+                    }
+                }
+                return Some((v, s, act));
+            }
+        }
+    }
+}
+
+/// Shape a wished set-point velocity `wish` (rad/s) from state (q0, v0) with period `ts` (s).
+///
+/// Non-finite entries of `wish` are treated as 0 (brake). The returned set-point satisfies
+/// every bound whenever (q0, v0) came from this function or from rest inside the range.
+pub fn shape(l: &JointLimits, q0: &Vector6<f64>, v0: &Vector6<f64>, wish: &Vector6<f64>, ts: f64) -> Shaped {
+    let mut lo = [0.0; N_JOINTS];
+    let mut hi = [0.0; N_JOINTS];
+    let mut flo = [0u8; N_JOINTS];
+    let mut fhi = [0u8; N_JOINTS];
+    for i in 0..N_JOINTS {
+        (lo[i], hi[i], flo[i], fhi[i]) = interval(l, i, q0[i], v0[i], ts);
+    }
+    let w = wish.map(|x| if x.is_finite() { x } else { 0.0 });
+    let zero = Vector6::zeros();
+    let fitted = fit(&zero, &w, &lo, &hi, &flo, &fhi)
+        .filter(|r| r.1 > 0.0 || w == zero)
+        .or_else(|| fit(v0, &w, &lo, &hi, &flo, &fhi));
+    let (v, scale, act) = fitted.unwrap_or_else(|| {
+        // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint
+        // clamp; where the bounds contradict each other the range side wins.
+        let mut v = w;
+        let mut act = [0u8; N_JOINTS];
+        for i in 0..N_JOINTS {
+            v[i] = if lo[i] <= hi[i] { v[i].clamp(lo[i], hi[i]) } else { hi[i] };
+            act[i] = flo[i] | fhi[i];
+        }
+        (v, 0.0, act)
+    });
+    let mut q = q0 + v * ts;
+    // Guard against rounding past a range bound.
+    for i in 0..N_JOINTS {
+        q[i] = q[i].clamp(l.q_min[i], l.q_max[i]);
+    }
+    let v = (q - q0) / ts;
+    Shaped { q, v, scale, active: act }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> JointLimits {
+        JointLimits::of(&Model::kr500())
+    }
+
+    #[test]
+    fn small_wish_passes_unchanged() {
+        let l = limits();
+        let q0 = Model::kr500().centres();
+        let w = Vector6::new(0.01, -0.01, 0.02, 0.0, 0.01, 0.0);
+        // Accelerating from rest: a_max·Ts ≥ 0.007 rad/s per cycle at 4 ms.
+        let s = shape(&l, &q0, &(w * 0.9), &w, 0.004);
+        assert!((s.v - w).amax() < 1e-12 && s.scale == 1.0);
+    }
+
+    #[test]
+    fn large_wish_is_scaled_uniformly() {
+        let l = limits();
+        let q0 = Model::kr500().centres();
+        let w = Vector6::new(10.0, 5.0, 0.0, 0.0, 0.0, 0.0);
+        let s = shape(&l, &q0, &Vector6::zeros(), &w, 0.004);
+        // Direction kept: same ratio.
+        assert!((s.v[0] / s.v[1] - 2.0).abs() < 1e-9);
+        // Bound by acceleration of A1 (100°/s² · 4 ms).
+        assert!((s.v[0] - 100f64.to_radians() * 0.004).abs() < 1e-12);
+        assert!(s.active[0] & active::ACCELERATION != 0);
+    }
+
+    #[test]
+    fn brakes_before_range_limit() {
+        // Drive A5 toward its upper limit at full wish; it must stop at or before 58°.
+        let l = limits();
+        let mut q = Model::kr500().centres();
+        let mut v = Vector6::zeros();
+        let ts = 0.004;
+        let mut w = Vector6::zeros();
+        w[4] = 10.0;
+        let mut reached_range = false;
+        for _ in 0..5000 {
+            let s = shape(&l, &q, &v, &w, ts);
+            assert!(s.q[4] <= l.q_max[4]);
+            assert!(((s.v - v) / ts).abs()[4] <= l.a_max[4] * (1.0 + 1e-9));
+            reached_range |= s.active[4] & active::RANGE != 0;
+            q = s.q;
+            v = s.v;
+        }
+        assert!(reached_range);
+        assert!(l.q_max[4] - q[4] < 1e-6, "ends at the limit: {}", q[4]);
+        assert!(v[4].abs() < 1e-6);
+    }
+
+    #[test]
+    fn braking_speed_is_exact_bound() {
+        let (a, ts) = (2.0, 0.004);
+        for d in [1e-9, 1e-4, 0.01, 0.5, 3.0] {
+            let v = braking_speed(d, a, ts);
+            assert!((ts * v + v * v / (2.0 * a) - d).abs() < 1e-12 * (1.0 + d));
+        }
+        assert_eq!(braking_speed(-1.0, a, ts), 0.0);
+    }
+
+    #[test]
+    fn nan_wish_brakes() {
+        let l = limits();
+        let q0 = Model::kr500().centres();
+        let v0 = Vector6::repeat(0.1);
+        let w = Vector6::repeat(f64::NAN);
+        let s = shape(&l, &q0, &v0, &w, 0.004);
+        assert!(s.q.iter().all(|x| x.is_finite()));
+        assert!(s.v.amax() < 0.1);
+    }
+}

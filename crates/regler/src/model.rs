@@ -1,0 +1,360 @@
+//! Robot model: the data that describes a serial 6R arm (no per-call state).
+//!
+//! A model is a chain of six revolute joints. Joint `i` sits at `origin` (m) in the frame of
+//! link `i-1` (the base frame for the first joint) and turns about `axis` (unit vector in that
+//! frame, positive angle by the right-hand rule). At all-zero angles every link frame has the
+//! base orientation, so `origin` and `axis` can be read off a drawing of the zero pose.
+//! After the sixth joint come the flange (a fixed offset from the wrist centre) and the tool
+//! (the cabin reference point, a fixed frame on the flange).
+//!
+//! Angles inside the library are radians; the TOML file uses degrees (see [`Model::from_toml_str`]).
+//! The KUKA KR 500 of the specification is embedded ([`Model::kr500`]) and also ships as
+//! `models/kr500.toml`.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+use std::path::Path;
+
+/// Number of joints of every model (6R arms only).
+pub const N_JOINTS: usize = 6;
+
+/// One revolute joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    /// Name shown in output (e.g. "A1").
+    pub name: String,
+    /// Unit rotation axis in the frame of the previous link (zero pose).
+    pub axis: Vector3<f64>,
+    /// Position of this joint relative to the previous joint, in the previous link frame (m).
+    pub origin: Vector3<f64>,
+    /// Operating range `(min, max)` in rad; `None` for an unlimited joint.
+    pub range: Option<(f64, f64)>,
+    /// Preferred (centre) angle in rad, used by ω1 and as the IK seed.
+    pub centre: f64,
+    /// Velocity limit, rad/s (> 0).
+    pub max_velocity: f64,
+    /// Acceleration limit, rad/s² (> 0).
+    pub max_acceleration: f64,
+}
+
+impl Joint {
+    /// True if the joint has a finite range.
+    pub fn is_limited(&self) -> bool {
+        self.range.is_some()
+    }
+}
+
+/// A 6R arm with flange and tool.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    /// Human-readable name.
+    pub name: String,
+    /// The six joints, base to wrist.
+    pub joints: [Joint; N_JOINTS],
+    /// Flange frame relative to the last joint frame (m, rotation).
+    pub flange: Isometry3<f64>,
+    /// Tool (cabin reference point) frame relative to the flange frame.
+    pub tool: Isometry3<f64>,
+}
+
+/// The KR 500 model file embedded in the library.
+pub const KR500_TOML: &str = include_str!("../../../models/kr500.toml");
+
+/// What went wrong loading a model.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("{file}: cannot read model file: {source}")]
+    Io {
+        /// File name as given.
+        file: String,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// TOML syntax or type error (the message contains line and column).
+    #[error("{file}: {message}")]
+    Parse {
+        /// File name as given.
+        file: String,
+        /// Message from the TOML parser, with line and column.
+        message: String,
+    },
+    /// A value is present but not acceptable.
+    #[error("{file}:{line}: field `{field}`: {message}")]
+    Invalid {
+        /// File name as given.
+        file: String,
+        /// 1-based line number of the offending value (0 if unknown).
+        line: usize,
+        /// Dotted path of the field, e.g. `joint[2].axis`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    name: String,
+    #[serde(rename = "joint")]
+    joints: toml::Spanned<Vec<RawJoint>>,
+    flange: RawFrame,
+    tool: RawFrame,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawJoint {
+    name: String,
+    axis: toml::Spanned<[f64; 3]>,
+    origin: toml::Spanned<[f64; 3]>,
+    /// Omit for an unlimited joint.
+    range_deg: Option<toml::Spanned<[f64; 2]>>,
+    centre_deg: Option<toml::Spanned<f64>>,
+    max_velocity_deg_s: toml::Spanned<f64>,
+    max_acceleration_deg_s2: toml::Spanned<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFrame {
+    origin: toml::Spanned<[f64; 3]>,
+    #[serde(default)]
+    rpy_deg: Option<toml::Spanned<[f64; 3]>>,
+}
+
+struct Checker<'a> {
+    file: &'a str,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    fn line(&self, span: std::ops::Range<usize>) -> usize {
+        let end = span.start.min(self.text.len());
+        self.text[..end].bytes().filter(|&b| b == b'\n').count() + 1
+    }
+    fn fail<T>(&self, span: std::ops::Range<usize>, field: String, message: impl Into<String>) -> Result<T, ModelError> {
+        Err(ModelError::Invalid {
+            file: self.file.to_string(),
+            line: self.line(span),
+            field,
+            message: message.into(),
+        })
+    }
+    fn finite<const N: usize>(&self, v: &toml::Spanned<[f64; N]>, field: String) -> Result<[f64; N], ModelError> {
+        if v.get_ref().iter().any(|x| !x.is_finite()) {
+            return self.fail(v.span(), field, "not a finite number");
+        }
+        Ok(*v.get_ref())
+    }
+    fn positive(&self, v: &toml::Spanned<f64>, field: String) -> Result<f64, ModelError> {
+        let x = *v.get_ref();
+        if !x.is_finite() {
+            return self.fail(v.span(), field, "not a finite number");
+        }
+        if x <= 0.0 {
+            return self.fail(v.span(), field, format!("must be positive, got {x}"));
+        }
+        Ok(x)
+    }
+    fn frame(&self, f: &RawFrame, name: &str) -> Result<Isometry3<f64>, ModelError> {
+        let o = self.finite(&f.origin, format!("{name}.origin"))?;
+        let rpy = match &f.rpy_deg {
+            Some(r) => self.finite(r, format!("{name}.rpy_deg"))?,
+            None => [0.0; 3],
+        };
+        let rot = UnitQuaternion::from_euler_angles(rpy[0].to_radians(), rpy[1].to_radians(), rpy[2].to_radians());
+        Ok(Isometry3::from_parts(Translation3::new(o[0], o[1], o[2]), rot))
+    }
+}
+
+impl Model {
+    /// The embedded KUKA KR 500 (SPEC §1, Table 1 ranges, conservative velocity and
+    /// acceleration limits).
+    pub fn kr500() -> Model {
+        Model::from_toml_str(KR500_TOML, "<embedded kr500.toml>").expect("embedded KR 500 model is valid")
+    }
+
+    /// Load a model file (TOML, format documented in `models/kr500.toml`).
+    pub fn from_file(path: &Path) -> Result<Model, ModelError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { file: file.clone(), source })?;
+        Model::from_toml_str(&text, &file)
+    }
+
+    /// Parse a model from TOML text; `file` is used in error messages.
+    ///
+    /// Units in the file: metres, degrees, deg/s, deg/s². Fields per `[[joint]]`: `name`,
+    /// `axis`, `origin`, `range_deg` (omit for unlimited), `centre_deg` (default: mid-range or
+    /// 0), `max_velocity_deg_s`, `max_acceleration_deg_s2`. Tables `[flange]` and `[tool]`
+    /// have `origin` and optional `rpy_deg` (roll, pitch, yaw about fixed x, y, z).
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Model, ModelError> {
+        let raw: RawModel = toml::from_str(text).map_err(|e| ModelError::Parse {
+            file: file.to_string(),
+            message: e.to_string().trim_end().replace('\n', "\n    "),
+        })?;
+        let ck = Checker { file, text };
+        if raw.joints.get_ref().len() != N_JOINTS {
+            return ck.fail(
+                raw.joints.span(),
+                "joint".into(),
+                format!("expected {N_JOINTS} [[joint]] tables, found {}", raw.joints.get_ref().len()),
+            );
+        }
+        let mut joints = Vec::with_capacity(N_JOINTS);
+        for (i, j) in raw.joints.get_ref().iter().enumerate() {
+            let f = |s: &str| format!("joint[{}].{s}", i + 1);
+            let axis = Vector3::from(ck.finite(&j.axis, f("axis"))?);
+            let norm = axis.norm();
+            if norm < 1e-9 {
+                return ck.fail(j.axis.span(), f("axis"), "axis must not be the zero vector");
+            }
+            let origin = Vector3::from(ck.finite(&j.origin, f("origin"))?);
+            let range = match &j.range_deg {
+                None => None,
+                Some(r) => {
+                    let [lo, hi] = ck.finite(r, f("range_deg"))?;
+                    if lo >= hi {
+                        return ck.fail(r.span(), f("range_deg"), format!("min ({lo}) must be below max ({hi})"));
+                    }
+                    Some((lo.to_radians(), hi.to_radians()))
+                }
+            };
+            let centre = match &j.centre_deg {
+                Some(c) => {
+                    let v = *c.get_ref();
+                    if !v.is_finite() {
+                        return ck.fail(c.span(), f("centre_deg"), "not a finite number");
+                    }
+                    let v = v.to_radians();
+                    if let Some((lo, hi)) = range {
+                        if v < lo || v > hi {
+                            return ck.fail(c.span(), f("centre_deg"), "centre lies outside range_deg");
+                        }
+                    }
+                    v
+                }
+                None => range.map_or(0.0, |(lo, hi)| 0.5 * (lo + hi)),
+            };
+            joints.push(Joint {
+                name: j.name.clone(),
+                axis: axis / norm,
+                origin,
+                range,
+                centre,
+                max_velocity: ck.positive(&j.max_velocity_deg_s, f("max_velocity_deg_s"))?.to_radians(),
+                max_acceleration: ck.positive(&j.max_acceleration_deg_s2, f("max_acceleration_deg_s2"))?.to_radians(),
+            });
+        }
+        let joints: [Joint; N_JOINTS] = joints.try_into().expect("length checked");
+        Ok(Model {
+            name: raw.name,
+            joints,
+            flange: ck.frame(&raw.flange, "flange")?,
+            tool: ck.frame(&raw.tool, "tool")?,
+        })
+    }
+
+    /// Joint ranges as arrays (rad); unlimited joints give ±∞.
+    pub fn range_arrays(&self) -> ([f64; N_JOINTS], [f64; N_JOINTS]) {
+        let mut lo = [f64::NEG_INFINITY; N_JOINTS];
+        let mut hi = [f64::INFINITY; N_JOINTS];
+        for (i, j) in self.joints.iter().enumerate() {
+            if let Some((a, b)) = j.range {
+                lo[i] = a;
+                hi[i] = b;
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Centre angles (rad).
+    pub fn centres(&self) -> nalgebra::Vector6<f64> {
+        nalgebra::Vector6::from_fn(|i, _| self.joints[i].centre)
+    }
+
+    /// True if every limited joint of `q` (rad) lies inside its range (inclusive).
+    pub fn within_range(&self, q: &nalgebra::Vector6<f64>) -> bool {
+        self.joints.iter().enumerate().all(|(i, j)| match j.range {
+            Some((lo, hi)) => q[i] >= lo && q[i] <= hi,
+            None => q[i].is_finite(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_kr500_matches_spec_table() {
+        let m = Model::kr500();
+        assert_eq!(m.joints[0].axis, Vector3::new(0.0, 0.0, -1.0));
+        assert_eq!(m.joints[1].origin, Vector3::new(0.5, 0.0, 1.045));
+        let (lo, hi) = m.joints[1].range.unwrap();
+        assert!((lo.to_degrees() + 128.0).abs() < 1e-12 && (hi.to_degrees() + 42.0).abs() < 1e-12);
+        assert!((m.joints[2].centre.to_degrees() - 24.0).abs() < 1e-12);
+        assert!(m.joints[3].range.is_none() && m.joints[5].range.is_none());
+        assert!((m.tool.translation.vector - Vector3::new(0.0, 0.0, 0.984)).norm() < 1e-12);
+    }
+
+    fn with_edit(from: &str, to: &str) -> String {
+        assert!(KR500_TOML.contains(from), "fixture text `{from}` not in kr500.toml");
+        KR500_TOML.replacen(from, to, 1)
+    }
+
+    fn err_of(text: &str) -> String {
+        Model::from_toml_str(text, "bad.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn zero_axis_names_field_and_line() {
+        let text = with_edit("axis = [0, 0, -1]", "axis = [0, 0, 0]");
+        let line = text.lines().position(|l| l.contains("axis = [0, 0, 0]")).unwrap() + 1;
+        let e = err_of(&text);
+        assert!(e.contains(&format!("bad.toml:{line}:")), "{e}");
+        assert!(e.contains("joint[1].axis") && e.contains("zero vector"), "{e}");
+    }
+
+    #[test]
+    fn min_above_max_is_rejected() {
+        let e = err_of(&with_edit("range_deg = [-128, -42]", "range_deg = [-42, -128]"));
+        assert!(e.contains("joint[2].range_deg") && e.contains("must be below"), "{e}");
+    }
+
+    #[test]
+    fn negative_limit_is_rejected() {
+        let e = err_of(&with_edit("max_velocity_deg_s = 60", "max_velocity_deg_s = -60"));
+        assert!(e.contains("joint[1].max_velocity_deg_s") && e.contains("positive"), "{e}");
+    }
+
+    #[test]
+    fn not_a_number_is_a_parse_error_with_line() {
+        let e = err_of(&with_edit("max_velocity_deg_s = 60", "max_velocity_deg_s = \"fast\""));
+        assert!(e.starts_with("bad.toml:") && e.contains("line"), "{e}");
+        let e = err_of(&with_edit("max_velocity_deg_s = 60", "max_velocity_deg_s = nan"));
+        assert!(e.contains("joint[1].max_velocity_deg_s") && e.contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn missing_joint_is_rejected() {
+        let start = KR500_TOML.rfind("[[joint]]").unwrap();
+        let end = KR500_TOML[start..].find("[flange]").unwrap() + start;
+        let text = format!("{}{}", &KR500_TOML[..start], &KR500_TOML[end..]);
+        let e = err_of(&text);
+        assert!(e.contains("expected 6 [[joint]] tables, found 5"), "{e}");
+    }
+
+    #[test]
+    fn unknown_field_is_rejected() {
+        let e = err_of(&with_edit("name = \"A1\"", "name = \"A1\"\nspeed = 3"));
+        assert!(e.contains("speed"), "{e}");
+    }
+
+    #[test]
+    fn missing_file_names_the_file() {
+        let e = Model::from_file(Path::new("/nonexistent/robot.toml")).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/robot.toml"), "{e}");
+    }
+}

@@ -1,0 +1,349 @@
+//! Manipulability objectives of the paper (SPEC §4) with exact gradients in q (rad).
+//!
+//! The building blocks, computed once per configuration in [`Terms`]:
+//! * D = det(J·Jᵀ) of the task Jacobian and ∇D, from the exact Jacobian derivatives:
+//!   ∂D/∂q_k = 2·⟨adj(J·Jᵀ)·J, ∂J/∂q_k⟩ (the adjugate keeps this exact at a singularity);
+//! * P = Π (q_i − min_i)(max_i − q_i)/(max_i − min_i)² over joints with a range, and ∇P;
+//! * ω1 = −1/(2n)·Σ ((q_i − q̄_i)/(max_i − min_i))², and ∇ω1.
+//!
+//! The objectives built from them are listed in [`Objective`].
+
+use crate::model::{Model, N_JOINTS};
+use crate::task::TaskJacobian;
+use nalgebra::{Matrix6, Vector6};
+
+/// Floor for √D in gradients of ω2-based objectives (∇√D = ∇D / (2√D) is unbounded at D = 0).
+pub const SQRT_D_FLOOR: f64 = 1e-9;
+
+/// Which objective the controller climbs.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Objective {
+    /// No objective (gradient zero).
+    None,
+    /// ω1 (eq. 4): stay near the centre of the ranges.
+    Centre,
+    /// ω2 (eq. 5) = √D, Yoshikawa's manipulability.
+    Yoshikawa,
+    /// ω (eq. 11) = P·√D, the classic product.
+    Classic,
+    /// ω_NK (eq. 8) = (1 − e^(−k1·P))·√D (Nelson & Khosla 1995).
+    NelsonKhosla {
+        /// Joint-limit sharpness.
+        k1: f64,
+    },
+    /// ω′ (eq. 9) = (1 − e^(−k1·P))·(1 − e^(−k2·D)), the paper's modified objective.
+    Modified {
+        /// Joint-limit sharpness.
+        k1: f64,
+        /// Singularity sharpness.
+        k2: f64,
+    },
+    /// (1 + ω1)·ω2, the start-pose objective (positive form of the paper's ω1 ∗ ω2).
+    StartPose,
+}
+
+impl Objective {
+    /// Short name used on the command line and in output.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Objective::None => "none",
+            Objective::Centre => "centre",
+            Objective::Yoshikawa => "yoshikawa",
+            Objective::Classic => "omega",
+            Objective::NelsonKhosla { .. } => "omega_nk",
+            Objective::Modified { .. } => "omega_prime",
+            Objective::StartPose => "startpose",
+        }
+    }
+}
+
+/// D, P, ω1 and their gradients at one configuration.
+#[derive(Clone, Copy, Debug)]
+pub struct Terms {
+    /// det(J·Jᵀ) of the task Jacobian.
+    pub d: f64,
+    /// ∇D.
+    pub grad_d: Vector6<f64>,
+    /// Joint-limit product P (1 for a model without ranges).
+    pub p: f64,
+    /// ∇P.
+    pub grad_p: Vector6<f64>,
+    /// ω1 (≤ 0).
+    pub w1: f64,
+    /// ∇ω1.
+    pub grad_w1: Vector6<f64>,
+}
+
+/// Determinant of the leading n×n block of `a` (Gaussian elimination, partial pivoting).
+fn det_block(mut a: [[f64; 6]; 6], n: usize) -> f64 {
+    let mut det = 1.0;
+    for c in 0..n {
+        let mut piv = c;
+        for r in c + 1..n {
+            if a[r][c].abs() > a[piv][c].abs() {
+                piv = r;
+            }
+        }
+        if a[piv][c] == 0.0 {
+            return 0.0;
+        }
+        if piv != c {
+            a.swap(piv, c);
+            det = -det;
+        }
+        let d = a[c][c];
+        det *= d;
+        for r in c + 1..n {
+            let f = a[r][c] / d;
+            if f != 0.0 {
+                for k in c + 1..n {
+                    a[r][k] -= f * a[c][k];
+                }
+            }
+        }
+    }
+    det
+}
+
+/// Adjugate of a symmetric matrix's leading m×m block (cofactors, exact also when singular).
+fn adjugate_sym(a: &Matrix6<f64>, m: usize) -> Matrix6<f64> {
+    let mut adj = Matrix6::zeros();
+    if m == 1 {
+        adj[(0, 0)] = 1.0;
+        return adj;
+    }
+    for i in 0..m {
+        for j in i..m {
+            let mut minor = [[0.0; 6]; 6];
+            let mut rr = 0;
+            for r in 0..m {
+                if r == i {
+                    continue;
+                }
+                let mut cc = 0;
+                for c in 0..m {
+                    if c == j {
+                        continue;
+                    }
+                    minor[rr][cc] = a[(r, c)];
+                    cc += 1;
+                }
+                rr += 1;
+            }
+            let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+            let v = sign * det_block(minor, m - 1);
+            adj[(j, i)] = v;
+            adj[(i, j)] = v;
+        }
+    }
+    adj
+}
+
+/// det(J·Jᵀ) of the first m rows of `j`.
+pub fn gram_det(j: &Matrix6<f64>, m: usize) -> f64 {
+    let a = j * j.transpose();
+    let mut arr = [[0.0; 6]; 6];
+    for r in 0..m {
+        for c in 0..m {
+            arr[r][c] = a[(r, c)];
+        }
+    }
+    det_block(arr, m).max(0.0)
+}
+
+impl Terms {
+    /// Compute all terms for configuration `q` with task Jacobian `tj` of dimension `m`.
+    pub fn new(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, m: usize) -> Terms {
+        let a = tj.j * tj.j.transpose();
+        let mut arr = [[0.0; 6]; 6];
+        for r in 0..m {
+            for c in 0..m {
+                arr[r][c] = a[(r, c)];
+            }
+        }
+        let d = det_block(arr, m).max(0.0);
+        let mj = adjugate_sym(&a, m) * tj.j;
+        let mut grad_d = Vector6::zeros();
+        for k in 0..N_JOINTS {
+            grad_d[k] = 2.0 * mj.dot(&tj.d[k]);
+        }
+        let (p, grad_p) = limit_product(model, q);
+        let (w1, grad_w1) = centre_term(model, q);
+        Terms { d, grad_d, p, grad_p, w1, grad_w1 }
+    }
+}
+
+/// P and ∇P (products without division, so exact at a limit too).
+pub fn limit_product(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
+    let mut f = [1.0; N_JOINTS];
+    let mut df = [0.0; N_JOINTS];
+    for (i, j) in model.joints.iter().enumerate() {
+        if let Some((lo, hi)) = j.range {
+            let r2 = (hi - lo) * (hi - lo);
+            f[i] = (q[i] - lo) * (hi - q[i]) / r2;
+            df[i] = (hi + lo - 2.0 * q[i]) / r2;
+        }
+    }
+    let p: f64 = f.iter().product();
+    let mut g = Vector6::zeros();
+    for i in 0..N_JOINTS {
+        let others: f64 = (0..N_JOINTS).filter(|&k| k != i).map(|k| f[k]).product();
+        g[i] = df[i] * others;
+    }
+    (p, g)
+}
+
+/// ω1 and ∇ω1.
+pub fn centre_term(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
+    let n = model.joints.iter().filter(|j| j.is_limited()).count().max(1) as f64;
+    let mut w = 0.0;
+    let mut g = Vector6::zeros();
+    for (i, j) in model.joints.iter().enumerate() {
+        if let Some((lo, hi)) = j.range {
+            let r = hi - lo;
+            let u = (q[i] - j.centre) / r;
+            w -= u * u / (2.0 * n);
+            g[i] = -u / (n * r);
+        }
+    }
+    (w, g)
+}
+
+/// Value and gradient of an objective from precomputed terms.
+pub fn evaluate(obj: &Objective, t: &Terms) -> (f64, Vector6<f64>) {
+    let sd = t.d.sqrt();
+    let grad_sd = t.grad_d / (2.0 * sd.max(SQRT_D_FLOOR));
+    match *obj {
+        Objective::None => (0.0, Vector6::zeros()),
+        Objective::Centre => (t.w1, t.grad_w1),
+        Objective::Yoshikawa => (sd, grad_sd),
+        Objective::Classic => (t.p * sd, t.grad_p * sd + grad_sd * t.p),
+        Objective::NelsonKhosla { k1 } => {
+            let e = (-k1 * t.p).exp();
+            ((1.0 - e) * sd, t.grad_p * (k1 * e * sd) + grad_sd * (1.0 - e))
+        }
+        Objective::Modified { k1, k2 } => {
+            let e1 = (-k1 * t.p).exp();
+            let e2 = (-k2 * t.d).exp();
+            let (g1, g2) = (1.0 - e1, 1.0 - e2);
+            (g1 * g2, t.grad_p * (k1 * e1 * g2) + t.grad_d * (k2 * e2 * g1))
+        }
+        Objective::StartPose => ((1.0 + t.w1) * sd, t.grad_w1 * sd + grad_sd * (1.0 + t.w1)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::forward;
+    use crate::task::{JacobianKind, Task};
+    use crate::testutil::random_joints;
+
+    fn value(model: &Model, task: &Task, obj: &Objective, q: &Vector6<f64>) -> f64 {
+        let tj = task.jacobian_with_derivatives(&forward(model, q));
+        evaluate(obj, &Terms::new(model, q, &tj, task.dim())).0
+    }
+
+    fn all_objectives() -> Vec<Objective> {
+        vec![
+            Objective::Centre,
+            Objective::Yoshikawa,
+            Objective::Classic,
+            Objective::NelsonKhosla { k1: 2000.0 },
+            Objective::Modified { k1: 2000.0, k2: 0.5 },
+            Objective::StartPose,
+        ]
+    }
+
+    #[test]
+    fn det_and_adjugate_by_hand() {
+        let mut a = Matrix6::zeros();
+        a[(0, 0)] = 2.0;
+        a[(0, 1)] = 1.0;
+        a[(1, 0)] = 1.0;
+        a[(1, 1)] = 3.0;
+        a[(2, 2)] = 4.0;
+        let mut arr = [[0.0; 6]; 6];
+        for r in 0..3 {
+            for c in 0..3 {
+                arr[r][c] = a[(r, c)];
+            }
+        }
+        assert!((det_block(arr, 3) - 20.0).abs() < 1e-12);
+        let adj = adjugate_sym(&a, 3);
+        // adj(A)·A = det(A)·I on the block.
+        let prod = adj * a;
+        for r in 0..3 {
+            for c in 0..3 {
+                let want = if r == c { 20.0 } else { 0.0 };
+                assert!((prod[(r, c)] - want).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn gradients_match_finite_differences() {
+        let m = Model::kr500();
+        let tasks = [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()];
+        for task in tasks {
+            for q in random_joints(&m, 25, 21) {
+                let tj = task.jacobian_with_derivatives(&forward(&m, &q));
+                let terms = Terms::new(&m, &q, &tj, task.dim());
+                for obj in all_objectives() {
+                    let (_, g) = evaluate(&obj, &terms);
+                    let h = 1e-6;
+                    for k in 0..6 {
+                        let (mut qp, mut qm) = (q, q);
+                        qp[k] += h;
+                        qm[k] -= h;
+                        let fd = (value(&m, &task, &obj, &qp) - value(&m, &task, &obj, &qm)) / (2.0 * h);
+                        let tol = 1e-6 * (1.0 + g.amax());
+                        assert!((g[k] - fd).abs() < tol, "{:?} task {} joint {k}: exact {} fd {fd}", obj, task.name(), g[k]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn det_gradient_exact_at_wrist_singularity() {
+        // A5 = 0: D = 0 for the 6-D task, and D has a minimum there, so ∇D = 0 exactly while
+        // finite differences of D agree.
+        let m = Model::kr500();
+        let task = Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap();
+        let q = Vector6::new(0.2, -1.4, 0.6, 0.3, 0.0, -0.4);
+        let tj = task.jacobian_with_derivatives(&forward(&m, &q));
+        let t = Terms::new(&m, &q, &tj, 6);
+        assert!(t.d < 1e-12, "D = {}", t.d);
+        assert!(t.grad_d.amax() < 1e-6, "{:?}", t.grad_d);
+        // Half a degree away D grows quadratically (a double root of det J).
+        let mut q2 = q;
+        q2[4] = 0.01;
+        let d2 = gram_det(&task.jacobian(&forward(&m, &q2)), 6);
+        let mut q3 = q;
+        q3[4] = 0.02;
+        let d3 = gram_det(&task.jacobian(&forward(&m, &q3)), 6);
+        assert!((d3 / d2 - 4.0).abs() < 0.05, "ratio {}", d3 / d2);
+    }
+
+    #[test]
+    fn modified_objective_is_flat_away_from_singularities_and_limits() {
+        let m = Model::kr500();
+        let task = Task::five_d();
+        let obj = Objective::Modified { k1: 5000.0, k2: 5.0 };
+        // Central pose: ω′ ≈ 1 with a tiny gradient. Near the A5 range edge: smaller.
+        // A pose on the eq. 12 path (heading free), far from limits and singularities.
+        let qc = Vector6::new(-12.6f64, -81.8, 46.7, -0.6, 35.1, 0.5).map(f64::to_radians);
+        let tj = task.jacobian_with_derivatives(&forward(&m, &qc));
+        let (wc, gc) = evaluate(&obj, &Terms::new(&m, &qc, &tj, 5));
+        assert!(wc > 0.9, "{wc}");
+        let mut qe = qc;
+        qe[4] = 58f64.to_radians() - 0.01;
+        let tj = task.jacobian_with_derivatives(&forward(&m, &qe));
+        let (we, ge) = evaluate(&obj, &Terms::new(&m, &qe, &tj, 5));
+        assert!(we < 0.5 * wc, "{we} vs {wc}");
+        assert!(ge.norm() > 10.0 * gc.norm());
+        assert!(ge[4] < 0.0, "gradient points away from the upper A5 limit");
+    }
+}

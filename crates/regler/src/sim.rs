@@ -1,0 +1,328 @@
+//! Offline simulation: a plant (the robot's joint servos) and the controller in closed or
+//! open loop.
+
+use crate::controller::{Controller, ControllerConfig, CycleInput, Fault};
+use crate::kinematics::{forward, tool_pose, Joints};
+use crate::model::{Model, N_JOINTS};
+use crate::objective::Objective;
+use crate::trajectory::Trajectory;
+use nalgebra::Vector6;
+use std::collections::VecDeque;
+
+/// The joint servo model.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PlantKind {
+    /// Measured = commanded, at once.
+    Ideal,
+    /// First-order lag with time constant `tau` (s) behind a dead time of `dead_cycles`
+    /// cycles, plus a constant joint `disturbance` (rad) from `disturbance_start` (s) on.
+    Lag {
+        /// Servo time constant (s).
+        tau: f64,
+        /// Dead time in cycles.
+        dead_cycles: usize,
+        /// Joint offset added to the actual angles (rad).
+        disturbance: [f64; N_JOINTS],
+        /// Time the disturbance starts (s).
+        disturbance_start: f64,
+    },
+}
+
+impl PlantKind {
+    /// A KUKA-like servo: 3 cycles dead time, 12 ms lag, no disturbance.
+    pub fn kuka_like() -> PlantKind {
+        PlantKind::Lag { tau: 0.012, dead_cycles: 3, disturbance: [0.0; N_JOINTS], disturbance_start: 0.0 }
+    }
+}
+
+/// A simulated robot.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    kind: PlantKind,
+    servo: Joints,
+    queue: VecDeque<Joints>,
+    t: f64,
+}
+
+impl Plant {
+    /// A plant at rest at `q`.
+    pub fn new(kind: PlantKind, q: Joints) -> Plant {
+        let n = match kind {
+            PlantKind::Ideal => 0,
+            PlantKind::Lag { dead_cycles, .. } => dead_cycles,
+        };
+        Plant { kind, servo: q, queue: std::iter::repeat_n(q, n).collect(), t: 0.0 }
+    }
+    /// Actual (= measured) joint angles (rad).
+    pub fn measured(&self) -> Joints {
+        match self.kind {
+            PlantKind::Ideal => self.servo,
+            PlantKind::Lag { disturbance, disturbance_start, .. } => {
+                if self.t >= disturbance_start {
+                    self.servo + Joints::from(disturbance)
+                } else {
+                    self.servo
+                }
+            }
+        }
+    }
+    /// Apply a set-point for one cycle of `ts` seconds.
+    pub fn step(&mut self, setpoint: &Joints, ts: f64) {
+        self.t += ts;
+        match self.kind {
+            PlantKind::Ideal => self.servo = *setpoint,
+            PlantKind::Lag { tau, .. } => {
+                self.queue.push_back(*setpoint);
+                let target = self.queue.pop_front().unwrap_or(*setpoint);
+                let alpha = if tau > 0.0 { 1.0 - (-ts / tau).exp() } else { 1.0 };
+                self.servo += (target - self.servo) * alpha;
+            }
+        }
+    }
+}
+
+/// Closed loop (feed back the measured joints) or open loop (feed back own commands).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoopKind {
+    /// Regelung: the controller sees the plant's measured q.
+    Closed,
+    /// Steuerung: the controller integrates its own set-points and never sees the plant.
+    Open,
+}
+
+/// One recorded cycle.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Desired pose.
+    pub desired: Vector6<f64>,
+    /// Actual tool pose of the plant.
+    pub actual: Vector6<f64>,
+    /// Actual joints of the plant (rad).
+    pub q: Joints,
+    /// Set-point sent (rad).
+    pub q_cmd: Joints,
+    /// Set-point velocity (rad/s).
+    pub v_cmd: Joints,
+    /// Position error |p_d − p| of the plant (m).
+    pub pos_error: f64,
+    /// Largest orientation error over the task's angle rows (rad).
+    pub ang_error: f64,
+    /// ω (eq. 11) at the fed-back q.
+    pub omega: f64,
+    /// ω′ (eq. 9) at the fed-back q (with the run's k1, k2).
+    pub omega_prime: f64,
+    /// det(J·Jᵀ) of the task Jacobian.
+    pub det: f64,
+    /// Limit flags per joint.
+    pub active: [u8; N_JOINTS],
+    /// Fault flag of the cycle.
+    pub fault: Option<Fault>,
+}
+
+/// What to simulate.
+#[derive(Clone, Debug)]
+pub struct SimSpec {
+    /// Controller configuration.
+    pub controller: ControllerConfig,
+    /// Desired trajectory.
+    pub trajectory: Trajectory,
+    /// Plant.
+    pub plant: PlantKind,
+    /// Loop kind.
+    pub loop_kind: LoopKind,
+    /// Duration (s).
+    pub duration: f64,
+    /// Start joints (rad); `None`: IK on the trajectory's first point.
+    pub start: Option<Joints>,
+}
+
+/// Margin (rad) within which a joint counts as touching its range limit (0.1°).
+pub const CONTACT_MARGIN: f64 = 0.1 * std::f64::consts::PI / 180.0;
+
+/// Aggregates of a run.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Summary {
+    /// Number of cycles.
+    pub cycles: usize,
+    /// Largest position error over the whole run (m).
+    pub max_pos_error: f64,
+    /// Largest position error after the first second (m).
+    pub max_pos_error_after_1s: f64,
+    /// RMS position error after the first second (m).
+    pub rms_pos_error_after_1s: f64,
+    /// Largest orientation error after the first second (rad).
+    pub max_ang_error_after_1s: f64,
+    /// RMS orientation error after the first second (rad).
+    pub rms_ang_error_after_1s: f64,
+    /// Smallest ω (eq. 11).
+    pub min_omega: f64,
+    /// Smallest ω′ (eq. 9).
+    pub min_omega_prime: f64,
+    /// Cycles in which some set-point was within [`CONTACT_MARGIN`] of its range limit, per joint.
+    pub limit_contacts: [usize; N_JOINTS],
+    /// Cycles in which the range/braking bound shaped a joint, per joint.
+    pub range_shaping: [usize; N_JOINTS],
+    /// Cycles in which the velocity or acceleration bound shaped a joint, per joint.
+    pub rate_shaping: [usize; N_JOINTS],
+    /// Smallest distance of any limited joint set-point to its range limit (rad).
+    pub min_limit_distance: f64,
+    /// Cycles with a fault flag.
+    pub faults: usize,
+}
+
+/// A finished run.
+#[derive(Clone, Debug)]
+pub struct SimResult {
+    /// Start joints used (rad).
+    pub start: Joints,
+    /// Every cycle.
+    pub samples: Vec<Sample>,
+    /// Aggregates.
+    pub summary: Summary,
+}
+
+/// Why a simulation did not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// Controller configuration refused.
+    #[error("controller configuration: {0}")]
+    Config(#[from] crate::controller::ConfigError),
+    /// No start configuration.
+    #[error("start configuration: {0}")]
+    Start(#[from] crate::ik::IkError),
+    /// Duration not positive.
+    #[error("duration must be a positive number of seconds, got {0}")]
+    Duration(f64),
+}
+
+/// k1, k2 used to report ω′ for a run (those of the objective if it is ω′, else defaults).
+pub fn monitor_gains(obj: &Objective) -> (f64, f64) {
+    match *obj {
+        Objective::Modified { k1, k2 } => (k1, k2),
+        Objective::NelsonKhosla { k1 } => (k1, crate::controller::DEFAULT_K2),
+        _ => (crate::controller::DEFAULT_K1, crate::controller::DEFAULT_K2),
+    }
+}
+
+/// Run a simulation.
+pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
+    if !(spec.duration.is_finite() && spec.duration > 0.0) {
+        return Err(SimError::Duration(spec.duration));
+    }
+    let cfg = spec.controller;
+    let mut ctl = Controller::new(model, cfg)?;
+    let start = match spec.start {
+        Some(q) => q,
+        None => crate::ik::start_configuration(model, &cfg.task, &spec.trajectory.sample(0.0).0, None)?,
+    };
+    ctl.reset(start);
+    let mut plant = Plant::new(spec.plant, start);
+    let mut own = start;
+    let (k1, k2) = monitor_gains(&cfg.objective);
+    let n = (spec.duration / cfg.ts).round() as usize;
+    let mut samples = Vec::with_capacity(n);
+    let (lo, hi) = model.range_arrays();
+    for k in 0..n {
+        let t = k as f64 * cfg.ts;
+        let (xd, vd) = spec.trajectory.sample(t);
+        let measured = plant.measured();
+        let fed = match spec.loop_kind {
+            LoopKind::Closed => measured,
+            LoopKind::Open => own,
+        };
+        let out = ctl.cycle(model, &CycleInput { q: fed, x_desired: xd, xd_desired: vd });
+        own = out.q_setpoint;
+        let actual = if spec.loop_kind == LoopKind::Closed { out.pose } else { tool_pose(&forward(model, &measured)) };
+        let e = cfg.task.error(&xd, &actual);
+        let mut pos2 = 0.0;
+        let mut ang: f64 = 0.0;
+        for (r, &c) in cfg.task.components().iter().enumerate() {
+            if c < 3 {
+                pos2 += e[r] * e[r];
+            } else {
+                ang = ang.max(e[r].abs());
+            }
+        }
+        samples.push(Sample {
+            t,
+            desired: xd,
+            actual,
+            q: measured,
+            q_cmd: out.q_setpoint,
+            v_cmd: out.v_setpoint,
+            pos_error: pos2.sqrt(),
+            ang_error: ang,
+            omega: out.p * out.det.sqrt(),
+            omega_prime: (1.0 - (-k1 * out.p).exp()) * (1.0 - (-k2 * out.det).exp()),
+            det: out.det,
+            active: out.active,
+            fault: out.fault,
+        });
+        plant.step(&out.q_setpoint, cfg.ts);
+    }
+    let summary = summarize(&samples, &lo, &hi);
+    Ok(SimResult { start, samples, summary })
+}
+
+fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
+    let mut s = Summary {
+        cycles: samples.len(),
+        max_pos_error: 0.0,
+        max_pos_error_after_1s: 0.0,
+        rms_pos_error_after_1s: 0.0,
+        max_ang_error_after_1s: 0.0,
+        rms_ang_error_after_1s: 0.0,
+        min_omega: f64::INFINITY,
+        min_omega_prime: f64::INFINITY,
+        limit_contacts: [0; N_JOINTS],
+        range_shaping: [0; N_JOINTS],
+        rate_shaping: [0; N_JOINTS],
+        min_limit_distance: f64::INFINITY,
+        faults: 0,
+    };
+    let (mut n1, mut sp, mut sa) = (0usize, 0.0, 0.0);
+    for x in samples {
+        s.max_pos_error = s.max_pos_error.max(x.pos_error);
+        if x.t >= 1.0 {
+            n1 += 1;
+            s.max_pos_error_after_1s = s.max_pos_error_after_1s.max(x.pos_error);
+            s.max_ang_error_after_1s = s.max_ang_error_after_1s.max(x.ang_error);
+            sp += x.pos_error * x.pos_error;
+            sa += x.ang_error * x.ang_error;
+        }
+        s.min_omega = s.min_omega.min(x.omega);
+        s.min_omega_prime = s.min_omega_prime.min(x.omega_prime);
+        for i in 0..N_JOINTS {
+            let d = (x.q_cmd[i] - lo[i]).min(hi[i] - x.q_cmd[i]);
+            s.min_limit_distance = s.min_limit_distance.min(d);
+            if d < CONTACT_MARGIN {
+                s.limit_contacts[i] += 1;
+            }
+            if x.active[i] & crate::limits::active::RANGE != 0 {
+                s.range_shaping[i] += 1;
+            }
+            if x.active[i] & (crate::limits::active::VELOCITY | crate::limits::active::ACCELERATION) != 0 {
+                s.rate_shaping[i] += 1;
+            }
+        }
+        if x.fault.is_some() {
+            s.faults += 1;
+        }
+    }
+    if n1 > 0 {
+        s.rms_pos_error_after_1s = (sp / n1 as f64).sqrt();
+        s.rms_ang_error_after_1s = (sa / n1 as f64).sqrt();
+    }
+    s
+}
+
+impl Summary {
+    /// Total limit-contact cycles over all joints.
+    pub fn total_contacts(&self) -> usize {
+        self.limit_contacts.iter().sum()
+    }
+}

@@ -1,0 +1,258 @@
+//! Tasks: which components of the pose x = (x, y, z, r, p, h) the controller follows.
+//!
+//! A task Jacobian is stored as a 6×6 matrix whose first `m` rows are the selected rows and
+//! whose remaining rows are zero, so every task size uses the same fixed-size code.
+
+use crate::euler;
+use crate::kinematics::{self, Frames};
+use crate::model::N_JOINTS;
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+/// Pose components, in the order of the pose vector.
+pub const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "r", "p", "h"];
+
+/// Which Jacobian the task rows come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JacobianKind {
+    /// Rows map q̇ to (ẋ, ẏ, ż, ṙ, ṗ, ḣ): J_A = diag(I, E(φ))·J_geo.
+    Analytic,
+    /// Rows map q̇ to (v, ω) in the base frame.
+    Geometric,
+}
+
+/// A selection of pose components.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Task {
+    rows: [usize; 6],
+    m: usize,
+    /// Which Jacobian the rows are taken from.
+    pub kind: JacobianKind,
+}
+
+impl Task {
+    /// A task from a list of pose component indices (0 = x … 5 = h), strictly increasing.
+    pub fn from_components(components: &[usize], kind: JacobianKind) -> Option<Task> {
+        if components.is_empty() || components.len() > 6 || components.windows(2).any(|w| w[0] >= w[1]) {
+            return None;
+        }
+        if components.iter().any(|&c| c > 5) {
+            return None;
+        }
+        let mut rows = [0; 6];
+        rows[..components.len()].copy_from_slice(components);
+        Some(Task { rows, m: components.len(), kind })
+    }
+    /// Full 6-D pose (analytic Jacobian).
+    pub fn full() -> Task {
+        Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Analytic).unwrap()
+    }
+    /// The paper's 5-D test task: x, y, z, r, p; heading free.
+    pub fn five_d() -> Task {
+        Task::from_components(&[0, 1, 2, 3, 4], JacobianKind::Analytic).unwrap()
+    }
+    /// Position only.
+    pub fn position() -> Task {
+        Task::from_components(&[0, 1, 2], JacobianKind::Analytic).unwrap()
+    }
+    /// Roll and pitch only (keep the cabin level, position free): the start-pose search.
+    pub fn level() -> Task {
+        Task::from_components(&[3, 4], JacobianKind::Analytic).unwrap()
+    }
+    /// Parse a name: `6d`, `5d`, `position`, `level`, or a list such as `x,y,z,r`.
+    pub fn parse(s: &str) -> Option<Task> {
+        match s {
+            "6d" | "full" => Some(Task::full()),
+            "5d" => Some(Task::five_d()),
+            "position" | "xyz" => Some(Task::position()),
+            "level" | "rp" => Some(Task::level()),
+            _ => {
+                let mut c: Vec<usize> = Vec::new();
+                for part in s.split(',') {
+                    c.push(AXIS_NAMES.iter().position(|n| *n == part.trim())?);
+                }
+                c.sort_unstable();
+                Task::from_components(&c, JacobianKind::Analytic)
+            }
+        }
+    }
+    /// Number of task rows m.
+    pub fn dim(&self) -> usize {
+        self.m
+    }
+    /// Selected pose components.
+    pub fn components(&self) -> &[usize] {
+        &self.rows[..self.m]
+    }
+    /// Redundancy n − m.
+    pub fn redundancy(&self) -> usize {
+        N_JOINTS - self.m
+    }
+    /// Compact selected entries of a 6-vector into the first m entries (rest zero).
+    pub fn select(&self, v: &Vector6<f64>) -> Vector6<f64> {
+        let mut out = Vector6::zeros();
+        for (r, &c) in self.components().iter().enumerate() {
+            out[r] = v[c];
+        }
+        out
+    }
+    /// Task error e = x_d − x for the selected components, angles wrapped to (−π, π].
+    pub fn error(&self, desired: &Vector6<f64>, actual: &Vector6<f64>) -> Vector6<f64> {
+        let mut e = Vector6::zeros();
+        for (r, &c) in self.components().iter().enumerate() {
+            let d = desired[c] - actual[c];
+            e[r] = if c >= 3 { euler::wrap(d) } else { d };
+        }
+        e
+    }
+    /// Name such as "x,y,z,r,p".
+    pub fn name(&self) -> String {
+        self.components().iter().map(|&c| AXIS_NAMES[c]).collect::<Vec<_>>().join(",")
+    }
+}
+
+/// The task Jacobian (first m rows used) and its exact partial derivatives ∂J/∂q_k.
+#[derive(Clone, Copy, Debug)]
+pub struct TaskJacobian {
+    /// Task Jacobian.
+    pub j: Matrix6<f64>,
+    /// `d[k] = ∂J/∂q_k`.
+    pub d: [Matrix6<f64>; N_JOINTS],
+}
+
+/// Full 6×6 Jacobian of the given kind, with its derivatives.
+fn full_jacobian(f: &Frames, kind: JacobianKind, with_derivatives: bool) -> (Matrix6<f64>, [Matrix6<f64>; N_JOINTS]) {
+    let jg = kinematics::geometric_jacobian(f);
+    let dg = if with_derivatives {
+        kinematics::geometric_jacobian_derivatives(f, &jg)
+    } else {
+        [Matrix6::zeros(); N_JOINTS]
+    };
+    match kind {
+        JacobianKind::Geometric => (jg, dg),
+        JacobianKind::Analytic => {
+            let phi = euler::from_matrix(&f.tool_rot);
+            let (e, de_dp, de_dh) = euler::rate_map(&phi);
+            let jw = jg.fixed_view::<3, 6>(3, 0).into_owned();
+            let mut ja = jg;
+            let ew = e * jw;
+            ja.fixed_view_mut::<3, 6>(3, 0).copy_from(&ew);
+            let mut da = dg;
+            if with_derivatives {
+                for (k, dk) in da.iter_mut().enumerate() {
+                    // φ̇ from joint k alone is column k of E·J_ω.
+                    let dphi = ew.column(k);
+                    let de: Matrix3<f64> = de_dp * dphi[1] + de_dh * dphi[2];
+                    let dw = dg[k].fixed_view::<3, 6>(3, 0).into_owned();
+                    let rot = de * jw + e * dw;
+                    dk.fixed_view_mut::<3, 6>(3, 0).copy_from(&rot);
+                }
+            }
+            (ja, da)
+        }
+    }
+}
+
+fn compact(task: &Task, full: &Matrix6<f64>) -> Matrix6<f64> {
+    let mut out = Matrix6::zeros();
+    for (r, &c) in task.components().iter().enumerate() {
+        out.set_row(r, &full.row(c));
+    }
+    out
+}
+
+impl Task {
+    /// Task Jacobian at `f` (no derivatives).
+    pub fn jacobian(&self, f: &Frames) -> Matrix6<f64> {
+        compact(self, &full_jacobian(f, self.kind, false).0)
+    }
+    /// Task Jacobian and its exact derivatives with respect to every joint.
+    pub fn jacobian_with_derivatives(&self, f: &Frames) -> TaskJacobian {
+        let (full, dfull) = full_jacobian(f, self.kind, true);
+        let mut d = [Matrix6::zeros(); N_JOINTS];
+        for k in 0..N_JOINTS {
+            d[k] = compact(self, &dfull[k]);
+        }
+        TaskJacobian { j: compact(self, &full), d }
+    }
+}
+
+/// Convenience: the tool's Euler angles at `f`.
+pub fn tool_euler(f: &Frames) -> Vector3<f64> {
+    euler::from_matrix(&f.tool_rot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{forward, tool_pose};
+    use crate::model::Model;
+    use crate::testutil::{assert_close, random_joints};
+
+    #[test]
+    fn analytic_jacobian_matches_pose_differences() {
+        let m = Model::kr500();
+        let task = Task::full();
+        for q in random_joints(&m, 50, 3) {
+            let j = task.jacobian(&forward(&m, &q));
+            let h = 1e-6;
+            for k in 0..6 {
+                let (mut qp, mut qm) = (q, q);
+                qp[k] += h;
+                qm[k] -= h;
+                let xp = tool_pose(&forward(&m, &qp));
+                let xm = tool_pose(&forward(&m, &qm));
+                let mut fd = (xp - xm) / (2.0 * h);
+                for a in 3..6 {
+                    fd[a] = euler::wrap(xp[a] - xm[a]) / (2.0 * h);
+                }
+                let pitch = tool_pose(&forward(&m, &q))[4];
+                if pitch.cos().abs() > 0.05 {
+                    assert_close(&j.column(k).into_owned(), &fd, 1e-6 / pitch.cos().powi(2));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn task_derivatives_match_finite_differences() {
+        let m = Model::kr500();
+        for task in [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()] {
+            for q in random_joints(&m, 20, 5) {
+                let tj = task.jacobian_with_derivatives(&forward(&m, &q));
+                let h = 1e-6;
+                for k in 0..6 {
+                    let (mut qp, mut qm) = (q, q);
+                    qp[k] += h;
+                    qm[k] -= h;
+                    let fd = (task.jacobian(&forward(&m, &qp)) - task.jacobian(&forward(&m, &qm))) / (2.0 * h);
+                    let scale = 1.0 + tj.d[k].abs().max();
+                    assert_close(&(tj.d[k] / scale), &(fd / scale), 1e-6);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn gimbal_lock_gives_finite_jacobian() {
+        // Pitch the cabin by 90°: A5 = -90° with the flange level beforehand (A2 + A3 = 0).
+        let m = Model::kr500();
+        let q = Vector6::new(0.0, -1.0, 1.0, 0.0, -std::f64::consts::FRAC_PI_2, 0.0);
+        let f = forward(&m, &q);
+        assert!((tool_pose(&f)[4].abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        let tj = Task::five_d().jacobian_with_derivatives(&f);
+        assert!(tj.j.iter().all(|x| x.is_finite()));
+        assert!(tj.d.iter().all(|d| d.iter().all(|x| x.is_finite())));
+    }
+
+    #[test]
+    fn parse_and_error_wrap() {
+        assert_eq!(Task::parse("5d").unwrap().name(), "x,y,z,r,p");
+        assert_eq!(Task::parse("z, x").unwrap().components(), &[0, 2]);
+        assert!(Task::parse("x,w").is_none());
+        assert!(Task::parse("x,x").is_none());
+        let t = Task::five_d();
+        let e = t.error(&Vector6::new(0.0, 0.0, 0.0, 3.1, 0.0, 0.0), &Vector6::new(0.0, 0.0, 0.0, -3.1, 0.0, 0.0));
+        assert!((e[3] - (6.2 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,260 @@
+//! Desired cabin trajectories x_d(t), ẋ_d(t): (x, y, z) in m, (r, p, h) in rad, t in s.
+
+use nalgebra::Vector6;
+use std::f64::consts::PI;
+use std::path::Path;
+
+/// Centre of the paper's trajectories (m).
+pub const PAPER_CENTRE: [f64; 3] = [1.74, -0.01, 3.95];
+
+/// A desired trajectory.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Trajectory {
+    /// x_i = amplitude_i·sin(ωt + phase_i) + centre_i on x, y, z; level cabin (the paper's
+    /// eq. 10 and eq. 12 are of this form).
+    Ellipse {
+        /// Amplitudes on x, y, z (m).
+        amplitude: [f64; 3],
+        /// Phases on x, y, z (rad).
+        phase: [f64; 3],
+        /// Angular frequency ω (rad/s).
+        omega: f64,
+        /// Centre pose.
+        centre: Vector6<f64>,
+    },
+    /// One task axis oscillates: x_axis = centre + amplitude·sin(2π·f·t).
+    Sinusoid {
+        /// Pose component 0..6 (x, y, z, r, p, h).
+        axis: usize,
+        /// Amplitude (m or rad).
+        amplitude: f64,
+        /// Frequency f (Hz).
+        frequency: f64,
+        /// Centre pose.
+        centre: Vector6<f64>,
+    },
+    /// Constant pose.
+    Constant(Vector6<f64>),
+    /// Piecewise linear samples (from a CSV file).
+    Table {
+        /// Strictly increasing times (s).
+        t: Vec<f64>,
+        /// Poses at those times.
+        x: Vec<Vector6<f64>>,
+    },
+}
+
+/// A trajectory file could not be used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TrajectoryError {
+    /// File unreadable.
+    #[error("{file}: cannot read trajectory: {message}")]
+    Io {
+        /// File name.
+        file: String,
+        /// OS message.
+        message: String,
+    },
+    /// A line is malformed.
+    #[error("{file}:{line}: {message}")]
+    Line {
+        /// File name.
+        file: String,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn centre_pose() -> Vector6<f64> {
+    Vector6::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0)
+}
+
+impl Trajectory {
+    /// Paper eq. 10: x = 0.25 sin(0.2πt) + 1.74, y = 0.5 cos(0.2πt) − 0.01, z = 0.1 sin(0.2πt) + 3.95.
+    pub fn eq10() -> Trajectory {
+        Trajectory::Ellipse { amplitude: [0.25, 0.5, 0.1], phase: [0.0, PI / 2.0, 0.0], omega: 0.2 * PI, centre: centre_pose() }
+    }
+    /// Paper eq. 12: amplitudes 0.15, 0.4, 0.1 m, same centre and frequency as eq. 10.
+    pub fn eq12() -> Trajectory {
+        Trajectory::Ellipse { amplitude: [0.15, 0.4, 0.1], phase: [0.0, PI / 2.0, 0.0], omega: 0.2 * PI, centre: centre_pose() }
+    }
+    /// Sinusoid along `axis` about the paper's centre.
+    pub fn sinusoid(axis: usize, amplitude: f64, frequency: f64) -> Trajectory {
+        Trajectory::Sinusoid { axis, amplitude, frequency, centre: centre_pose() }
+    }
+    /// The paper's centre pose, held.
+    pub fn paper_centre() -> Trajectory {
+        Trajectory::Constant(centre_pose())
+    }
+
+    /// Desired pose and pose rate at time t (s).
+    pub fn sample(&self, t: f64) -> (Vector6<f64>, Vector6<f64>) {
+        match self {
+            Trajectory::Ellipse { amplitude, phase, omega, centre } => {
+                let mut x = *centre;
+                let mut v = Vector6::zeros();
+                for i in 0..3 {
+                    let (s, c) = (omega * t + phase[i]).sin_cos();
+                    x[i] += amplitude[i] * s;
+                    v[i] = amplitude[i] * omega * c;
+                }
+                (x, v)
+            }
+            Trajectory::Sinusoid { axis, amplitude, frequency, centre } => {
+                let w = 2.0 * PI * frequency;
+                let (s, c) = (w * t).sin_cos();
+                let mut x = *centre;
+                let mut v = Vector6::zeros();
+                x[*axis] += amplitude * s;
+                v[*axis] = amplitude * w * c;
+                (x, v)
+            }
+            Trajectory::Constant(x) => (*x, Vector6::zeros()),
+            Trajectory::Table { t: ts, x } => {
+                if t <= ts[0] || ts.len() == 1 {
+                    return (x[0], Vector6::zeros());
+                }
+                let last = ts.len() - 1;
+                if t >= ts[last] {
+                    return (x[last], Vector6::zeros());
+                }
+                let k = ts.partition_point(|&s| s <= t) - 1;
+                let dt = ts[k + 1] - ts[k];
+                let mut dx = x[k + 1] - x[k];
+                for a in 3..6 {
+                    dx[a] = crate::euler::wrap(dx[a]);
+                }
+                let u = (t - ts[k]) / dt;
+                (x[k] + dx * u, dx / dt)
+            }
+        }
+    }
+
+    /// Read a CSV file: a header naming the columns `t,x,y,z,r,p` and optionally `h`
+    /// (any order; s, m, rad), then one sample per line; `#` starts a comment line. Times
+    /// must increase strictly.
+    pub fn from_csv_file(path: &Path) -> Result<Trajectory, TrajectoryError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| TrajectoryError::Io { file: file.clone(), message: e.to_string() })?;
+        Trajectory::from_csv_str(&text, &file)
+    }
+
+    /// Parse CSV text (see [`Trajectory::from_csv_file`]); `file` names it in errors.
+    pub fn from_csv_str(text: &str, file: &str) -> Result<Trajectory, TrajectoryError> {
+        let err = |line: usize, message: String| TrajectoryError::Line { file: file.to_string(), line, message };
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let (hline, header) = lines.next().ok_or_else(|| err(1, "empty file: expected a header `t,x,y,z,r,p[,h]`".into()))?;
+        let names: Vec<&str> = header.split(',').map(str::trim).collect();
+        let col = |n: &str| names.iter().position(|c| *c == n);
+        let tcol = col("t").ok_or_else(|| err(hline + 1, format!("header has no column `t` (found: {header})")))?;
+        let mut cols = [None; 6];
+        for (i, n) in ["x", "y", "z", "r", "p", "h"].iter().enumerate() {
+            cols[i] = col(n);
+            if cols[i].is_none() && i < 5 {
+                return Err(err(hline + 1, format!("header has no column `{n}` (need t,x,y,z,r,p and optionally h)")));
+            }
+        }
+        let mut ts = Vec::new();
+        let mut xs = Vec::new();
+        for (ln, line) in lines {
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            if fields.len() != names.len() {
+                return Err(err(ln + 1, format!("expected {} fields, found {}", names.len(), fields.len())));
+            }
+            let num = |c: usize| -> Result<f64, TrajectoryError> {
+                let v: f64 = fields[c].parse().map_err(|_| err(ln + 1, format!("column `{}`: `{}` is not a number", names[c], fields[c])))?;
+                if !v.is_finite() {
+                    return Err(err(ln + 1, format!("column `{}`: value is not finite", names[c])));
+                }
+                Ok(v)
+            };
+            let t = num(tcol)?;
+            if let Some(&prev) = ts.last() {
+                if t <= prev {
+                    return Err(err(ln + 1, format!("time {t} does not increase (previous {prev})")));
+                }
+            }
+            let mut x = Vector6::zeros();
+            for i in 0..6 {
+                if let Some(c) = cols[i] {
+                    x[i] = num(c)?;
+                }
+            }
+            ts.push(t);
+            xs.push(x);
+        }
+        if ts.is_empty() {
+            return Err(err(hline + 1, "no samples after the header".into()));
+        }
+        Ok(Trajectory::Table { t: ts, x: xs })
+    }
+
+    /// A short description for output.
+    pub fn describe(&self) -> String {
+        match self {
+            Trajectory::Ellipse { amplitude, omega, .. } => format!(
+                "ellipse: amplitudes x {} y {} z {} m, {:.3} Hz",
+                amplitude[0],
+                amplitude[1],
+                amplitude[2],
+                omega / (2.0 * PI)
+            ),
+            Trajectory::Sinusoid { axis, amplitude, frequency, .. } => {
+                format!("sinusoid on {}: amplitude {amplitude}, {frequency} Hz", crate::task::AXIS_NAMES[*axis])
+            }
+            Trajectory::Constant(_) => "constant pose".into(),
+            Trajectory::Table { t, .. } => format!("table of {} samples over {:.3} s", t.len(), t[t.len() - 1] - t[0]),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eq10_by_hand() {
+        let (x, v) = Trajectory::eq10().sample(2.5);
+        // 0.2π·2.5 = π/2: sin = 1, cos = 0.
+        assert!((x[0] - 1.99).abs() < 1e-12 && (x[1] + 0.01).abs() < 1e-12 && (x[2] - 4.05).abs() < 1e-12);
+        assert!((v[1] + 0.5 * 0.2 * PI).abs() < 1e-12 && v[0].abs() < 1e-12);
+    }
+
+    #[test]
+    fn rates_match_differences() {
+        for tr in [Trajectory::eq10(), Trajectory::eq12(), Trajectory::sinusoid(3, 0.1, 0.3)] {
+            for k in 0..20 {
+                let t = 0.37 * k as f64;
+                let h = 1e-6;
+                let fd = (tr.sample(t + h).0 - tr.sample(t - h).0) / (2.0 * h);
+                assert!((fd - tr.sample(t).1).amax() < 1e-7);
+            }
+        }
+    }
+
+    #[test]
+    fn csv_round_trip_and_interpolation() {
+        let text = "# test\nt,x,y,z,r,p,h\n0,1,2,3,0,0,0\n1,2,2,3,0.1,0,0\n";
+        let tr = Trajectory::from_csv_str(text, "a.csv").unwrap();
+        let (x, v) = tr.sample(0.5);
+        assert!((x[0] - 1.5).abs() < 1e-12 && (x[3] - 0.05).abs() < 1e-12);
+        assert!((v[0] - 1.0).abs() < 1e-12);
+        assert_eq!(tr.sample(5.0).0[0], 2.0);
+    }
+
+    #[test]
+    fn csv_errors_name_line_and_column() {
+        let e = Trajectory::from_csv_str("t,x,y,z,r,p\n0,1,2,3,0,0\n1,abc,2,3,0,0\n", "a.csv").unwrap_err();
+        assert_eq!(e.to_string(), "a.csv:3: column `x`: `abc` is not a number");
+        let e = Trajectory::from_csv_str("t,x,y,z,r,p\n0,1,2,3,0,0\n0,1,2,3,0,0\n", "a.csv").unwrap_err();
+        assert!(e.to_string().starts_with("a.csv:3: time 0 does not increase"));
+        let e = Trajectory::from_csv_str("t,x,y,z,r\n", "a.csv").unwrap_err();
+        assert!(e.to_string().contains("no column `p`"));
+        let e = Trajectory::from_csv_str("t,x,y,z,r,p\n0,1,2,3,0\n", "a.csv").unwrap_err();
+        assert!(e.to_string().contains("a.csv:2: expected 6 fields, found 5"));
+        let e = Trajectory::from_csv_str("t,x,y,z,r,p\n0,1,2,inf,0,0\n", "a.csv").unwrap_err();
+        assert!(e.to_string().contains("not finite"));
+    }
+}
