@@ -1,1 +1,435 @@
-fn main(){}
+//! `regler`: run the controller offline, reproduce the paper's figures, inspect poses.
+
+mod output;
+mod plot;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use regler::controller::{ControllerConfig, Damping, Mode};
+use regler::kinematics::{forward, tool_pose, Joints};
+use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
+use regler::trajectory::Trajectory;
+use regler::{Model, Objective, Task};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "regler", version, about = "Closed-loop, singularity-aware control of a 6-axis arm used as a motion simulator")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Simulate one run and write CSV, JSON summary and pictures.
+    Simulate(SimulateArgs),
+    /// Print the cabin pose, ω, ω′, det(J·Jᵀ) and limit distances at joint angles (deg).
+    Pose(PoseArgs),
+    /// Reproduce the paper's figure set (eq. 10 and eq. 12 with ω′, ω and no objective).
+    Paper(PaperArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ObjectiveArg {
+    /// No objective.
+    None,
+    /// ω (eq. 11) = P·√det(J·Jᵀ).
+    Omega,
+    /// ω_NK (eq. 8) = (1 − e^(−k1·P))·√det(J·Jᵀ).
+    OmegaNk,
+    /// ω′ (eq. 9) = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ))).
+    OmegaPrime,
+    /// ω2 (eq. 5) = √det(J·Jᵀ).
+    Yoshikawa,
+    /// ω1 (eq. 4): distance from the range centres.
+    Centre,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModeArg {
+    /// Gradient added unprojected (the paper's mode).
+    Paper,
+    /// Gradient projected into the task's null space.
+    Nullspace,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PlantArg {
+    /// Measured = commanded.
+    Ideal,
+    /// First-order lag behind a dead time (see --tau, --dead-cycles).
+    Lag,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LoopArg {
+    /// Feed back the measured joints (Regelung).
+    Closed,
+    /// Integrate own commands, ignore the robot (Steuerung).
+    Open,
+}
+
+/// Options shared by every command that runs the controller.
+#[derive(Args, Clone)]
+struct ControlArgs {
+    /// Robot model file (TOML); default: the embedded KUKA KR 500.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Objective climbed by the gradient term.
+    #[arg(long, value_enum, default_value = "omega-prime")]
+    objective: ObjectiveArg,
+    /// How the gradient enters.
+    #[arg(long, value_enum, default_value = "paper")]
+    mode: ModeArg,
+    /// Task: 5d (x,y,z,r,p), 6d, position, level, or a list like x,y,z,r.
+    #[arg(long, default_value = "5d")]
+    task: String,
+    /// Task feedback gain K (1/s); needs 0 < K·Ts < 2.
+    #[arg(long, default_value_t = 50.0)]
+    k: f64,
+    /// Gradient gain k_g (paper mode).
+    #[arg(long, default_value_t = 0.1)]
+    kg: f64,
+    /// Gradient gain k_n (null-space mode).
+    #[arg(long, default_value_t = 1.0)]
+    kn: f64,
+    /// Joint-limit sharpness k1 of ω′ and ω_NK.
+    #[arg(long, default_value_t = regler::controller::DEFAULT_K1)]
+    k1: f64,
+    /// Singularity sharpness k2 of ω′.
+    #[arg(long, default_value_t = regler::controller::DEFAULT_K2)]
+    k2: f64,
+    /// Largest damping λ of the least-squares inverse.
+    #[arg(long, default_value_t = 0.2)]
+    lambda_max: f64,
+    /// √det(J·Jᵀ) below which damping starts.
+    #[arg(long, default_value_t = 0.5)]
+    w0: f64,
+    /// Cycle time (s): 0.004 (KR C4) or 0.012 (KR C2).
+    #[arg(long, default_value_t = 0.004)]
+    ts: f64,
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Trajectory: eq10, eq12, centre, sin:AXIS:AMPLITUDE:FREQ_HZ (AXIS x,y,z in m; r,p,h in
+    /// deg), or a CSV file path (columns t,x,y,z,r,p[,h] in s, m, rad).
+    #[arg(long, default_value = "eq12")]
+    trajectory: String,
+    /// Duration (s).
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// Plant model.
+    #[arg(long, value_enum, default_value = "ideal")]
+    plant: PlantArg,
+    /// Lag plant: servo time constant (s).
+    #[arg(long, default_value_t = 0.012)]
+    tau: f64,
+    /// Lag plant: dead time in cycles.
+    #[arg(long, default_value_t = 3)]
+    dead_cycles: usize,
+    /// Closed or open loop.
+    #[arg(long = "loop", value_enum, default_value = "closed")]
+    loop_kind: LoopArg,
+    /// Output folder.
+    #[arg(long, default_value = "out/simulate")]
+    out: PathBuf,
+    /// File name prefix (default: from trajectory and objective).
+    #[arg(long)]
+    name: Option<String>,
+}
+
+#[derive(Args)]
+struct PoseArgs {
+    /// Joint angles A1 … A6 (deg).
+    #[arg(num_args = 6, value_names = ["A1", "A2", "A3", "A4", "A5", "A6"], allow_negative_numbers = true)]
+    angles: Vec<f64>,
+    #[command(flatten)]
+    control: ControlArgs,
+}
+
+#[derive(Args)]
+struct PaperArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Output folder.
+    #[arg(long, default_value = "out/paper")]
+    out: PathBuf,
+    /// Duration of each run (s); the paper's trajectories have a 10 s period.
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+}
+
+fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
+    match path {
+        Some(p) => Model::from_file(p).map_err(|e| e.to_string()),
+        None => Ok(Model::kr500()),
+    }
+}
+
+fn finite(name: &str, v: f64) -> Result<f64, String> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("--{name} must be a finite number, got {v}"))
+    }
+}
+
+impl ControlArgs {
+    fn objective(&self) -> Objective {
+        match self.objective {
+            ObjectiveArg::None => Objective::None,
+            ObjectiveArg::Omega => Objective::Classic,
+            ObjectiveArg::OmegaNk => Objective::NelsonKhosla { k1: self.k1 },
+            ObjectiveArg::OmegaPrime => Objective::Modified { k1: self.k1, k2: self.k2 },
+            ObjectiveArg::Yoshikawa => Objective::Yoshikawa,
+            ObjectiveArg::Centre => Objective::Centre,
+        }
+    }
+    fn config(&self) -> Result<ControllerConfig, String> {
+        let task = Task::parse(&self.task).ok_or_else(|| format!("--task: `{}` is not a task (5d, 6d, position, level, or components like x,y,z,r)", self.task))?;
+        for (n, v) in [("k", self.k), ("kg", self.kg), ("kn", self.kn), ("k1", self.k1), ("k2", self.k2), ("lambda-max", self.lambda_max), ("w0", self.w0), ("ts", self.ts)] {
+            finite(n, v)?;
+        }
+        let cfg = ControllerConfig {
+            task,
+            mode: match self.mode {
+                ModeArg::Paper => Mode::Paper,
+                ModeArg::Nullspace => Mode::NullSpace,
+            },
+            objective: self.objective(),
+            k: self.k,
+            k_g: self.kg,
+            k_n: self.kn,
+            damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0 },
+            ts: self.ts,
+        };
+        cfg.validate().map_err(|e| format!("controller configuration: {e}"))?;
+        Ok(cfg)
+    }
+}
+
+fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
+    match s {
+        "eq10" => return Ok(Trajectory::eq10()),
+        "eq12" => return Ok(Trajectory::eq12()),
+        "centre" | "center" | "const" => return Ok(Trajectory::paper_centre()),
+        _ => {}
+    }
+    if let Some(rest) = s.strip_prefix("sin:") {
+        let parts: Vec<&str> = rest.split(':').collect();
+        let usage = || format!("--trajectory `{s}`: expected sin:AXIS:AMPLITUDE:FREQ_HZ, e.g. sin:z:0.1:0.5 or sin:r:5:0.2");
+        if parts.len() != 3 {
+            return Err(usage());
+        }
+        let axis = regler::task::AXIS_NAMES.iter().position(|a| *a == parts[0]).ok_or_else(usage)?;
+        let amp: f64 = parts[1].parse().map_err(|_| usage())?;
+        let f: f64 = parts[2].parse().map_err(|_| usage())?;
+        if !(amp.is_finite() && f.is_finite() && f >= 0.0) {
+            return Err(usage());
+        }
+        let amp = if axis >= 3 { amp.to_radians() } else { amp };
+        return Ok(Trajectory::sinusoid(axis, amp, f));
+    }
+    let p = Path::new(s);
+    if p.exists() {
+        return Trajectory::from_csv_file(p).map_err(|e| e.to_string());
+    }
+    Err(format!("--trajectory `{s}`: not eq10, eq12, centre, sin:AXIS:AMP:FREQ, nor an existing CSV file"))
+}
+
+fn run_and_write(model: &Model, spec: &SimSpec, dir: &Path, name: &str) -> Result<regler::sim::SimResult, String> {
+    let t0 = Instant::now();
+    let r = simulate(model, spec).map_err(|e| format!("{name}: {e}"))?;
+    let wall = t0.elapsed().as_secs_f64();
+    output::write_run(dir, name, spec, &r, model, wall)?;
+    let s = &r.summary;
+    println!(
+        "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5}, sim {:.1} ms",
+        s.max_pos_error_after_1s * 1e3,
+        s.rms_pos_error_after_1s * 1e3,
+        s.max_ang_error_after_1s.to_degrees(),
+        s.min_omega,
+        s.min_omega_prime,
+        s.total_contacts(),
+        wall * 1e3
+    );
+    Ok(r)
+}
+
+fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
+    let model = load_model(&a.control.model)?;
+    let cfg = a.control.config()?;
+    let trajectory = parse_trajectory(&a.trajectory)?;
+    let plant = match a.plant {
+        PlantArg::Ideal => PlantKind::Ideal,
+        PlantArg::Lag => {
+            if !(a.tau.is_finite() && a.tau >= 0.0) {
+                return Err(format!("--tau must be a finite number ≥ 0, got {}", a.tau));
+            }
+            PlantKind::Lag { tau: a.tau, dead_cycles: a.dead_cycles, disturbance: [0.0; 6], disturbance_start: 0.0 }
+        }
+    };
+    let spec = SimSpec {
+        controller: cfg,
+        trajectory,
+        plant,
+        loop_kind: match a.loop_kind {
+            LoopArg::Closed => LoopKind::Closed,
+            LoopArg::Open => LoopKind::Open,
+        },
+        duration: a.duration,
+        start: None,
+    };
+    let stem: String = a.trajectory.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
+    let name = a.name.clone().unwrap_or_else(|| format!("{}_{}", stem.trim_start_matches('_'), cfg.objective.name()));
+    run_and_write(&model, &spec, &a.out, &name)?;
+    println!("wrote {}/{name}.csv, .json and pictures", a.out.display());
+    Ok(())
+}
+
+fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
+    let model = load_model(&a.control.model)?;
+    let cfg = a.control.config()?;
+    if let Some(bad) = a.angles.iter().find(|v| !v.is_finite()) {
+        return Err(format!("joint angles must be finite numbers, got {bad}"));
+    }
+    let q = Joints::from_iterator(a.angles.iter().map(|d| d.to_radians()));
+    let f = forward(&model, &q);
+    let x = tool_pose(&f);
+    let tj = cfg.task.jacobian_with_derivatives(&f);
+    let terms = regler::objective::Terms::new(&model, &q, &tj, cfg.task.dim());
+    let (k1, k2) = regler::sim::monitor_gains(&cfg.objective);
+    let (w, _) = regler::objective::evaluate(&Objective::Classic, &terms);
+    let (wp, _) = regler::objective::evaluate(&Objective::Modified { k1, k2 }, &terms);
+    println!("model          {}", model.name);
+    println!("cabin position x {:.4}  y {:.4}  z {:.4} m", x[0], x[1], x[2]);
+    println!("cabin angles   r {:.3}  p {:.3}  h {:.3} deg (KUKA C, B, A)", x[3].to_degrees(), x[4].to_degrees(), x[5].to_degrees());
+    println!("flange         x {:.4}  y {:.4}  z {:.4} m", f.flange_pos.x, f.flange_pos.y, f.flange_pos.z);
+    println!("det(J·Jᵀ)      {:.6e}  (task {})", terms.d, cfg.task.name());
+    println!("ω  (eq. 11)    {w:.6e}");
+    println!("ω′ (eq. 9)     {wp:.6}  (k1 {k1}, k2 {k2})");
+    println!("P              {:.6e}", terms.p);
+    for (i, j) in model.joints.iter().enumerate() {
+        let v = a.angles[i];
+        match j.range {
+            Some((lo, hi)) => {
+                let (lo, hi) = (lo.to_degrees(), hi.to_degrees());
+                let state = if v < lo || v > hi { "  OUTSIDE RANGE" } else { "" };
+                println!("{:<3} {v:9.3}°  range [{lo:.1}, {hi:.1}]  to min {:8.3}°  to max {:8.3}°{state}", j.name, v - lo, hi - v);
+            }
+            None => println!("{:<3} {v:9.3}°  unlimited", j.name),
+        }
+    }
+    Ok(())
+}
+
+struct PaperRun {
+    name: String,
+    trajectory: &'static str,
+    objective: &'static str,
+    summary: regler::sim::Summary,
+}
+
+fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
+    let model = load_model(&a.control.model)?;
+    let base = a.control.config()?;
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
+    println!("regler paper: eq. 10 and eq. 12 on {}, {} s each, Ts = {} s, into {}", model.name, a.duration, base.ts, a.out.display());
+    let mut runs = Vec::new();
+    for (tname, traj) in [("eq10", Trajectory::eq10()), ("eq12", Trajectory::eq12())] {
+        for (oname, obj) in [
+            ("omega_prime", Objective::Modified { k1: a.control.k1, k2: a.control.k2 }),
+            ("omega", Objective::Classic),
+            ("none", Objective::None),
+        ] {
+            let spec = SimSpec {
+                controller: ControllerConfig { objective: obj, ..base },
+                trajectory: traj.clone(),
+                plant: PlantKind::Ideal,
+                loop_kind: LoopKind::Closed,
+                duration: a.duration,
+                start: None,
+            };
+            let name = format!("{tname}_{oname}");
+            let r = run_and_write(&model, &spec, &a.out, &name)?;
+            runs.push(PaperRun { name, trajectory: tname, objective: oname, summary: r.summary });
+        }
+    }
+    write_index(&a.out, &runs, &base, &model).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    println!("index: {}/index.html and {}/index.md", a.out.display(), a.out.display());
+    Ok(())
+}
+
+fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Model) -> std::io::Result<()> {
+    let mut md = String::new();
+    md.push_str(&format!("# regler: the paper's trajectory experiments\n\nModel: {}. Task {} (heading free), closed loop, ideal plant, Ts = {} s, K = {} 1/s, k_g = {}, λ_max = {}, w₀ = {}, ω′ with k1 = {}, k2 = {}. Software: regler {}.\n\n",
+        model.name, cfg.task.name(), cfg.ts, cfg.k, cfg.k_g, cfg.damping.lambda_max, cfg.damping.w_threshold,
+        regler::sim::monitor_gains(&cfg.objective).0, regler::sim::monitor_gains(&cfg.objective).1, env!("CARGO_PKG_VERSION")));
+    md.push_str("| run | max pos. error after 1 s (mm) | RMS (mm) | max angle error (°) | min ω | min ω′ | limit-contact cycles | closest to a limit (°) |\n|---|---|---|---|---|---|---|---|\n");
+    for r in runs {
+        let s = &r.summary;
+        md.push_str(&format!(
+            "| {} | {:.3} | {:.3} | {:.3} | {:.5} | {:.4} | {} | {:.2} |\n",
+            r.name,
+            s.max_pos_error_after_1s * 1e3,
+            s.rms_pos_error_after_1s * 1e3,
+            s.max_ang_error_after_1s.to_degrees(),
+            s.min_omega,
+            s.min_omega_prime,
+            s.total_contacts(),
+            s.min_limit_distance.to_degrees()
+        ));
+    }
+    md.push_str("\nEq. 10 passes through poses the joint ranges forbid: with ω′ the arm leaves the path there and keeps every joint off its range; without an objective it runs into the limits. Eq. 12 stays clear of them: ω′ is flat there and leaves the motion untouched, while ω is small.\n");
+    let mut html = String::from("<!doctype html><html><head><meta charset=\"utf-8\"><title>regler: paper experiments</title><style>body{font-family:sans-serif;max-width:1200px;margin:auto}img{max-width:100%}table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 8px}</style></head><body>\n");
+    html.push_str(&format!("<h1>regler: the paper's trajectory experiments</h1><p>{}</p>\n", md.lines().nth(2).unwrap_or("")));
+    html.push_str("<table><tr><th>run</th><th>max pos. error after 1 s (mm)</th><th>RMS (mm)</th><th>max angle error (°)</th><th>min ω</th><th>min ω′</th><th>limit-contact cycles</th><th>closest to a limit (°)</th></tr>\n");
+    for r in runs {
+        let s = &r.summary;
+        html.push_str(&format!(
+            "<tr><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.5}</td><td>{:.4}</td><td>{}</td><td>{:.2}</td></tr>\n",
+            r.name,
+            s.max_pos_error_after_1s * 1e3,
+            s.rms_pos_error_after_1s * 1e3,
+            s.max_ang_error_after_1s.to_degrees(),
+            s.min_omega,
+            s.min_omega_prime,
+            s.total_contacts(),
+            s.min_limit_distance.to_degrees()
+        ));
+    }
+    html.push_str("</table>\n");
+    for r in runs {
+        md.push_str(&format!("\n## {} ({} with objective {})\n\n", r.name, r.trajectory, r.objective));
+        html.push_str(&format!("<h2>{} ({} with objective {})</h2>\n", r.name, r.trajectory, r.objective));
+        for kind in ["path3d", "tracking", "objectives", "joints"] {
+            md.push_str(&format!("![{kind}]({}_{kind}.png)\n", r.name));
+            html.push_str(&format!("<p><img src=\"{}_{kind}.png\" alt=\"{} {kind}\"></p>\n", r.name, r.name));
+        }
+        md.push_str(&format!("\nData: [{0}.csv]({0}.csv), summary: [{0}.json]({0}.json)\n", r.name));
+        html.push_str(&format!("<p>Data: <a href=\"{0}.csv\">{0}.csv</a>, summary: <a href=\"{0}.json\">{0}.json</a></p>\n", r.name));
+    }
+    html.push_str("</body></html>\n");
+    std::fs::write(dir.join("index.md"), md)?;
+    std::fs::write(dir.join("index.html"), html)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match &cli.cmd {
+        Cmd::Simulate(a) => cmd_simulate(a),
+        Cmd::Pose(a) => cmd_pose(a),
+        Cmd::Paper(a) => cmd_paper(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("regler: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

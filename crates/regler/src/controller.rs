@@ -62,10 +62,16 @@ pub struct ControllerConfig {
     pub ts: f64,
 }
 
-/// Default ω′ sharpness for joint limits, k1 (P is at most 0.25⁴ ≈ 0.0039 on the KR 500).
-pub const DEFAULT_K1: f64 = 5000.0;
-/// Default ω′ sharpness for singularities, k2 (D = det(J·Jᵀ) of the 5-D task).
-pub const DEFAULT_K2: f64 = 5.0;
+/// Default ω′ sharpness for joint limits, k1 (P is at most 0.25⁴ ≈ 0.0039 on the KR 500 and
+/// about 0.001 on the paper's paths, so ω′ ≈ 1 there).
+///
+/// The defaults (K = 50/s, k_g = 0.1, k1 = 20000, k2 = 20, λ_max = 0.2, w_0 = 0.5) were chosen
+/// by a grid search on eq. 10 and eq. 12: they keep every joint off its range on eq. 10 and
+/// leave eq. 12 undisturbed (see README, “Tuning”).
+pub const DEFAULT_K1: f64 = 20000.0;
+/// Default ω′ sharpness for singularities, k2 (D = det(J·Jᵀ) of the 5-D task is 1…6 on the
+/// paper's paths and 0 at the stretched elbow or A5 = 0).
+pub const DEFAULT_K2: f64 = 20.0;
 
 impl Default for ControllerConfig {
     fn default() -> Self {
@@ -74,9 +80,9 @@ impl Default for ControllerConfig {
             mode: Mode::Paper,
             objective: Objective::Modified { k1: DEFAULT_K1, k2: DEFAULT_K2 },
             k: 50.0,
-            k_g: 0.05,
+            k_g: 0.1,
             k_n: 1.0,
-            damping: Damping { lambda_max: 0.05, w_threshold: 0.05 },
+            damping: Damping { lambda_max: 0.2, w_threshold: 0.5 },
             ts: 0.004,
         }
     }

@@ -1,0 +1,123 @@
+//! Files a run writes: CSV time series, JSON summary, pictures.
+
+use crate::plot::Figure;
+use regler::limits::active;
+use regler::sim::{SimResult, SimSpec};
+use regler::Model;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Column header of the time-series CSV (units in the names).
+pub fn csv_header() -> String {
+    let mut h = vec!["t_s".to_string()];
+    for (p, names) in [("desired", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"]), ("actual", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"])] {
+        h.extend(names.iter().map(|n| format!("{p}_{n}")));
+    }
+    h.extend((1..=6).map(|i| format!("q{i}_deg")));
+    h.extend((1..=6).map(|i| format!("qcmd{i}_deg")));
+    h.extend((1..=6).map(|i| format!("vcmd{i}_deg_s")));
+    h.extend(["omega", "omega_prime", "det_jjt", "pos_error_m", "ang_error_deg"].map(String::from));
+    h.extend((1..=6).map(|i| format!("limit{i}")));
+    h.push("fault".into());
+    h.join(",")
+}
+
+fn flags(f: u8) -> &'static str {
+    match (f & active::RANGE != 0, f & active::VELOCITY != 0, f & active::ACCELERATION != 0) {
+        (false, false, false) => "-",
+        (true, false, false) => "R",
+        (false, true, false) => "V",
+        (false, false, true) => "A",
+        (true, true, false) => "RV",
+        (true, false, true) => "RA",
+        (false, true, true) => "VA",
+        (true, true, true) => "RVA",
+    }
+}
+
+/// Write the time series (`limitN`: R range, V velocity, A acceleration bound active).
+pub fn write_csv(path: &Path, r: &SimResult) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{}", csv_header())?;
+    for s in &r.samples {
+        write!(w, "{:.4}", s.t)?;
+        for v in [&s.desired, &s.actual] {
+            for i in 0..6 {
+                if i < 3 {
+                    write!(w, ",{:.6}", v[i])?;
+                } else {
+                    write!(w, ",{:.5}", v[i].to_degrees())?;
+                }
+            }
+        }
+        for v in [&s.q, &s.q_cmd, &s.v_cmd] {
+            for i in 0..6 {
+                write!(w, ",{:.5}", v[i].to_degrees())?;
+            }
+        }
+        write!(w, ",{:.6e},{:.6e},{:.6e},{:.6e},{:.5}", s.omega, s.omega_prime, s.det, s.pos_error, s.ang_error.to_degrees())?;
+        for f in s.active {
+            write!(w, ",{}", flags(f))?;
+        }
+        match s.fault {
+            Some(f) => writeln!(w, ",{f:?}")?,
+            None => writeln!(w, ",-")?,
+        }
+    }
+    w.flush()
+}
+
+/// JSON summary of a run.
+pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64) -> serde_json::Value {
+    let s = &r.summary;
+    serde_json::json!({
+        "name": name,
+        "model": model.name,
+        "trajectory": spec.trajectory.describe(),
+        "task": spec.controller.task.name(),
+        "controller": spec.controller,
+        "plant": spec.plant,
+        "loop": spec.loop_kind,
+        "duration_s": spec.duration,
+        "start_deg": r.start.iter().map(|v| v.to_degrees()).collect::<Vec<_>>(),
+        "summary": s,
+        "max_pos_error_after_1s_mm": s.max_pos_error_after_1s * 1e3,
+        "rms_pos_error_after_1s_mm": s.rms_pos_error_after_1s * 1e3,
+        "max_ang_error_after_1s_deg": s.max_ang_error_after_1s.to_degrees(),
+        "min_limit_distance_deg": s.min_limit_distance.to_degrees(),
+        "limit_contact_cycles": s.total_contacts(),
+        "wall_time_s": wall_s,
+        "software": format!("regler {}", env!("CARGO_PKG_VERSION")),
+    })
+}
+
+/// Everything one run writes into `dir` with file prefix `name`. Data first, then pictures,
+/// so a failing picture never costs the data.
+pub fn write_run(dir: &Path, name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
+    let csv = dir.join(format!("{name}.csv"));
+    write_csv(&csv, r).map_err(|e| format!("{}: {e}", csv.display()))?;
+    let json = dir.join(format!("{name}.json"));
+    let text = serde_json::to_string_pretty(&summary_json(name, spec, r, model, wall_s)).expect("summary serialises");
+    std::fs::write(&json, text + "\n").map_err(|e| format!("{}: {e}", json.display()))?;
+    let comps = spec.controller.task.components().to_vec();
+    let titles = [
+        format!("{name}: cabin path, desired vs actual (m)"),
+        format!("{name}: tracking per axis"),
+        format!("{name}: ω and ω′"),
+        format!("{name}: joint set-points and ranges"),
+    ];
+    let figs = [
+        ("path3d", Figure::Path3d(&titles[0], &r.samples), (900, 700)),
+        ("tracking", Figure::Tracking(&titles[1], &r.samples, &comps), (1100, 900)),
+        ("objectives", Figure::Objectives(&titles[2], &r.samples), (1000, 700)),
+        ("joints", Figure::Joints(&titles[3], &r.samples, model), (1100, 900)),
+    ];
+    let mut out = vec![csv, json];
+    for (kind, fig, size) in figs {
+        let base = dir.join(format!("{name}_{kind}"));
+        fig.save(&base, size).map_err(|e| format!("{}: picture failed: {e}", base.display()))?;
+        out.push(base.with_extension("png"));
+    }
+    Ok(out)
+}
