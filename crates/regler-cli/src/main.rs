@@ -4,7 +4,7 @@ mod output;
 mod plot;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use regler::controller::{ControllerConfig, Damping, Mode};
+use regler::controller::{ControllerConfig, Damping, Integration, Mode};
 use regler::kinematics::{forward, tool_pose, Joints};
 use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
 use regler::trajectory::Trajectory;
@@ -52,6 +52,14 @@ enum ModeArg {
     Paper,
     /// Gradient projected into the task's null space.
     Nullspace,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum IntegrationArg {
+    /// q_next = last set-point + Ts·q̇ (e and J at the measured q): rejects servo offsets.
+    Setpoint,
+    /// q_next = measured q + Ts·q̇ (the paper's literal form).
+    Measured,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -109,6 +117,9 @@ struct ControlArgs {
     /// Cycle time (s): 0.004 (KR C4) or 0.012 (KR C2).
     #[arg(long, default_value_t = 0.004)]
     ts: f64,
+    /// What the step is added to.
+    #[arg(long, value_enum, default_value = "setpoint")]
+    integrate_from: IntegrationArg,
 }
 
 #[derive(Args)]
@@ -206,6 +217,10 @@ impl ControlArgs {
             k_n: self.kn,
             damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0 },
             ts: self.ts,
+            integration: match self.integrate_from {
+                IntegrationArg::Setpoint => Integration::Setpoint,
+                IntegrationArg::Measured => Integration::Measured,
+            },
         };
         cfg.validate().map_err(|e| format!("controller configuration: {e}"))?;
         Ok(cfg)

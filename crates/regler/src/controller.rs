@@ -4,11 +4,13 @@
 //! e  = x_d − x(q)                                   (angles wrapped)
 //! q̇  = J⁺_λ·(ẋ_d + K·e) + k_g·∇w(q)                  Mode::Paper (gradient not projected)
 //! q̇  = J⁺_λ·(ẋ_d + K·e) + (I − J⁺_λ·J)·k_n·∇w(q)     Mode::NullSpace
-//! q_next = q + Ts·q̇, then limit shaping (see [`crate::limits`])
+//! q_next = q_base + Ts·q̇, then limit shaping (see [`crate::limits`])
 //! ```
 //! `q` is the joint vector fed back to the controller: the robot's measured angles in closed
-//! loop. The shaper works on the sequence of set-points the controller has sent, so the
-//! guarantee on range, velocity and acceleration holds for that sequence whatever `q` says.
+//! loop; e and J are evaluated there. `q_base` is chosen by [`Integration`]: the last
+//! set-point (default) or the fed-back q (the paper's literal form). The shaper works on the
+//! sequence of set-points the controller has sent, so the guarantee on range, velocity and
+//! acceleration holds for that sequence whatever `q` says.
 
 use crate::kinematics::{self, Joints};
 use crate::limits::{self, JointLimits, Shaped};
@@ -26,6 +28,23 @@ pub enum Mode {
     Paper,
     /// Gradient projected into the null space of the task: the task is not disturbed.
     NullSpace,
+}
+
+/// Which joint vector the step q̇·Ts is added to.
+///
+/// With an ideal servo both are the same. With a real one they differ: integrating from the
+/// measured q turns any steady servo offset δ (actual = command + δ) into a ramp of δ per
+/// cycle that only the task feedback can hold back, leaving an error of about δ/(K·Ts) —
+/// for δ = 0.5° on A2 that is metres. Integrating from the last set-point while computing e
+/// and J at the measured q rejects such an offset, and is the default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integration {
+    /// q_next = q_setpoint,prev + Ts·q̇ (feedback enters through e and J at the measured q).
+    #[default]
+    Setpoint,
+    /// q_next = q_measured + Ts·q̇ (SPEC §5 literally).
+    Measured,
 }
 
 /// Damping of the least-squares inverse J⁺_λ = Jᵀ(J·Jᵀ + λ²I)⁻¹.
@@ -60,6 +79,9 @@ pub struct ControllerConfig {
     pub damping: Damping,
     /// Cycle time Ts (s): 0.004 for KR C4 RSI, 0.012 for KR C2.
     pub ts: f64,
+    /// What the step is added to.
+    #[serde(default)]
+    pub integration: Integration,
 }
 
 /// Default ω′ sharpness for joint limits, k1 (P is at most 0.25⁴ ≈ 0.0039 on the KR 500 and
@@ -84,6 +106,7 @@ impl Default for ControllerConfig {
             k_n: 1.0,
             damping: Damping { lambda_max: 0.2, w_threshold: 0.5 },
             ts: 0.004,
+            integration: Integration::Setpoint,
         }
     }
 }
@@ -280,8 +303,11 @@ impl Controller {
                         qdot += (Matrix6::identity() - jpj) * grad * cfg.k_n;
                     }
                 }
-                // q_next = q + Ts·q̇, expressed as a set-point velocity from the last set-point.
-                (q - st.q) / cfg.ts + qdot
+                // q_next = q_base + Ts·q̇, as a set-point velocity from the last set-point.
+                match cfg.integration {
+                    Integration::Setpoint => qdot,
+                    Integration::Measured => (q - st.q) / cfg.ts + qdot,
+                }
             }
             _ => Joints::zeros(),
         };
