@@ -15,7 +15,7 @@
 use crate::kinematics::{self, Joints};
 use crate::limits::{self, JointLimits, Shaped};
 use crate::model::{Model, N_JOINTS};
-use crate::objective::{self, Objective, Terms};
+use crate::objective::{self, Gram, Objective, Terms};
 use crate::task::Task;
 use nalgebra::{Matrix6, Vector6};
 
@@ -272,27 +272,35 @@ impl Controller {
         let m = task.dim();
         let frames = kinematics::forward(model, &q);
         let pose = kinematics::tool_pose(&frames);
-        let need_grad = !matches!(cfg.objective, Objective::None);
-        let (j, terms) = if need_grad {
+        let j = task.jacobian(&frames);
+        let gram = Gram::new(&j, m);
+        let terms = if objective::needs_det_gradient(&cfg.objective, gram.det) {
             let tj = task.jacobian_with_derivatives(&frames);
-            (tj.j, Some(Terms::new(model, &q, &tj, m)))
+            Some(Terms::with_gram(model, &q, &tj, &gram))
+        } else if matches!(cfg.objective, Objective::None) {
+            None
         } else {
-            (task.jacobian(&frames), None)
+            Some(Terms::without_det_gradient(model, &q, gram.det))
         };
-        let det = terms.map_or_else(|| objective::gram_det(&j, m), |t| t.d);
+        let det = gram.det;
         let p = terms.map_or_else(|| objective::limit_product(model, &q).0, |t| t.p);
         let (obj_value, grad) = terms.map_or((0.0, Joints::zeros()), |t| objective::evaluate(&cfg.objective, &t));
 
         let w = det.sqrt();
         let w0 = cfg.damping.w_threshold;
         let lambda2 = if w < w0 { cfg.damping.lambda_max.powi(2) * (1.0 - (w / w0).powi(2)) } else { 0.0 };
-        // A = J·Jᵀ + λ²I on the task block, identity on the unused rows.
-        let mut a = j * j.transpose();
-        for r in 0..6 {
-            a[(r, r)] += if r < m { lambda2 } else { 1.0 };
-        }
+        // Factor of J·Jᵀ + λ²I on the task block (identity on the unused rows).
+        let chol = if lambda2 > 0.0 || gram.chol.is_none() {
+            let mut a = gram.a;
+            for r in 0..m {
+                a[(r, r)] += lambda2;
+            }
+            a.cholesky()
+        } else {
+            gram.chol
+        };
         let error = if desired_ok { task.error(&input.x_desired, &pose) } else { Vector6::zeros() };
-        let wish = match (fault, a.cholesky()) {
+        let wish = match (fault, chol) {
             (None, Some(ch)) => {
                 let y = task.select(&input.xd_desired) + error * cfg.k;
                 let mut qdot = j.transpose() * ch.solve(&y);

@@ -3,7 +3,7 @@
 //! All results live in fixed-size stack values; nothing here allocates.
 
 use crate::model::{Model, N_JOINTS};
-use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Joint vector (rad).
 pub type Joints = Vector6<f64>;
@@ -23,6 +23,27 @@ pub struct Frames {
     pub tool_pos: Vector3<f64>,
     /// Tool orientation.
     pub tool_rot: Matrix3<f64>,
+    /// Tool orientation as ZYX Euler angles (r, p, h), rad.
+    pub tool_euler: Vector3<f64>,
+}
+
+/// Rotation by `angle` (rad) about the unit vector `a` (Rodrigues).
+#[inline]
+fn axis_rotation(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    let t = 1.0 - c;
+    let (x, y, z) = (a.x, a.y, a.z);
+    Matrix3::new(
+        c + t * x * x,
+        t * x * y - s * z,
+        t * x * z + s * y,
+        t * x * y + s * z,
+        c + t * y * y,
+        t * y * z - s * x,
+        t * x * z - s * y,
+        t * y * z + s * x,
+        c + t * z * z,
+    )
 }
 
 /// Forward kinematics of all joints, the flange and the tool.
@@ -36,13 +57,14 @@ pub fn forward(model: &Model, q: &Joints) -> Frames {
         let a = rot * j.axis;
         axis[i] = a;
         origin[i] = pos;
-        rot *= Rotation3::from_axis_angle(&Unit::new_unchecked(j.axis), q[i]).into_inner();
+        rot *= axis_rotation(&j.axis, q[i]);
     }
     let flange_rot = rot * model.flange.rotation.to_rotation_matrix().into_inner();
     let flange_pos = pos + rot * model.flange.translation.vector;
     let tool_rot = flange_rot * model.tool.rotation.to_rotation_matrix().into_inner();
     let tool_pos = flange_pos + flange_rot * model.tool.translation.vector;
-    Frames { axis, origin, flange_pos, flange_rot, tool_pos, tool_rot }
+    let tool_euler = crate::euler::from_matrix(&tool_rot);
+    Frames { axis, origin, flange_pos, flange_rot, tool_pos, tool_rot, tool_euler }
 }
 
 /// Geometric Jacobian of the tool point: rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) in the base
@@ -82,7 +104,7 @@ pub fn geometric_jacobian_derivatives(f: &Frames, j: &Matrix6<f64>) -> [Matrix6<
 /// Tool position and orientation as one 6-vector (x, y, z, r, p, h): m and ZYX Euler angles
 /// (rad), R = Rz(h)·Ry(p)·Rx(r), the order of KUKA's A, B, C (h = A, p = B, r = C).
 pub fn tool_pose(f: &Frames) -> Vector6<f64> {
-    let e = crate::euler::from_matrix(&f.tool_rot);
+    let e = f.tool_euler;
     Vector6::new(f.tool_pos.x, f.tool_pos.y, f.tool_pos.z, e.x, e.y, e.z)
 }
 
@@ -93,6 +115,15 @@ mod tests {
 
     fn deg(v: [f64; 6]) -> Joints {
         Joints::from_iterator(v.iter().map(|d| d.to_radians()))
+    }
+
+    #[test]
+    fn rodrigues_matches_nalgebra() {
+        let a = Vector3::new(0.3, -0.5, 0.8).normalize();
+        for angle in [-2.0, -0.1, 0.0, 0.7, 3.0] {
+            let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a), angle);
+            assert_close(&axis_rotation(&a, angle), r.matrix(), 1e-14);
+        }
     }
 
     #[test]

@@ -10,7 +10,19 @@
 
 use crate::model::{Model, N_JOINTS};
 use crate::task::TaskJacobian;
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Cholesky, Matrix6, Vector6, U6};
+
+/// k2·D above which ω′ needs no ∇D (e^(−40) ≈ 4·10⁻¹⁸).
+pub const DET_GRADIENT_CUTOFF: f64 = 40.0;
+
+/// True if `obj` needs ∇D at determinant `det`.
+pub fn needs_det_gradient(obj: &Objective, det: f64) -> bool {
+    match *obj {
+        Objective::None | Objective::Centre => false,
+        Objective::Modified { k2, .. } => k2 * det <= DET_GRADIENT_CUTOFF,
+        _ => true,
+    }
+}
 
 /// Floor for √D in gradients of ω2-based objectives (∇√D = ∇D / (2√D) is unbounded at D = 0).
 pub const SQRT_D_FLOOR: f64 = 1e-9;
@@ -142,35 +154,105 @@ fn adjugate_sym(a: &Matrix6<f64>, m: usize) -> Matrix6<f64> {
 
 /// det(J·Jᵀ) of the first m rows of `j`.
 pub fn gram_det(j: &Matrix6<f64>, m: usize) -> f64 {
-    let a = j * j.transpose();
+    Gram::new(j, m).det
+}
+
+/// Relative size of the smallest Cholesky pivot below which the adjugate is computed from
+/// cofactors instead of det(A)·A⁻¹.
+const CHOLESKY_PIVOT_RATIO: f64 = 1e-6;
+
+/// The Gram matrix A = J·Jᵀ of a task Jacobian (first m rows), padded with the identity on
+/// the unused rows so that one 6×6 Cholesky serves every task size, with its factor.
+#[derive(Clone, Copy, Debug)]
+pub struct Gram {
+    /// Padded J·Jᵀ.
+    pub a: Matrix6<f64>,
+    /// Cholesky factor of `a`, if it is positive definite.
+    pub chol: Option<Cholesky<f64, U6>>,
+    /// Task dimension m.
+    pub m: usize,
+    /// det of the m×m block (≥ 0).
+    pub det: f64,
+    /// True if the factor is well conditioned (smallest pivot above
+    /// [`CHOLESKY_PIVOT_RATIO`] of the largest diagonal entry).
+    pub well_conditioned: bool,
+}
+
+impl Gram {
+    /// Gram matrix of the first m rows of `j` (rows ≥ m must be zero).
+    pub fn new(j: &Matrix6<f64>, m: usize) -> Gram {
+        let mut a = j * j.transpose();
+        let mut scale: f64 = 0.0;
+        for r in 0..6 {
+            if r < m {
+                scale = scale.max(a[(r, r)]);
+            } else {
+                a[(r, r)] = 1.0;
+            }
+        }
+        let chol = a.cholesky();
+        let (det, well_conditioned) = match &chol {
+            Some(ch) => {
+                let l = ch.l_dirty();
+                let mut det = 1.0;
+                let mut min_pivot = f64::INFINITY;
+                for r in 0..m {
+                    let p = l[(r, r)] * l[(r, r)];
+                    det *= p;
+                    min_pivot = min_pivot.min(p);
+                }
+                (det, min_pivot > CHOLESKY_PIVOT_RATIO * scale)
+            }
+            None => (0.0, false),
+        };
+        let det = if well_conditioned { det } else { det_block(to_array(&a, m), m).max(0.0) };
+        Gram { a, chol, m, det, well_conditioned }
+    }
+
+    /// adj(A)·J for the task block: det·A⁻¹·J when well conditioned, cofactors otherwise
+    /// (exact at det = 0 as well).
+    pub fn adjugate_times(&self, j: &Matrix6<f64>) -> Matrix6<f64> {
+        match (&self.chol, self.well_conditioned) {
+            (Some(ch), true) => ch.solve(j) * self.det,
+            _ => adjugate_sym(&self.a, self.m) * j,
+        }
+    }
+}
+
+fn to_array(a: &Matrix6<f64>, m: usize) -> [[f64; 6]; 6] {
     let mut arr = [[0.0; 6]; 6];
     for r in 0..m {
         for c in 0..m {
             arr[r][c] = a[(r, c)];
         }
     }
-    det_block(arr, m).max(0.0)
+    arr
 }
 
 impl Terms {
     /// Compute all terms for configuration `q` with task Jacobian `tj` of dimension `m`.
     pub fn new(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, m: usize) -> Terms {
-        let a = tj.j * tj.j.transpose();
-        let mut arr = [[0.0; 6]; 6];
-        for r in 0..m {
-            for c in 0..m {
-                arr[r][c] = a[(r, c)];
-            }
-        }
-        let d = det_block(arr, m).max(0.0);
-        let mj = adjugate_sym(&a, m) * tj.j;
+        Terms::with_gram(model, q, tj, &Gram::new(&tj.j, m))
+    }
+
+    /// Terms without ∇D (set to zero), for ω′ where k2·D > [`DET_GRADIENT_CUTOFF`]: its factor
+    /// k2·e^(−k2·D) is then below 4·10⁻¹⁸·k2, far under the rounding of the other term.
+    pub fn without_det_gradient(model: &Model, q: &Vector6<f64>, det: f64) -> Terms {
+        let (p, grad_p) = limit_product(model, q);
+        let (w1, grad_w1) = centre_term(model, q);
+        Terms { d: det, grad_d: Vector6::zeros(), p, grad_p, w1, grad_w1 }
+    }
+
+    /// Same, reusing a Gram matrix already computed for `tj.j`.
+    pub fn with_gram(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, gram: &Gram) -> Terms {
+        let mj = gram.adjugate_times(&tj.j);
         let mut grad_d = Vector6::zeros();
         for k in 0..N_JOINTS {
             grad_d[k] = 2.0 * mj.dot(&tj.d[k]);
         }
         let (p, grad_p) = limit_product(model, q);
         let (w1, grad_w1) = centre_term(model, q);
-        Terms { d, grad_d, p, grad_p, w1, grad_w1 }
+        Terms { d: gram.det, grad_d, p, grad_p, w1, grad_w1 }
     }
 }
 
@@ -283,6 +365,31 @@ mod tests {
     }
 
     #[test]
+    fn both_adjugate_paths_agree() {
+        // A well-conditioned Gram matrix goes through Cholesky; compare with cofactors.
+        let m = Model::kr500();
+        let mut fast_paths = 0;
+        for q in random_joints(&m, 20, 3) {
+            let j = Task::five_d().jacobian(&forward(&m, &q));
+            let g = Gram::new(&j, 5);
+            if !g.well_conditioned {
+                continue;
+            }
+            fast_paths += 1;
+            let fast = g.adjugate_times(&j);
+            let slow = adjugate_sym(&g.a, 5) * j;
+            let dref = det_block(to_array(&g.a, 5), 5);
+            assert!((g.det - dref).abs() <= 1e-9 * (1.0 + dref.abs()));
+            for r in 0..6 {
+                for c in 0..6 {
+                    assert!((fast[(r, c)] - slow[(r, c)]).abs() <= 1e-8 * (1.0 + slow.amax()), "({r},{c})");
+                }
+            }
+        }
+        assert!(fast_paths >= 15, "only {fast_paths} of 20 random poses well conditioned");
+    }
+
+    #[test]
     fn gradients_match_finite_differences() {
         let m = Model::kr500();
         let tasks = [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()];
@@ -304,6 +411,27 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn skipping_det_gradient_is_exact_to_rounding_where_allowed() {
+        let m = Model::kr500();
+        let task = Task::five_d();
+        let obj = Objective::Modified { k1: 20000.0, k2: 20.0 };
+        let mut skipped = 0;
+        for q in random_joints(&m, 200, 77) {
+            let tj = task.jacobian_with_derivatives(&forward(&m, &q));
+            let full = Terms::new(&m, &q, &tj, 5);
+            if needs_det_gradient(&obj, full.d) {
+                continue;
+            }
+            skipped += 1;
+            let (v1, g1) = evaluate(&obj, &full);
+            let (v2, g2) = evaluate(&obj, &Terms::without_det_gradient(&m, &q, full.d));
+            assert_eq!(v1, v2);
+            assert!((g1 - g2).amax() <= 1e-15 * (1.0 + g1.amax()) + 1e-16 * full.grad_d.amax(), "{g1:?} vs {g2:?}");
+        }
+        assert!(skipped > 20, "{skipped}");
     }
 
     #[test]

@@ -120,37 +120,15 @@ pub struct TaskJacobian {
     pub d: [Matrix6<f64>; N_JOINTS],
 }
 
-/// Full 6×6 Jacobian of the given kind, with its derivatives.
-fn full_jacobian(f: &Frames, kind: JacobianKind, with_derivatives: bool) -> (Matrix6<f64>, [Matrix6<f64>; N_JOINTS]) {
-    let jg = kinematics::geometric_jacobian(f);
-    let dg = if with_derivatives {
-        kinematics::geometric_jacobian_derivatives(f, &jg)
-    } else {
-        [Matrix6::zeros(); N_JOINTS]
-    };
-    match kind {
-        JacobianKind::Geometric => (jg, dg),
-        JacobianKind::Analytic => {
-            let phi = euler::from_matrix(&f.tool_rot);
-            let (e, de_dp, de_dh) = euler::rate_map(&phi);
-            let jw = jg.fixed_view::<3, 6>(3, 0).into_owned();
-            let mut ja = jg;
-            let ew = e * jw;
-            ja.fixed_view_mut::<3, 6>(3, 0).copy_from(&ew);
-            let mut da = dg;
-            if with_derivatives {
-                for (k, dk) in da.iter_mut().enumerate() {
-                    // φ̇ from joint k alone is column k of E·J_ω.
-                    let dphi = ew.column(k);
-                    let de: Matrix3<f64> = de_dp * dphi[1] + de_dh * dphi[2];
-                    let dw = dg[k].fixed_view::<3, 6>(3, 0).into_owned();
-                    let rot = de * jw + e * dw;
-                    dk.fixed_view_mut::<3, 6>(3, 0).copy_from(&rot);
-                }
-            }
-            (ja, da)
-        }
+/// Full 6×6 Jacobian of the given kind.
+fn full_jacobian(f: &Frames, kind: JacobianKind) -> Matrix6<f64> {
+    let mut j = kinematics::geometric_jacobian(f);
+    if kind == JacobianKind::Analytic {
+        let (e, _, _) = euler::rate_map(&f.tool_euler);
+        let ew = e * j.fixed_view::<3, 6>(3, 0);
+        j.fixed_view_mut::<3, 6>(3, 0).copy_from(&ew);
     }
+    j
 }
 
 fn compact(task: &Task, full: &Matrix6<f64>) -> Matrix6<f64> {
@@ -164,22 +142,43 @@ fn compact(task: &Task, full: &Matrix6<f64>) -> Matrix6<f64> {
 impl Task {
     /// Task Jacobian at `f` (no derivatives).
     pub fn jacobian(&self, f: &Frames) -> Matrix6<f64> {
-        compact(self, &full_jacobian(f, self.kind, false).0)
+        compact(self, &full_jacobian(f, self.kind))
     }
     /// Task Jacobian and its exact derivatives with respect to every joint.
+    ///
+    /// Written straight into the compact rows (no intermediate 6×6×6 copies): column i of the
+    /// geometric Jacobian is (J_v,i, z_i); its derivatives follow
+    /// [`kinematics::geometric_jacobian_derivatives`]; the analytic rotation rows are E·z_i with
+    /// ∂(E·z_i)/∂q_k = (∂E/∂p·ṗ_k + ∂E/∂h·ḣ_k)·z_i + E·∂z_i/∂q_k, where (ṙ, ṗ, ḣ)_k = E·z_k.
     pub fn jacobian_with_derivatives(&self, f: &Frames) -> TaskJacobian {
-        let (full, dfull) = full_jacobian(f, self.kind, true);
-        let mut d = [Matrix6::zeros(); N_JOINTS];
-        for k in 0..N_JOINTS {
-            d[k] = compact(self, &dfull[k]);
+        let z = &f.axis;
+        let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| z[i].cross(&(f.tool_pos - f.origin[i])));
+        let analytic = self.kind == JacobianKind::Analytic;
+        let (e, de_dp, de_dh) = if analytic {
+            euler::rate_map(&f.tool_euler)
+        } else {
+            (Matrix3::identity(), Matrix3::zeros(), Matrix3::zeros())
+        };
+        let ez: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if analytic { e * z[i] } else { z[i] });
+        let comps = self.components();
+        let mut out = TaskJacobian { j: Matrix6::zeros(), d: [Matrix6::zeros(); N_JOINTS] };
+        for i in 0..N_JOINTS {
+            for (r, &c) in comps.iter().enumerate() {
+                out.j[(r, i)] = if c < 3 { jv[i][c] } else { ez[i][c - 3] };
+            }
         }
-        TaskJacobian { j: compact(self, &full), d }
+        for k in 0..N_JOINTS {
+            let de = de_dp * ez[k].y + de_dh * ez[k].z;
+            for i in 0..N_JOINTS {
+                let (dv, dw) = if k < i { (z[k].cross(&jv[i]), z[k].cross(&z[i])) } else { (z[i].cross(&jv[k]), Vector3::zeros()) };
+                let drot = if analytic { de * z[i] + e * dw } else { dw };
+                for (r, &c) in comps.iter().enumerate() {
+                    out.d[k][(r, i)] = if c < 3 { dv[c] } else { drot[c - 3] };
+                }
+            }
+        }
+        out
     }
-}
-
-/// Convenience: the tool's Euler angles at `f`.
-pub fn tool_euler(f: &Frames) -> Vector3<f64> {
-    euler::from_matrix(&f.tool_rot)
 }
 
 #[cfg(test)]
