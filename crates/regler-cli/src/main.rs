@@ -201,8 +201,18 @@ impl ControlArgs {
         }
     }
     fn config(&self) -> Result<ControllerConfig, String> {
-        let task = Task::parse(&self.task).ok_or_else(|| format!("--task: `{}` is not a task (5d, 6d, position, level, or components like x,y,z,r)", self.task))?;
-        for (n, v) in [("k", self.k), ("kg", self.kg), ("kn", self.kn), ("k1", self.k1), ("k2", self.k2), ("lambda-max", self.lambda_max), ("w0", self.w0), ("ts", self.ts)] {
+        let task = Task::parse(&self.task)
+            .ok_or_else(|| format!("--task: `{}` is not a task (5d, 6d, position, level, or components like x,y,z,r)", self.task))?;
+        for (n, v) in [
+            ("k", self.k),
+            ("kg", self.kg),
+            ("kn", self.kn),
+            ("k1", self.k1),
+            ("k2", self.k2),
+            ("lambda-max", self.lambda_max),
+            ("w0", self.w0),
+            ("ts", self.ts),
+        ] {
             finite(n, v)?;
         }
         let cfg = ControllerConfig {

@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 /// Column header of the time-series CSV (units in the names).
 pub fn csv_header() -> String {
     let mut h = vec!["t_s".to_string()];
-    for (p, names) in [("desired", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"]), ("actual", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"])] {
+    for (p, names) in
+        [("desired", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"]), ("actual", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"])]
+    {
         h.extend(names.iter().map(|n| format!("{p}_{n}")));
     }
     h.extend((1..=6).map(|i| format!("q{i}_deg")));

@@ -118,9 +118,7 @@ fn panel<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     for (a, b) in bands {
-        chart
-            .draw_series(std::iter::once(Rectangle::new([(0.0, *a), (tmax, *b)], RGBColor(255, 220, 220).filled())))
-            .map_err(err)?;
+        chart.draw_series(std::iter::once(Rectangle::new([(0.0, *a), (tmax, *b)], RGBColor(255, 220, 220).filled()))).map_err(err)?;
     }
     for (name, color, ys) in lines {
         let c = *color;
@@ -204,7 +202,14 @@ pub fn objectives<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str
     let t: Vec<f64> = s.iter().map(|x| x.t).collect();
     let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((2, 1));
     panel(&areas[0], "ω = P·√det(J·Jᵀ) (eq. 11)", "ω", &t, &[("ω", OMEGA, s.iter().map(|x| x.omega).collect())], &[])?;
-    panel(&areas[1], "ω′ = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ))) (eq. 9)", "ω′", &t, &[("ω′", ACTUAL, s.iter().map(|x| x.omega_prime).collect())], &[])
+    panel(
+        &areas[1],
+        "ω′ = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ))) (eq. 9)",
+        "ω′",
+        &t,
+        &[("ω′", ACTUAL, s.iter().map(|x| x.omega_prime).collect())],
+        &[],
+    )
 }
 
 /// Joint set-points against their ranges (deg); the shaded bands are outside the range.
@@ -250,9 +255,11 @@ pub fn bars<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, ylab
         .draw()
         .map_err(err)?;
     chart
-        .draw_series(items.iter().enumerate().map(|(i, (_, v))| {
-            Rectangle::new([(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), *v)], OMEGA.mix(0.8).filled())
-        }))
+        .draw_series(
+            items.iter().enumerate().map(|(i, (_, v))| {
+                Rectangle::new([(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), *v)], OMEGA.mix(0.8).filled())
+            }),
+        )
         .map_err(err)?;
     Ok(())
 }

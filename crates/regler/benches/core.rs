@@ -49,7 +49,14 @@ fn bench(c: &mut Criterion) {
             ctl.cycle(&m, black_box(&CycleInput { q: q_near, x_desired: x10, xd_desired: xd10 }))
         })
     });
-    let spec = SimSpec { controller: cfg, trajectory: Trajectory::eq12(), plant: PlantKind::Ideal, loop_kind: LoopKind::Closed, duration: 20.0, start: None };
+    let spec = SimSpec {
+        controller: cfg,
+        trajectory: Trajectory::eq12(),
+        plant: PlantKind::Ideal,
+        loop_kind: LoopKind::Closed,
+        duration: 20.0,
+        start: None,
+    };
     let mut g = c.benchmark_group("simulation");
     g.sample_size(20);
     g.bench_function("eq12_20s_at_4ms_omega_prime", |b| b.iter(|| simulate(&m, black_box(&spec)).unwrap().summary.cycles));

@@ -89,11 +89,7 @@ pub fn geometric_jacobian_derivatives(f: &Frames, j: &Matrix6<f64>) -> [Matrix6<
     for (k, dk) in d.iter_mut().enumerate() {
         let zk = f.axis[k];
         for i in 0..N_JOINTS {
-            let (dv, dw) = if k < i {
-                (zk.cross(&jv(i)), zk.cross(&f.axis[i]))
-            } else {
-                (f.axis[i].cross(&jv(k)), Vector3::zeros())
-            };
+            let (dv, dw) = if k < i { (zk.cross(&jv(i)), zk.cross(&f.axis[i])) } else { (f.axis[i].cross(&jv(k)), Vector3::zeros()) };
             dk.fixed_view_mut::<3, 1>(0, i).copy_from(&dv);
             dk.fixed_view_mut::<3, 1>(3, i).copy_from(&dw);
         }
@@ -181,9 +177,8 @@ mod tests {
         for (a, al, d, th) in rows {
             let (st, ct) = th.sin_cos();
             let (sa, ca) = f64::sin_cos(al);
-            let a_i = nalgebra::Matrix4::new(
-                ct, -st * ca, st * sa, a * ct, st, ct * ca, -ct * sa, a * st, 0.0, sa, ca, d, 0.0, 0.0, 0.0, 1.0,
-            );
+            let a_i =
+                nalgebra::Matrix4::new(ct, -st * ca, st * sa, a * ct, st, ct * ca, -ct * sa, a * st, 0.0, sa, ca, d, 0.0, 0.0, 0.0, 1.0);
             t *= a_i;
         }
         (t.fixed_view::<3, 1>(0, 3).into_owned(), t.fixed_view::<3, 3>(0, 0).into_owned())

@@ -190,9 +190,7 @@ pub fn shape(l: &JointLimits, q0: &Vector6<f64>, v0: &Vector6<f64>, wish: &Vecto
     }
     let w = wish.map(|x| if x.is_finite() { x } else { 0.0 });
     let zero = Vector6::zeros();
-    let fitted = fit(&zero, &w, &lo, &hi, &flo, &fhi)
-        .filter(|r| r.1 > 0.0 || w == zero)
-        .or_else(|| fit(v0, &w, &lo, &hi, &flo, &fhi));
+    let fitted = fit(&zero, &w, &lo, &hi, &flo, &fhi).filter(|r| r.1 > 0.0 || w == zero).or_else(|| fit(v0, &w, &lo, &hi, &flo, &fhi));
     let (v, scale, act) = fitted.unwrap_or_else(|| {
         // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint
         // clamp; where the bounds contradict each other the range side wins.

@@ -135,12 +135,7 @@ impl Checker<'_> {
         self.text[..end].bytes().filter(|&b| b == b'\n').count() + 1
     }
     fn fail<T>(&self, span: std::ops::Range<usize>, field: String, message: impl Into<String>) -> Result<T, ModelError> {
-        Err(ModelError::Invalid {
-            file: self.file.to_string(),
-            line: self.line(span),
-            field,
-            message: message.into(),
-        })
+        Err(ModelError::Invalid { file: self.file.to_string(), line: self.line(span), field, message: message.into() })
     }
     fn finite<const N: usize>(&self, v: &toml::Spanned<[f64; N]>, field: String) -> Result<[f64; N], ModelError> {
         if v.get_ref().iter().any(|x| !x.is_finite()) {
@@ -190,10 +185,8 @@ impl Model {
     /// 0), `max_velocity_deg_s`, `max_acceleration_deg_s2`. Tables `[flange]` and `[tool]`
     /// have `origin` and optional `rpy_deg` (roll, pitch, yaw about fixed x, y, z).
     pub fn from_toml_str(text: &str, file: &str) -> Result<Model, ModelError> {
-        let raw: RawModel = toml::from_str(text).map_err(|e| ModelError::Parse {
-            file: file.to_string(),
-            message: e.to_string().trim_end().replace('\n', "\n    "),
-        })?;
+        let raw: RawModel = toml::from_str(text)
+            .map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string().trim_end().replace('\n', "\n    ") })?;
         let ck = Checker { file, text };
         if raw.joints.get_ref().len() != N_JOINTS {
             return ck.fail(
@@ -248,12 +241,7 @@ impl Model {
             });
         }
         let joints: [Joint; N_JOINTS] = joints.try_into().expect("length checked");
-        Ok(Model {
-            name: raw.name,
-            joints,
-            flange: ck.frame(&raw.flange, "flange")?,
-            tool: ck.frame(&raw.tool, "tool")?,
-        })
+        Ok(Model { name: raw.name, joints, flange: ck.frame(&raw.flange, "flange")?, tool: ck.frame(&raw.tool, "tool")? })
     }
 
     /// Joint ranges as arrays (rad); unlimited joints give ±∞.

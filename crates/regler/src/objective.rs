@@ -109,8 +109,9 @@ fn det_block(mut a: [[f64; 6]; 6], n: usize) -> f64 {
         for r in c + 1..n {
             let f = a[r][c] / d;
             if f != 0.0 {
-                for k in c + 1..n {
-                    a[r][k] -= f * a[c][k];
+                let pivot_row = a[c];
+                for (x, p) in a[r][c + 1..n].iter_mut().zip(&pivot_row[c + 1..n]) {
+                    *x -= f * p;
                 }
             }
         }
@@ -392,7 +393,8 @@ mod tests {
     #[test]
     fn gradients_match_finite_differences() {
         let m = Model::kr500();
-        let tasks = [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()];
+        let tasks =
+            [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()];
         for task in tasks {
             for q in random_joints(&m, 25, 21) {
                 let tj = task.jacobian_with_derivatives(&forward(&m, &q));

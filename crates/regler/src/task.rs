@@ -154,11 +154,8 @@ impl Task {
         let z = &f.axis;
         let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| z[i].cross(&(f.tool_pos - f.origin[i])));
         let analytic = self.kind == JacobianKind::Analytic;
-        let (e, de_dp, de_dh) = if analytic {
-            euler::rate_map(&f.tool_euler)
-        } else {
-            (Matrix3::identity(), Matrix3::zeros(), Matrix3::zeros())
-        };
+        let (e, de_dp, de_dh) =
+            if analytic { euler::rate_map(&f.tool_euler) } else { (Matrix3::identity(), Matrix3::zeros(), Matrix3::zeros()) };
         let ez: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if analytic { e * z[i] } else { z[i] });
         let comps = self.components();
         let mut out = TaskJacobian { j: Matrix6::zeros(), d: [Matrix6::zeros(); N_JOINTS] };
@@ -216,7 +213,9 @@ mod tests {
     #[test]
     fn task_derivatives_match_finite_differences() {
         let m = Model::kr500();
-        for task in [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()] {
+        for task in
+            [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()]
+        {
             for q in random_joints(&m, 20, 5) {
                 let tj = task.jacobian_with_derivatives(&forward(&m, &q));
                 let h = 1e-6;

@@ -164,7 +164,8 @@ impl Trajectory {
                 return Err(err(ln + 1, format!("expected {} fields, found {}", names.len(), fields.len())));
             }
             let num = |c: usize| -> Result<f64, TrajectoryError> {
-                let v: f64 = fields[c].parse().map_err(|_| err(ln + 1, format!("column `{}`: `{}` is not a number", names[c], fields[c])))?;
+                let v: f64 =
+                    fields[c].parse().map_err(|_| err(ln + 1, format!("column `{}`: `{}` is not a number", names[c], fields[c])))?;
                 if !v.is_finite() {
                     return Err(err(ln + 1, format!("column `{}`: value is not finite", names[c])));
                 }
@@ -194,13 +195,9 @@ impl Trajectory {
     /// A short description for output.
     pub fn describe(&self) -> String {
         match self {
-            Trajectory::Ellipse { amplitude, omega, .. } => format!(
-                "ellipse: amplitudes x {} y {} z {} m, {:.3} Hz",
-                amplitude[0],
-                amplitude[1],
-                amplitude[2],
-                omega / (2.0 * PI)
-            ),
+            Trajectory::Ellipse { amplitude, omega, .. } => {
+                format!("ellipse: amplitudes x {} y {} z {} m, {:.3} Hz", amplitude[0], amplitude[1], amplitude[2], omega / (2.0 * PI))
+            }
             Trajectory::Sinusoid { axis, amplitude, frequency, .. } => {
                 format!("sinusoid on {}: amplitude {amplitude}, {frequency} Hz", crate::task::AXIS_NAMES[*axis])
             }

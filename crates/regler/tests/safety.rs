@@ -54,7 +54,15 @@ fn config() -> impl Strategy<Value = ControllerConfig> {
             Objective::Modified { k1: 20000.0, k2: 20.0 },
             Objective::Centre,
         ][o];
-        ControllerConfig { objective, mode: if paper { Mode::Paper } else { Mode::NullSpace }, k, k_g: kg, k_n: kg, ts, ..Default::default() }
+        ControllerConfig {
+            objective,
+            mode: if paper { Mode::Paper } else { Mode::NullSpace },
+            k,
+            k_g: kg,
+            k_n: kg,
+            ts,
+            ..Default::default()
+        }
     })
 }
 
@@ -71,7 +79,13 @@ fn start_joints(model: &Model, s: &[f64; 6]) -> Vector6<f64> {
 }
 
 /// Check one set-point against every limit; returns its velocity.
-fn check_step(l: &JointLimits, q_prev: &Vector6<f64>, v_prev: &Vector6<f64>, q: &Vector6<f64>, ts: f64) -> Result<Vector6<f64>, TestCaseError> {
+fn check_step(
+    l: &JointLimits,
+    q_prev: &Vector6<f64>,
+    v_prev: &Vector6<f64>,
+    q: &Vector6<f64>,
+    ts: f64,
+) -> Result<Vector6<f64>, TestCaseError> {
     let v = (q - q_prev) / ts;
     for i in 0..6 {
         prop_assert!(q[i].is_finite(), "joint {i} set-point not finite");

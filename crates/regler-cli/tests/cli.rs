@@ -1,0 +1,98 @@
+//! The `regler` command as a user runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn regler(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_regler")).args(args).output().expect("runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("regler-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn pose_at_home_matches_hand_derivation() {
+    let o = regler(&["pose", "0", "-90", "90", "0", "0", "0"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    // Home: flange at (1.815, 0, 2.4), cabin point 0.984 m above it.
+    assert!(out.contains("x 1.8150  y 0.0000  z 3.3840 m"), "{out}");
+    assert!(out.contains("A2    -90.000°  range [-128.0, -42.0]  to min   38.000°  to max   48.000°"), "{out}");
+}
+
+#[test]
+fn wrong_arguments_fail_with_a_clear_message() {
+    let cases: [(&[&str], &str); 5] = [
+        (&["simulate", "--trajectory", "nowhere.csv"], "not eq10, eq12"),
+        (&["simulate", "--k", "600"], "K·Ts"),
+        (&["simulate", "--trajectory", "sin:w:1:1"], "expected sin:AXIS"),
+        (&["pose", "1", "2", "3"], "A4"),
+        (&["simulate", "--task", "x,q"], "--task"),
+    ];
+    for (args, want) in cases {
+        let o = regler(args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(stderr(&o).contains(want), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn bad_model_file_names_file_line_and_field() {
+    let d = tmp("model");
+    std::fs::create_dir_all(&d).unwrap();
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/kr500.toml")).unwrap();
+    let bad = text.replacen("range_deg = [-30, 78]", "range_deg = [78, -30]", 1);
+    let line = bad.lines().position(|l| l.contains("[78, -30]")).unwrap() + 1;
+    let f = d.join("bad.toml");
+    std::fs::write(&f, bad).unwrap();
+    let o = regler(&["pose", "0", "-90", "90", "0", "0", "0", "--model", f.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains(&format!("bad.toml:{line}: field `joint[3].range_deg`")), "{e}");
+}
+
+#[test]
+fn simulate_writes_data_summary_and_pictures() {
+    let d = tmp("sim");
+    let o = regler(&["simulate", "--trajectory", "eq12", "--duration", "2", "--out", d.to_str().unwrap(), "--name", "run"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(d.join("run.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[0], "t_s");
+    assert!(header.contains(&"omega_prime") && header.contains(&"limit6"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 500, "2 s at 4 ms");
+    assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("run.json")).unwrap()).unwrap();
+    assert_eq!(json["summary"]["cycles"], 500);
+    assert!(json["max_pos_error_after_1s_mm"].as_f64().unwrap() < 1.0);
+    for kind in ["path3d", "tracking", "objectives", "joints"] {
+        let png = std::fs::read(d.join(format!("run_{kind}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{kind}.png");
+        assert!(png.len() > 10_000, "{kind}.png is {} bytes", png.len());
+        let svg = std::fs::read_to_string(d.join(format!("run_{kind}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("<text"), "{kind}.svg");
+    }
+}
+
+#[test]
+fn paper_writes_index_with_every_picture() {
+    let d = tmp("paper");
+    let o = regler(&["paper", "--duration", "3", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(d.join("index.html")).unwrap();
+    let imgs: Vec<&str> = html.split("<img src=\"").skip(1).map(|s| s.split('"').next().unwrap()).collect();
+    assert_eq!(imgs.len(), 6 * 4, "2 trajectories × 3 objectives × 4 pictures");
+    for i in imgs {
+        assert!(d.join(i).is_file(), "{i} missing");
+    }
+    assert!(d.join("index.md").is_file());
+}
