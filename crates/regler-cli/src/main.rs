@@ -1,7 +1,9 @@
 //! `regler`: run the controller offline, reproduce the paper's figures, inspect poses.
 
+mod experiments;
 mod output;
 mod plot;
+mod report;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use regler::controller::{ControllerConfig, Damping, Integration, Mode};
@@ -28,6 +30,16 @@ enum Cmd {
     Pose(PoseArgs),
     /// Reproduce the paper's figure set (eq. 10 and eq. 12 with ω′, ω and no objective).
     Paper(PaperArgs),
+    /// Best start pose (fig. 4): from a singular pose, climb (1 + ω1)·ω2 with the cabin level.
+    Startpose(experiments::StartposeArgs),
+    /// Largest sinusoid amplitude followed per direction and objective (bisection).
+    Amplitude(experiments::AmplitudeArgs),
+    /// Closed vs open loop against lagging, disturbed and mis-modelled plants (fig. 2/3).
+    Loops(experiments::LoopsArgs),
+    /// Grid over numeric options (k1, k2, kg, …), in parallel, with heat maps.
+    Sweep(experiments::SweepArgs),
+    /// Everything above into one self-contained HTML report.
+    Report(report::ReportArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -93,9 +105,10 @@ struct ControlArgs {
     /// Task: 5d (x,y,z,r,p), 6d, position, level, or a list like x,y,z,r.
     #[arg(long, default_value = "5d")]
     task: String,
-    /// Task feedback gain K (1/s); needs 0 < K·Ts < 2.
-    #[arg(long, default_value_t = 50.0)]
-    k: f64,
+    /// Task feedback gain K (1/s); needs 0 < K·Ts < 2. Default 50 (20 for `loops`, whose
+    /// plants lag).
+    #[arg(long)]
+    k: Option<f64>,
     /// Gradient gain k_g (paper mode).
     #[arg(long, default_value_t = 0.1)]
     kg: f64,
@@ -201,10 +214,14 @@ impl ControlArgs {
         }
     }
     fn config(&self) -> Result<ControllerConfig, String> {
+        self.config_with_default_k(50.0)
+    }
+    fn config_with_default_k(&self, default_k: f64) -> Result<ControllerConfig, String> {
+        let k = self.k.unwrap_or(default_k);
         let task = Task::parse(&self.task)
             .ok_or_else(|| format!("--task: `{}` is not a task (5d, 6d, position, level, or components like x,y,z,r)", self.task))?;
         for (n, v) in [
-            ("k", self.k),
+            ("k", k),
             ("kg", self.kg),
             ("kn", self.kn),
             ("k1", self.k1),
@@ -222,7 +239,7 @@ impl ControlArgs {
                 ModeArg::Nullspace => Mode::NullSpace,
             },
             objective: self.objective(),
-            k: self.k,
+            k,
             k_g: self.kg,
             k_n: self.kn,
             damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0 },
@@ -308,6 +325,7 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
         },
         duration: a.duration,
         start: None,
+        plant_model: None,
     };
     let stem: String = a.trajectory.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
     let name = a.name.clone().unwrap_or_else(|| format!("{}_{}", stem.trim_start_matches('_'), cfg.objective.name()));
@@ -352,7 +370,7 @@ fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
     Ok(())
 }
 
-struct PaperRun {
+pub(crate) struct PaperRun {
     name: String,
     trajectory: &'static str,
     objective: &'static str,
@@ -362,31 +380,41 @@ struct PaperRun {
 fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
     let model = load_model(&a.control.model)?;
     let base = a.control.config()?;
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
-    println!("regler paper: eq. 10 and eq. 12 on {}, {} s each, Ts = {} s, into {}", model.name, a.duration, base.ts, a.out.display());
+    run_paper(&model, &base, (a.control.k1, a.control.k2), &a.out, a.duration)?;
+    println!("index: {}/index.html and {}/index.md", a.out.display(), a.out.display());
+    Ok(())
+}
+
+/// The paper figure set into `out`, with its index; returns the runs.
+pub(crate) fn run_paper(
+    model: &Model,
+    base: &ControllerConfig,
+    (k1, k2): (f64, f64),
+    out: &Path,
+    duration: f64,
+) -> Result<Vec<PaperRun>, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create output folder: {e}", out.display()))?;
+    println!("regler paper: eq. 10 and eq. 12 on {}, {duration} s each, Ts = {} s, into {}", model.name, base.ts, out.display());
+    let (model, base, a_out) = (model, *base, out);
     let mut runs = Vec::new();
     for (tname, traj) in [("eq10", Trajectory::eq10()), ("eq12", Trajectory::eq12())] {
-        for (oname, obj) in [
-            ("omega_prime", Objective::Modified { k1: a.control.k1, k2: a.control.k2 }),
-            ("omega", Objective::Classic),
-            ("none", Objective::None),
-        ] {
+        for (oname, obj) in [("omega_prime", Objective::Modified { k1, k2 }), ("omega", Objective::Classic), ("none", Objective::None)] {
             let spec = SimSpec {
                 controller: ControllerConfig { objective: obj, ..base },
                 trajectory: traj.clone(),
                 plant: PlantKind::Ideal,
                 loop_kind: LoopKind::Closed,
-                duration: a.duration,
+                duration,
                 start: None,
+                plant_model: None,
             };
             let name = format!("{tname}_{oname}");
-            let r = run_and_write(&model, &spec, &a.out, &name)?;
+            let r = run_and_write(model, &spec, a_out, &name)?;
             runs.push(PaperRun { name, trajectory: tname, objective: oname, summary: r.summary });
         }
     }
-    write_index(&a.out, &runs, &base, &model).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    println!("index: {}/index.html and {}/index.md", a.out.display(), a.out.display());
-    Ok(())
+    write_index(a_out, &runs, &base, model).map_err(|e| format!("{}: {e}", a_out.display()))?;
+    Ok(runs)
 }
 
 fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Model) -> std::io::Result<()> {
@@ -449,6 +477,11 @@ fn main() -> ExitCode {
         Cmd::Simulate(a) => cmd_simulate(a),
         Cmd::Pose(a) => cmd_pose(a),
         Cmd::Paper(a) => cmd_paper(a),
+        Cmd::Startpose(a) => experiments::cmd_startpose(a).map(drop),
+        Cmd::Amplitude(a) => experiments::cmd_amplitude(a).map(drop),
+        Cmd::Loops(a) => experiments::cmd_loops(a).map(drop),
+        Cmd::Sweep(a) => experiments::cmd_sweep(a).map(drop),
+        Cmd::Report(a) => report::cmd_report(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

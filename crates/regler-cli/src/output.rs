@@ -119,7 +119,7 @@ pub fn write_run(dir: &Path, name: &str, spec: &SimSpec, r: &SimResult, model: &
     for (kind, fig, size) in figs {
         let base = dir.join(format!("{name}_{kind}"));
         fig.save(&base, size).map_err(|e| format!("{}: picture failed: {e}", base.display()))?;
-        out.push(base.with_extension("png"));
+        out.push(crate::plot::with_ext(&base, "png"));
     }
     Ok(out)
 }

@@ -28,6 +28,14 @@ const DESIRED: RGBColor = RGBColor(120, 120, 120);
 const ACTUAL: RGBColor = RGBColor(200, 40, 40);
 const OMEGA: RGBColor = RGBColor(30, 90, 200);
 
+/// `base` with `.ext` appended (not replacing: names may contain dots, e.g. `kg=0.05`).
+pub fn with_ext(base: &Path, ext: &str) -> std::path::PathBuf {
+    let mut s = base.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    s.into()
+}
+
 /// One picture.
 pub enum Figure<'a> {
     /// Desired vs actual path in 3-D.
@@ -39,8 +47,13 @@ pub enum Figure<'a> {
     /// Joints against their ranges.
     Joints(&'a str, &'a [Sample], &'a Model),
     /// Bars: title, y label, labelled values.
-    #[allow(dead_code)]
     Bars(&'a str, &'a str, &'a [(String, f64)]),
+    /// Named series against an x axis: title, x label, y label, x values, lines.
+    Series(&'a str, &'a str, &'a str, &'a [f64], &'a [(String, Vec<f64>)]),
+    /// Closed vs open loop per task axis and the position error.
+    Loops(&'a str, &'a [Sample], &'a [Sample]),
+    /// Heat map: title, x name and values, y name and values, z\[y]\[x], z label.
+    Heatmap(&'a str, &'a str, &'a [f64], &'a str, &'a [f64], &'a [Vec<f64>], &'a str),
 }
 
 impl Figure<'_> {
@@ -51,14 +64,17 @@ impl Figure<'_> {
             Figure::Objectives(t, s) => objectives(area, t, s),
             Figure::Joints(t, s, m) => joints(area, t, s, m),
             Figure::Bars(t, y, items) => bars(area, t, y, items),
+            Figure::Series(t, xl, yl, x, lines) => series(area, t, xl, yl, x, lines),
+            Figure::Loops(t, closed, open) => loops(area, t, closed, open),
+            Figure::Heatmap(t, xn, xs, yn, ys, z, zl) => heatmap(area, t, (xn, xs), (yn, ys), z, zl),
         }
     }
 
     /// Render into `<base>.png` and `<base>.svg`.
     pub fn save(&self, base: &Path, size: (u32, u32)) -> DrawResult {
         register_font();
-        let png = base.with_extension("png");
-        let svg = base.with_extension("svg");
+        let png = with_ext(base, "png");
+        let svg = with_ext(base, "svg");
         {
             let root = BitMapBackend::new(&png, size).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
@@ -95,7 +111,21 @@ fn panel<DB: DrawingBackend>(
     lines: &[(&str, RGBColor, Vec<f64>)],
     bands: &[(f64, f64)],
 ) -> DrawResult {
+    panel_x(area, title, "t (s)", ylabel, t, lines, bands)
+}
+
+/// A panel with a chosen x label.
+fn panel_x<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    t: &[f64],
+    lines: &[(&str, RGBColor, Vec<f64>)],
+    bands: &[(f64, f64)],
+) -> DrawResult {
     let tmax = t.last().copied().unwrap_or(1.0).max(1e-3);
+    let tmin = t.first().copied().unwrap_or(0.0).min(tmax - 1e-3);
     let mut all: Vec<f64> = lines.iter().flat_map(|l| l.2.iter().copied()).collect();
     for (a, b) in bands {
         all.push(*a);
@@ -107,11 +137,11 @@ fn panel<DB: DrawingBackend>(
         .margin(8)
         .x_label_area_size(32)
         .y_label_area_size(56)
-        .build_cartesian_2d(0.0..tmax, lo..hi)
+        .build_cartesian_2d(tmin..tmax, lo..hi)
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("t (s)")
+        .x_desc(xlabel)
         .y_desc(ylabel)
         .label_style(("sans-serif", 12))
         .light_line_style(WHITE.mix(0.0))
@@ -261,5 +291,131 @@ pub fn bars<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, ylab
             }),
         )
         .map_err(err)?;
+    Ok(())
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(200, 40, 40),
+    RGBColor(30, 90, 200),
+    RGBColor(20, 150, 60),
+    RGBColor(230, 140, 0),
+    RGBColor(130, 60, 170),
+    RGBColor(90, 90, 90),
+];
+
+/// Several series against a shared x axis.
+pub fn series<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    xl: &str,
+    yl: &str,
+    x: &[f64],
+    lines: &[(String, Vec<f64>)],
+) -> DrawResult {
+    let l: Vec<(&str, RGBColor, Vec<f64>)> =
+        lines.iter().enumerate().map(|(i, (n, v))| (n.as_str(), PALETTE[i % PALETTE.len()], v.clone())).collect();
+    panel_x(area, title, xl, yl, x, &l, &[])
+}
+
+/// Desired, closed-loop and open-loop cabin position per axis, and both position errors.
+pub fn loops<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, closed: &[Sample], open: &[Sample]) -> DrawResult {
+    let t: Vec<f64> = closed.iter().map(|x| x.t).collect();
+    let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((2, 2));
+    for (c, a) in areas.iter().take(3).enumerate() {
+        let name = regler::task::AXIS_NAMES[c];
+        panel(
+            a,
+            name,
+            "m",
+            &t,
+            &[
+                ("desired", DESIRED, closed.iter().map(|x| x.desired[c]).collect()),
+                ("closed loop", ACTUAL, closed.iter().map(|x| x.actual[c]).collect()),
+                ("open loop", OMEGA, open.iter().map(|x| x.actual[c]).collect()),
+            ],
+            &[],
+        )?;
+    }
+    panel(
+        &areas[3],
+        "position error",
+        "mm",
+        &t,
+        &[
+            ("closed loop", ACTUAL, closed.iter().map(|x| x.pos_error * 1e3).collect()),
+            ("open loop", OMEGA, open.iter().map(|x| x.pos_error * 1e3).collect()),
+        ],
+        &[],
+    )
+}
+
+fn heat_colour(u: f64) -> RGBColor {
+    // Blue (low) to yellow (high).
+    let u = if u.is_finite() { u.clamp(0.0, 1.0) } else { 1.0 };
+    RGBColor((30.0 + 225.0 * u) as u8, (60.0 + 170.0 * u) as u8, (160.0 - 130.0 * u) as u8)
+}
+
+/// A heat map of z over two parameters, with each cell's value written in it.
+pub fn heatmap<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    x: (&str, &[f64]),
+    y: (&str, &[f64]),
+    z: &[Vec<f64>],
+    zl: &str,
+) -> DrawResult {
+    let (nx, ny) = (x.1.len(), y.1.len());
+    let vals: Vec<f64> = z.iter().flatten().copied().filter(|v| v.is_finite()).collect();
+    let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{title} — {zl}"), ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+        .map_err(err)?;
+    let (xs, ys) = (x.1.to_vec(), y.1.to_vec());
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(x.0)
+        .y_desc(y.0)
+        .x_labels(nx * 2 + 1)
+        .y_labels(ny * 2 + 1)
+        .x_label_formatter(&|v| {
+            let i = v.floor() as usize;
+            if (v - i as f64 - 0.5).abs() < 1e-6 && i < xs.len() {
+                format!("{}", xs[i])
+            } else {
+                String::new()
+            }
+        })
+        .y_label_formatter(&|v| {
+            let i = v.floor() as usize;
+            if (v - i as f64 - 0.5).abs() < 1e-6 && i < ys.len() {
+                format!("{}", ys[i])
+            } else {
+                String::new()
+            }
+        })
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(err)?;
+    for (j, row) in z.iter().enumerate() {
+        for (i, v) in row.iter().enumerate() {
+            let (i, j) = (i as f64, j as f64);
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(i, j), (i + 1.0, j + 1.0)], heat_colour((v - lo) / span).filled())))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{v:.3}"),
+                    (i + 0.3, j + 0.55),
+                    ("sans-serif", 12).into_font().color(&BLACK),
+                )))
+                .map_err(err)?;
+        }
+    }
     Ok(())
 }

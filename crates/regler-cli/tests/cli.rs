@@ -96,3 +96,63 @@ fn paper_writes_index_with_every_picture() {
     }
     assert!(d.join("index.md").is_file());
 }
+
+#[test]
+fn startpose_writes_result_files() {
+    let d = tmp("startpose");
+    let o = regler(&["startpose", "--from", "elbow", "--global", "2", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("startpose.json")).unwrap()).unwrap();
+    let q: Vec<f64> = json["final_deg"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!((q[1] + q[2] + q[4]).abs() < 0.1, "cabin level: {q:?}");
+    assert_eq!(json["global"].as_array().unwrap().len(), 4);
+    let csv = std::fs::read_to_string(d.join("startpose.csv")).unwrap();
+    assert!(csv.starts_with("iteration,objective\n") && csv.lines().count() > 10);
+    assert!(d.join("startpose_objective.png").is_file() && d.join("startpose_objective.svg").is_file());
+    let o = regler(&["startpose", "--from", "angles", "--angles", "1,2,3"]);
+    assert!(!o.status.success() && stderr(&o).contains("six comma-separated"), "{}", stderr(&o));
+}
+
+#[test]
+fn sweep_writes_table_and_heat_maps() {
+    let d = tmp("sweep");
+    let o = regler(&[
+        "sweep",
+        "--trajectory",
+        "eq12",
+        "--duration",
+        "2",
+        "--grid",
+        "k1=5000,20000",
+        "--grid",
+        "kg=0.05,0.1,0.2",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(d.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("k1,kg,max_pos_error_after_1s_mm"));
+    assert_eq!(lines.len(), 1 + 6);
+    for m in ["max_error", "contacts", "min_omega_prime"] {
+        assert!(d.join(format!("sweep_{m}.png")).is_file(), "{m}");
+    }
+    let o = regler(&["sweep", "--grid", "speed=1,2"]);
+    assert!(!o.status.success() && stderr(&o).contains("unknown parameter `speed`"), "{}", stderr(&o));
+    let o = regler(&["sweep", "--grid", "k=10,600"]);
+    assert!(!o.status.success() && stderr(&o).contains("K·Ts"), "{}", stderr(&o));
+}
+
+#[test]
+fn report_is_one_self_contained_page() {
+    let d = tmp("report");
+    let o = regler(&["report", "--duration", "3", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(d.join("report.html")).unwrap();
+    // 24 paper pictures, 1 start pose, 1 amplitude chart, 3 loops pictures, all embedded.
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 29);
+    assert_eq!(html.matches("<img").count(), 29);
+    assert!(html.contains(concat!("regler ", env!("CARGO_PKG_VERSION"))));
+    assert!(html.contains("Reachable amplitude") && html.contains("Closed vs open loop") && html.contains("Best start pose"));
+    assert!(html.contains("\"k_g\""), "parameters are listed");
+}

@@ -56,6 +56,7 @@ fn bench(c: &mut Criterion) {
         loop_kind: LoopKind::Closed,
         duration: 20.0,
         start: None,
+        plant_model: None,
     };
     let mut g = c.benchmark_group("simulation");
     g.sample_size(20);

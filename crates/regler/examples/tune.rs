@@ -9,7 +9,15 @@ use regler::trajectory::Trajectory;
 use regler::{ControllerConfig, Model, Objective};
 
 fn run(m: &Model, trajectory: Trajectory, controller: ControllerConfig) -> SimResult {
-    let spec = SimSpec { controller, trajectory, plant: PlantKind::Ideal, loop_kind: LoopKind::Closed, duration: 20.0, start: None };
+    let spec = SimSpec {
+        controller,
+        trajectory,
+        plant: PlantKind::Ideal,
+        loop_kind: LoopKind::Closed,
+        duration: 20.0,
+        start: None,
+        plant_model: None,
+    };
     simulate(m, &spec).expect("simulation runs")
 }
 
@@ -33,7 +41,9 @@ fn main() {
             }
         }
     }
-    println!("K k_g k1 k2 lambda_max w0 | eq10: contacts max_err_m rms_err_m min_A3_deg closest_limit_deg | eq12: max_err_m min_omega_prime");
+    println!(
+        "K k_g k1 k2 lambda_max w0 | eq10: contacts max_err_m rms_err_m min_A3_deg closest_limit_deg | eq12: max_err_m min_omega_prime"
+    );
     let threads: Vec<_> = cfgs
         .chunks(cfgs.len().div_ceil(2))
         .map(|chunk| {

@@ -14,6 +14,7 @@
 
 pub mod controller;
 pub mod euler;
+pub mod experiments;
 pub mod ik;
 pub mod kinematics;
 pub mod limits;

@@ -138,6 +138,24 @@ pub struct SimSpec {
     pub duration: f64,
     /// Start joints (rad); `None`: IK on the trajectory's first point.
     pub start: Option<Joints>,
+    /// The robot's true kinematics, if it differs from the controller's model (a wrong link
+    /// length or joint offset); the actual cabin pose is computed with it.
+    pub plant_model: Option<Model>,
+}
+
+impl SimSpec {
+    /// Closed loop on an ideal plant, start by IK, 20 s.
+    pub fn new(controller: ControllerConfig, trajectory: Trajectory) -> SimSpec {
+        SimSpec {
+            controller,
+            trajectory,
+            plant: PlantKind::Ideal,
+            loop_kind: LoopKind::Closed,
+            duration: 20.0,
+            start: None,
+            plant_model: None,
+        }
+    }
 }
 
 /// Margin (rad) within which a joint counts as touching its range limit (0.1°).
@@ -236,7 +254,11 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
         };
         let out = ctl.cycle(model, &CycleInput { q: fed, x_desired: xd, xd_desired: vd });
         own = out.q_setpoint;
-        let actual = if spec.loop_kind == LoopKind::Closed { out.pose } else { tool_pose(&forward(model, &measured)) };
+        let actual = match (&spec.plant_model, spec.loop_kind) {
+            (Some(true_model), _) => tool_pose(&forward(true_model, &measured)),
+            (None, LoopKind::Closed) => out.pose,
+            (None, LoopKind::Open) => tool_pose(&forward(model, &measured)),
+        };
         let e = cfg.task.error(&xd, &actual);
         let mut pos2 = 0.0;
         let mut ang: f64 = 0.0;

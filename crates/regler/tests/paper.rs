@@ -6,7 +6,7 @@ use regler::trajectory::Trajectory;
 use regler::{Model, Objective};
 
 fn run(traj: Trajectory, cfg: ControllerConfig, plant: PlantKind, loop_kind: LoopKind) -> SimResult {
-    let spec = SimSpec { controller: cfg, trajectory: traj, plant, loop_kind, duration: 20.0, start: None };
+    let spec = SimSpec { controller: cfg, trajectory: traj, plant, loop_kind, duration: 20.0, start: None, plant_model: None };
     simulate(&Model::kr500(), &spec).unwrap()
 }
 

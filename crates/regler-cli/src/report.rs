@@ -1,0 +1,154 @@
+//! `regler report`: the paper figure set, start pose, amplitude table and loops comparison in
+//! one folder, with one self-contained HTML page (pictures embedded) to send to a colleague.
+
+use crate::experiments::{self, AmplitudeArgs, LoopsArgs, StartposeArgs};
+use crate::{load_model, run_paper, ControlArgs};
+use base64::Engine;
+use clap::Args;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    /// Output folder (the page is `report.html` in it).
+    #[arg(long, default_value = "out/report")]
+    out: PathBuf,
+    /// Duration of each trajectory run (s).
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// The small markdown subset the experiments write (paragraphs and pipe tables) as HTML.
+fn md_to_html(md: &str) -> String {
+    let mut html = String::new();
+    let mut in_table = false;
+    for line in md.lines() {
+        let l = line.trim();
+        if l.starts_with('|') {
+            if l.starts_with("|---") {
+                continue;
+            }
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            let tag = if in_table { "td" } else { "th" };
+            if !in_table {
+                html.push_str("<table>");
+                in_table = true;
+            }
+            html.push_str("<tr>");
+            for c in cells {
+                let _ = write!(html, "<{tag}>{}</{tag}>", escape(c));
+            }
+            html.push_str("</tr>\n");
+        } else {
+            if in_table {
+                html.push_str("</table>\n");
+                in_table = false;
+            }
+            if !l.is_empty() && !l.starts_with("![") {
+                let _ = writeln!(html, "<p>{}</p>", escape(l));
+            }
+        }
+    }
+    if in_table {
+        html.push_str("</table>\n");
+    }
+    html
+}
+
+fn embed(path: &Path) -> Result<String, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(format!(
+        "<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"><figcaption>{0}</figcaption></figure>\n",
+        escape(&path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default()),
+        base64::engine::general_purpose::STANDARD.encode(bytes)
+    ))
+}
+
+pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
+    let t0 = Instant::now();
+    let model = load_model(&a.control.model)?;
+    let base = a.control.config()?;
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
+    println!("regler report into {}: 1/4 paper figure set", a.out.display());
+    let runs = run_paper(&model, &base, (a.control.k1, a.control.k2), &a.out.join("paper"), a.duration)?;
+    println!("2/4 start pose");
+    let sp = experiments::cmd_startpose(&StartposeArgs::defaults(a.out.join("startpose")).with_model(a.control.model.clone()))?;
+    println!("3/4 amplitude table");
+    let amp = experiments::cmd_amplitude(&AmplitudeArgs {
+        control: a.control.clone(),
+        frequency: 0.1,
+        tol_mm: 5.0,
+        tol_deg: 0.5,
+        periods: 2.0,
+        axes: "x,y,z,r,p".into(),
+        fixed_gains: false,
+        out: a.out.join("amplitude"),
+    })?;
+    println!("4/4 closed vs open loop");
+    let lp = experiments::cmd_loops(&LoopsArgs {
+        control: a.control.clone(),
+        trajectory: "eq12".into(),
+        duration: a.duration,
+        out: a.out.join("loops"),
+    })?;
+
+    let mut h = String::from(
+        "<!doctype html><html><head><meta charset=\"utf-8\"><title>regler report</title><style>\
+         body{font-family:sans-serif;max-width:1150px;margin:auto;padding:0 1em}img{max-width:100%}\
+         table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #999;padding:3px 8px;font-size:90%}\
+         figure{margin:1em 0}figcaption{color:#555;font-size:85%}pre{background:#f4f4f4;padding:0.6em;overflow:auto}</style></head><body>\n",
+    );
+    let _ = writeln!(
+        h,
+        "<h1>regler report</h1><p>regler {} — model: {} — generated in {:.1} s.</p>",
+        env!("CARGO_PKG_VERSION"),
+        escape(&model.name),
+        0.0
+    );
+    let _ = writeln!(h, "<h2>Parameters</h2><pre>{}</pre>", escape(&serde_json::to_string_pretty(&base).expect("json")));
+    h.push_str("<h2>1. Trajectory following and objective traces (eq. 10, eq. 12)</h2>\n");
+    h.push_str(&md_to_html(
+        &std::fs::read_to_string(a.out.join("paper/index.md"))
+            .map_err(|e| e.to_string())?
+            .lines()
+            .skip(4)
+            .take(8)
+            .collect::<Vec<_>>()
+            .join("\n"),
+    ));
+    for r in &runs {
+        let _ = writeln!(h, "<h3>{} ({} with objective {})</h3>", r.name, r.trajectory, r.objective);
+        for kind in ["path3d", "tracking", "objectives", "joints"] {
+            h.push_str(&embed(&a.out.join(format!("paper/{}_{kind}.png", r.name)))?);
+        }
+    }
+    h.push_str("<h2>2. Best start pose</h2>\n");
+    h.push_str(&md_to_html(&sp.markdown));
+    for p in &sp.pictures {
+        h.push_str(&embed(p)?);
+    }
+    let _ = writeln!(h, "<p>Same optimum from every start: {}.</p>", if sp.same_optimum { "yes" } else { "no" });
+    h.push_str("<h2>3. Reachable amplitude</h2>\n");
+    h.push_str(&md_to_html(&amp.markdown));
+    for p in &amp.pictures {
+        h.push_str(&embed(p)?);
+    }
+    h.push_str("<h2>4. Closed vs open loop</h2>\n");
+    h.push_str(&md_to_html(&lp.markdown));
+    for p in &lp.pictures {
+        h.push_str(&embed(p)?);
+    }
+    h.push_str("<p>Data of every run (CSV, JSON) are in the sub-folders paper/, startpose/, amplitude/ and loops/ next to this page.</p></body></html>\n");
+    let h = h.replacen("generated in 0.0 s", &format!("generated in {:.1} s", t0.elapsed().as_secs_f64()), 1);
+    let page = a.out.join("report.html");
+    std::fs::write(&page, h).map_err(|e| format!("{}: {e}", page.display()))?;
+    println!("report: {} ({:.1} s)", page.display(), t0.elapsed().as_secs_f64());
+    Ok(())
+}

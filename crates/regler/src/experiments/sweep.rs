@@ -1,0 +1,112 @@
+//! Parameter sweeps: a grid over numeric controller options, one simulation per cell.
+
+use crate::controller::ControllerConfig;
+use crate::model::Model;
+use crate::objective::Objective;
+use crate::sim::{simulate, SimError, SimSpec, Summary};
+use rayon::prelude::*;
+
+/// Names of the numeric options a sweep can vary.
+pub const PARAMETERS: [&str; 8] = ["k", "kg", "kn", "k1", "k2", "lambda_max", "w0", "ts"];
+
+/// Set option `name` of `cfg` to `value`; k1/k2 apply to the objective that has them.
+pub fn set_parameter(cfg: &mut ControllerConfig, name: &str, value: f64) -> Result<(), String> {
+    match name {
+        "k" => cfg.k = value,
+        "kg" => cfg.k_g = value,
+        "kn" => cfg.k_n = value,
+        "lambda_max" => cfg.damping.lambda_max = value,
+        "w0" => cfg.damping.w_threshold = value,
+        "ts" => cfg.ts = value,
+        "k1" => match &mut cfg.objective {
+            Objective::Modified { k1, .. } | Objective::NelsonKhosla { k1 } => *k1 = value,
+            o => return Err(format!("k1 has no effect on objective {}", o.name())),
+        },
+        "k2" => match &mut cfg.objective {
+            Objective::Modified { k2, .. } => *k2 = value,
+            o => return Err(format!("k2 has no effect on objective {}", o.name())),
+        },
+        _ => return Err(format!("unknown sweep parameter `{name}` (one of {})", PARAMETERS.join(", "))),
+    }
+    Ok(())
+}
+
+/// A grid: parameter names and their values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    /// (name, values) per axis of the grid.
+    pub axes: Vec<(String, Vec<f64>)>,
+}
+
+impl Grid {
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(|a| a.1.len()).product()
+    }
+    /// True if the grid has no cell.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The parameter values of cell `i` (row-major: the last axis varies fastest).
+    pub fn cell(&self, mut i: usize) -> Vec<f64> {
+        let mut v = vec![0.0; self.axes.len()];
+        for (k, (_, vals)) in self.axes.iter().enumerate().rev() {
+            v[k] = vals[i % vals.len()];
+            i /= vals.len();
+        }
+        v
+    }
+    /// The configuration of cell `i`.
+    pub fn config(&self, base: &ControllerConfig, i: usize) -> Result<ControllerConfig, String> {
+        let mut cfg = *base;
+        for ((name, _), v) in self.axes.iter().zip(self.cell(i)) {
+            set_parameter(&mut cfg, name, v)?;
+        }
+        cfg.validate().map_err(|e| format!("cell {:?}: {e}", self.cell(i)))?;
+        Ok(cfg)
+    }
+}
+
+/// Result of one cell.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SweepCell {
+    /// Parameter values, in grid axis order.
+    pub values: Vec<f64>,
+    /// Summary of its run.
+    pub summary: Summary,
+}
+
+/// Run every cell of `grid` in parallel on `spec` (whose controller is the base); `progress`
+/// is called once per finished cell.
+pub fn run(model: &Model, spec: &SimSpec, grid: &Grid, progress: &(dyn Fn() + Sync)) -> Result<Vec<SweepCell>, String> {
+    let cfgs: Vec<ControllerConfig> = (0..grid.len()).map(|i| grid.config(&spec.controller, i)).collect::<Result<_, _>>()?;
+    cfgs.par_iter()
+        .enumerate()
+        .map(|(i, cfg)| {
+            let r = simulate(model, &SimSpec { controller: *cfg, ..spec.clone() })
+                .map_err(|e: SimError| format!("cell {:?}: {e}", grid.cell(i)))?;
+            progress();
+            Ok(SweepCell { values: grid.cell(i), summary: r.summary })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_cells_enumerate_row_major() {
+        let g = Grid { axes: vec![("k1".into(), vec![1.0, 2.0]), ("kg".into(), vec![0.1, 0.2, 0.3])] };
+        assert_eq!(g.len(), 6);
+        assert_eq!(g.cell(0), vec![1.0, 0.1]);
+        assert_eq!(g.cell(2), vec![1.0, 0.3]);
+        assert_eq!(g.cell(4), vec![2.0, 0.2]);
+        let c = g.config(&ControllerConfig::default(), 5).unwrap();
+        assert_eq!(c.k_g, 0.3);
+        assert!(matches!(c.objective, Objective::Modified { k1, .. } if k1 == 2.0));
+        let mut cfg = ControllerConfig { objective: Objective::Classic, ..Default::default() };
+        assert!(set_parameter(&mut cfg, "k2", 1.0).unwrap_err().contains("no effect"));
+        assert!(set_parameter(&mut cfg, "speed", 1.0).unwrap_err().contains("unknown"));
+    }
+}
