@@ -1,5 +1,14 @@
 //! regler-rsi: the real-time link to a KUKA controller through the Robot Sensor Interface
 //! (RSI) over UDP, and a robot emulator speaking the same protocol.
 //!
-//! * [`protocol`] — parse `<Rob>` packets, build `<Sen>` replies, allocation-free.
+//! * [`protocol`] — parse `<Rob>` packets, build `<Sen>` replies, allocation-free;
+//! * [`daemon`] — the control loop answering every robot packet;
+//! * [`pose_stream`] — desired poses from the experiment program (UDP);
+//! * [`emulator`] — a robot stand-in for tests and demos;
+//! * [`latency`] — a fixed-size latency histogram.
+
 pub mod protocol;
+pub mod daemon;
+pub mod emulator;
+pub mod latency;
+pub mod pose_stream;

@@ -236,6 +236,15 @@ impl Controller {
         self.state = Some(State { q, v: Joints::zeros() });
     }
 
+    /// The robot held the last set-point for a cycle the controller did not run (a lost
+    /// packet or reply with HOLDON): continue from that set-point at rest, so that the next
+    /// steps accelerate within the limits from zero velocity.
+    pub fn hold(&mut self) {
+        if let Some(st) = self.state.as_mut() {
+            st.v = Joints::zeros();
+        }
+    }
+
     /// Last set-point and its velocity, if any cycle ran.
     pub fn last_setpoint(&self) -> Option<(Joints, Joints)> {
         self.state.map(|s| (s.q, s.v))

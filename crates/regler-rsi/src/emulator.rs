@@ -1,0 +1,253 @@
+//! A KUKA robot stand-in speaking RSI: a cycle timer, IPOC, a joint servo plant applying
+//! the corrections, HOLDON behaviour, a stop after too many late replies and refusal of
+//! corrections beyond its own limits.
+
+use crate::latency::{Histogram, Percentiles};
+use crate::protocol::{self, CorrectionMode, ProtocolConfig, ReplyBuffer, RobotPacket};
+use regler::kinematics::{forward, tool_pose, Joints};
+use regler::sim::{Plant, PlantKind};
+use regler::Model;
+use std::io::Write;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Emulator configuration.
+#[derive(Clone, Debug)]
+pub struct EmulatorConfig {
+    /// The daemon's RSI address.
+    pub target: SocketAddr,
+    /// Local address to send from.
+    pub bind: SocketAddr,
+    /// Cycle time (s): 0.004 (KR C4) or 0.012 (KR C2).
+    pub cycle: f64,
+    /// IPOC increment per cycle: 4 on KR C4 (ms), 1 on KR C2.
+    pub ipoc_step: u64,
+    /// First IPOC.
+    pub ipoc_start: u64,
+    /// Robot model (for RIst).
+    pub model: Model,
+    /// Axis angles at RSI start (rad).
+    pub start: Joints,
+    /// Servo plant.
+    pub plant: PlantKind,
+    /// HOLDON = 1: a missed reply keeps the last correction; HOLDON = 0: it falls back to 0.
+    pub holdon: bool,
+    /// Stop RSI after this many late replies.
+    pub max_late: u64,
+    /// Largest |correction| accepted per axis (deg); beyond it RSI stops.
+    pub max_correction_deg: f64,
+    /// Largest change of the correction in one cycle per axis (deg); beyond it RSI stops.
+    pub max_step_deg: f64,
+    /// Names and correction mode (must match the daemon).
+    pub protocol: ProtocolConfig,
+    /// Number of cycles to run.
+    pub cycles: u64,
+    /// Wait for each reply before the next cycle (deterministic tests); late replies are
+    /// still counted against the cycle time.
+    pub lockstep: bool,
+    /// Skip sending every n-th packet (a lossy link), 0 = never.
+    pub drop_every: u64,
+    /// Per-cycle CSV log.
+    pub log: Option<PathBuf>,
+}
+
+impl EmulatorConfig {
+    /// KR C4 defaults toward `target`: 4 ms, IPOC in ms, lag plant, HOLDON = 1, 100 late
+    /// replies, corrections up to ±180° and 2° per cycle.
+    pub fn kr_c4(target: SocketAddr, model: Model, start: Joints, cycles: u64) -> EmulatorConfig {
+        EmulatorConfig {
+            target,
+            bind: "127.0.0.1:0".parse().expect("address"),
+            cycle: 0.004,
+            ipoc_step: 4,
+            ipoc_start: 1_000_000,
+            model,
+            start,
+            plant: PlantKind::kuka_like(),
+            holdon: true,
+            max_late: 100,
+            max_correction_deg: 180.0,
+            max_step_deg: 2.0,
+            protocol: ProtocolConfig::default(),
+            cycles,
+            lockstep: false,
+            drop_every: 0,
+            log: None,
+        }
+    }
+}
+
+/// One emulator cycle.
+#[derive(Clone, Copy, Debug)]
+pub struct EmuSample {
+    /// Cycle index.
+    pub k: u64,
+    /// Actual joints (rad).
+    pub q: Joints,
+    /// Axis set-point applied (rad).
+    pub setpoint: Joints,
+    /// Cabin pose (m, rad).
+    pub pose: nalgebra::Vector6<f64>,
+    /// The reply of this cycle was late or missing.
+    pub late: bool,
+}
+
+/// What the emulator saw.
+#[derive(Clone, Debug)]
+pub struct EmulatorReport {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Replies on time.
+    pub on_time: u64,
+    /// Late or missing replies.
+    pub late: u64,
+    /// Packets deliberately not sent (drop_every).
+    pub dropped: u64,
+    /// Replies that could not be parsed or echoed a wrong IPOC.
+    pub bad_replies: u64,
+    /// Why RSI stopped early, if it did.
+    pub stopped: Option<String>,
+    /// Send-to-reply round trip.
+    pub round_trip: Percentiles,
+    /// Every cycle.
+    pub samples: Vec<EmuSample>,
+}
+
+fn deg(q: &Joints) -> [f64; 6] {
+    std::array::from_fn(|i| q[i].to_degrees())
+}
+
+/// KUKA Cartesian (mm; A = h, B = p, C = r in deg) of a pose (m, rad).
+fn kuka_frame(x: &nalgebra::Vector6<f64>) -> [f64; 6] {
+    [x[0] * 1e3, x[1] * 1e3, x[2] * 1e3, x[5].to_degrees(), x[4].to_degrees(), x[3].to_degrees()]
+}
+
+/// Run the emulator (until its cycles are done, RSI stops, or `stop` is set).
+pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<EmulatorReport> {
+    let sock = UdpSocket::bind(cfg.bind)?;
+    let mut plant = Plant::new(cfg.plant, cfg.start);
+    let mut correction = [0.0f64; 6]; // deg, absolute
+    let mut setpoint = cfg.start;
+    let mut out = ReplyBuffer::default();
+    let mut buf = [0u8; protocol::MAX_PACKET + 1];
+    let mut rt = Histogram::default();
+    let mut rep = EmulatorReport { cycles: 0, on_time: 0, late: 0, dropped: 0, bad_replies: 0, stopped: None, round_trip: rt.percentiles(), samples: Vec::with_capacity(cfg.cycles as usize) };
+    let period = Duration::from_secs_f64(cfg.cycle);
+    let mut log = match &cfg.log {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(std::fs::File::create(p)?);
+            writeln!(w, "k,ipoc,late,q1_deg,q2_deg,q3_deg,q4_deg,q5_deg,q6_deg,set1_deg,set2_deg,set3_deg,set4_deg,set5_deg,set6_deg,x_m,y_m,z_m,r_rad,p_rad,h_rad")?;
+            Some(w)
+        }
+        None => None,
+    };
+    let t0 = Instant::now();
+    for k in 0..cfg.cycles {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let tick = t0 + period * k as u32;
+        let deadline = tick + period;
+        // Sleep to the tick, then spin the last 200 µs for accuracy.
+        loop {
+            let now = Instant::now();
+            if now >= tick {
+                break;
+            }
+            let left = tick - now;
+            if left > Duration::from_micros(300) {
+                std::thread::sleep(left - Duration::from_micros(200));
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        let ipoc = cfg.ipoc_start + k * cfg.ipoc_step;
+        let q = plant.measured();
+        let pose = tool_pose(&forward(&cfg.model, &q));
+        let pkt = RobotPacket {
+            ipoc,
+            rist: Some(kuka_frame(&pose)),
+            rsol: Some(kuka_frame(&tool_pose(&forward(&cfg.model, &setpoint)))),
+            aipos: Some(deg(&q)),
+            aspos: Some(deg(&setpoint)),
+            delay: Some(rep.late),
+        };
+        let mut got = None;
+        if cfg.drop_every > 0 && (k + 1) % cfg.drop_every == 0 {
+            rep.dropped += 1;
+        } else {
+            protocol::build_robot_packet(&mut out, &cfg.protocol, &pkt).map_err(|_| std::io::Error::other("packet too long"))?;
+            let sent = Instant::now();
+            sock.send_to(out.as_bytes(), cfg.target)?;
+            let wait_until = if cfg.lockstep { sent + Duration::from_secs(2) } else { deadline };
+            loop {
+                let now = Instant::now();
+                if now >= wait_until {
+                    break;
+                }
+                sock.set_read_timeout(Some((wait_until - now).max(Duration::from_micros(50))))?;
+                match sock.recv_from(&mut buf) {
+                    Ok((n, from)) if from == cfg.target => match protocol::parse_reply(&buf[..n], &cfg.protocol) {
+                        Ok((ak, echoed)) if echoed == ipoc => {
+                            let arrived = Instant::now();
+                            rt.record((arrived - sent).as_nanos() as u64);
+                            got = Some((ak, arrived <= deadline));
+                            break;
+                        }
+                        _ => rep.bad_replies += 1,
+                    },
+                    Ok(_) => {}
+                    Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        let late = !matches!(got, Some((_, true)));
+        match got {
+            Some((ak, _)) => {
+                let new = match cfg.protocol.mode {
+                    CorrectionMode::Absolute => ak,
+                    CorrectionMode::Relative => std::array::from_fn(|i| correction[i] + ak[i]),
+                };
+                if let Some(i) = (0..6).find(|&i| new[i].abs() > cfg.max_correction_deg || (new[i] - correction[i]).abs() > cfg.max_step_deg) {
+                    rep.stopped = Some(format!("correction refused at IPOC {ipoc}: A{} {:.4}° (previous {:.4}°)", i + 1, new[i], correction[i]));
+                    break;
+                }
+                correction = new;
+            }
+            None if !cfg.holdon => correction = [0.0; 6],
+            None => {}
+        }
+        if late {
+            rep.late += 1;
+        } else {
+            rep.on_time += 1;
+        }
+        setpoint = cfg.start + Joints::from_fn(|i, _| correction[i].to_radians());
+        plant.step(&setpoint, cfg.cycle);
+        rep.cycles += 1;
+        rep.samples.push(EmuSample { k, q, setpoint, pose, late });
+        if let Some(w) = log.as_mut() {
+            write!(w, "{k},{ipoc},{}", late as u8)?;
+            for v in deg(&q).iter().chain(&deg(&setpoint)) {
+                write!(w, ",{v:.5}")?;
+            }
+            for v in pose.iter() {
+                write!(w, ",{v:.6}")?;
+            }
+            writeln!(w)?;
+        }
+        if rep.late > cfg.max_late {
+            rep.stopped = Some(format!("RSI stopped: {} late replies (limit {})", rep.late, cfg.max_late));
+            break;
+        }
+    }
+    if let Some(mut w) = log {
+        w.flush()?;
+    }
+    rep.round_trip = rt.percentiles();
+    Ok(rep)
+}

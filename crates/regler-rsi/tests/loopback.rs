@@ -1,0 +1,289 @@
+//! The daemon and the emulator on loopback: end to end, and the fault cases of SPEC §8.
+
+use nalgebra::Vector6;
+use regler::controller::ControllerConfig;
+use regler::kinematics::Joints;
+use regler::limits::JointLimits;
+use regler::sim::{simulate, PlantKind, SimSpec};
+use regler::trajectory::Trajectory;
+use regler::{Model, Task};
+use regler_rsi::daemon::{self, DaemonConfig, DaemonReport, PoseSource};
+use regler_rsi::emulator::{self, EmulatorConfig, EmulatorReport};
+use regler_rsi::pose_stream::PoseMessage;
+use regler_rsi::protocol::ProtocolConfig;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// The tests measure real time: run them one at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn eq12_start(m: &Model) -> Joints {
+    regler::ik::start_configuration(m, &Task::five_d(), &Trajectory::eq12().sample(0.0).0, None).unwrap()
+}
+
+fn daemon_config(m: &Model, poses: PoseSource) -> DaemonConfig {
+    DaemonConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        robot: Some("127.0.0.1".parse().unwrap()),
+        protocol: ProtocolConfig::default(),
+        model: m.clone(),
+        controller: ControllerConfig { k: 20.0, ..Default::default() },
+        poses,
+        stream_timeout: Duration::from_millis(100),
+        ipoc_seconds: 0.001,
+        log: None,
+        idle_stop: None,
+    }
+}
+
+struct Running {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    handle: JoinHandle<DaemonReport>,
+}
+
+fn start_daemon(cfg: DaemonConfig) -> Running {
+    let sock = UdpSocket::bind(cfg.bind).unwrap();
+    let addr = sock.local_addr().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let handle = std::thread::spawn(move || daemon::run_on(sock, &cfg, s2).unwrap());
+    Running { addr, stop, handle }
+}
+
+impl Running {
+    fn finish(self) -> DaemonReport {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.join().unwrap()
+    }
+}
+
+fn emulate(cfg: EmulatorConfig) -> EmulatorReport {
+    emulator::run(&cfg, Arc::new(AtomicBool::new(false))).unwrap()
+}
+
+/// Every set-point step of the emulator within the model's limits, from rest at the start
+/// (AK has 4 decimals in degrees, which adds up to 2·0.5·10⁻⁴°/Ts² of apparent
+/// acceleration). A cycle whose reply was missed is the robot's own hold (HOLDON): the
+/// check restarts from rest after it, as the daemon does.
+fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) {
+    let l = JointLimits::of(m);
+    let round_v = 1e-4f64.to_radians() / ts;
+    let round_a = 2.0 * 1e-4f64.to_radians() / (ts * ts);
+    let mut v_prev: Vector6<f64> = Vector6::zeros();
+    let mut prev = *start;
+    for s in &r.samples {
+        if s.late {
+            prev = s.setpoint;
+            v_prev = Vector6::zeros();
+            continue;
+        }
+        let w = [prev, s.setpoint];
+        prev = s.setpoint;
+        let v = (w[1] - w[0]) / ts;
+        for i in 0..6 {
+            assert!(w[1][i] >= l.q_min[i] - 1e-6 && w[1][i] <= l.q_max[i] + 1e-6, "range of A{} at cycle {}", i + 1, s.k);
+            assert!(v[i].abs() <= l.v_max[i] + round_v, "velocity of A{} at cycle {}: {}", i + 1, s.k, v[i]);
+            let a = (v[i] - v_prev[i]) / ts;
+            assert!(a.abs() <= l.a_max[i] + round_a, "acceleration of A{} at cycle {}: {a}", i + 1, s.k);
+        }
+        v_prev = v;
+    }
+}
+
+#[test]
+fn eq12_through_the_daemon_matches_the_offline_simulation() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let d = start_daemon(daemon_config(&m, PoseSource::Playback(Trajectory::eq12())));
+    let cycles = 1500;
+    let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, cycles);
+    ec.lockstep = true;
+    let er = emulate(ec);
+    let dr = d.finish();
+    assert_eq!(er.cycles, cycles);
+    assert_eq!(dr.replies, cycles);
+    assert!(er.stopped.is_none());
+    assert_within_limits(&m, &start, &er, 0.004);
+    // Offline: the same controller, plant and start.
+    let spec = SimSpec { plant: PlantKind::kuka_like(), duration: cycles as f64 * 0.004, start: Some(start), ..SimSpec::new(ControllerConfig { k: 20.0, ..Default::default() }, Trajectory::eq12()) };
+    let off = simulate(&m, &spec).unwrap();
+    let mut worst: f64 = 0.0;
+    for (e, o) in er.samples.iter().zip(&off.samples) {
+        worst = worst.max((e.pose.fixed_rows::<3>(0) - o.actual.fixed_rows::<3>(0)).norm());
+    }
+    assert!(worst < 1e-3, "cabin paths differ by up to {} mm", worst * 1e3);
+    // And it followed the trajectory (after the start transient).
+    assert!(off.summary.max_pos_error_after_1s < 2e-3);
+}
+
+fn stream_poses(to: SocketAddr, poses: impl Iterator<Item = (u64, Vector6<f64>)>, period: Duration) -> JoinHandle<()> {
+    let poses: Vec<_> = poses.collect();
+    std::thread::spawn(move || {
+        let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+        for (seq, x) in poses {
+            let msg = PoseMessage { seq, t: seq as f64 * period.as_secs_f64(), pose: x.into(), vel: [0.0; 6] };
+            s.send_to(serde_json::to_string(&msg).unwrap().as_bytes(), to).unwrap();
+            std::thread::sleep(period);
+        }
+    })
+}
+
+fn free_port() -> SocketAddr {
+    UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap()
+}
+
+#[test]
+fn lost_pose_stream_holds_the_cabin_and_brakes_within_limits() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let pose_addr = free_port();
+    let d = start_daemon(daemon_config(&m, PoseSource::Udp(pose_addr)));
+    // 0.8 s of eq. 12 (moving at ~0.25 m/s), then silence.
+    let tr = Trajectory::eq12();
+    let streamer = stream_poses(pose_addr, (0..200).map(|k| (k + 1, tr.sample(k as f64 * 0.004).0)), Duration::from_millis(4));
+    let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, 500);
+    ec.plant = PlantKind::Ideal;
+    ec.lockstep = true;
+    let er = emulate(ec);
+    streamer.join().unwrap();
+    let dr = d.finish();
+    assert!(dr.braking_cycles > 100, "{dr:?}");
+    assert!(dr.poses_accepted > 100);
+    assert_within_limits(&m, &start, &er, 0.004);
+    // At rest at the end: the last 100 set-points do not move.
+    let tail = &er.samples[er.samples.len() - 100..];
+    let spread = tail.iter().map(|s| (s.setpoint - tail[0].setpoint).amax()).fold(0.0, f64::max);
+    assert!(spread < 1e-5, "still moving: {spread}");
+    // It had been moving before the loss.
+    let mid = (er.samples[150].setpoint - er.samples[100].setpoint).amax();
+    assert!(mid > 1e-3, "{mid}");
+}
+
+#[test]
+fn garbage_and_strangers_are_ignored_and_counted() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let d = start_daemon(daemon_config(&m, PoseSource::Playback(Trajectory::eq12())));
+    let addr = d.addr;
+    let garbage = std::thread::spawn(move || {
+        let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut seed = 7u64;
+        let good = "<Rob TYPE=\"KUKA\"><AIPos A1=\"0\" A2=\"-90\" A3=\"90\" A4=\"0\" A5=\"0\" A6=\"0\"/><IPOC>1000400</IPOC></Rob>";
+        for k in 0..300 {
+            let pkt: Vec<u8> = match k % 4 {
+                0 => (0..200)
+                    .map(|_| {
+                        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                        (seed >> 33) as u8
+                    })
+                    .collect(),
+                1 => good.as_bytes()[..good.len() / 2].to_vec(),
+                2 => format!("<Rob><AIPos A1=\"NaN\" A2=\"{}\" A3=\"0\" A4=\"0\" A5=\"0\" A6=\"0\"/><IPOC>1</IPOC></Rob>", "9".repeat(2000)).into_bytes(),
+                _ => vec![b'x'; 5000],
+            };
+            s.send_to(&pkt, addr).unwrap();
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    });
+    // A stranger on another loopback address sends a valid packet and gets no reply.
+    let stranger = UdpSocket::bind("127.0.0.2:0").unwrap();
+    let good = "<Rob TYPE=\"KUKA\"><AIPos A1=\"0\" A2=\"-90\" A3=\"90\" A4=\"0\" A5=\"0\" A6=\"0\"/><IPOC>1</IPOC></Rob>";
+    for _ in 0..5 {
+        stranger.send_to(good.as_bytes(), addr).unwrap();
+    }
+    let mut ec = EmulatorConfig::kr_c4(addr, m.clone(), start, 400);
+    ec.lockstep = true;
+    let er = emulate(ec);
+    garbage.join().unwrap();
+    stranger.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+    let mut b = [0u8; 512];
+    assert!(stranger.recv_from(&mut b).is_err(), "the stranger got a reply");
+    let dr = d.finish();
+    assert_eq!(dr.rejected_address, 5);
+    assert_eq!(dr.total_rejected(), 300, "{:?}", dr.rejected_parse);
+    assert_eq!(er.cycles, 400);
+    assert_eq!(dr.replies, 400);
+    assert!(er.stopped.is_none());
+}
+
+#[test]
+fn a_one_metre_jump_of_the_desired_pose_keeps_every_limit() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let pose_addr = free_port();
+    let d = start_daemon(daemon_config(&m, PoseSource::Udp(pose_addr)));
+    let x0 = Trajectory::eq12().sample(0.0).0;
+    let mut x1 = x0;
+    x1[0] -= 1.0;
+    let streamer = stream_poses(pose_addr, (0..250).map(|k| (k + 1, if k < 50 { x0 } else { x1 })), Duration::from_millis(4));
+    let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, 300);
+    ec.lockstep = true;
+    let er = emulate(ec);
+    streamer.join().unwrap();
+    d.finish();
+    assert!(er.stopped.is_none(), "{:?}", er.stopped);
+    assert_within_limits(&m, &start, &er, 0.004);
+    // The arm did move toward the new pose.
+    assert!(er.samples.last().unwrap().pose[0] < x0[0] - 0.05);
+}
+
+#[test]
+fn dropped_robot_packets_do_not_upset_the_daemon() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let d = start_daemon(daemon_config(&m, PoseSource::Playback(Trajectory::eq12())));
+    let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, 500);
+    ec.lockstep = true;
+    ec.drop_every = 10;
+    let er = emulate(ec);
+    let dr = d.finish();
+    assert_eq!(er.dropped, 50);
+    assert_eq!(er.late, 50, "a dropped packet counts as a missed reply");
+    assert_eq!(dr.replies, 450);
+    // The 50th drop is the last cycle: no packet follows it to reveal the gap.
+    assert_eq!(dr.gaps, 49, "every skipped IPOC followed by a packet is seen");
+    assert!(er.stopped.is_none());
+    assert_within_limits(&m, &start, &er, 0.004);
+}
+
+#[test]
+fn emulator_stops_after_too_many_late_replies_and_refuses_wild_corrections() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    // A peer that never answers.
+    let silent = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut ec = EmulatorConfig::kr_c4(silent.local_addr().unwrap(), m.clone(), start, 100);
+    ec.max_late = 5;
+    let er = emulate(ec);
+    assert_eq!(er.cycles, 6);
+    assert!(er.stopped.as_deref().unwrap().contains("6 late replies"), "{:?}", er.stopped);
+    // A peer that answers with a 50° correction.
+    let wild = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = wild.local_addr().unwrap();
+    let h = std::thread::spawn(move || {
+        let mut b = [0u8; 2048];
+        let (n, from) = wild.recv_from(&mut b).unwrap();
+        let Ok(regler_rsi::protocol::Parsed::Packet(p)) = regler_rsi::protocol::parse(&b[..n], &ProtocolConfig::default()) else { panic!() };
+        let mut out = regler_rsi::protocol::ReplyBuffer::default();
+        regler_rsi::protocol::build_reply(&mut out, &ProtocolConfig::default(), &[50.0, 0.0, 0.0, 0.0, 0.0, 0.0], p.ipoc).unwrap();
+        wild.send_to(out.as_bytes(), from).unwrap();
+    });
+    let er = emulate(EmulatorConfig::kr_c4(addr, m.clone(), start, 10));
+    h.join().unwrap();
+    assert!(er.stopped.as_deref().unwrap().contains("correction refused"), "{:?}", er.stopped);
+    assert_eq!(er.cycles, 0);
+}
