@@ -4,6 +4,7 @@ mod experiments;
 mod output;
 mod plot;
 mod report;
+mod rsi;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use regler::controller::{ControllerConfig, Damping, Integration, Mode};
@@ -40,6 +41,14 @@ enum Cmd {
     Sweep(experiments::SweepArgs),
     /// Everything above into one self-contained HTML report.
     Report(report::ReportArgs),
+    /// The RSI control daemon: answers every robot packet with one controller cycle.
+    Serve(rsi::ServeArgs),
+    /// A KUKA robot stand-in speaking RSI (for tests and demos).
+    Emulate(rsi::EmulateArgs),
+    /// Stream desired poses to the daemon (a stand-in for the experiment program).
+    SendPoses(rsi::SendPosesArgs),
+    /// Daemon and emulator together over loopback, in one command.
+    Demo(rsi::DemoArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -482,6 +491,10 @@ fn main() -> ExitCode {
         Cmd::Loops(a) => experiments::cmd_loops(a).map(drop),
         Cmd::Sweep(a) => experiments::cmd_sweep(a).map(drop),
         Cmd::Report(a) => report::cmd_report(a),
+        Cmd::Serve(a) => rsi::cmd_serve(a),
+        Cmd::Emulate(a) => rsi::cmd_emulate(a),
+        Cmd::SendPoses(a) => rsi::cmd_send_poses(a),
+        Cmd::Demo(a) => rsi::cmd_demo(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

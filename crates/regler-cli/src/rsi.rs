@@ -1,0 +1,362 @@
+//! `regler serve`, `emulate`, `send-poses`, `demo`: the real-time link.
+
+use crate::{load_model, parse_trajectory, ControlArgs};
+use clap::{Args, ValueEnum};
+use regler::kinematics::Joints;
+use regler::sim::PlantKind;
+use regler::Task;
+use regler_rsi::daemon::{self, DaemonConfig, DaemonReport, PoseSource};
+use regler_rsi::emulator::{self, EmulatorConfig, EmulatorReport};
+use regler_rsi::pose_stream::PoseMessage;
+use regler_rsi::protocol::{CorrectionMode, ProtocolConfig};
+use std::net::{IpAddr, SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum CycleArg {
+    /// KR C4: 4 ms, IPOC in ms.
+    KrC4,
+    /// KR C2: 12 ms, IPOC +1 per cycle.
+    KrC2,
+}
+
+impl CycleArg {
+    fn ts(self) -> f64 {
+        match self {
+            CycleArg::KrC4 => 0.004,
+            CycleArg::KrC2 => 0.012,
+        }
+    }
+    fn ipoc_seconds(self) -> f64 {
+        match self {
+            CycleArg::KrC4 => 0.001,
+            CycleArg::KrC2 => 0.012,
+        }
+    }
+    fn ipoc_step(self) -> u64 {
+        match self {
+            CycleArg::KrC4 => 4,
+            CycleArg::KrC2 => 1,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ModeArg {
+    /// Correction relative to the set-point at RSI start.
+    Absolute,
+    /// Correction per cycle.
+    Relative,
+}
+
+/// RSI names, shared by serve and emulate.
+#[derive(Args, Clone)]
+pub struct ProtocolArgs {
+    /// Controller generation: cycle time and IPOC unit.
+    #[arg(long, value_enum, default_value = "kr-c4")]
+    cycle: CycleArg,
+    /// Reply `Type` attribute (SENTYPE in the RSI configuration).
+    #[arg(long, default_value = "ImFree")]
+    sen_type: String,
+    /// Tag of the axis correction in the reply.
+    #[arg(long, default_value = "AK")]
+    correction_tag: String,
+    /// Tag of the measured axes in the robot's packet.
+    #[arg(long, default_value = "AIPos")]
+    measured_tag: String,
+    /// Correction mode, as configured on the robot.
+    #[arg(long, value_enum, default_value = "absolute")]
+    correction: ModeArg,
+}
+
+impl ProtocolArgs {
+    fn config(&self) -> ProtocolConfig {
+        ProtocolConfig {
+            sen_type: self.sen_type.clone(),
+            correction_tag: self.correction_tag.clone(),
+            measured_tag: self.measured_tag.clone(),
+            mode: match self.correction {
+                ModeArg::Absolute => CorrectionMode::Absolute,
+                ModeArg::Relative => CorrectionMode::Relative,
+            },
+            ..ProtocolConfig::default()
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    /// Address to bind the RSI port on.
+    #[arg(long, default_value = "0.0.0.0")]
+    bind: IpAddr,
+    /// RSI port (the robot sends here).
+    #[arg(long, default_value_t = 59152)]
+    port: u16,
+    /// The robot controller's address; other senders are ignored. Default: the first sender.
+    #[arg(long)]
+    robot: Option<IpAddr>,
+    /// UDP port for desired poses from the experiment program (JSON messages).
+    #[arg(long, default_value_t = 59153)]
+    pose_port: u16,
+    /// Instead of the pose port: play back a trajectory (eq10, eq12, sin:…, or a CSV file) on
+    /// the robot's clock.
+    #[arg(long)]
+    playback: Option<String>,
+    /// The pose stream counts as lost after this long (ms): the cabin is held and braked.
+    #[arg(long, default_value_t = 100)]
+    stream_timeout_ms: u64,
+    /// Per-cycle CSV log.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Exit when the robot has been silent this long (s) after it started; 0: never.
+    #[arg(long, default_value_t = 0.0)]
+    idle_exit: f64,
+}
+
+fn print_daemon(r: &DaemonReport) {
+    println!(
+        "daemon: {} replies to {}; latency receive→reply p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs",
+        r.replies,
+        r.robot.as_deref().unwrap_or("nobody"),
+        r.latency.p50_us,
+        r.latency.p99_us,
+        r.latency.p999_us,
+        r.latency.max_us
+    );
+    println!(
+        "        ignored short frames {}, wrong address {}, rejected {:?}, stale IPOC {}, gaps {}, braking cycles {}, faults {}, log records dropped {}",
+        r.ignored_short, r.rejected_address, r.rejected_parse, r.stale_ipoc, r.gaps, r.braking_cycles, r.controller_faults, r.log_dropped
+    );
+    println!("        poses accepted {}, stale {}, invalid {}", r.poses_accepted, r.poses_stale, r.poses_invalid);
+}
+
+fn daemon_config(control: &ControlArgs, protocol: &ProtocolArgs, bind: SocketAddr, robot: Option<IpAddr>, poses: PoseSource, timeout_ms: u64, log: Option<PathBuf>) -> Result<DaemonConfig, String> {
+    let model = load_model(&control.model)?;
+    let mut cfg = control.config_with_default_k(20.0)?;
+    cfg.ts = protocol.cycle.ts();
+    cfg.validate().map_err(|e| format!("controller configuration: {e}"))?;
+    Ok(DaemonConfig {
+        bind,
+        robot,
+        protocol: protocol.config(),
+        model,
+        controller: cfg,
+        poses,
+        stream_timeout: Duration::from_millis(timeout_ms),
+        ipoc_seconds: protocol.cycle.ipoc_seconds(),
+        log,
+        idle_stop: None,
+    })
+}
+
+pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
+    let poses = match &a.playback {
+        Some(t) => PoseSource::Playback(parse_trajectory(t)?),
+        None => PoseSource::Udp(SocketAddr::new(a.bind, a.pose_port)),
+    };
+    let mut cfg = daemon_config(&a.control, &a.protocol, SocketAddr::new(a.bind, a.port), a.robot, poses, a.stream_timeout_ms, a.log.clone())?;
+    if a.idle_exit > 0.0 {
+        cfg.idle_stop = Some(Duration::from_secs_f64(a.idle_exit));
+    }
+    println!(
+        "regler serve: RSI on {} (robot {}), {}, Ts = {} s, correction {:?}, SENTYPE {}; stop with Ctrl-C",
+        cfg.bind,
+        a.robot.map_or("= first sender".into(), |r| r.to_string()),
+        match &cfg.poses {
+            PoseSource::Udp(p) => format!("poses on UDP {p}"),
+            PoseSource::Playback(t) => format!("playback of {}", t.describe()),
+        },
+        cfg.controller.ts,
+        cfg.protocol.mode,
+        cfg.protocol.sen_type
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    let r = daemon::run(&cfg, stop).map_err(|e| e.to_string())?;
+    print_daemon(&r);
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct EmulateArgs {
+    /// Robot model file (TOML); default: the embedded KR 500.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    /// The daemon's RSI address.
+    #[arg(long, default_value = "127.0.0.1:59152")]
+    target: SocketAddr,
+    /// Run time (s).
+    #[arg(long, default_value_t = 60.0)]
+    duration: f64,
+    /// Axis angles at RSI start, degrees, comma separated; default: on eq. 12's first point.
+    #[arg(long, allow_hyphen_values = true)]
+    start: Option<String>,
+    /// HOLDON = 0: a missed reply makes the correction fall back to zero (default HOLDON = 1).
+    #[arg(long)]
+    holdon0: bool,
+    /// Stop after this many late replies.
+    #[arg(long, default_value_t = 100)]
+    max_late: u64,
+    /// Servo plant: lag (12 ms, 3 cycles dead time) or ideal.
+    #[arg(long, default_value = "lag")]
+    plant: String,
+    /// Per-cycle CSV log.
+    #[arg(long)]
+    log: Option<PathBuf>,
+}
+
+fn print_emulator(r: &EmulatorReport) {
+    println!(
+        "emulator: {} cycles, {} replies on time, {} late or missing, {} bad; round trip p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs{}",
+        r.cycles,
+        r.on_time,
+        r.late,
+        r.bad_replies,
+        r.round_trip.p50_us,
+        r.round_trip.p99_us,
+        r.round_trip.p999_us,
+        r.round_trip.max_us,
+        r.stopped.as_ref().map_or(String::new(), |s| format!("; {s}"))
+    );
+}
+
+fn start_joints(model: &regler::Model, s: &Option<String>) -> Result<Joints, String> {
+    match s {
+        Some(s) => {
+            let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("--start `{s}`: six angles in degrees"))?;
+            if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+                return Err(format!("--start `{s}`: six finite angles in degrees"));
+            }
+            Ok(Joints::from_iterator(v.into_iter().map(f64::to_radians)))
+        }
+        None => regler::ik::start_configuration(model, &Task::five_d(), &regler::trajectory::Trajectory::eq12().sample(0.0).0, None).map_err(|e| e.to_string()),
+    }
+}
+
+fn emulator_config(model: regler::Model, protocol: &ProtocolArgs, target: SocketAddr, start: Joints, duration: f64, plant: &str) -> Result<EmulatorConfig, String> {
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(format!("--duration must be positive, got {duration}"));
+    }
+    let cycles = (duration / protocol.cycle.ts()).round() as u64;
+    let mut e = EmulatorConfig::kr_c4(target, model, start, cycles);
+    e.cycle = protocol.cycle.ts();
+    e.ipoc_step = protocol.cycle.ipoc_step();
+    e.protocol = protocol.config();
+    e.plant = match plant {
+        "lag" => PlantKind::kuka_like(),
+        "ideal" => PlantKind::Ideal,
+        p => return Err(format!("--plant `{p}`: lag or ideal")),
+    };
+    Ok(e)
+}
+
+pub fn cmd_emulate(a: &EmulateArgs) -> Result<(), String> {
+    let model = load_model(&a.model)?;
+    let start = start_joints(&model, &a.start)?;
+    let mut e = emulator_config(model, &a.protocol, a.target, start, a.duration, &a.plant)?;
+    e.holdon = !a.holdon0;
+    e.max_late = a.max_late;
+    e.log = a.log.clone();
+    println!("regler emulate: robot stand-in sending to {} every {} s for {} s", a.target, e.cycle, a.duration);
+    let r = emulator::run(&e, Arc::new(AtomicBool::new(false))).map_err(|err| err.to_string())?;
+    print_emulator(&r);
+    match r.stopped {
+        Some(s) => Err(s),
+        None => Ok(()),
+    }
+}
+
+#[derive(Args)]
+pub struct SendPosesArgs {
+    /// The daemon's pose port.
+    #[arg(long, default_value = "127.0.0.1:59153")]
+    to: SocketAddr,
+    /// Trajectory to stream (as for simulate).
+    #[arg(long, default_value = "eq12")]
+    trajectory: String,
+    /// Stream time (s).
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// Message period (ms).
+    #[arg(long, default_value_t = 4)]
+    period_ms: u64,
+}
+
+pub fn cmd_send_poses(a: &SendPosesArgs) -> Result<(), String> {
+    let tr = parse_trajectory(&a.trajectory)?;
+    let s = UdpSocket::bind("0.0.0.0:0").map_err(|e| e.to_string())?;
+    let t0 = Instant::now();
+    let period = Duration::from_millis(a.period_ms.max(1));
+    let mut seq = 0u64;
+    println!("regler send-poses: {} to {} every {} ms for {} s", tr.describe(), a.to, a.period_ms, a.duration);
+    while t0.elapsed().as_secs_f64() < a.duration {
+        seq += 1;
+        let t = t0.elapsed().as_secs_f64();
+        let (x, v) = tr.sample(t);
+        let msg = PoseMessage { seq, t, pose: x.into(), vel: v.into() };
+        s.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to).map_err(|e| format!("sending to {}: {e}", a.to))?;
+        std::thread::sleep((t0 + period * seq as u32).saturating_duration_since(Instant::now()));
+    }
+    println!("sent {seq} poses");
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct DemoArgs {
+    #[command(flatten)]
+    control: ControlArgs,
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    /// Trajectory played back through the daemon.
+    #[arg(long, default_value = "eq12")]
+    trajectory: String,
+    /// Run time (s).
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// Folder for the daemon's and the emulator's logs.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+}
+
+/// Daemon and emulator in one process over loopback; returns both reports.
+pub fn run_demo(a: &DemoArgs) -> Result<(DaemonReport, EmulatorReport), String> {
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let tr = parse_trajectory(&a.trajectory)?;
+    let sock = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+    let addr = sock.local_addr().map_err(|e| e.to_string())?;
+    let cfg = daemon_config(&a.control, &a.protocol, addr, Some("127.0.0.1".parse().expect("ip")), PoseSource::Playback(tr.clone()), 100, Some(a.out.join("daemon.csv")))?;
+    let model = cfg.model.clone();
+    let start = regler::ik::start_configuration(&model, &cfg.controller.task, &tr.sample(0.0).0, None).map_err(|e| e.to_string())?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let d = std::thread::Builder::new().name("rsi-daemon".into()).spawn(move || daemon::run_on(sock, &cfg, s2)).map_err(|e| e.to_string())?;
+    let mut e = emulator_config(model, &a.protocol, addr, start, a.duration, "lag")?;
+    e.log = Some(a.out.join("emulator.csv"));
+    let er = emulator::run(&e, Arc::new(AtomicBool::new(false))).map_err(|err| err.to_string());
+    stop.store(true, Ordering::Relaxed);
+    let dr = d.join().map_err(|_| "daemon thread panicked".to_string())?.map_err(|e| e.to_string())?;
+    Ok((dr, er?))
+}
+
+pub fn cmd_demo(a: &DemoArgs) -> Result<(), String> {
+    println!("regler demo: daemon and KUKA emulator over loopback, {} for {} s, logs in {}", a.trajectory, a.duration, a.out.display());
+    let (dr, er) = run_demo(a)?;
+    print_daemon(&dr);
+    print_emulator(&er);
+    let worst = er.samples.iter().skip((1.0 / a.protocol.cycle.ts()) as usize).map(|s| s.pose).zip(er.samples.iter().skip((1.0 / a.protocol.cycle.ts()) as usize).map(|s| s.k));
+    let tr = parse_trajectory(&a.trajectory)?;
+    let err = worst.map(|(p, k)| (tr.sample(k as f64 * a.protocol.cycle.ts()).0.fixed_rows::<3>(0) - p.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);
+    println!("cabin: max position error after the first second {:.2} mm (servo lag included)", err * 1e3);
+    match er.stopped {
+        Some(s) => Err(s),
+        None => Ok(()),
+    }
+}

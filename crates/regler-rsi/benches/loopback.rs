@@ -1,0 +1,51 @@
+//! Loopback latency benchmark: the daemon and the emulator at 4 ms, real timing (not
+//! lockstep), 60 s = 15 000 cycles by default (`REGLER_BENCH_SECONDS` to change), eq. 12
+//! played back. Reports the daemon's receive-to-reply latency, the emulator's round trip
+//! and the late replies.
+//!
+//! `cargo bench -p regler-rsi --bench loopback`
+
+use regler::controller::ControllerConfig;
+use regler::trajectory::Trajectory;
+use regler::{Model, Task};
+use regler_rsi::daemon::{self, DaemonConfig, PoseSource};
+use regler_rsi::emulator::{self, EmulatorConfig};
+use regler_rsi::protocol::ProtocolConfig;
+use std::net::UdpSocket;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+fn main() {
+    let seconds: f64 = std::env::var("REGLER_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(60.0);
+    let m = Model::kr500();
+    let tr = Trajectory::eq12();
+    let start = regler::ik::start_configuration(&m, &Task::five_d(), &tr.sample(0.0).0, None).expect("start");
+    let sock = UdpSocket::bind("127.0.0.1:0").expect("bind");
+    let addr = sock.local_addr().expect("addr");
+    let cfg = DaemonConfig {
+        bind: addr,
+        robot: Some("127.0.0.1".parse().expect("ip")),
+        protocol: ProtocolConfig::default(),
+        model: m.clone(),
+        controller: ControllerConfig { k: 20.0, ..Default::default() },
+        poses: PoseSource::Playback(tr),
+        stream_timeout: Duration::from_millis(100),
+        ipoc_seconds: 0.001,
+        log: Some(std::env::temp_dir().join("regler-bench-daemon.csv")),
+        idle_stop: None,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let d = std::thread::spawn(move || daemon::run_on(sock, &cfg, s2).expect("daemon"));
+    let cycles = (seconds / 0.004).round() as u64;
+    let e = EmulatorConfig::kr_c4(addr, m, start, cycles);
+    let er = emulator::run(&e, Arc::new(AtomicBool::new(false))).expect("emulator");
+    stop.store(true, Ordering::Relaxed);
+    let dr = d.join().expect("daemon thread");
+    let l = dr.latency;
+    let r = er.round_trip;
+    println!("loopback {seconds} s at 4 ms: {} cycles, {} replies, {} late, stopped: {:?}", er.cycles, dr.replies, er.late, er.stopped);
+    println!("daemon receive→reply: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs (with per-cycle CSV logging)", l.p50_us, l.p99_us, l.p999_us, l.max_us);
+    println!("emulator send→reply round trip: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs", r.p50_us, r.p99_us, r.p999_us, r.max_us);
+}
