@@ -431,38 +431,39 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
     md.push_str(&format!("# regler: the paper's trajectory experiments\n\nModel: {}. Task {} (heading free), closed loop, ideal plant, Ts = {} s, K = {} 1/s, k_g = {}, λ_max = {}, w₀ = {}, ω′ with k1 = {}, k2 = {}. Software: regler {}.\n\n",
         model.name, cfg.task.name(), cfg.ts, cfg.k, cfg.k_g, cfg.damping.lambda_max, cfg.damping.w_threshold,
         regler::sim::monitor_gains(&cfg.objective).0, regler::sim::monitor_gains(&cfg.objective).1, env!("CARGO_PKG_VERSION")));
-    md.push_str("| run | max pos. error after 1 s (mm) | RMS (mm) | max angle error (°) | min ω | min ω′ | limit-contact cycles | closest to a limit (°) |\n|---|---|---|---|---|---|---|---|\n");
-    for r in runs {
+    const HEADERS: [&str; 8] = [
+        "run",
+        "max pos. error after 1 s (mm)",
+        "RMS (mm)",
+        "max angle error (°)",
+        "min ω",
+        "min ω′",
+        "limit-contact cycles",
+        "closest to a limit (°)",
+    ];
+    let cells = |r: &PaperRun| -> [String; 8] {
         let s = &r.summary;
-        md.push_str(&format!(
-            "| {} | {:.3} | {:.3} | {:.3} | {:.5} | {:.4} | {} | {:.2} |\n",
-            r.name,
-            s.max_pos_error_after_1s * 1e3,
-            s.rms_pos_error_after_1s * 1e3,
-            s.max_ang_error_after_1s.to_degrees(),
-            s.min_omega,
-            s.min_omega_prime,
-            s.total_contacts(),
-            s.min_limit_distance.to_degrees()
-        ));
+        [
+            r.name.clone(),
+            format!("{:.3}", s.max_pos_error_after_1s * 1e3),
+            format!("{:.3}", s.rms_pos_error_after_1s * 1e3),
+            format!("{:.3}", s.max_ang_error_after_1s.to_degrees()),
+            format!("{:.5}", s.min_omega),
+            format!("{:.4}", s.min_omega_prime),
+            s.total_contacts().to_string(),
+            format!("{:.2}", s.min_limit_distance.to_degrees()),
+        ]
+    };
+    md.push_str(&format!("| {} |\n|{}\n", HEADERS.join(" | "), "---|".repeat(HEADERS.len())));
+    for r in runs {
+        md.push_str(&format!("| {} |\n", cells(r).join(" | ")));
     }
     md.push_str("\nEq. 10 passes through poses the joint ranges forbid: with ω′ the arm leaves the path there and keeps every joint off its range; without an objective it runs into the limits. Eq. 12 stays clear of them: ω′ is flat there and leaves the motion untouched, while ω is small.\n");
     let mut html = String::from("<!doctype html><html><head><meta charset=\"utf-8\"><title>regler: paper experiments</title><style>body{font-family:sans-serif;max-width:1200px;margin:auto}img{max-width:100%}table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 8px}</style></head><body>\n");
     html.push_str(&format!("<h1>regler: the paper's trajectory experiments</h1><p>{}</p>\n", md.lines().nth(2).unwrap_or("")));
-    html.push_str("<table><tr><th>run</th><th>max pos. error after 1 s (mm)</th><th>RMS (mm)</th><th>max angle error (°)</th><th>min ω</th><th>min ω′</th><th>limit-contact cycles</th><th>closest to a limit (°)</th></tr>\n");
+    html.push_str(&format!("<table><tr>{}</tr>\n", HEADERS.iter().map(|h| format!("<th>{h}</th>")).collect::<String>()));
     for r in runs {
-        let s = &r.summary;
-        html.push_str(&format!(
-            "<tr><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.5}</td><td>{:.4}</td><td>{}</td><td>{:.2}</td></tr>\n",
-            r.name,
-            s.max_pos_error_after_1s * 1e3,
-            s.rms_pos_error_after_1s * 1e3,
-            s.max_ang_error_after_1s.to_degrees(),
-            s.min_omega,
-            s.min_omega_prime,
-            s.total_contacts(),
-            s.min_limit_distance.to_degrees()
-        ));
+        html.push_str(&format!("<tr>{}</tr>\n", cells(r).iter().map(|c| format!("<td>{c}</td>")).collect::<String>()));
     }
     html.push_str("</table>\n");
     for r in runs {

@@ -137,7 +137,15 @@ fn print_daemon(r: &DaemonReport) {
     println!("        poses accepted {}, stale {}, invalid {}", r.poses_accepted, r.poses_stale, r.poses_invalid);
 }
 
-fn daemon_config(control: &ControlArgs, protocol: &ProtocolArgs, bind: SocketAddr, robot: Option<IpAddr>, poses: PoseSource, timeout_ms: u64, log: Option<PathBuf>) -> Result<DaemonConfig, String> {
+fn daemon_config(
+    control: &ControlArgs,
+    protocol: &ProtocolArgs,
+    bind: SocketAddr,
+    robot: Option<IpAddr>,
+    poses: PoseSource,
+    timeout_ms: u64,
+    log: Option<PathBuf>,
+) -> Result<DaemonConfig, String> {
     let model = load_model(&control.model)?;
     let mut cfg = control.config_with_default_k(20.0)?;
     cfg.ts = protocol.cycle.ts();
@@ -161,7 +169,8 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         Some(t) => PoseSource::Playback(parse_trajectory(t)?),
         None => PoseSource::Udp(SocketAddr::new(a.bind, a.pose_port)),
     };
-    let mut cfg = daemon_config(&a.control, &a.protocol, SocketAddr::new(a.bind, a.port), a.robot, poses, a.stream_timeout_ms, a.log.clone())?;
+    let mut cfg =
+        daemon_config(&a.control, &a.protocol, SocketAddr::new(a.bind, a.port), a.robot, poses, a.stream_timeout_ms, a.log.clone())?;
     if a.idle_exit > 0.0 {
         cfg.idle_stop = Some(Duration::from_secs_f64(a.idle_exit));
     }
@@ -231,17 +240,29 @@ fn print_emulator(r: &EmulatorReport) {
 fn start_joints(model: &regler::Model, s: &Option<String>) -> Result<Joints, String> {
     match s {
         Some(s) => {
-            let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("--start `{s}`: six angles in degrees"))?;
+            let v: Vec<f64> = s
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("--start `{s}`: six angles in degrees"))?;
             if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
                 return Err(format!("--start `{s}`: six finite angles in degrees"));
             }
             Ok(Joints::from_iterator(v.into_iter().map(f64::to_radians)))
         }
-        None => regler::ik::start_configuration(model, &Task::five_d(), &regler::trajectory::Trajectory::eq12().sample(0.0).0, None).map_err(|e| e.to_string()),
+        None => regler::ik::start_configuration(model, &Task::five_d(), &regler::trajectory::Trajectory::eq12().sample(0.0).0, None)
+            .map_err(|e| e.to_string()),
     }
 }
 
-fn emulator_config(model: regler::Model, protocol: &ProtocolArgs, target: SocketAddr, start: Joints, duration: f64, plant: &str) -> Result<EmulatorConfig, String> {
+fn emulator_config(
+    model: regler::Model,
+    protocol: &ProtocolArgs,
+    target: SocketAddr,
+    start: Joints,
+    duration: f64,
+    plant: &str,
+) -> Result<EmulatorConfig, String> {
     if !(duration.is_finite() && duration > 0.0) {
         return Err(format!("--duration must be positive, got {duration}"));
     }
@@ -332,12 +353,21 @@ pub fn run_demo(a: &DemoArgs) -> Result<(DaemonReport, EmulatorReport), String> 
     let tr = parse_trajectory(&a.trajectory)?;
     let sock = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
     let addr = sock.local_addr().map_err(|e| e.to_string())?;
-    let cfg = daemon_config(&a.control, &a.protocol, addr, Some("127.0.0.1".parse().expect("ip")), PoseSource::Playback(tr.clone()), 100, Some(a.out.join("daemon.csv")))?;
+    let cfg = daemon_config(
+        &a.control,
+        &a.protocol,
+        addr,
+        Some("127.0.0.1".parse().expect("ip")),
+        PoseSource::Playback(tr.clone()),
+        100,
+        Some(a.out.join("daemon.csv")),
+    )?;
     let model = cfg.model.clone();
     let start = regler::ik::start_configuration(&model, &cfg.controller.task, &tr.sample(0.0).0, None).map_err(|e| e.to_string())?;
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();
-    let d = std::thread::Builder::new().name("rsi-daemon".into()).spawn(move || daemon::run_on(sock, &cfg, s2)).map_err(|e| e.to_string())?;
+    let d =
+        std::thread::Builder::new().name("rsi-daemon".into()).spawn(move || daemon::run_on(sock, &cfg, s2)).map_err(|e| e.to_string())?;
     let mut e = emulator_config(model, &a.protocol, addr, start, a.duration, "lag")?;
     e.log = Some(a.out.join("emulator.csv"));
     let er = emulator::run(&e, Arc::new(AtomicBool::new(false))).map_err(|err| err.to_string());
@@ -351,9 +381,16 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<(), String> {
     let (dr, er) = run_demo(a)?;
     print_daemon(&dr);
     print_emulator(&er);
-    let worst = er.samples.iter().skip((1.0 / a.protocol.cycle.ts()) as usize).map(|s| s.pose).zip(er.samples.iter().skip((1.0 / a.protocol.cycle.ts()) as usize).map(|s| s.k));
+    let worst = er
+        .samples
+        .iter()
+        .skip((1.0 / a.protocol.cycle.ts()) as usize)
+        .map(|s| s.pose)
+        .zip(er.samples.iter().skip((1.0 / a.protocol.cycle.ts()) as usize).map(|s| s.k));
     let tr = parse_trajectory(&a.trajectory)?;
-    let err = worst.map(|(p, k)| (tr.sample(k as f64 * a.protocol.cycle.ts()).0.fixed_rows::<3>(0) - p.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);
+    let err = worst
+        .map(|(p, k)| (tr.sample(k as f64 * a.protocol.cycle.ts()).0.fixed_rows::<3>(0) - p.fixed_rows::<3>(0)).norm())
+        .fold(0.0, f64::max);
     println!("cabin: max position error after the first second {:.2} mm (servo lag included)", err * 1e3);
     match er.stopped {
         Some(s) => Err(s),

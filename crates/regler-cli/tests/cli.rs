@@ -156,3 +156,26 @@ fn report_is_one_self_contained_page() {
     assert!(html.contains("Reachable amplitude") && html.contains("Closed vs open loop") && html.contains("Best start pose"));
     assert!(html.contains("\"k_g\""), "parameters are listed");
 }
+
+#[test]
+fn demo_runs_daemon_and_emulator_over_loopback() {
+    let d = tmp("demo");
+    let o = regler(&["demo", "--duration", "2", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("daemon: 500 replies"), "{out}");
+    assert!(out.contains("emulator: 500 cycles"), "{out}");
+    let daemon_log = std::fs::read_to_string(d.join("daemon.csv")).unwrap();
+    assert_eq!(daemon_log.lines().count(), 501);
+    assert!(daemon_log.starts_with("ipoc,t_s,latency_us"));
+    assert_eq!(std::fs::read_to_string(d.join("emulator.csv")).unwrap().lines().count(), 501);
+}
+
+#[test]
+fn serve_reports_a_busy_port() {
+    let busy = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = busy.local_addr().unwrap().port().to_string();
+    let o = regler(&["serve", "--bind", "127.0.0.1", "--port", &port]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains(&format!("cannot bind the RSI port 127.0.0.1:{port}")), "{}", stderr(&o));
+}

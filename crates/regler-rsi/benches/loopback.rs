@@ -46,6 +46,12 @@ fn main() {
     let l = dr.latency;
     let r = er.round_trip;
     println!("loopback {seconds} s at 4 ms: {} cycles, {} replies, {} late, stopped: {:?}", er.cycles, dr.replies, er.late, er.stopped);
-    println!("daemon receive→reply: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs (with per-cycle CSV logging)", l.p50_us, l.p99_us, l.p999_us, l.max_us);
-    println!("emulator send→reply round trip: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs", r.p50_us, r.p99_us, r.p999_us, r.max_us);
+    println!(
+        "daemon receive→reply: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs (with per-cycle CSV logging)",
+        l.p50_us, l.p99_us, l.p999_us, l.max_us
+    );
+    println!(
+        "emulator send→reply round trip: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs",
+        r.p50_us, r.p99_us, r.p999_us, r.max_us
+    );
 }

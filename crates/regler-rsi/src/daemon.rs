@@ -8,11 +8,11 @@
 use crate::latency::{Histogram, Percentiles};
 use crate::pose_stream::{self, PoseInbox};
 use crate::protocol::{self, CorrectionMode, ParseError, Parsed, ProtocolConfig, ReplyBuffer};
+use nalgebra::Vector6;
 use regler::controller::{ControllerConfig, CycleInput};
 use regler::kinematics::Joints;
 use regler::trajectory::Trajectory;
 use regler::{Controller, Model};
-use nalgebra::Vector6;
 use std::io::Write;
 use std::net::{IpAddr, SocketAddr, UdpSocket};
 use std::path::PathBuf;
@@ -183,7 +183,8 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     let mut reply = ReplyBuffer::default();
     let mut robot = cfg.robot;
     let mut rejected = [0u64; ParseError::COUNT];
-    let (mut replies, mut short, mut wrong_addr, mut stale, mut braking, mut faults, mut log_dropped) = (0u64, 0u64, 0u64, 0u64, 0u64, 0u64, 0u64);
+    let (mut replies, mut short, mut wrong_addr, mut stale, mut braking, mut faults, mut log_dropped) =
+        (0u64, 0u64, 0u64, 0u64, 0u64, 0u64, 0u64);
     let mut start: Option<(u64, Joints)> = None;
     let mut last_ipoc: Option<u64> = None;
     let mut last_delay: Option<u64> = None;
@@ -280,7 +281,16 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         hist.record(lat.as_nanos() as u64);
         if let Some((tx, _)) = &logger {
             let d = desired.map(|(x, _)| std::array::from_fn(|i| x[i])).unwrap_or([f64::NAN; 6]);
-            let rec = Record { ipoc: p.ipoc, t, latency_us: lat.as_secs_f64() * 1e6, measured: aipos, setpoint: to_deg(&set), correction: ak, desired: d, braking: is_braking };
+            let rec = Record {
+                ipoc: p.ipoc,
+                t,
+                latency_us: lat.as_secs_f64() * 1e6,
+                measured: aipos,
+                setpoint: to_deg(&set),
+                correction: ak,
+                desired: d,
+                braking: is_braking,
+            };
             if let Err(TrySendError::Full(_)) = tx.try_send(rec) {
                 log_dropped += 1;
             }
@@ -297,7 +307,19 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             Err(_) => return Err(DaemonError::Io { what: "log thread".into(), source: std::io::Error::other("panicked") }),
         }
     }
-    let names = ["oversized", "not_utf8", "malformed", "truncated", "wrong_root", "missing_ipoc", "bad_ipoc", "missing_axes", "bad_number", "not_finite", "missing_attribute"];
+    let names = [
+        "oversized",
+        "not_utf8",
+        "malformed",
+        "truncated",
+        "wrong_root",
+        "missing_ipoc",
+        "bad_ipoc",
+        "missing_axes",
+        "bad_number",
+        "not_finite",
+        "missing_attribute",
+    ];
     let c = &inbox.counters;
     Ok(DaemonReport {
         replies,

@@ -134,7 +134,16 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
     let mut out = ReplyBuffer::default();
     let mut buf = [0u8; protocol::MAX_PACKET + 1];
     let mut rt = Histogram::default();
-    let mut rep = EmulatorReport { cycles: 0, on_time: 0, late: 0, dropped: 0, bad_replies: 0, stopped: None, round_trip: rt.percentiles(), samples: Vec::with_capacity(cfg.cycles as usize) };
+    let mut rep = EmulatorReport {
+        cycles: 0,
+        on_time: 0,
+        late: 0,
+        dropped: 0,
+        bad_replies: 0,
+        stopped: None,
+        round_trip: rt.percentiles(),
+        samples: Vec::with_capacity(cfg.cycles as usize),
+    };
     let period = Duration::from_secs_f64(cfg.cycle);
     let mut log = match &cfg.log {
         Some(p) => {
@@ -212,8 +221,11 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                     CorrectionMode::Absolute => ak,
                     CorrectionMode::Relative => std::array::from_fn(|i| correction[i] + ak[i]),
                 };
-                if let Some(i) = (0..6).find(|&i| new[i].abs() > cfg.max_correction_deg || (new[i] - correction[i]).abs() > cfg.max_step_deg) {
-                    rep.stopped = Some(format!("correction refused at IPOC {ipoc}: A{} {:.4}° (previous {:.4}°)", i + 1, new[i], correction[i]));
+                if let Some(i) =
+                    (0..6).find(|&i| new[i].abs() > cfg.max_correction_deg || (new[i] - correction[i]).abs() > cfg.max_step_deg)
+                {
+                    rep.stopped =
+                        Some(format!("correction refused at IPOC {ipoc}: A{} {:.4}° (previous {:.4}°)", i + 1, new[i], correction[i]));
                     break;
                 }
                 correction = new;

@@ -59,7 +59,13 @@ impl Histogram {
     }
     /// p50, p99, p99.9 (bucket upper edges) and the exact maximum.
     pub fn percentiles(&self) -> Percentiles {
-        Percentiles { count: self.n, p50_us: self.quantile(0.5), p99_us: self.quantile(0.99), p999_us: self.quantile(0.999), max_us: self.max_ns as f64 / 1e3 }
+        Percentiles {
+            count: self.n,
+            p50_us: self.quantile(0.5),
+            p99_us: self.quantile(0.99),
+            p999_us: self.quantile(0.999),
+            max_us: self.max_ns as f64 / 1e3,
+        }
     }
 }
 

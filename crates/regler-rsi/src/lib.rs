@@ -7,8 +7,8 @@
 //! * [`emulator`] — a robot stand-in for tests and demos;
 //! * [`latency`] — a fixed-size latency histogram.
 
-pub mod protocol;
 pub mod daemon;
 pub mod emulator;
 pub mod latency;
 pub mod pose_stream;
+pub mod protocol;

@@ -77,6 +77,7 @@ pub struct RobotPacket {
 
 /// What a received datagram was.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)] // boxing the packet would allocate in the cycle
 pub enum Parsed {
     /// A robot packet.
     Packet(RobotPacket),
@@ -224,10 +225,8 @@ pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
                     closed = true;
                 }
             }
-            Event::Text(t) => {
-                if in_ipoc {
-                    ipoc = Some(t.trim().parse::<u64>().map_err(|_| ParseError::BadIpoc)?);
-                }
+            Event::Text(t) if in_ipoc => {
+                ipoc = Some(t.trim().parse::<u64>().map_err(|_| ParseError::BadIpoc)?);
             }
             Event::End(_) => {
                 in_ipoc = false;
@@ -392,7 +391,12 @@ mod tests {
             std::str::from_utf8(b.as_bytes()).unwrap(),
             "<Sen Type=\"ImFree\"><AK A1=\"0.0000\" A2=\"-1.2500\" A3=\"0.0000\" A4=\"12.3457\" A5=\"0.0000\" A6=\"100.0000\"/><IPOC>4208836</IPOC></Sen>"
         );
-        let cfg = ProtocolConfig { reply_root: "Sensor".into(), sen_type: "MotionSim".into(), correction_tag: "AKorr".into(), ..Default::default() };
+        let cfg = ProtocolConfig {
+            reply_root: "Sensor".into(),
+            sen_type: "MotionSim".into(),
+            correction_tag: "AKorr".into(),
+            ..Default::default()
+        };
         build_reply(&mut b, &cfg, &[1.0; 6], 7).unwrap();
         assert!(std::str::from_utf8(b.as_bytes()).unwrap().starts_with("<Sensor Type=\"MotionSim\"><AKorr A1=\"1.0000\""));
         assert_eq!(parse_reply(b.as_bytes(), &cfg).unwrap(), ([1.0; 6], 7));
@@ -423,7 +427,10 @@ mod tests {
         assert_eq!(parse(b"<Rob/>", &cfg), Ok(Parsed::Ignored));
         assert_eq!(parse(&[0xff; 40], &cfg), Err(ParseError::NotUtf8));
         assert_eq!(parse(&vec![b'a'; MAX_PACKET + 1], &cfg), Err(ParseError::Oversized(MAX_PACKET + 1)));
-        let nan = KNOWN.replace("A2=\"-90.0\" A3=\"90.0\" A4=\"0.0\" A5=\"0.0\" A6=\"0.0\"/>\n<ASPos", "A2=\"NaN\" A3=\"90.0\" A4=\"0.0\" A5=\"0.0\" A6=\"0.0\"/>\n<ASPos");
+        let nan = KNOWN.replace(
+            "A2=\"-90.0\" A3=\"90.0\" A4=\"0.0\" A5=\"0.0\" A6=\"0.0\"/>\n<ASPos",
+            "A2=\"NaN\" A3=\"90.0\" A4=\"0.0\" A5=\"0.0\" A6=\"0.0\"/>\n<ASPos",
+        );
         let nan = nan.replacen("A2=\"-90.0\"", "A2=\"NaN\"", 1);
         assert_eq!(parse(nan.as_bytes(), &cfg), Err(ParseError::NotFinite));
         let word = KNOWN.replacen("A2=\"-90.0\"", "A2=\"ninety\"", 1);

@@ -114,7 +114,12 @@ fn eq12_through_the_daemon_matches_the_offline_simulation() {
     assert!(er.stopped.is_none());
     assert_within_limits(&m, &start, &er, 0.004);
     // Offline: the same controller, plant and start.
-    let spec = SimSpec { plant: PlantKind::kuka_like(), duration: cycles as f64 * 0.004, start: Some(start), ..SimSpec::new(ControllerConfig { k: 20.0, ..Default::default() }, Trajectory::eq12()) };
+    let spec = SimSpec {
+        plant: PlantKind::kuka_like(),
+        duration: cycles as f64 * 0.004,
+        start: Some(start),
+        ..SimSpec::new(ControllerConfig { k: 20.0, ..Default::default() }, Trajectory::eq12())
+    };
     let off = simulate(&m, &spec).unwrap();
     let mut worst: f64 = 0.0;
     for (e, o) in er.samples.iter().zip(&off.samples) {
@@ -189,7 +194,10 @@ fn garbage_and_strangers_are_ignored_and_counted() {
                     })
                     .collect(),
                 1 => good.as_bytes()[..good.len() / 2].to_vec(),
-                2 => format!("<Rob><AIPos A1=\"NaN\" A2=\"{}\" A3=\"0\" A4=\"0\" A5=\"0\" A6=\"0\"/><IPOC>1</IPOC></Rob>", "9".repeat(2000)).into_bytes(),
+                2 => {
+                    format!("<Rob><AIPos A1=\"NaN\" A2=\"{}\" A3=\"0\" A4=\"0\" A5=\"0\" A6=\"0\"/><IPOC>1</IPOC></Rob>", "9".repeat(2000))
+                        .into_bytes()
+                }
                 _ => vec![b'x'; 5000],
             };
             s.send_to(&pkt, addr).unwrap();
@@ -277,7 +285,9 @@ fn emulator_stops_after_too_many_late_replies_and_refuses_wild_corrections() {
     let h = std::thread::spawn(move || {
         let mut b = [0u8; 2048];
         let (n, from) = wild.recv_from(&mut b).unwrap();
-        let Ok(regler_rsi::protocol::Parsed::Packet(p)) = regler_rsi::protocol::parse(&b[..n], &ProtocolConfig::default()) else { panic!() };
+        let Ok(regler_rsi::protocol::Parsed::Packet(p)) = regler_rsi::protocol::parse(&b[..n], &ProtocolConfig::default()) else {
+            panic!()
+        };
         let mut out = regler_rsi::protocol::ReplyBuffer::default();
         regler_rsi::protocol::build_reply(&mut out, &ProtocolConfig::default(), &[50.0, 0.0, 0.0, 0.0, 0.0, 0.0], p.ipoc).unwrap();
         wild.send_to(out.as_bytes(), from).unwrap();

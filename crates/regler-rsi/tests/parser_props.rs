@@ -5,7 +5,14 @@ use regler_rsi::protocol::{self, ParseError, Parsed, ProtocolConfig, ReplyBuffer
 
 fn valid_packet(ipoc: u64, axes: [f64; 6]) -> Vec<u8> {
     let mut b = ReplyBuffer::default();
-    let p = RobotPacket { ipoc, rist: Some([1815.0, 0.0, 3384.0, 0.0, 0.0, 0.0]), rsol: None, aipos: Some(axes), aspos: Some(axes), delay: Some(0) };
+    let p = RobotPacket {
+        ipoc,
+        rist: Some([1815.0, 0.0, 3384.0, 0.0, 0.0, 0.0]),
+        rsol: None,
+        aipos: Some(axes),
+        aspos: Some(axes),
+        delay: Some(0),
+    };
     protocol::build_robot_packet(&mut b, &ProtocolConfig::default(), &p).unwrap();
     b.as_bytes().to_vec()
 }
@@ -16,7 +23,9 @@ fn accepted_is_sound(bytes: &[u8]) -> Result<(), TestCaseError> {
             let a = p.aipos.expect("accepted packets have axes");
             prop_assert!(a.iter().all(|v| v.is_finite()));
         }
-        Ok(Parsed::Ignored) => prop_assert!(bytes.len() < protocol::SHORT_FRAME || bytes.iter().all(|b| b.is_ascii_whitespace() || *b == 0)),
+        Ok(Parsed::Ignored) => {
+            prop_assert!(bytes.len() < protocol::SHORT_FRAME || bytes.iter().all(|b| b.is_ascii_whitespace() || *b == 0))
+        }
         Err(_) => {}
     }
     Ok(())

@@ -4,21 +4,12 @@
 //! `cargo run --release -p regler --example tune`
 
 use regler::controller::Damping;
-use regler::sim::{simulate, LoopKind, PlantKind, SimResult, SimSpec};
+use regler::sim::{simulate, SimResult, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{ControllerConfig, Model, Objective};
 
 fn run(m: &Model, trajectory: Trajectory, controller: ControllerConfig) -> SimResult {
-    let spec = SimSpec {
-        controller,
-        trajectory,
-        plant: PlantKind::Ideal,
-        loop_kind: LoopKind::Closed,
-        duration: 20.0,
-        start: None,
-        plant_model: None,
-    };
-    simulate(m, &spec).expect("simulation runs")
+    simulate(m, &SimSpec::new(controller, trajectory)).expect("simulation runs")
 }
 
 fn main() {

@@ -20,6 +20,7 @@ pub mod kinematics;
 pub mod limits;
 pub mod model;
 pub mod objective;
+pub mod rng;
 pub mod sim;
 pub mod task;
 pub mod trajectory;

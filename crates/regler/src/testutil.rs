@@ -5,13 +5,8 @@ use nalgebra::{Matrix, Vector6};
 
 /// Deterministic random joint vectors inside the model's ranges (unlimited joints: ±π).
 pub fn random_joints(model: &Model, n: usize, seed: u64) -> Vec<Vector6<f64>> {
-    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut next = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::rng::XorShift::new(seed);
+    let mut next = move || rng.next_f64();
     (0..n)
         .map(|_| {
             Vector6::from_fn(|i, _| {

@@ -167,13 +167,8 @@ pub fn climb(model: &Model, start: &Joints, opts: &StartPoseOptions) -> StartPos
 pub fn global_search(model: &Model, n_random: usize, seed: u64, opts: &StartPoseOptions) -> Vec<StartPoseResult> {
     use rayon::prelude::*;
     let mut starts = vec![SingularStart::Wrist.joints(model), SingularStart::Elbow.joints(model)];
-    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut next = move || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::rng::XorShift::new(seed);
+    let mut next = move || rng.next_f64();
     while starts.len() < n_random + 2 {
         let q = Joints::from_fn(|i, _| {
             let (lo, hi) = model.joints[i].range.unwrap_or((-0.5, 0.5));
