@@ -152,6 +152,18 @@ fn spawn_logger(path: PathBuf) -> Result<(SyncSender<Record>, std::thread::JoinH
     Ok((tx, h))
 }
 
+/// Log a rejected datagram to stderr: the 1st, 10th, 100th, … of each kind, so that a flood
+/// cannot slow the loop down.
+fn log_rejection(from: &SocketAddr, why: &str, count: u64) {
+    let mut c = count;
+    while c % 10 == 0 && c > 1 {
+        c /= 10;
+    }
+    if c == 1 {
+        eprintln!("regler serve: dropped a datagram from {from}: {why} ({count} so far)");
+    }
+}
+
 fn to_deg(q: &Joints) -> [f64; 6] {
     std::array::from_fn(|i| q[i].to_degrees())
 }
@@ -208,6 +220,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         match robot {
             Some(ip) if ip != from.ip() => {
                 wrong_addr += 1;
+                log_rejection(&from, "sender is not the robot", wrong_addr);
                 continue;
             }
             _ => {}
@@ -219,12 +232,15 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 continue;
             }
             Err(e) => {
-                rejected[e.index()] += 1;
+                let n = &mut rejected[e.index()];
+                *n += 1;
+                log_rejection(&from, &e.to_string(), *n);
                 continue;
             }
         };
         if last_ipoc.is_some_and(|l| p.ipoc <= l) {
             stale += 1;
+            log_rejection(&from, "IPOC not newer than the last one", stale);
             continue;
         }
         robot.get_or_insert(from.ip());
