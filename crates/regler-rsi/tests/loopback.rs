@@ -125,6 +125,7 @@ fn eq12_through_the_daemon_matches_the_offline_simulation() {
     for (e, o) in er.samples.iter().zip(&off.samples) {
         worst = worst.max((e.pose.fixed_rows::<3>(0) - o.actual.fixed_rows::<3>(0)).norm());
     }
+    eprintln!("daemon vs offline: cabin paths differ by at most {:.4} mm", worst * 1e3);
     assert!(worst < 1e-3, "cabin paths differ by up to {} mm", worst * 1e3);
     // And it followed the trajectory (after the start transient).
     assert!(off.summary.max_pos_error_after_1s < 2e-3);
