@@ -112,7 +112,12 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         escape(&model.name),
         0.0
     );
-    let _ = writeln!(h, "<h2>Parameters</h2><pre>{}</pre>", escape(&serde_json::to_string_pretty(&base).expect("json")));
+    let _ = writeln!(
+        h,
+        "<h2>Parameters</h2><p>Task {} (pose components followed; the others are free). Controller:</p><pre>{}</pre>",
+        escape(&base.task.name()),
+        escape(&serde_json::to_string_pretty(&base).expect("json"))
+    );
     h.push_str("<h2>1. Trajectory following and objective traces (eq. 10, eq. 12)</h2>\n");
     h.push_str(&md_to_html(
         &std::fs::read_to_string(a.out.join("paper/index.md"))

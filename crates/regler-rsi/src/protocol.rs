@@ -173,22 +173,17 @@ fn six(e: &BytesStart, names: &[&str; 6]) -> Result<[f64; 6], ParseError> {
     }
 }
 
-/// Parse one datagram from the robot.
-pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
-    if bytes.len() > MAX_PACKET {
-        return Err(ParseError::Oversized(bytes.len()));
-    }
-    if bytes.len() < SHORT_FRAME || bytes.iter().all(|b| b.is_ascii_whitespace() || *b == 0) {
-        return Ok(Parsed::Ignored);
-    }
+/// Walk one XML message: check size, UTF-8, the root tag `root` (one root only), that the
+/// root closes, and read `<IPOC>`; every other start or empty tag goes to `on_tag`.
+fn walk<'a>(
+    bytes: &'a [u8],
+    root: &str,
+    mut on_tag: impl FnMut(&str, &BytesStart<'a>) -> Result<(), ParseError>,
+) -> Result<Option<u64>, ParseError> {
     let text = std::str::from_utf8(bytes).map_err(|_| ParseError::NotUtf8)?;
     let mut r = Reader::from_str(text);
     r.config_mut().trim_text(true);
-    let mut p = RobotPacket::default();
-    let mut depth = 0usize;
-    let mut closed = false;
-    let mut in_ipoc = false;
-    let mut ipoc = None;
+    let (mut depth, mut closed, mut in_ipoc, mut ipoc) = (0usize, false, false, None);
     loop {
         let ev = r.read_event().map_err(|_| ParseError::Malformed)?;
         match ev {
@@ -197,27 +192,13 @@ pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
                 let name = e.name();
                 let name = name.as_ref();
                 if depth == 0 {
-                    if closed || name != cfg.robot_root.as_str() {
+                    if closed || name != root {
                         return Err(ParseError::WrongRoot);
                     }
-                } else if name == cfg.measured_tag.as_str() {
-                    p.aipos = Some(six(e, &AXES)?);
+                } else if name == "IPOC" {
+                    in_ipoc = !empty;
                 } else {
-                    match name {
-                        "RIst" => p.rist = Some(six(e, &CART)?),
-                        "RSol" => p.rsol = Some(six(e, &CART)?),
-                        "ASPos" => p.aspos = Some(six(e, &AXES)?),
-                        "Delay" => {
-                            for a in e.attributes() {
-                                let a = a.map_err(|_| ParseError::Malformed)?;
-                                if a.key.as_ref() == "D" {
-                                    p.delay = Some(a.value.trim().parse().map_err(|_| ParseError::BadNumber)?);
-                                }
-                            }
-                        }
-                        "IPOC" => in_ipoc = !empty,
-                        _ => {} // other tags (digital I/O, tech values) are ignored
-                    }
+                    on_tag(name, e)?;
                 }
                 if !empty {
                     depth += 1;
@@ -231,9 +212,7 @@ pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
             Event::End(_) => {
                 in_ipoc = false;
                 depth = depth.checked_sub(1).ok_or(ParseError::Malformed)?;
-                if depth == 0 {
-                    closed = true;
-                }
+                closed |= depth == 0;
             }
             Event::Eof => break,
             _ => {}
@@ -242,6 +221,39 @@ pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
     if !closed || depth != 0 {
         return Err(ParseError::Truncated);
     }
+    Ok(ipoc)
+}
+
+/// Parse one datagram from the robot.
+pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
+    if bytes.len() > MAX_PACKET {
+        return Err(ParseError::Oversized(bytes.len()));
+    }
+    if bytes.len() < SHORT_FRAME || bytes.iter().all(|b| b.is_ascii_whitespace() || *b == 0) {
+        return Ok(Parsed::Ignored);
+    }
+    let mut p = RobotPacket::default();
+    let ipoc = walk(bytes, &cfg.robot_root, |name, e| {
+        if name == cfg.measured_tag {
+            p.aipos = Some(six(e, &AXES)?);
+            return Ok(());
+        }
+        match name {
+            "RIst" => p.rist = Some(six(e, &CART)?),
+            "RSol" => p.rsol = Some(six(e, &CART)?),
+            "ASPos" => p.aspos = Some(six(e, &AXES)?),
+            "Delay" => {
+                for a in e.attributes() {
+                    let a = a.map_err(|_| ParseError::Malformed)?;
+                    if a.key.as_ref() == "D" {
+                        p.delay = Some(a.value.trim().parse().map_err(|_| ParseError::BadNumber)?);
+                    }
+                }
+            }
+            _ => {} // other tags (digital I/O, tech values, messages) are ignored
+        }
+        Ok(())
+    })?;
     p.ipoc = ipoc.ok_or(ParseError::MissingIpoc)?;
     if p.aipos.is_none() {
         return Err(ParseError::MissingAxes);
@@ -325,41 +337,13 @@ pub fn parse_reply(bytes: &[u8], cfg: &ProtocolConfig) -> Result<([f64; 6], u64)
     if bytes.len() > MAX_PACKET {
         return Err(ParseError::Oversized(bytes.len()));
     }
-    let text = std::str::from_utf8(bytes).map_err(|_| ParseError::NotUtf8)?;
-    let mut r = Reader::from_str(text);
-    r.config_mut().trim_text(true);
-    let (mut ak, mut ipoc, mut in_ipoc, mut depth, mut closed) = (None, None, false, 0usize, false);
-    loop {
-        let ev = r.read_event().map_err(|_| ParseError::Malformed)?;
-        match ev {
-            Event::Start(ref e) | Event::Empty(ref e) => {
-                let empty = matches!(ev, Event::Empty(_));
-                let name = e.name();
-                if depth == 0 && name.as_ref() != cfg.reply_root.as_str() {
-                    return Err(ParseError::WrongRoot);
-                }
-                if name.as_ref() == cfg.correction_tag.as_str() {
-                    ak = Some(six(e, &AXES)?);
-                } else if name.as_ref() == "IPOC" {
-                    in_ipoc = !empty;
-                }
-                if !empty {
-                    depth += 1;
-                }
-            }
-            Event::Text(t) if in_ipoc => ipoc = Some(t.trim().parse::<u64>().map_err(|_| ParseError::BadIpoc)?),
-            Event::End(_) => {
-                in_ipoc = false;
-                depth = depth.checked_sub(1).ok_or(ParseError::Malformed)?;
-                closed |= depth == 0;
-            }
-            Event::Eof => break,
-            _ => {}
+    let mut ak = None;
+    let ipoc = walk(bytes, &cfg.reply_root, |name, e| {
+        if name == cfg.correction_tag {
+            ak = Some(six(e, &AXES)?);
         }
-    }
-    if !closed {
-        return Err(ParseError::Truncated);
-    }
+        Ok(())
+    })?;
     Ok((ak.ok_or(ParseError::MissingAttribute)?, ipoc.ok_or(ParseError::MissingIpoc)?))
 }
 

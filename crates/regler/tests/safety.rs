@@ -78,6 +78,16 @@ fn start_joints(model: &Model, s: &[f64; 6]) -> Vector6<f64> {
     })
 }
 
+/// Model, limits and a controller at rest at the start state `s`.
+fn at_rest(cfg: ControllerConfig, s: &[f64; 6]) -> (Model, JointLimits, Controller, Vector6<f64>) {
+    let model = Model::kr500();
+    let l = JointLimits::of(&model);
+    let q0 = start_joints(&model, s);
+    let mut ctl = Controller::new(&model, cfg).unwrap();
+    ctl.reset(q0);
+    (model, l, ctl, q0)
+}
+
 /// Check one set-point against every limit; returns its velocity.
 fn check_step(
     l: &JointLimits,
@@ -102,11 +112,7 @@ proptest! {
 
     #[test]
     fn no_setpoint_breaks_a_limit(cfg in config(), s in start(), steps in prop::collection::vec((desired(), feedback(), 1usize..40), 1..12)) {
-        let model = Model::kr500();
-        let l = JointLimits::of(&model);
-        let q0 = start_joints(&model, &s);
-        let mut ctl = Controller::new(&model, cfg).unwrap();
-        ctl.reset(q0);
+        let (model, l, mut ctl, q0) = at_rest(cfg, &s);
         let (mut q_prev, mut v_prev) = (q0, Vector6::zeros());
         let centre = Vector6::new(1.74, -0.01, 3.95, 0.0, 0.0, 0.0);
         for (d, fb, hold) in steps {
@@ -139,11 +145,7 @@ proptest! {
     #[test]
     fn braking_after_loss_stays_within_limits(cfg in config(), s in start(), n in 1usize..200) {
         // Drive toward a far pose, then brake every cycle: velocity decays to zero within limits.
-        let model = Model::kr500();
-        let l = JointLimits::of(&model);
-        let q0 = start_joints(&model, &s);
-        let mut ctl = Controller::new(&model, cfg).unwrap();
-        ctl.reset(q0);
+        let (model, l, mut ctl, q0) = at_rest(cfg, &s);
         let (mut q_prev, mut v_prev) = (q0, Vector6::zeros());
         let far = Vector6::new(3.0, 2.0, 1.0, 0.5, 0.5, 0.5);
         for _ in 0..n {
