@@ -118,6 +118,10 @@ pub struct ServeArgs {
     /// Exit when the robot has been silent this long (s) after it started; 0: never.
     #[arg(long, default_value_t = 0.0)]
     idle_exit: f64,
+    /// Run the control thread under SCHED_FIFO with this priority (1–99) and lock memory
+    /// (needs root or CAP_SYS_NICE; refused otherwise with a warning).
+    #[arg(long)]
+    rt_priority: Option<i32>,
 }
 
 fn print_daemon(r: &DaemonReport) {
@@ -131,8 +135,8 @@ fn print_daemon(r: &DaemonReport) {
         r.latency.max_us
     );
     println!(
-        "        ignored short frames {}, wrong address {}, rejected {:?}, stale IPOC {}, gaps {}, braking cycles {}, faults {}, log records dropped {}",
-        r.ignored_short, r.rejected_address, r.rejected_parse, r.stale_ipoc, r.gaps, r.braking_cycles, r.controller_faults, r.log_dropped
+        "        ignored short frames {}, wrong address {}, rejected {:?}, stale IPOC {}, gaps {}, receive errors {}, braking cycles {}, faults {}, log records dropped {}",
+        r.ignored_short, r.rejected_address, r.rejected_parse, r.stale_ipoc, r.gaps, r.receive_errors, r.braking_cycles, r.controller_faults, r.log_dropped
     );
     println!("        poses accepted {}, stale {}, invalid {}", r.poses_accepted, r.poses_stale, r.poses_invalid);
 }
@@ -161,6 +165,7 @@ fn daemon_config(
         ipoc_seconds: protocol.cycle.ipoc_seconds(),
         log,
         idle_stop: None,
+        rt_priority: None,
     })
 }
 
@@ -174,8 +179,9 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
     if a.idle_exit > 0.0 {
         cfg.idle_stop = Some(Duration::from_secs_f64(a.idle_exit));
     }
+    cfg.rt_priority = a.rt_priority;
     println!(
-        "regler serve: RSI on {} (robot {}), {}, Ts = {} s, correction {:?}, SENTYPE {}; stop with Ctrl-C",
+        "regler serve: RSI on {} (robot {}), {}, Ts = {} s, correction {:?}, SENTYPE {}; stop with Ctrl-C (the log is flushed)",
         cfg.bind,
         a.robot.map_or("= first sender".into(), |r| r.to_string()),
         match &cfg.poses {
@@ -186,10 +192,36 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         cfg.protocol.mode,
         cfg.protocol.sen_type
     );
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = stop_on_interrupt();
     let r = daemon::run(&cfg, stop).map_err(|e| e.to_string())?;
     print_daemon(&r);
     Ok(())
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+}
+
+/// A stop flag set by Ctrl-C or SIGTERM, so that the daemon ends its loop, flushes its log
+/// and prints its counters instead of being killed mid-write.
+fn stop_on_interrupt() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    // SAFETY: the handler only stores into an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let s2 = stop.clone();
+    std::thread::spawn(move || loop {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            s2.store(true, Ordering::SeqCst);
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    });
+    stop
 }
 
 #[derive(Args)]

@@ -179,3 +179,29 @@ fn serve_reports_a_busy_port() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains(&format!("cannot bind the RSI port 127.0.0.1:{port}")), "{}", stderr(&o));
 }
+
+#[test]
+fn serve_stops_on_sigterm_and_keeps_its_log() {
+    // A daemon with an emulator, then SIGTERM: it must flush the log and print its counters.
+    let d = tmp("serve");
+    std::fs::create_dir_all(&d).unwrap();
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port().to_string();
+    let log = d.join("daemon.csv");
+    let serve = Command::new(env!("CARGO_BIN_EXE_regler"))
+        .args(["serve", "--bind", "127.0.0.1", "--port", &port, "--playback", "eq12", "--log", log.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Packets sent before the daemon binds count as missed replies at the emulator.
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let e = regler(&["emulate", "--target", &format!("127.0.0.1:{port}"), "--duration", "1", "--plant", "ideal"]);
+    assert!(e.status.success(), "{}", stderr(&e));
+    // SAFETY: sending SIGTERM to our own child.
+    unsafe { libc::kill(serve.id() as i32, libc::SIGTERM) };
+    let out = serve.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let replies: usize = text.split("daemon: ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).expect(&text);
+    assert!(replies > 150 && replies <= 250, "{text}");
+    assert_eq!(std::fs::read_to_string(&log).unwrap().lines().count(), replies + 1, "header + one line per answered cycle");
+}

@@ -34,6 +34,7 @@ fn main() {
         ipoc_seconds: 0.001,
         log: Some(std::env::temp_dir().join("regler-bench-daemon.csv")),
         idle_stop: None,
+        rt_priority: None,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();

@@ -53,6 +53,8 @@ pub struct DaemonConfig {
     pub log: Option<PathBuf>,
     /// Stop after this long without a robot packet once the robot has started (None: never).
     pub idle_stop: Option<Duration>,
+    /// Run the control thread under SCHED_FIFO with this priority and lock memory.
+    pub rt_priority: Option<i32>,
 }
 
 /// Counters and latency of a run.
@@ -71,6 +73,8 @@ pub struct DaemonReport {
     /// Gaps seen: an IPOC skipped a cycle or the robot's Delay counter rose (the robot held
     /// its set-point; the controller restarts from rest there).
     pub gaps: u64,
+    /// Receive errors survived (the loop goes on).
+    pub receive_errors: u64,
     /// Cycles run as braking because no fresh desired pose was there.
     pub braking_cycles: u64,
     /// Controller faults flagged (NaN/∞ input).
@@ -177,6 +181,12 @@ pub fn run(cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, Da
 /// Run on an already bound socket.
 pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, DaemonError> {
     sock.set_read_timeout(Some(Duration::from_millis(20))).map_err(io("socket timeout"))?;
+    if let Some(prio) = cfg.rt_priority {
+        match crate::realtime::make_realtime(prio) {
+            Ok(msg) => eprintln!("regler serve: control thread {msg}"),
+            Err(e) => eprintln!("regler serve: warning: {e}; running without real-time scheduling"),
+        }
+    }
     let mut ctl = Controller::new(&cfg.model, cfg.controller)?;
     let inbox = Arc::new(PoseInbox::default());
     let receiver = match &cfg.poses {
@@ -201,12 +211,15 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     let mut last_ipoc: Option<u64> = None;
     let mut last_delay: Option<u64> = None;
     let mut gaps = 0u64;
+    let mut recv_errors = 0u64;
     let mut prev_set = Joints::zeros();
     let mut last_packet = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let (n, from) = match sock.recv_from(&mut buf) {
             Ok(x) => x,
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+            Err(e)
+                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted) =>
+            {
                 if let (Some(idle), Some(_)) = (cfg.idle_stop, start) {
                     if last_packet.elapsed() > idle {
                         break;
@@ -214,7 +227,13 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 }
                 continue;
             }
-            Err(e) => return Err(DaemonError::Io { what: "receive".into(), source: e }),
+            Err(e) => {
+                // E.g. an ICMP error surfacing on the socket: never a reason to stop serving.
+                recv_errors += 1;
+                log_rejection(&cfg.bind, &format!("receive error: {e}"), recv_errors);
+                std::thread::sleep(Duration::from_millis(1));
+                continue;
+            }
         };
         let t_recv = Instant::now();
         match robot {
@@ -344,6 +363,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         rejected_parse: names.iter().zip(rejected).filter(|(_, n)| *n > 0).map(|(s, n)| (s.to_string(), n)).collect(),
         stale_ipoc: stale,
         gaps,
+        receive_errors: recv_errors,
         braking_cycles: braking,
         controller_faults: faults,
         log_dropped,

@@ -93,6 +93,8 @@ pub struct EmuSample {
     pub pose: nalgebra::Vector6<f64>,
     /// The reply of this cycle was late or missing.
     pub late: bool,
+    /// No correction was applied this cycle (the robot held its set-point).
+    pub missed: bool,
 }
 
 /// What the emulator saw.
@@ -104,6 +106,9 @@ pub struct EmulatorReport {
     pub on_time: u64,
     /// Late or missing replies.
     pub late: u64,
+    /// Cycles whose correction was not applied (no reply in time; in lockstep mode a late
+    /// reply is still applied). This is what the `Delay` tag reports to the daemon.
+    pub missed: u64,
     /// Packets deliberately not sent (drop_every).
     pub dropped: u64,
     /// Replies that could not be parsed or echoed a wrong IPOC.
@@ -138,6 +143,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
         cycles: 0,
         on_time: 0,
         late: 0,
+        missed: 0,
         dropped: 0,
         bad_replies: 0,
         stopped: None,
@@ -182,7 +188,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
             rsol: Some(kuka_frame(&tool_pose(&forward(&cfg.model, &setpoint)))),
             aipos: Some(deg(&q)),
             aspos: Some(deg(&setpoint)),
-            delay: Some(rep.late),
+            delay: Some(rep.missed),
         };
         let mut got = None;
         if cfg.drop_every > 0 && (k + 1) % cfg.drop_every == 0 {
@@ -209,12 +215,19 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                         _ => rep.bad_replies += 1,
                     },
                     Ok(_) => {}
-                    Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
+                        ) => {}
+                    // Nobody listening yet: the same as no reply.
+                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => std::thread::sleep(Duration::from_micros(200)),
                     Err(e) => return Err(e),
                 }
             }
         }
         let late = !matches!(got, Some((_, true)));
+        let missed = got.is_none();
         match got {
             Some((ak, _)) => {
                 let new = match cfg.protocol.mode {
@@ -230,8 +243,11 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                 }
                 correction = new;
             }
-            None if !cfg.holdon => correction = [0.0; 6],
-            None => {}
+            None if !cfg.holdon => {
+                rep.missed += 1;
+                correction = [0.0; 6];
+            }
+            None => rep.missed += 1,
         }
         if late {
             rep.late += 1;
@@ -241,7 +257,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
         setpoint = cfg.start + Joints::from_fn(|i, _| correction[i].to_radians());
         plant.step(&setpoint, cfg.cycle);
         rep.cycles += 1;
-        rep.samples.push(EmuSample { k, q, setpoint, pose, late });
+        rep.samples.push(EmuSample { k, q, setpoint, pose, late, missed });
         if let Some(w) = log.as_mut() {
             write!(w, "{k},{ipoc},{}", late as u8)?;
             for v in deg(&q).iter().chain(&deg(&setpoint)) {

@@ -5,10 +5,12 @@
 //! * [`daemon`] — the control loop answering every robot packet;
 //! * [`pose_stream`] — desired poses from the experiment program (UDP);
 //! * [`emulator`] — a robot stand-in for tests and demos;
-//! * [`latency`] — a fixed-size latency histogram.
+//! * [`latency`] — a fixed-size latency histogram;
+//! * [`realtime`] — SCHED_FIFO and locked memory for the control thread.
 
 pub mod daemon;
 pub mod emulator;
 pub mod latency;
 pub mod pose_stream;
 pub mod protocol;
+pub mod realtime;

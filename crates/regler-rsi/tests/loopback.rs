@@ -40,6 +40,7 @@ fn daemon_config(m: &Model, poses: PoseSource) -> DaemonConfig {
         ipoc_seconds: 0.001,
         log: None,
         idle_stop: None,
+        rt_priority: None,
     }
 }
 
@@ -71,8 +72,8 @@ fn emulate(cfg: EmulatorConfig) -> EmulatorReport {
 
 /// Every set-point step of the emulator within the model's limits, from rest at the start
 /// (AK has 4 decimals in degrees, which adds up to 2·0.5·10⁻⁴°/Ts² of apparent
-/// acceleration). A cycle whose reply was missed is the robot's own hold (HOLDON): the
-/// check restarts from rest after it, as the daemon does.
+/// acceleration). A cycle without a correction is the robot's own hold (HOLDON): the check
+/// restarts from rest after it, as the daemon does.
 fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) {
     let l = JointLimits::of(m);
     let round_v = 1e-4f64.to_radians() / ts;
@@ -80,7 +81,7 @@ fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) 
     let mut v_prev: Vector6<f64> = Vector6::zeros();
     let mut prev = *start;
     for s in &r.samples {
-        if s.late {
+        if s.missed {
             prev = s.setpoint;
             v_prev = Vector6::zeros();
             continue;
@@ -260,7 +261,8 @@ fn dropped_robot_packets_do_not_upset_the_daemon() {
     let er = emulate(ec);
     let dr = d.finish();
     assert_eq!(er.dropped, 50);
-    assert_eq!(er.late, 50, "a dropped packet counts as a missed reply");
+    assert_eq!(er.missed, 50, "a dropped packet counts as a missed reply");
+    assert!(er.late >= 50);
     assert_eq!(dr.replies, 450);
     // The 50th drop is the last cycle: no packet follows it to reveal the gap.
     assert_eq!(dr.gaps, 49, "every skipped IPOC followed by a packet is seen");
