@@ -158,7 +158,7 @@ fn spawn_logger(path: PathBuf) -> Result<(SyncSender<Record>, std::thread::JoinH
 
 /// Log a rejected datagram to stderr: the 1st, 10th, 100th, … of each kind, so that a flood
 /// cannot slow the loop down.
-fn log_rejection(from: &SocketAddr, why: &str, count: u64) {
+fn log_rejection(from: &SocketAddr, why: &dyn std::fmt::Display, count: u64) {
     let mut c = count;
     while c % 10 == 0 && c > 1 {
         c /= 10;
@@ -212,6 +212,8 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     let mut last_delay: Option<u64> = None;
     let mut gaps = 0u64;
     let mut recv_errors = 0u64;
+    // IPOC units per control cycle (4 on KR C4, 1 on KR C2).
+    let step = (cfg.controller.ts / cfg.ipoc_seconds).round().max(1.0) as u64;
     let mut prev_set = Joints::zeros();
     let mut last_packet = Instant::now();
     while !stop.load(Ordering::Relaxed) {
@@ -230,7 +232,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             Err(e) => {
                 // E.g. an ICMP error surfacing on the socket: never a reason to stop serving.
                 recv_errors += 1;
-                log_rejection(&cfg.bind, &format!("receive error: {e}"), recv_errors);
+                log_rejection(&cfg.bind, &format_args!("receive error: {e}"), recv_errors);
                 std::thread::sleep(Duration::from_millis(1));
                 continue;
             }
@@ -239,7 +241,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         match robot {
             Some(ip) if ip != from.ip() => {
                 wrong_addr += 1;
-                log_rejection(&from, "sender is not the robot", wrong_addr);
+                log_rejection(&from, &"sender is not the robot", wrong_addr);
                 continue;
             }
             _ => {}
@@ -253,17 +255,16 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             Err(e) => {
                 let n = &mut rejected[e.index()];
                 *n += 1;
-                log_rejection(&from, &e.to_string(), *n);
+                log_rejection(&from, &e, *n);
                 continue;
             }
         };
         if last_ipoc.is_some_and(|l| p.ipoc <= l) {
             stale += 1;
-            log_rejection(&from, "IPOC not newer than the last one", stale);
+            log_rejection(&from, &"IPOC not newer than the last one", stale);
             continue;
         }
         robot.get_or_insert(from.ip());
-        let step = (cfg.controller.ts / cfg.ipoc_seconds).round().max(1.0) as u64;
         let skipped = last_ipoc.is_some_and(|l| p.ipoc > l + step);
         let delayed = matches!((p.delay, last_delay), (Some(d), Some(l)) if d > l);
         if skipped || delayed {
