@@ -4,7 +4,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::Vector6;
 use regler::controller::CycleInput;
 use regler::kinematics::{forward, geometric_jacobian};
-use regler::objective::{evaluate, Terms};
+use regler::objective::{evaluate, Gram, Terms};
 use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{Controller, ControllerConfig, Model, Objective, Task};
@@ -23,8 +23,8 @@ fn bench(c: &mut Criterion) {
     c.bench_function("omega_prime_with_gradient_5d", |b| {
         b.iter(|| {
             let f = forward(&m, black_box(&q));
-            let tj = task.jacobian_with_derivatives(&f);
-            evaluate(&obj, &Terms::new(&m, &q, &tj, 5))
+            let j = task.jacobian(&f);
+            evaluate(&obj, &Terms::from_frames(&m, &q, &task, &f, &j, &Gram::new(&j, 5)))
         })
     });
     let cfg = ControllerConfig::default();

@@ -284,8 +284,7 @@ impl Controller {
         let j = task.jacobian(&frames);
         let gram = Gram::new(&j, m);
         let terms = if objective::needs_det_gradient(&cfg.objective, gram.det) {
-            let tj = task.jacobian_with_derivatives(&frames);
-            Some(Terms::with_gram(model, &q, &tj, &gram))
+            Some(Terms::from_frames(model, &q, task, &frames, &j, &gram))
         } else if matches!(cfg.objective, Objective::None) {
             None
         } else {

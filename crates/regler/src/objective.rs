@@ -244,6 +244,24 @@ impl Terms {
         Terms { d: det, grad_d: Vector6::zeros(), p, grad_p, w1, grad_w1 }
     }
 
+    /// Terms at `q` straight from the frames: ∇D from [`Task::derivative_dots`] without
+    /// storing the Jacobian derivatives (the control cycle's path). `gram` is for `task`'s
+    /// Jacobian at `frames`.
+    pub fn from_frames(
+        model: &Model,
+        q: &Vector6<f64>,
+        task: &crate::task::Task,
+        frames: &crate::kinematics::Frames,
+        j: &Matrix6<f64>,
+        gram: &Gram,
+    ) -> Terms {
+        let w = gram.adjugate_times(j) * 2.0;
+        let grad_d = task.derivative_dots(frames, &w);
+        let (p, grad_p) = limit_product(model, q);
+        let (w1, grad_w1) = centre_term(model, q);
+        Terms { d: gram.det, grad_d, p, grad_p, w1, grad_w1 }
+    }
+
     /// Same, reusing a Gram matrix already computed for `tj.j`.
     pub fn with_gram(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, gram: &Gram) -> Terms {
         let mj = gram.adjugate_times(&tj.j);
@@ -434,6 +452,21 @@ mod tests {
             assert!((g1 - g2).amax() <= 1e-15 * (1.0 + g1.amax()) + 1e-16 * full.grad_d.amax(), "{g1:?} vs {g2:?}");
         }
         assert!(skipped > 20, "{skipped}");
+    }
+
+    #[test]
+    fn cycle_path_gradient_equals_stored_derivative_path() {
+        let m = Model::kr500();
+        for task in [Task::five_d(), Task::level()] {
+            for q in random_joints(&m, 30, 31) {
+                let f = forward(&m, &q);
+                let full = Terms::new(&m, &q, &task.jacobian_with_derivatives(&f), task.dim());
+                let j = task.jacobian(&f);
+                let fast = Terms::from_frames(&m, &q, &task, &f, &j, &Gram::new(&j, task.dim()));
+                assert_eq!(fast.d, full.d);
+                assert!((fast.grad_d - full.grad_d).amax() <= 1e-10 * (1.0 + full.grad_d.amax()));
+            }
+        }
     }
 
     #[test]

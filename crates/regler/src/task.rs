@@ -144,13 +144,13 @@ impl Task {
     pub fn jacobian(&self, f: &Frames) -> Matrix6<f64> {
         compact(self, &full_jacobian(f, self.kind))
     }
-    /// Task Jacobian and its exact derivatives with respect to every joint.
+    /// Visit every derivative column: `visit(k, i, col)` gets ∂(column i of the full 6-row
+    /// Jacobian)/∂q_k as (x, y, z, r, p, h) rows; returns the compact task Jacobian.
     ///
-    /// Written straight into the compact rows (no intermediate 6×6×6 copies): column i of the
-    /// geometric Jacobian is (J_v,i, z_i); its derivatives follow
+    /// Column i of the geometric Jacobian is (J_v,i, z_i); its derivatives follow
     /// [`kinematics::geometric_jacobian_derivatives`]; the analytic rotation rows are E·z_i with
     /// ∂(E·z_i)/∂q_k = (∂E/∂p·ṗ_k + ∂E/∂h·ḣ_k)·z_i + E·∂z_i/∂q_k, where (ṙ, ṗ, ḣ)_k = E·z_k.
-    pub fn jacobian_with_derivatives(&self, f: &Frames) -> TaskJacobian {
+    fn derivative_columns(&self, f: &Frames, mut visit: impl FnMut(usize, usize, &[f64; 6])) -> Matrix6<f64> {
         let z = &f.axis;
         let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| z[i].cross(&(f.tool_pos - f.origin[i])));
         let analytic = self.kind == JacobianKind::Analytic;
@@ -158,23 +158,60 @@ impl Task {
             if analytic { euler::rate_map(&f.tool_euler) } else { (Matrix3::identity(), Matrix3::zeros(), Matrix3::zeros()) };
         let ez: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if analytic { e * z[i] } else { z[i] });
         let comps = self.components();
-        let mut out = TaskJacobian { j: Matrix6::zeros(), d: [Matrix6::zeros(); N_JOINTS] };
+        let mut j = Matrix6::zeros();
         for i in 0..N_JOINTS {
             for (r, &c) in comps.iter().enumerate() {
-                out.j[(r, i)] = if c < 3 { jv[i][c] } else { ez[i][c - 3] };
+                j[(r, i)] = if c < 3 { jv[i][c] } else { ez[i][c - 3] };
             }
         }
+        let needs_rot = comps.iter().any(|&c| c >= 3);
         for k in 0..N_JOINTS {
             let de = de_dp * ez[k].y + de_dh * ez[k].z;
             for i in 0..N_JOINTS {
-                let (dv, dw) = if k < i { (z[k].cross(&jv[i]), z[k].cross(&z[i])) } else { (z[i].cross(&jv[k]), Vector3::zeros()) };
-                let drot = if analytic { de * z[i] + e * dw } else { dw };
-                for (r, &c) in comps.iter().enumerate() {
-                    out.d[k][(r, i)] = if c < 3 { dv[c] } else { drot[c - 3] };
+                let mut col = [0.0f64; 6];
+                let dv = if k < i { z[k].cross(&jv[i]) } else { z[i].cross(&jv[k]) };
+                col[..3].copy_from_slice(dv.as_slice());
+                if needs_rot {
+                    // ∂z_i/∂q_k = z_k × z_i for k < i, zero otherwise.
+                    let drot = match (analytic, k < i) {
+                        (true, true) => de * z[i] + e * z[k].cross(&z[i]),
+                        (true, false) => de * z[i],
+                        (false, true) => z[k].cross(&z[i]),
+                        (false, false) => Vector3::zeros(),
+                    };
+                    col[3..].copy_from_slice(drot.as_slice());
                 }
+                visit(k, i, &col);
             }
         }
-        out
+        j
+    }
+
+    /// Task Jacobian and its exact derivatives with respect to every joint.
+    pub fn jacobian_with_derivatives(&self, f: &Frames) -> TaskJacobian {
+        let mut d = [Matrix6::zeros(); N_JOINTS];
+        let comps = self.components();
+        let j = self.derivative_columns(f, |k, i, col| {
+            for (r, &c) in comps.iter().enumerate() {
+                d[k][(r, i)] = col[c];
+            }
+        });
+        TaskJacobian { j, d }
+    }
+
+    /// ⟨W, ∂J/∂q_k⟩ for every k (J the compact task Jacobian), without storing ∂J/∂q_k:
+    /// with W = 2·adj(J·Jᵀ)·J this is ∇det(J·Jᵀ).
+    pub fn derivative_dots(&self, f: &Frames, w: &Matrix6<f64>) -> Vector6<f64> {
+        let comps = self.components();
+        let mut g = Vector6::zeros();
+        self.derivative_columns(f, |k, i, col| {
+            let mut s = 0.0;
+            for (r, &c) in comps.iter().enumerate() {
+                s += w[(r, i)] * col[c];
+            }
+            g[k] += s;
+        });
+        g
     }
 }
 
@@ -226,6 +263,23 @@ mod tests {
                     let fd = (task.jacobian(&forward(&m, &qp)) - task.jacobian(&forward(&m, &qm))) / (2.0 * h);
                     let scale = 1.0 + tj.d[k].abs().max();
                     assert_close(&(tj.d[k] / scale), &(fd / scale), 1e-6);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn derivative_dots_equal_stored_derivatives() {
+        let m = Model::kr500();
+        for task in [Task::five_d(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()] {
+            for q in random_joints(&m, 10, 9) {
+                let f = forward(&m, &q);
+                let tj = task.jacobian_with_derivatives(&f);
+                let w = Matrix6::from_fn(|r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
+                let dots = task.derivative_dots(&f, &w);
+                for k in 0..6 {
+                    let want = w.dot(&tj.d[k]);
+                    assert!((dots[k] - want).abs() < 1e-12 * (1.0 + want.abs()), "{} k {k}", task.name());
                 }
             }
         }
