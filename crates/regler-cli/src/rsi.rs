@@ -413,15 +413,13 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<(), String> {
     let (dr, er) = run_demo(a)?;
     print_daemon(&dr);
     print_emulator(&er);
-    let worst = er
+    let tr = parse_trajectory(&a.trajectory)?;
+    let ts = a.protocol.cycle.ts();
+    let err = er
         .samples
         .iter()
-        .skip((1.0 / a.protocol.cycle.ts()) as usize)
-        .map(|s| s.pose)
-        .zip(er.samples.iter().skip((1.0 / a.protocol.cycle.ts()) as usize).map(|s| s.k));
-    let tr = parse_trajectory(&a.trajectory)?;
-    let err = worst
-        .map(|(p, k)| (tr.sample(k as f64 * a.protocol.cycle.ts()).0.fixed_rows::<3>(0) - p.fixed_rows::<3>(0)).norm())
+        .skip((1.0 / ts) as usize)
+        .map(|s| (tr.sample(s.k as f64 * ts).0.fixed_rows::<3>(0) - s.pose.fixed_rows::<3>(0)).norm())
         .fold(0.0, f64::max);
     println!("cabin: max position error after the first second {:.2} mm (servo lag included)", err * 1e3);
     match er.stopped {
