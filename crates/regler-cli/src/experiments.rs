@@ -218,16 +218,16 @@ pub struct AmplitudeArgs {
     #[command(flatten)]
     pub control: ControlArgs,
     /// Sinusoid frequency (Hz).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
     pub frequency: f64,
     /// Position tolerance (mm).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 5.0)]
     pub tol_mm: f64,
     /// Orientation tolerance (deg).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
     pub tol_deg: f64,
     /// Periods simulated (the first is not judged).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     pub periods: f64,
     /// Directions, comma separated, from x,y,z,r,p,h.
     #[arg(long, default_value = "x,y,z,r,p")]
@@ -375,7 +375,7 @@ pub struct LoopsArgs {
     #[arg(long, default_value = "eq12")]
     pub trajectory: String,
     /// Duration (s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     pub duration: f64,
     /// Output folder.
     #[arg(long, default_value = "out/loops")]
@@ -450,7 +450,7 @@ pub struct SweepArgs {
     #[arg(long, default_value = "eq10")]
     pub trajectory: String,
     /// Duration of each run (s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     pub duration: f64,
     /// A grid axis NAME=V1,V2,… (repeat for more axes); NAME one of k, kg, kn, k1, k2,
     /// lambda_max, w0, ts. Default: k1 and k2 and kg over three values each.

@@ -116,28 +116,28 @@ struct ControlArgs {
     task: String,
     /// Task feedback gain K (1/s); needs 0 < K·Ts < 2. Default 50 (20 for `loops`, whose
     /// plants lag).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     k: Option<f64>,
     /// Gradient gain k_g (paper mode).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
     kg: f64,
     /// Gradient gain k_n (null-space mode).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     kn: f64,
     /// Joint-limit sharpness k1 of ω′ and ω_NK.
-    #[arg(long, default_value_t = regler::controller::DEFAULT_K1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_K1)]
     k1: f64,
     /// Singularity sharpness k2 of ω′.
-    #[arg(long, default_value_t = regler::controller::DEFAULT_K2)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_K2)]
     k2: f64,
     /// Largest damping λ of the least-squares inverse.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.2)]
     lambda_max: f64,
     /// √det(J·Jᵀ) below which damping starts.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
     w0: f64,
     /// Cycle time (s): 0.004 (KR C4) or 0.012 (KR C2).
-    #[arg(long, default_value_t = 0.004)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.004)]
     ts: f64,
     /// What the step is added to.
     #[arg(long, value_enum, default_value = "setpoint")]
@@ -153,13 +153,13 @@ struct SimulateArgs {
     #[arg(long, default_value = "eq12")]
     trajectory: String,
     /// Duration (s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     duration: f64,
     /// Plant model.
     #[arg(long, value_enum, default_value = "ideal")]
     plant: PlantArg,
     /// Lag plant: servo time constant (s).
-    #[arg(long, default_value_t = 0.012)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.012)]
     tau: f64,
     /// Lag plant: dead time in cycles.
     #[arg(long, default_value_t = 3)]
@@ -192,7 +192,7 @@ struct PaperArgs {
     #[arg(long, default_value = "out/paper")]
     out: PathBuf,
     /// Duration of each run (s); the paper's trajectories have a 10 s period.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     duration: f64,
 }
 
@@ -263,6 +263,7 @@ impl ControlArgs {
     }
 }
 
+/// A trajectory given on the command line (errors name the value; callers name the flag).
 fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
     match s {
         "eq10" => return Ok(Trajectory::eq10()),
@@ -272,7 +273,7 @@ fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
     }
     if let Some(rest) = s.strip_prefix("sin:") {
         let parts: Vec<&str> = rest.split(':').collect();
-        let usage = || format!("--trajectory `{s}`: expected sin:AXIS:AMPLITUDE:FREQ_HZ, e.g. sin:z:0.1:0.5 or sin:r:5:0.2");
+        let usage = || format!("trajectory `{s}`: expected sin:AXIS:AMPLITUDE:FREQ_HZ, e.g. sin:z:0.1:0.5 or sin:r:5:0.2");
         if parts.len() != 3 {
             return Err(usage());
         }
@@ -289,7 +290,7 @@ fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
     if p.exists() {
         return Trajectory::from_csv_file(p).map_err(|e| e.to_string());
     }
-    Err(format!("--trajectory `{s}`: not eq10, eq12, centre, sin:AXIS:AMP:FREQ, nor an existing CSV file"))
+    Err(format!("trajectory `{s}`: not eq10, eq12, centre, sin:AXIS:AMP:FREQ, nor an existing CSV file"))
 }
 
 fn run_and_write(model: &Model, spec: &SimSpec, dir: &Path, name: &str) -> Result<regler::sim::SimResult, String> {

@@ -17,7 +17,7 @@ pub struct ReportArgs {
     #[arg(long, default_value = "out/report")]
     out: PathBuf,
     /// Duration of each trajectory run (s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     duration: f64,
 }
 

@@ -116,7 +116,7 @@ pub struct ServeArgs {
     #[arg(long)]
     log: Option<PathBuf>,
     /// Exit when the robot has been silent this long (s) after it started; 0: never.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     idle_exit: f64,
     /// Run the control thread under SCHED_FIFO with this priority (1–99) and lock memory
     /// (needs root or CAP_SYS_NICE; refused otherwise with a warning).
@@ -235,7 +235,7 @@ pub struct EmulateArgs {
     #[arg(long, default_value = "127.0.0.1:59152")]
     target: SocketAddr,
     /// Run time (s).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 60.0)]
     duration: f64,
     /// Axis angles at RSI start, degrees, comma separated; default: on eq. 12's first point.
     #[arg(long, allow_hyphen_values = true)]
@@ -336,7 +336,7 @@ pub struct SendPosesArgs {
     #[arg(long, default_value = "eq12")]
     trajectory: String,
     /// Stream time (s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     duration: f64,
     /// Message period (ms).
     #[arg(long, default_value_t = 4)]
@@ -372,7 +372,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "eq12")]
     trajectory: String,
     /// Run time (s).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 10.0)]
     duration: f64,
     /// Folder for the daemon's and the emulator's logs.
     #[arg(long, default_value = "out/demo")]
