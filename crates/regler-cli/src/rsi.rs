@@ -252,6 +252,9 @@ pub struct EmulateArgs {
     /// Per-cycle CSV log.
     #[arg(long)]
     log: Option<PathBuf>,
+    /// Run the emulator under SCHED_FIFO with this priority (1–99).
+    #[arg(long)]
+    rt_priority: Option<i32>,
 }
 
 fn print_emulator(r: &EmulatorReport) {
@@ -318,6 +321,7 @@ pub fn cmd_emulate(a: &EmulateArgs) -> Result<(), String> {
     e.holdon = !a.holdon0;
     e.max_late = a.max_late;
     e.log = a.log.clone();
+    e.rt_priority = a.rt_priority;
     println!("regler emulate: robot stand-in sending to {} every {} s for {} s", a.target, e.cycle, a.duration);
     let r = emulator::run(&e, Arc::new(AtomicBool::new(false))).map_err(|err| err.to_string())?;
     print_emulator(&r);

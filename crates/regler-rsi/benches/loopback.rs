@@ -3,7 +3,8 @@
 //! played back. Reports the daemon's receive-to-reply latency, the emulator's round trip
 //! and the late replies.
 //!
-//! `cargo bench -p regler-rsi --bench loopback`
+//! `cargo bench -p regler-rsi --bench loopback` (both threads under SCHED_FIFO where allowed;
+//! `REGLER_BENCH_RT=0` for ordinary scheduling).
 
 use regler::controller::ControllerConfig;
 use regler::trajectory::Trajectory;
@@ -18,6 +19,8 @@ use std::time::Duration;
 
 fn main() {
     let seconds: f64 = std::env::var("REGLER_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(60.0);
+    // REGLER_BENCH_RT=0 runs both threads without SCHED_FIFO.
+    let rt = if std::env::var("REGLER_BENCH_RT").as_deref() == Ok("0") { None } else { Some(80) };
     let m = Model::kr500();
     let tr = Trajectory::eq12();
     let start = regler::ik::start_configuration(&m, &Task::five_d(), &tr.sample(0.0).0, None).expect("start");
@@ -34,18 +37,20 @@ fn main() {
         ipoc_seconds: 0.001,
         log: Some(std::env::temp_dir().join("regler-bench-daemon.csv")),
         idle_stop: None,
-        rt_priority: None,
+        rt_priority: rt,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();
     let d = std::thread::spawn(move || daemon::run_on(sock, &cfg, s2).expect("daemon"));
     let cycles = (seconds / 0.004).round() as u64;
-    let e = EmulatorConfig::kr_c4(addr, m, start, cycles);
+    let mut e = EmulatorConfig::kr_c4(addr, m, start, cycles);
+    e.rt_priority = rt.map(|p| p + 1);
     let er = emulator::run(&e, Arc::new(AtomicBool::new(false))).expect("emulator");
     stop.store(true, Ordering::Relaxed);
     let dr = d.join().expect("daemon thread");
     let l = dr.latency;
     let r = er.round_trip;
+    println!("real-time scheduling: {}", rt.map_or("off".to_string(), |p| format!("SCHED_FIFO daemon {p}, emulator {}", p + 1)));
     println!("loopback {seconds} s at 4 ms: {} cycles, {} replies, {} late, stopped: {:?}", er.cycles, dr.replies, er.late, er.stopped);
     println!(
         "daemon receive→reply: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs (with per-cycle CSV logging)",

@@ -52,6 +52,9 @@ pub struct EmulatorConfig {
     pub drop_every: u64,
     /// Per-cycle CSV log.
     pub log: Option<PathBuf>,
+    /// Run the emulator thread under SCHED_FIFO with this priority (a real controller is a
+    /// real-time system; without it the emulator's own wake-ups dominate the round trip).
+    pub rt_priority: Option<i32>,
 }
 
 impl EmulatorConfig {
@@ -76,6 +79,7 @@ impl EmulatorConfig {
             lockstep: false,
             drop_every: 0,
             log: None,
+            rt_priority: None,
         }
     }
 }
@@ -132,6 +136,11 @@ fn kuka_frame(x: &nalgebra::Vector6<f64>) -> [f64; 6] {
 
 /// Run the emulator (until its cycles are done, RSI stops, or `stop` is set).
 pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<EmulatorReport> {
+    if let Some(p) = cfg.rt_priority {
+        if let Err(e) = crate::realtime::make_realtime(p) {
+            eprintln!("regler emulate: warning: {e}");
+        }
+    }
     let sock = UdpSocket::bind(cfg.bind)?;
     let mut plant = Plant::new(cfg.plant, cfg.start);
     let mut correction = [0.0f64; 6]; // deg, absolute
