@@ -31,12 +31,25 @@ pub enum IkError {
 /// Residual norm below which the target counts as reached (m / rad).
 pub const IK_TOLERANCE: f64 = 1e-10;
 
-fn clamp_to_ranges(model: &Model, q: &mut Joints) {
+/// Clamp the limited joints of `q` (rad) to their ranges.
+pub(crate) fn clamp_to_ranges(model: &Model, q: &mut Joints) {
     for (i, j) in model.joints.iter().enumerate() {
         if let Some((lo, hi)) = j.range {
             q[i] = q[i].clamp(lo, hi);
         }
     }
+}
+
+/// Damped least-squares step J⁺·e and null-space projector I − J⁺·J for the first `m` rows
+/// of `j`, with J⁺ = Jᵀ(J·Jᵀ + εI)⁻¹ (the unused rows padded with the identity); None if
+/// the Gram matrix cannot be factored.
+pub(crate) fn dls_step(j: &Matrix6<f64>, m: usize, e: &Vector6<f64>, eps: f64) -> Option<(Vector6<f64>, Matrix6<f64>)> {
+    let mut a = j * j.transpose();
+    for k in 0..6 {
+        a[(k, k)] += if k < m { eps } else { 1.0 };
+    }
+    let ch = a.cholesky()?;
+    Some((j.transpose() * ch.solve(e), Matrix6::identity() - j.transpose() * ch.solve(j)))
 }
 
 fn newton(model: &Model, task: &Task, target: &Vector6<f64>, seed: &Joints) -> (Joints, f64) {
@@ -54,16 +67,10 @@ fn newton(model: &Model, task: &Task, target: &Vector6<f64>, seed: &Joints) -> (
         if r < IK_TOLERANCE {
             break;
         }
-        let j = task.jacobian(&f);
-        let mut a = j * j.transpose();
-        for k in 0..6 {
-            a[(k, k)] += if k < m { 1e-8 } else { 1.0 };
-        }
-        let Some(ch) = a.cholesky() else { break };
+        let Some((step, n)) = dls_step(&task.jacobian(&f), m, &e, 1e-8) else { break };
         let (_, g) = centre_term(model, &q);
-        let n = Matrix6::identity() - j.transpose() * ch.solve(&j);
         let gain = if r > 1e-4 { 1.0 } else { 0.0 };
-        let mut dq = j.transpose() * ch.solve(&e) + n * g * gain;
+        let mut dq = step + n * g * gain;
         let big = dq.amax();
         if big > 0.2 {
             dq *= 0.2 / big;

@@ -231,22 +231,33 @@ fn to_array(a: &Matrix6<f64>, m: usize) -> [[f64; 6]; 6] {
 }
 
 impl Terms {
+    /// The terms from D and ∇D, adding P, ω1 and their gradients at `q`.
+    fn assemble(model: &Model, q: &Vector6<f64>, d: f64, grad_d: Vector6<f64>) -> Terms {
+        let (p, grad_p) = limit_product(model, q);
+        let (w1, grad_w1) = centre_term(model, q);
+        Terms { d, grad_d, p, grad_p, w1, grad_w1 }
+    }
+
     /// Compute all terms for configuration `q` with task Jacobian `tj` of dimension `m`.
     pub fn new(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, m: usize) -> Terms {
-        Terms::with_gram(model, q, tj, &Gram::new(&tj.j, m))
+        let gram = Gram::new(&tj.j, m);
+        let mj = gram.adjugate_times(&tj.j);
+        let mut grad_d = Vector6::zeros();
+        for k in 0..N_JOINTS {
+            grad_d[k] = 2.0 * mj.dot(&tj.d[k]);
+        }
+        Terms::assemble(model, q, gram.det, grad_d)
     }
 
     /// Terms without ∇D (set to zero), for ω′ where k2·D > [`DET_GRADIENT_CUTOFF`]: its factor
     /// k2·e^(−k2·D) is then below 4·10⁻¹⁸·k2, far under the rounding of the other term.
     pub fn without_det_gradient(model: &Model, q: &Vector6<f64>, det: f64) -> Terms {
-        let (p, grad_p) = limit_product(model, q);
-        let (w1, grad_w1) = centre_term(model, q);
-        Terms { d: det, grad_d: Vector6::zeros(), p, grad_p, w1, grad_w1 }
+        Terms::assemble(model, q, det, Vector6::zeros())
     }
 
     /// Terms at `q` straight from the frames: ∇D from [`Task::derivative_dots`] without
     /// storing the Jacobian derivatives (the control cycle's path). `gram` is for `task`'s
-    /// Jacobian at `frames`.
+    /// Jacobian `j` at `frames`.
     pub fn from_frames(
         model: &Model,
         q: &Vector6<f64>,
@@ -256,22 +267,7 @@ impl Terms {
         gram: &Gram,
     ) -> Terms {
         let w = gram.adjugate_times(j) * 2.0;
-        let grad_d = task.derivative_dots(frames, &w);
-        let (p, grad_p) = limit_product(model, q);
-        let (w1, grad_w1) = centre_term(model, q);
-        Terms { d: gram.det, grad_d, p, grad_p, w1, grad_w1 }
-    }
-
-    /// Same, reusing a Gram matrix already computed for `tj.j`.
-    pub fn with_gram(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, gram: &Gram) -> Terms {
-        let mj = gram.adjugate_times(&tj.j);
-        let mut grad_d = Vector6::zeros();
-        for k in 0..N_JOINTS {
-            grad_d[k] = 2.0 * mj.dot(&tj.d[k]);
-        }
-        let (p, grad_p) = limit_product(model, q);
-        let (w1, grad_w1) = centre_term(model, q);
-        Terms { d: gram.det, grad_d, p, grad_p, w1, grad_w1 }
+        Terms::assemble(model, q, gram.det, task.derivative_dots(frames, &w))
     }
 }
 

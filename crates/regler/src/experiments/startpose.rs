@@ -93,28 +93,15 @@ pub fn objective(model: &Model, q: &Joints) -> (f64, Vector6<f64>) {
 fn level_step(model: &Model, q: &Joints) -> (Matrix6<f64>, Vector6<f64>) {
     let level = Task::level();
     let f = forward(model, q);
-    let j = level.jacobian(&f);
     let e = level.error(&Vector6::zeros(), &tool_pose(&f));
-    let mut a = j * j.transpose();
-    for r in 0..6 {
-        a[(r, r)] += if r < 2 { 1e-10 } else { 1.0 };
-    }
-    let ch = a.cholesky().expect("padded Gram matrix is positive definite");
-    (Matrix6::identity() - j.transpose() * ch.solve(&j), j.transpose() * ch.solve(&e))
+    let (step, n) = crate::ik::dls_step(&level.jacobian(&f), level.dim(), &e, 1e-10).expect("padded Gram matrix is positive definite");
+    (n, step)
 }
 
 /// Gradient of (1 + ω1)·ω2 projected onto the level-keeping directions.
 pub fn projected_gradient(model: &Model, q: &Joints) -> Vector6<f64> {
     let (n, _) = level_step(model, q);
     n * objective(model, q).1
-}
-
-fn clamp(model: &Model, q: &mut Joints) {
-    for (i, j) in model.joints.iter().enumerate() {
-        if let Some((lo, hi)) = j.range {
-            q[i] = q[i].clamp(lo, hi);
-        }
-    }
 }
 
 /// Climb from `start`. At an exact singularity ω2 = |…| has a kink and no gradient, so the
@@ -127,7 +114,7 @@ pub fn climb(model: &Model, start: &Joints, opts: &StartPoseOptions) -> StartPos
             q[i] += if d.abs() < 1e-12 { 1e-4 } else { 1e-4 * d.signum() };
         }
     }
-    clamp(model, &mut q);
+    crate::ik::clamp_to_ranges(model, &mut q);
     let pushed = q;
     let mut step = opts.step;
     let (mut w, mut g) = objective(model, &q);
@@ -141,7 +128,7 @@ pub fn climb(model: &Model, start: &Joints, opts: &StartPoseOptions) -> StartPos
             dq *= 0.02 / big;
         }
         let mut qn = q + dq;
-        clamp(model, &mut qn);
+        crate::ik::clamp_to_ranges(model, &mut qn);
         let (wn, gn) = objective(model, &qn);
         if wn + 1e-15 < w && step > 1e-8 {
             // Overshot: shorter steps, keep the point.
@@ -176,7 +163,7 @@ pub fn global_search(model: &Model, n_random: usize, seed: u64, opts: &StartPose
         });
         // Level the cabin by moving A5 (A2 + A3 + A5 = 0 with A4 = A6 = 0).
         let mut q = Joints::new(q[0], q[1], q[2], 0.0, -(q[1] + q[2]), 0.0);
-        clamp(model, &mut q);
+        crate::ik::clamp_to_ranges(model, &mut q);
         starts.push(q);
     }
     starts.par_iter().map(|q| climb(model, q, opts)).collect()
