@@ -1,7 +1,7 @@
 //! `regler startpose`, `amplitude`, `loops`, `sweep`: the experiments beyond single runs.
 
 use crate::plot::Figure;
-use crate::{load_model, output, parse_trajectory, ControlArgs};
+use crate::{load_model, output, parse_angles, parse_trajectory, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::experiments::amplitude::{self, AmplitudeOptions};
 use regler::experiments::loops;
@@ -71,14 +71,6 @@ pub struct StartposeOutcome {
     pub pictures: Vec<PathBuf>,
 }
 
-fn parse_angles(s: &str) -> Result<Joints, String> {
-    let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
-    match v {
-        Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => Ok(Joints::from_iterator(v.into_iter().map(f64::to_radians))),
-        _ => Err(format!("--angles `{s}`: expected six comma-separated finite angles in degrees, e.g. 0,-60,60,0,0,0")),
-    }
-}
-
 fn at_limit(model: &Model, q: &Joints) -> Vec<String> {
     model
         .joints
@@ -94,7 +86,7 @@ pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
         FromArg::Wrist => SingularStart::Wrist,
         FromArg::Elbow => SingularStart::Elbow,
         FromArg::Angles => {
-            SingularStart::Given(parse_angles(a.angles.as_deref().ok_or("--from angles needs --angles A1,A2,A3,A4,A5,A6")?)?)
+            SingularStart::Given(parse_angles("--angles", a.angles.as_deref().ok_or("--from angles needs --angles A1,A2,A3,A4,A5,A6")?)?)
         }
     };
     let opts = StartPoseOptions { max_iterations: a.max_iterations, ..Default::default() };

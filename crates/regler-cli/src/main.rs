@@ -263,6 +263,15 @@ impl ControlArgs {
     }
 }
 
+/// Six comma-separated joint angles in degrees given with option `flag`, as radians.
+fn parse_angles(flag: &str, s: &str) -> Result<Joints, String> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == 6 && v.iter().all(|x| x.is_finite()) => Ok(Joints::from_iterator(v.into_iter().map(f64::to_radians))),
+        _ => Err(format!("{flag} `{s}`: expected six comma-separated finite angles in degrees, e.g. 0,-60,60,0,0,0")),
+    }
+}
+
 /// A trajectory given on the command line (errors name the value; callers name the flag).
 fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
     match s {

@@ -1,6 +1,6 @@
 //! `regler serve`, `emulate`, `send-poses`, `demo`: the real-time link.
 
-use crate::{load_model, parse_trajectory, ControlArgs};
+use crate::{load_model, parse_angles, parse_trajectory, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::kinematics::Joints;
 use regler::sim::PlantKind;
@@ -274,17 +274,7 @@ fn print_emulator(r: &EmulatorReport) {
 
 fn start_joints(model: &regler::Model, s: &Option<String>) -> Result<Joints, String> {
     match s {
-        Some(s) => {
-            let v: Vec<f64> = s
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()
-                .map_err(|_| format!("--start `{s}`: six angles in degrees"))?;
-            if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-                return Err(format!("--start `{s}`: six finite angles in degrees"));
-            }
-            Ok(Joints::from_iterator(v.into_iter().map(f64::to_radians)))
-        }
+        Some(s) => parse_angles("--start", s),
         None => regler::ik::start_configuration(model, &Task::five_d(), &regler::trajectory::Trajectory::eq12().sample(0.0).0, None)
             .map_err(|e| e.to_string()),
     }
