@@ -7,9 +7,10 @@ mod report;
 mod rsi;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use regler::controller::{ControllerConfig, Damping, Integration, Mode};
+use regler::controller::{ControllerConfig, Damping, Integration, Mode, Solver};
 use regler::kinematics::{forward, tool_pose, Joints};
 use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
+use regler::task::Priorities;
 use regler::trajectory::Trajectory;
 use regler::{Model, Objective, Task};
 use std::path::{Path, PathBuf};
@@ -133,15 +134,34 @@ struct ControlArgs {
     /// Largest damping λ of the least-squares inverse.
     #[arg(long, allow_negative_numbers = true, default_value_t = 0.2)]
     lambda_max: f64,
-    /// √det(J·Jᵀ) below which damping starts.
+    /// √det(J·Jᵀ) below which damping starts (paper solver).
     #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
     w0: f64,
+    /// Smallest singular value of a priority level below which the sns solver damps it.
+    #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_SIGMA_THRESHOLD)]
+    sigma0: f64,
     /// Cycle time (s): 0.004 (KR C4) or 0.012 (KR C2).
     #[arg(long, allow_negative_numbers = true, default_value_t = 0.004)]
     ts: f64,
     /// What the step is added to.
     #[arg(long, value_enum, default_value = "setpoint")]
     integrate_from: IntegrationArg,
+    /// Solver: sns (task priorities with the joint bounds inside the solve) or paper (the
+    /// paper's unconstrained step, then clamped).
+    #[arg(long, value_enum, default_value = "sns")]
+    solver: SolverArg,
+    /// Priority levels of the task rows for the sns solver, highest first: levels separated by
+    /// `;`, components by `,`.
+    #[arg(long, default_value = "r,p;x,y,z;h")]
+    priorities: String,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SolverArg {
+    /// Orientation, then position, then heading, each within the joint bounds (SNS).
+    Sns,
+    /// The paper's: unconstrained step, then the limit shaper.
+    Paper,
 }
 
 #[derive(Args)]
@@ -237,6 +257,7 @@ impl ControlArgs {
             ("k2", self.k2),
             ("lambda-max", self.lambda_max),
             ("w0", self.w0),
+            ("sigma0", self.sigma0),
             ("ts", self.ts),
         ] {
             finite(n, v)?;
@@ -251,12 +272,19 @@ impl ControlArgs {
             k,
             k_g: self.kg,
             k_n: self.kn,
-            damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0 },
+            damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0, sigma_threshold: self.sigma0 },
             ts: self.ts,
             integration: match self.integrate_from {
                 IntegrationArg::Setpoint => Integration::Setpoint,
                 IntegrationArg::Measured => Integration::Measured,
             },
+            solver: match self.solver {
+                SolverArg::Sns => Solver::Sns,
+                SolverArg::Paper => Solver::Paper,
+            },
+            priorities: Priorities::parse(&self.priorities).ok_or_else(|| {
+                format!("--priorities: `{}` is not a list of levels like r,p;x,y,z (each component once)", self.priorities)
+            })?,
         };
         cfg.validate().map_err(|e| format!("controller configuration: {e}"))?;
         Ok(cfg)

@@ -24,7 +24,7 @@ fn main() {
                             k,
                             k_g,
                             objective: Objective::Modified { k1, k2 },
-                            damping: Damping { lambda_max, w_threshold },
+                            damping: Damping { lambda_max, w_threshold, sigma_threshold: regler::controller::DEFAULT_SIGMA_THRESHOLD },
                             ..Default::default()
                         });
                     }

@@ -6,18 +6,52 @@
 //! q̇  = J⁺_λ·(ẋ_d + K·e) + (I − J⁺_λ·J)·k_n·∇w(q)     Mode::NullSpace
 //! q_next = q_base + Ts·q̇, then limit shaping (see [`crate::limits`])
 //! ```
+//! Two solvers ([`Solver`]): the paper's (the step above, then [`crate::limits::shape`]
+//! clamps it) and the default [`Solver::Sns`], which solves the task rows in priority levels
+//! ([`crate::task::Priorities`]: cabin orientation, then position, then heading) with each
+//! joint's admissible velocity interval *inside* the solve ([`crate::solver`]): joints that
+//! cannot move are replaced by the others, a too-fast wish is scaled along its own direction,
+//! an unreachable pose is approached as closely as the ranges allow. Before either solve the
+//! desired pose is clamped into the model's cabin envelope and shaped by its rate limits
+//! ([`crate::envelope`]). The shaper still runs after the SNS solve as a last line of
+//! defence; [`CycleOutput::last_line`] says when it changed anything (it should not).
+//!
 //! `q` is the joint vector fed back to the controller: the robot's measured angles in closed
 //! loop; e and J are evaluated there. `q_base` is chosen by [`Integration`]: the last
 //! set-point (default) or the fed-back q (the paper's literal form). The shaper works on the
 //! sequence of set-points the controller has sent, so the guarantee on range, velocity and
 //! acceleration holds for that sequence whatever `q` says.
 
+use crate::envelope::{self, Reference};
 use crate::kinematics::{self, Joints};
-use crate::limits::{self, JointLimits, Shaped};
+use crate::limits::{self, Bounds, JointLimits, Shaped};
 use crate::model::{Model, N_JOINTS};
 use crate::objective::{self, Gram, Objective, Terms};
-use crate::task::Task;
+use crate::solver::{self, GradientUse, Level, LevelDamping};
+use crate::task::{self, Priorities, Task};
 use nalgebra::{Matrix6, Vector6};
+
+/// How the joint step is computed from the task.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Solver {
+    /// Task priorities with the joint bounds inside the solve (SNS, task scaling).
+    #[default]
+    Sns,
+    /// The paper's: the unconstrained step J⁺_λ·(ẋ_d + K·e) (+ gradient), then clamped by the
+    /// limit shaper. Kept to rerun the paper as it ran.
+    Paper,
+}
+
+impl Solver {
+    /// Name on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Solver::Sns => "sns",
+            Solver::Paper => "paper",
+        }
+    }
+}
 
 /// How the objective gradient enters the joint velocity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -55,8 +89,20 @@ pub enum Integration {
 pub struct Damping {
     /// Largest damping λ_max (m or rad, the unit of the task rows).
     pub lambda_max: f64,
-    /// Manipulability w_0 below which damping starts.
+    /// Manipulability w_0 below which damping starts (paper solver).
     pub w_threshold: f64,
+    /// Smallest singular value σ₀ of a priority level below which the SNS solver damps it:
+    /// λ² = λ_max²·(1 − (σ/σ₀)²).
+    #[serde(default = "default_sigma_threshold")]
+    pub sigma_threshold: f64,
+}
+
+/// Default σ₀ of the SNS damping (m or rad per rad): the position level's smallest singular
+/// value is 0.14–0.37 on the paper's paths and 0.016 three degrees from the stretched elbow.
+pub const DEFAULT_SIGMA_THRESHOLD: f64 = 0.05;
+
+fn default_sigma_threshold() -> f64 {
+    DEFAULT_SIGMA_THRESHOLD
 }
 
 /// Controller configuration (all SI: s, 1/s, rad).
@@ -82,6 +128,12 @@ pub struct ControllerConfig {
     /// What the step is added to.
     #[serde(default)]
     pub integration: Integration,
+    /// How the step is solved.
+    #[serde(default)]
+    pub solver: Solver,
+    /// Priority levels of the task rows (SNS solver).
+    #[serde(default)]
+    pub priorities: Priorities,
 }
 
 /// Default ω′ sharpness for joint limits, k1 (P is at most 0.25⁴ ≈ 0.0039 on the KR 500 and
@@ -104,9 +156,11 @@ impl Default for ControllerConfig {
             k: 50.0,
             k_g: 0.1,
             k_n: 1.0,
-            damping: Damping { lambda_max: 0.2, w_threshold: 0.5 },
+            damping: Damping { lambda_max: 0.2, w_threshold: 0.5, sigma_threshold: DEFAULT_SIGMA_THRESHOLD },
             ts: 0.004,
             integration: Integration::Setpoint,
+            solver: Solver::Sns,
+            priorities: Priorities::default(),
         }
     }
 }
@@ -136,6 +190,7 @@ impl ControllerConfig {
         nonneg("k_n", self.k_n)?;
         nonneg("lambda_max", self.damping.lambda_max)?;
         nonneg("w_threshold", self.damping.w_threshold)?;
+        nonneg("sigma_threshold", self.damping.sigma_threshold)?;
         match self.objective {
             Objective::NelsonKhosla { k1 } => pos("k1", k1)?,
             Objective::Modified { k1, k2 } => {
@@ -198,13 +253,28 @@ pub struct CycleOutput {
     pub scale: f64,
     /// Fault, if any.
     pub fault: Option<Fault>,
+    /// Smallest task scale of the SNS levels (1: every level met; 1 for the paper solver).
+    pub task_scale: f64,
+    /// Some SNS level was out of reach and solved in the least-squares sense.
+    pub least_squares: bool,
+    /// The last-line shaper changed the solver's output (never expected with SNS).
+    pub last_line: bool,
+    /// What the envelope changed in the desired pose ([`crate::envelope::flags`]).
+    pub envelope: u8,
+    /// The desired pose after the envelope (what the controller followed).
+    pub x_followed: Vector6<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct State {
     q: Joints,
     v: Joints,
+    /// The envelope's rate-limiter state, set at the first cycle.
+    reference: Option<Reference>,
 }
+
+/// Tolerance (rad/s) within which the last-line shaper counts as not having changed a step.
+pub const LAST_LINE_TOLERANCE: f64 = 1e-9;
 
 /// A CLIK controller: configuration plus the last set-point (its only state).
 #[derive(Clone, Debug)]
@@ -233,7 +303,7 @@ impl Controller {
 
     /// Restart at rest at `q` (rad).
     pub fn reset(&mut self, q: Joints) {
-        self.state = Some(State { q, v: Joints::zeros() });
+        self.state = Some(State { q, v: Joints::zeros(), reference: None });
     }
 
     /// The robot held the last set-point for a cycle the controller did not run (a lost
@@ -252,9 +322,10 @@ impl Controller {
 
     /// Brake: one cycle toward rest within the acceleration limits (no kinematics).
     pub fn brake(&mut self, fallback_q: &Joints) -> Shaped {
-        let st = *self.state.get_or_insert(State { q: *fallback_q, v: Joints::zeros() });
+        let st = *self.state.get_or_insert(State { q: *fallback_q, v: Joints::zeros(), reference: None });
         let s = limits::shape(&self.limits, &st.q, &st.v, &Joints::zeros(), self.config.ts);
-        self.state = Some(State { q: s.q, v: s.v });
+        // The desired motion restarts from rest where the cabin is when the cycles resume.
+        self.state = Some(State { q: s.q, v: s.v, reference: None });
         s
     }
 
@@ -263,8 +334,8 @@ impl Controller {
         let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
-            None if q_ok => State { q: input.q, v: Joints::zeros() },
-            None => State { q: model.centres(), v: Joints::zeros() },
+            None if q_ok => State { q: input.q, v: Joints::zeros(), reference: None },
+            None => State { q: model.centres(), v: Joints::zeros(), reference: None },
         };
         self.state = Some(st);
         let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());
@@ -281,8 +352,25 @@ impl Controller {
         let m = task.dim();
         let frames = kinematics::forward(model, &q);
         let pose = kinematics::tool_pose(&frames);
-        let j = task.jacobian(&frames);
+        let full_j = task::full_jacobian(&frames, task.kind);
+        let j = task.rows_of(&full_j);
         let gram = Gram::new(&j, m);
+
+        // Desired pose through the envelope (clamp, then rate limits).
+        let mut reference = st.reference;
+        let (x_followed, xd_followed, env_flags) = if desired_ok {
+            let (xc, mut f) = envelope::clamp(&model.cabin, &input.x_desired);
+            let r = reference.get_or_insert_with(|| Reference::at_rest(pose));
+            let mask = task.components().iter().fold(0u8, |m, &c| m | (1 << c));
+            let (x, v, limited) = r.step(&model.cabin, &xc, &input.xd_desired, cfg.ts, mask);
+            if limited {
+                f |= envelope::flags::RATE;
+            }
+            (x, v, f)
+        } else {
+            (pose, Vector6::zeros(), 0)
+        };
+
         let terms = if objective::needs_det_gradient(&cfg.objective, gram.det) {
             Some(Terms::from_frames(model, &q, task, &frames, &j, &gram))
         } else if matches!(cfg.objective, Objective::None) {
@@ -297,6 +385,81 @@ impl Controller {
         let w = det.sqrt();
         let w0 = cfg.damping.w_threshold;
         let lambda2 = if w < w0 { cfg.damping.lambda_max.powi(2) * (1.0 - (w / w0).powi(2)) } else { 0.0 };
+        let error = if desired_ok { task.error(&x_followed, &pose) } else { Vector6::zeros() };
+        // Set-point velocity offset of the literal closed loop (q_next = q_measured + Ts·q̇).
+        let offset = match cfg.integration {
+            Integration::Setpoint => Joints::zeros(),
+            Integration::Measured => (q - st.q) / cfg.ts,
+        };
+        let bounds = Bounds::new(&self.limits, &st.q, &st.v, cfg.ts);
+        let mut task_scale = 1.0;
+        let mut least_squares = false;
+        let wish = match fault {
+            Some(_) => Joints::zeros(),
+            None => match cfg.solver {
+                Solver::Paper => self.paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad) + offset,
+                Solver::Sns => {
+                    let y_full = {
+                        // Wished rate of every pose component (only task rows are used); the
+                        // feedback part is capped by the envelope's rate limits (below).
+                        let e6 = Task::full().error(&x_followed, &pose);
+                        xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, &task.select_mask())
+                    };
+                    let (masks, n) = cfg.priorities.levels(task);
+                    let mut levels = [Level { j: Matrix6::zeros(), m: 0, xdot: Vector6::zeros() }; solver::MAX_LEVELS];
+                    for (lv, &mask) in levels.iter_mut().zip(&masks[..n]) {
+                        for c in (0..6).filter(|c| mask & (1 << c) != 0) {
+                            lv.j.set_row(lv.m, &full_j.row(c));
+                            lv.xdot[lv.m] = y_full[c];
+                            lv.m += 1;
+                        }
+                    }
+                    let mut b = bounds;
+                    for i in 0..N_JOINTS {
+                        b.lo[i] -= offset[i];
+                        b.hi[i] -= offset[i];
+                    }
+                    let gradient = match cfg.mode {
+                        _ if matches!(cfg.objective, Objective::None) => GradientUse::None,
+                        Mode::Paper => GradientUse::Unprojected(grad * cfg.k_g),
+                        Mode::NullSpace => GradientUse::NullSpace(grad * cfg.k_n),
+                    };
+                    let damping = LevelDamping { lambda_max: cfg.damping.lambda_max, sigma_threshold: cfg.damping.sigma_threshold };
+                    let sol = solver::solve(&levels[..n], &b, &damping, gradient);
+                    task_scale = sol.min_scale();
+                    least_squares = sol.least_squares();
+                    sol.qdot + offset
+                }
+            },
+        };
+        let s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &wish, cfg.ts);
+        let last_line = cfg.solver == Solver::Sns && (s.v - wish).amax() > LAST_LINE_TOLERANCE;
+        let active = if cfg.solver == Solver::Sns { bound_flags(&bounds, &s.v) } else { s.active };
+        self.state = Some(State { q: s.q, v: s.v, reference: if desired_ok { reference } else { None } });
+        CycleOutput {
+            q_setpoint: s.q,
+            v_setpoint: s.v,
+            pose,
+            error,
+            det,
+            p,
+            objective: obj_value,
+            lambda: lambda2.sqrt(),
+            active,
+            scale: if cfg.solver == Solver::Sns { task_scale } else { s.scale },
+            fault,
+            task_scale,
+            least_squares,
+            last_line,
+            envelope: env_flags,
+            x_followed,
+        }
+    }
+
+    /// The paper's unconstrained step J⁺_λ·y + gradient term.
+    fn paper_step(&self, j: &Matrix6<f64>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &Joints) -> Joints {
+        let cfg = &self.config;
+        let m = cfg.task.dim();
         // Factor of J·Jᵀ + λ²I on the task block (identity on the unused rows).
         let chol = if lambda2 > 0.0 || gram.chol.is_none() {
             let mut a = gram.a;
@@ -307,40 +470,51 @@ impl Controller {
         } else {
             gram.chol
         };
-        let error = if desired_ok { task.error(&input.x_desired, &pose) } else { Vector6::zeros() };
-        let wish = match (fault, chol) {
-            (None, Some(ch)) => {
-                let y = task.select(&input.xd_desired) + error * cfg.k;
-                let mut qdot = j.transpose() * ch.solve(&y);
-                match cfg.mode {
-                    Mode::Paper => qdot += grad * cfg.k_g,
-                    Mode::NullSpace => {
-                        let jpj: Matrix6<f64> = j.transpose() * ch.solve(&j);
-                        qdot += (Matrix6::identity() - jpj) * grad * cfg.k_n;
-                    }
-                }
-                // q_next = q_base + Ts·q̇, as a set-point velocity from the last set-point.
-                match cfg.integration {
-                    Integration::Setpoint => qdot,
-                    Integration::Measured => (q - st.q) / cfg.ts + qdot,
-                }
+        let Some(ch) = chol else { return Joints::zeros() };
+        let mut qdot = j.transpose() * ch.solve(y);
+        match cfg.mode {
+            Mode::Paper => qdot += grad * cfg.k_g,
+            Mode::NullSpace => {
+                let jpj: Matrix6<f64> = j.transpose() * ch.solve(j);
+                qdot += (Matrix6::identity() - jpj) * grad * cfg.k_n;
             }
-            _ => Joints::zeros(),
-        };
-        let s = limits::shape(&self.limits, &st.q, &st.v, &wish, cfg.ts);
-        self.state = Some(State { q: s.q, v: s.v });
-        CycleOutput {
-            q_setpoint: s.q,
-            v_setpoint: s.v,
-            pose,
-            error,
-            det,
-            p,
-            objective: obj_value,
-            lambda: lambda2.sqrt(),
-            active: s.active,
-            scale: s.scale,
-            fault,
+        }
+        qdot
+    }
+}
+
+/// K·e, with the position part and the angle part each capped in norm at what the envelope's
+/// speed and acceleration limits allow: min(v_max, √(2·a_max·|e|)) — a cabin far from its
+/// desired pose returns at the cabin speed limit and brakes in time, instead of being asked
+/// for K·|e| (50 m/s for 1 m of error). Only components in `mask` count.
+fn capped_feedback(env: &crate::model::CabinEnvelope, e: &Vector6<f64>, k: f64, mask: &u8) -> Vector6<f64> {
+    let mut out = e * k;
+    for (range, vmax, amax) in [(0..3, env.max_speed, env.max_acceleration), (3..6, env.max_angular_speed, env.max_angular_acceleration)] {
+        let norm = range.clone().filter(|c| mask & (1 << c) != 0).map(|c| e[c] * e[c]).sum::<f64>().sqrt();
+        let cap = vmax.unwrap_or(f64::INFINITY).min(amax.map_or(f64::INFINITY, |a| (2.0 * a * norm).sqrt()));
+        if k * norm > cap {
+            for c in range {
+                out[c] *= cap / (k * norm);
+            }
         }
     }
+    out
+}
+
+/// Per joint, the limit a set-point velocity `v` sits on ([`crate::limits::active`] flags).
+fn bound_flags(b: &Bounds, v: &Joints) -> [u8; N_JOINTS] {
+    std::array::from_fn(|i| {
+        let tol = 1e-9 * (1.0 + v[i].abs());
+        let mut f = 0;
+        if v[i] >= b.hi[i] - tol && b.hi[i] > b.lo[i] + tol {
+            f |= b.fhi[i];
+        }
+        if v[i] <= b.lo[i] + tol && b.hi[i] > b.lo[i] + tol {
+            f |= b.flo[i];
+        }
+        if b.hi[i] <= b.lo[i] + tol {
+            f |= b.flo[i] | b.fhi[i];
+        }
+        f
+    })
 }

@@ -13,6 +13,7 @@
 //! * [`trajectory`], [`sim`] — desired motions, plants, closed and open loops
 
 pub mod controller;
+pub mod envelope;
 pub mod euler;
 pub mod experiments;
 pub mod ik;
@@ -22,6 +23,7 @@ pub mod model;
 pub mod objective;
 pub mod rng;
 pub mod sim;
+pub mod solver;
 pub mod task;
 pub mod trajectory;
 

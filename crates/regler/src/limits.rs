@@ -80,6 +80,76 @@ fn braking_speed(d: f64, a: f64, ts: f64) -> f64 {
     2.0 * d / (ts + root)
 }
 
+/// Fraction of the velocity limit at which a joint outside its range is brought back.
+pub const RECOVERY_FRACTION: f64 = 0.25;
+
+/// Velocity tolerance (rad/s) for rounding in a solve: 10⁻¹⁰ rad/s moves a joint by
+/// 4·10⁻¹³ rad in a 4 ms cycle; the shaper removes even that.
+pub const ROUNDING_TOLERANCE: f64 = 1e-10;
+
+/// Per-joint admissible set-point velocities of one cycle (rad/s) and which limit set each side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    /// Lower bound per joint.
+    pub lo: [f64; N_JOINTS],
+    /// Upper bound per joint (≥ `lo`).
+    pub hi: [f64; N_JOINTS],
+    /// Which limit ([`active`]) sets `lo`.
+    pub flo: [u8; N_JOINTS],
+    /// Which limit sets `hi`.
+    pub fhi: [u8; N_JOINTS],
+}
+
+impl Bounds {
+    /// The bounds from state (q0, v0) with period `ts`.
+    ///
+    /// A joint outside its range (a start state outside it) is driven back: it accelerates
+    /// toward the range within a_max up to [`RECOVERY_FRACTION`]·v_max and may not move
+    /// further out; the bounds never ask for a jump. Where the state is inconsistent (faster
+    /// than the limits allow), `lo = hi` at the value the range side asks for.
+    pub fn new(l: &JointLimits, q0: &Vector6<f64>, v0: &Vector6<f64>, ts: f64) -> Bounds {
+        let mut b = Bounds { lo: [0.0; N_JOINTS], hi: [0.0; N_JOINTS], flo: [0; N_JOINTS], fhi: [0; N_JOINTS] };
+        for i in 0..N_JOINTS {
+            (b.lo[i], b.hi[i], b.flo[i], b.fhi[i]) = interval(l, i, q0[i], v0[i], ts);
+        }
+        b
+    }
+    /// True if `v` lies inside every interval (with a rounding tolerance of
+    /// [`ROUNDING_TOLERANCE`]).
+    pub fn contains(&self, v: &Vector6<f64>) -> bool {
+        (0..N_JOINTS).all(|i| {
+            let tol = ROUNDING_TOLERANCE * (1.0 + v[i].abs());
+            v[i] >= self.lo[i] - tol && v[i] <= self.hi[i] + tol
+        })
+    }
+    /// Largest s ∈ [0, 1] with `base + s·dir` inside (None if `base` is outside).
+    pub fn max_scale(&self, base: &Vector6<f64>, dir: &Vector6<f64>) -> Option<(f64, Option<usize>)> {
+        if !self.contains(base) {
+            return None;
+        }
+        let mut s: f64 = 1.0;
+        let mut arg = None;
+        for i in 0..N_JOINTS {
+            let si = if dir[i] > 0.0 {
+                (self.hi[i] - base[i]) / dir[i]
+            } else if dir[i] < 0.0 {
+                (self.lo[i] - base[i]) / dir[i]
+            } else {
+                continue;
+            };
+            if si < s {
+                s = si.max(0.0);
+                arg = Some(i);
+            }
+        }
+        Some((s, arg))
+    }
+    /// The velocity closest to zero in each interval (the hardest braking allowed).
+    pub fn brake(&self) -> Vector6<f64> {
+        Vector6::from_fn(|i, _| 0.0f64.clamp(self.lo[i], self.hi[i]))
+    }
+}
+
 /// Per-joint admissible velocity interval and which bound set each side.
 fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, u8, u8) {
     let (vm, am) = (l.v_max[i], l.a_max[i]);
@@ -105,6 +175,23 @@ fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, 
     if down > lo {
         lo = down;
         flo = active::RANGE;
+    }
+    // Outside the range: move back at the recovery speed (no further out, no jump).
+    let rec = RECOVERY_FRACTION * vm;
+    if q0 > l.q_max[i] {
+        hi = hi.min(-rec).max(lo);
+        fhi = active::RANGE;
+    } else if q0 < l.q_min[i] {
+        lo = lo.max(rec).min(hi);
+        flo = active::RANGE;
+    }
+    if lo > hi {
+        // Inconsistent state: the range side wins.
+        if flo == active::RANGE && fhi != active::RANGE {
+            hi = lo;
+        } else {
+            lo = hi;
+        }
     }
     (lo, hi, flo, fhi)
 }
@@ -181,31 +268,30 @@ fn fit(
 /// Non-finite entries of `wish` are treated as 0 (brake). The returned set-point satisfies
 /// every bound whenever (q0, v0) came from this function or from rest inside the range.
 pub fn shape(l: &JointLimits, q0: &Vector6<f64>, v0: &Vector6<f64>, wish: &Vector6<f64>, ts: f64) -> Shaped {
-    let mut lo = [0.0; N_JOINTS];
-    let mut hi = [0.0; N_JOINTS];
-    let mut flo = [0u8; N_JOINTS];
-    let mut fhi = [0u8; N_JOINTS];
-    for i in 0..N_JOINTS {
-        (lo[i], hi[i], flo[i], fhi[i]) = interval(l, i, q0[i], v0[i], ts);
-    }
+    shape_within(l, &Bounds::new(l, q0, v0, ts), q0, v0, wish, ts)
+}
+
+/// [`shape`] with bounds already computed from (q0, v0) by [`Bounds::new`].
+pub fn shape_within(l: &JointLimits, b: &Bounds, q0: &Vector6<f64>, v0: &Vector6<f64>, wish: &Vector6<f64>, ts: f64) -> Shaped {
+    let (lo, hi, flo, fhi) = (&b.lo, &b.hi, &b.flo, &b.fhi);
     let w = wish.map(|x| if x.is_finite() { x } else { 0.0 });
     let zero = Vector6::zeros();
-    let fitted = fit(&zero, &w, &lo, &hi, &flo, &fhi).filter(|r| r.1 > 0.0 || w == zero).or_else(|| fit(v0, &w, &lo, &hi, &flo, &fhi));
+    let fitted = fit(&zero, &w, lo, hi, flo, fhi).filter(|r| r.1 > 0.0 || w == zero).or_else(|| fit(v0, &w, lo, hi, flo, fhi));
     let (v, scale, act) = fitted.unwrap_or_else(|| {
-        // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint
-        // clamp; where the bounds contradict each other the range side wins.
+        // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint clamp.
         let mut v = w;
         let mut act = [0u8; N_JOINTS];
         for i in 0..N_JOINTS {
-            v[i] = if lo[i] <= hi[i] { v[i].clamp(lo[i], hi[i]) } else { hi[i] };
+            v[i] = v[i].clamp(lo[i], hi[i]);
             act[i] = flo[i] | fhi[i];
         }
         (v, 0.0, act)
     });
     let mut q = q0 + v * ts;
-    // Guard against rounding past a range bound.
+    // Guard against rounding past a range bound; a joint outside its range (a start state
+    // outside it) is only kept from moving further out, never pulled in by a jump.
     for i in 0..N_JOINTS {
-        q[i] = q[i].clamp(l.q_min[i], l.q_max[i]);
+        q[i] = q[i].clamp(l.q_min[i].min(q0[i]), l.q_max[i].max(q0[i]));
     }
     let v = (q - q0) / ts;
     Shaped { q, v, scale, active: act }
@@ -273,6 +359,33 @@ mod tests {
             assert!((ts * v + v * v / (2.0 * a) - d).abs() < 1e-12 * (1.0 + d));
         }
         assert_eq!(braking_speed(-1.0, a, ts), 0.0);
+    }
+
+    #[test]
+    fn outside_range_moves_back_without_a_jump() {
+        // KUKA home: A3 = 90° against the paper's 78°; A5 = 90° against 58°.
+        let l = limits();
+        let ts = 0.004;
+        let mut q = Vector6::new(0.0, -90f64.to_radians(), 90f64.to_radians(), 0.0, 90f64.to_radians(), 0.0);
+        let mut v = Vector6::zeros();
+        let mut inside_at = None;
+        for k in 0..5000 {
+            // The wish pushes further out: the bounds still bring the joints back.
+            let s = shape(&l, &q, &v, &Vector6::repeat(1.0), ts);
+            for i in 0..6 {
+                assert!(s.v[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "joint {i} speed {}", s.v[i]);
+                assert!((s.v[i] - v[i]).abs() <= l.a_max[i] * ts * (1.0 + 1e-9), "joint {i} jumps: {} → {}", v[i], s.v[i]);
+            }
+            q = s.q;
+            v = s.v;
+            if inside_at.is_none() && q[2] <= l.q_max[2] && q[4] <= l.q_max[4] {
+                inside_at = Some(k);
+            }
+        }
+        let k = inside_at.expect("back inside the range");
+        // 12° of A3 at 12.5°/s and 32° of A5 at 17.5°/s: about 2 s.
+        assert!((k as f64) * ts < 2.5, "{} s", k as f64 * ts);
+        assert!(q[2] <= l.q_max[2] && q[4] <= l.q_max[4]);
     }
 
     #[test]

@@ -35,12 +35,57 @@ pub struct Joint {
     pub max_velocity: f64,
     /// Acceleration limit, rad/s² (> 0).
     pub max_acceleration: f64,
+    /// True if the range enters the objectives (P, ω1); false for a range that only the limits
+    /// enforce (the KR 500's A4 and A6 cable limits of ±350°, outside the paper's n joints).
+    pub in_objectives: bool,
 }
 
 impl Joint {
     /// True if the joint has a finite range.
     pub fn is_limited(&self) -> bool {
         self.range.is_some()
+    }
+    /// The range as the objectives see it (`None` if unlimited or not in the objectives).
+    pub fn objective_range(&self) -> Option<(f64, f64)> {
+        self.range.filter(|_| self.in_objectives)
+    }
+}
+
+/// Where the cabin may be asked to go (base frame; m, rad, m/s, rad/s).
+///
+/// Desired poses outside it are clamped before the controller solves for them (and the
+/// clamping is flagged); the optional rate limits shape the desired motion so that a jump in
+/// the desired pose becomes a motion within them.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct CabinEnvelope {
+    /// Largest |roll| (rad).
+    pub max_roll: f64,
+    /// Largest |pitch| (rad).
+    pub max_pitch: f64,
+    /// Box for the cabin point: (min, max) corners (m).
+    pub position_box: Option<([f64; 3], [f64; 3])>,
+    /// Largest cabin-point speed per axis x, y, z (m/s).
+    pub max_speed: Option<f64>,
+    /// Largest cabin-point acceleration per axis (m/s²).
+    pub max_acceleration: Option<f64>,
+    /// Largest Euler-angle rate per angle r, p, h (rad/s).
+    pub max_angular_speed: Option<f64>,
+    /// Largest Euler-angle acceleration per angle (rad/s²).
+    pub max_angular_acceleration: Option<f64>,
+}
+
+impl Default for CabinEnvelope {
+    /// ±40° roll and pitch, no box, no rate limits.
+    fn default() -> Self {
+        CabinEnvelope {
+            max_roll: 40f64.to_radians(),
+            max_pitch: 40f64.to_radians(),
+            position_box: None,
+            max_speed: None,
+            max_acceleration: None,
+            max_angular_speed: None,
+            max_angular_acceleration: None,
+        }
     }
 }
 
@@ -55,6 +100,8 @@ pub struct Model {
     pub flange: Isometry3<f64>,
     /// Tool (cabin reference point) frame relative to the flange frame.
     pub tool: Isometry3<f64>,
+    /// Where the cabin may be asked to go.
+    pub cabin: CabinEnvelope,
 }
 
 /// The KR 500 model file embedded in the library.
@@ -101,6 +148,20 @@ struct RawModel {
     joints: toml::Spanned<Vec<RawJoint>>,
     flange: RawFrame,
     tool: RawFrame,
+    cabin: Option<RawCabin>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCabin {
+    max_roll_deg: Option<toml::Spanned<f64>>,
+    max_pitch_deg: Option<toml::Spanned<f64>>,
+    box_min: Option<toml::Spanned<[f64; 3]>>,
+    box_max: Option<toml::Spanned<[f64; 3]>>,
+    max_speed_m_s: Option<toml::Spanned<f64>>,
+    max_acceleration_m_s2: Option<toml::Spanned<f64>>,
+    max_angular_speed_deg_s: Option<toml::Spanned<f64>>,
+    max_angular_acceleration_deg_s2: Option<toml::Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -114,6 +175,8 @@ struct RawJoint {
     centre_deg: Option<toml::Spanned<f64>>,
     max_velocity_deg_s: toml::Spanned<f64>,
     max_acceleration_deg_s2: toml::Spanned<f64>,
+    /// Default true.
+    in_objectives: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -161,6 +224,43 @@ impl Checker<'_> {
         };
         let rot = UnitQuaternion::from_euler_angles(rpy[0].to_radians(), rpy[1].to_radians(), rpy[2].to_radians());
         Ok(Isometry3::from_parts(Translation3::new(o[0], o[1], o[2]), rot))
+    }
+    fn optional_positive(&self, v: &Option<toml::Spanned<f64>>, field: &str) -> Result<Option<f64>, ModelError> {
+        v.as_ref().map(|x| self.positive(x, format!("cabin.{field}"))).transpose()
+    }
+    fn cabin(&self, c: &Option<RawCabin>) -> Result<CabinEnvelope, ModelError> {
+        let mut env = CabinEnvelope::default();
+        let Some(c) = c else { return Ok(env) };
+        for (v, field, out) in
+            [(&c.max_roll_deg, "max_roll_deg", &mut env.max_roll), (&c.max_pitch_deg, "max_pitch_deg", &mut env.max_pitch)]
+        {
+            if let Some(v) = v {
+                let x = self.positive(v, format!("cabin.{field}"))?;
+                if x > 90.0 {
+                    return self.fail(v.span(), format!("cabin.{field}"), format!("must be at most 90, got {x}"));
+                }
+                *out = x.to_radians();
+            }
+        }
+        env.position_box = match (&c.box_min, &c.box_max) {
+            (None, None) => None,
+            (Some(lo), Some(hi)) => {
+                let (a, b) = (self.finite(lo, "cabin.box_min".into())?, self.finite(hi, "cabin.box_max".into())?);
+                if (0..3).any(|i| a[i] >= b[i]) {
+                    return self.fail(hi.span(), "cabin.box_max".into(), "every entry must be above the one of box_min");
+                }
+                Some((a, b))
+            }
+            (Some(v), None) | (None, Some(v)) => {
+                return self.fail(v.span(), "cabin.box_min".into(), "box_min and box_max must be given together")
+            }
+        };
+        env.max_speed = self.optional_positive(&c.max_speed_m_s, "max_speed_m_s")?;
+        env.max_acceleration = self.optional_positive(&c.max_acceleration_m_s2, "max_acceleration_m_s2")?;
+        env.max_angular_speed = self.optional_positive(&c.max_angular_speed_deg_s, "max_angular_speed_deg_s")?.map(f64::to_radians);
+        env.max_angular_acceleration =
+            self.optional_positive(&c.max_angular_acceleration_deg_s2, "max_angular_acceleration_deg_s2")?.map(f64::to_radians);
+        Ok(env)
     }
 }
 
@@ -238,10 +338,17 @@ impl Model {
                 centre,
                 max_velocity: ck.positive(&j.max_velocity_deg_s, f("max_velocity_deg_s"))?.to_radians(),
                 max_acceleration: ck.positive(&j.max_acceleration_deg_s2, f("max_acceleration_deg_s2"))?.to_radians(),
+                in_objectives: j.in_objectives.unwrap_or(true),
             });
         }
         let joints: [Joint; N_JOINTS] = joints.try_into().expect("length checked");
-        Ok(Model { name: raw.name, joints, flange: ck.frame(&raw.flange, "flange")?, tool: ck.frame(&raw.tool, "tool")? })
+        Ok(Model {
+            name: raw.name,
+            joints,
+            flange: ck.frame(&raw.flange, "flange")?,
+            tool: ck.frame(&raw.tool, "tool")?,
+            cabin: ck.cabin(&raw.cabin)?,
+        })
     }
 
     /// Joint ranges as arrays (rad); unlimited joints give ±∞.
@@ -283,7 +390,12 @@ mod tests {
         let (lo, hi) = m.joints[1].range.unwrap();
         assert!((lo.to_degrees() + 128.0).abs() < 1e-12 && (hi.to_degrees() + 42.0).abs() < 1e-12);
         assert!((m.joints[2].centre.to_degrees() - 24.0).abs() < 1e-12);
-        assert!(m.joints[3].range.is_none() && m.joints[5].range.is_none());
+        for i in [3, 5] {
+            let (lo, hi) = m.joints[i].range.unwrap();
+            assert!((lo.to_degrees() + 350.0).abs() < 1e-12 && (hi.to_degrees() - 350.0).abs() < 1e-12);
+            assert!(m.joints[i].objective_range().is_none(), "A4/A6 cable limits stay out of P and ω1");
+        }
+        assert!((m.cabin.max_pitch.to_degrees() - 40.0).abs() < 1e-12);
         assert!((m.tool.translation.vector - Vector3::new(0.0, 0.0, 0.984)).norm() < 1e-12);
     }
 
@@ -338,6 +450,15 @@ mod tests {
     fn unknown_field_is_rejected() {
         let e = err_of(&with_edit("name = \"A1\"", "name = \"A1\"\nspeed = 3"));
         assert!(e.contains("speed"), "{e}");
+    }
+
+    #[test]
+    fn cabin_box_must_be_ordered() {
+        let text = format!("{KR500_TOML}\n").replace("[cabin]", "[cabin]\nbox_min = [0, 0, 5]\nbox_max = [1, 1, 4]");
+        let e = err_of(&text);
+        assert!(e.contains("cabin.box_max") && e.contains("above"), "{e}");
+        let e = err_of(&with_edit("max_pitch_deg = 40", "max_pitch_deg = 120"));
+        assert!(e.contains("cabin.max_pitch_deg") && e.contains("at most 90"), "{e}");
     }
 
     #[test]

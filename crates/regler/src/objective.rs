@@ -276,7 +276,7 @@ pub fn limit_product(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
     let mut f = [1.0; N_JOINTS];
     let mut df = [0.0; N_JOINTS];
     for (i, j) in model.joints.iter().enumerate() {
-        if let Some((lo, hi)) = j.range {
+        if let Some((lo, hi)) = j.objective_range() {
             let r2 = (hi - lo) * (hi - lo);
             f[i] = (q[i] - lo) * (hi - q[i]) / r2;
             df[i] = (hi + lo - 2.0 * q[i]) / r2;
@@ -293,11 +293,11 @@ pub fn limit_product(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
 
 /// ω1 and ∇ω1.
 pub fn centre_term(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
-    let n = model.joints.iter().filter(|j| j.is_limited()).count().max(1) as f64;
+    let n = model.joints.iter().filter(|j| j.objective_range().is_some()).count().max(1) as f64;
     let mut w = 0.0;
     let mut g = Vector6::zeros();
     for (i, j) in model.joints.iter().enumerate() {
-        if let Some((lo, hi)) = j.range {
+        if let Some((lo, hi)) = j.objective_range() {
             let r = hi - lo;
             let u = (q[i] - j.centre) / r;
             w -= u * u / (2.0 * n);

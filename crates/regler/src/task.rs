@@ -84,6 +84,10 @@ impl Task {
     pub fn components(&self) -> &[usize] {
         &self.rows[..self.m]
     }
+    /// The components as a bit mask (bit c = component c).
+    pub fn select_mask(&self) -> u8 {
+        self.components().iter().fold(0u8, |m, &c| m | (1 << c))
+    }
     /// Redundancy n − m.
     pub fn redundancy(&self) -> usize {
         N_JOINTS - self.m
@@ -111,6 +115,87 @@ impl Task {
     }
 }
 
+/// Priority levels of the task rows for the constrained solver: each level a set of pose
+/// components (bit c = component c), highest priority first. Components the task does not
+/// follow are dropped; task components in no level form a last level of their own.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Priorities {
+    masks: [u8; 6],
+    n: usize,
+}
+
+impl Default for Priorities {
+    /// The cabin hierarchy: (1) orientation r, p; (2) position x, y, z; (3) heading h.
+    fn default() -> Self {
+        Priorities::parse("r,p;x,y,z;h").expect("valid default")
+    }
+}
+
+impl Priorities {
+    /// Parse levels separated by `;`, components by `,` (e.g. `r,p;x,y,z`); each component at
+    /// most once.
+    pub fn parse(s: &str) -> Option<Priorities> {
+        let mut p = Priorities { masks: [0; 6], n: 0 };
+        let mut seen = 0u8;
+        for level in s.split(';').map(str::trim).filter(|l| !l.is_empty()) {
+            let mut mask = 0u8;
+            for part in level.split(',') {
+                let c = AXIS_NAMES.iter().position(|n| *n == part.trim())?;
+                if seen & (1 << c) != 0 {
+                    return None;
+                }
+                seen |= 1 << c;
+                mask |= 1 << c;
+            }
+            p.masks[p.n] = mask;
+            p.n += 1;
+        }
+        (p.n > 0).then_some(p)
+    }
+    /// Name such as `r,p;x,y,z;h`.
+    pub fn name(&self) -> String {
+        self.masks[..self.n]
+            .iter()
+            .map(|m| (0..6).filter(|c| m & (1 << c) != 0).map(|c| AXIS_NAMES[c]).collect::<Vec<_>>().join(","))
+            .collect::<Vec<_>>()
+            .join(";")
+    }
+    /// The levels for `task` as component masks (at most 6; unlisted task components last).
+    pub fn levels(&self, task: &Task) -> ([u8; 6], usize) {
+        let tmask = task.components().iter().fold(0u8, |m, &c| m | (1 << c));
+        let mut out = [0u8; 6];
+        let mut n = 0;
+        let mut covered = 0u8;
+        for &m in &self.masks[..self.n] {
+            let l = m & tmask;
+            covered |= m;
+            if l != 0 {
+                out[n] = l;
+                n += 1;
+            }
+        }
+        let rest = tmask & !covered;
+        if rest != 0 && n < 6 {
+            out[n] = rest;
+            n += 1;
+        }
+        (out, n)
+    }
+}
+
+impl serde::Serialize for Priorities {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Priorities {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        Priorities::parse(&s).ok_or_else(|| serde::de::Error::custom(format!("invalid priorities `{s}` (e.g. `r,p;x,y,z`)")))
+    }
+}
+
 /// The task Jacobian (first m rows used) and its exact partial derivatives ∂J/∂q_k.
 #[derive(Clone, Copy, Debug)]
 pub struct TaskJacobian {
@@ -120,8 +205,8 @@ pub struct TaskJacobian {
     pub d: [Matrix6<f64>; N_JOINTS],
 }
 
-/// Full 6×6 Jacobian of the given kind.
-fn full_jacobian(f: &Frames, kind: JacobianKind) -> Matrix6<f64> {
+/// Full 6×6 Jacobian of the given kind (rows x, y, z, r, p, h or v, ω).
+pub fn full_jacobian(f: &Frames, kind: JacobianKind) -> Matrix6<f64> {
     let mut j = kinematics::geometric_jacobian(f);
     if kind == JacobianKind::Analytic {
         let (e, _, _) = euler::rate_map(&f.tool_euler);
@@ -143,6 +228,10 @@ impl Task {
     /// Task Jacobian at `f` (no derivatives).
     pub fn jacobian(&self, f: &Frames) -> Matrix6<f64> {
         compact(self, &full_jacobian(f, self.kind))
+    }
+    /// The task rows of a full Jacobian from [`full_jacobian`].
+    pub fn rows_of(&self, full: &Matrix6<f64>) -> Matrix6<f64> {
+        compact(self, full)
     }
     /// Visit every derivative column: `visit(k, i, col)` gets ∂(column i of the full 6-row
     /// Jacobian)/∂q_k as (x, y, z, r, p, h) rows; returns the compact task Jacobian.
@@ -295,6 +384,20 @@ mod tests {
         let tj = Task::five_d().jacobian_with_derivatives(&f);
         assert!(tj.j.iter().all(|x| x.is_finite()));
         assert!(tj.d.iter().all(|d| d.iter().all(|x| x.is_finite())));
+    }
+
+    #[test]
+    fn priorities_follow_the_task() {
+        let p = Priorities::default();
+        assert_eq!(p.name(), "r,p;x,y,z;h");
+        let (l, n) = p.levels(&Task::five_d());
+        assert_eq!((n, l[0], l[1]), (2, 0b11000, 0b00111));
+        let (l, n) = Priorities::parse("x,y,z").unwrap().levels(&Task::five_d());
+        assert_eq!((n, l[0], l[1]), (2, 0b00111, 0b11000), "unlisted rows form a last level");
+        assert!(Priorities::parse("r,p;p").is_none());
+        assert!(Priorities::parse("r,q").is_none());
+        let json = serde_json::to_string(&p).unwrap();
+        assert_eq!(serde_json::from_str::<Priorities>(&json).unwrap(), p);
     }
 
     #[test]

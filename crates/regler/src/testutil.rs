@@ -10,7 +10,7 @@ pub fn random_joints(model: &Model, n: usize, seed: u64) -> Vec<Vector6<f64>> {
     (0..n)
         .map(|_| {
             Vector6::from_fn(|i, _| {
-                let (lo, hi) = model.joints[i].range.unwrap_or((-std::f64::consts::PI, std::f64::consts::PI));
+                let (lo, hi) = model.joints[i].objective_range().unwrap_or((-std::f64::consts::PI, std::f64::consts::PI));
                 lo + (hi - lo) * next()
             })
         })

@@ -1,6 +1,7 @@
 //! The experiments of SPEC §6 (3–5) and the sweep.
 
 use nalgebra::Vector6;
+use regler::controller::Solver;
 use regler::experiments::amplitude::{self, AmplitudeOptions};
 use regler::experiments::loops;
 use regler::experiments::startpose::{self, SingularStart, StartPoseOptions};
@@ -9,6 +10,11 @@ use regler::kinematics::{forward, tool_pose};
 use regler::sim::{simulate, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{ControllerConfig, Model, Objective};
+
+/// The paper's solver (unconstrained step, then clamped): the amplitude claim is the paper's.
+fn paper() -> ControllerConfig {
+    ControllerConfig { solver: Solver::Paper, ..Default::default() }
+}
 
 #[test]
 fn start_pose_search_ends_level_at_a_local_maximum_away_from_singularity() {
@@ -56,11 +62,11 @@ fn amplitude_found_passes_and_five_percent_more_fails() {
     let m = Model::kr500();
     let o = AmplitudeOptions::default();
     let obj = Objective::Modified { k1: 20000.0, k2: 20.0 };
-    let (gain, _) = amplitude::calibrate_gain(&m, &ControllerConfig::default(), obj, 1000.0);
+    let (gain, _) = amplitude::calibrate_gain(&m, &paper(), obj, 1000.0);
     let gain = gain.expect("ω′ has a gain that keeps eq. 10 off the limits");
-    let cfg = ControllerConfig { objective: obj, k_g: gain, ..Default::default() };
+    let cfg = ControllerConfig { objective: obj, k_g: gain, ..paper() };
     for axis in [2usize, 4] {
-        let cells = amplitude::table(&m, &ControllerConfig::default(), &[axis], &[(obj, gain)], &o);
+        let cells = amplitude::table(&m, &paper(), &[axis], &[(obj, gain)], &o);
         let a = cells[0].amplitude;
         assert!(a > 0.0 && cells[0].first_fail.is_some());
         assert!(amplitude::judge(&m, &cfg, axis, a, &o).pass, "axis {axis} at {a}");
@@ -71,7 +77,7 @@ fn amplitude_found_passes_and_five_percent_more_fails() {
 #[test]
 fn calibrated_gain_is_the_smallest_clean_one() {
     let m = Model::kr500();
-    let base = ControllerConfig::default();
+    let base = paper();
     let obj = Objective::Modified { k1: 20000.0, k2: 20.0 };
     let (g, _) = amplitude::calibrate_gain(&m, &base, obj, 1000.0);
     let g = g.unwrap();
@@ -86,7 +92,7 @@ fn calibrated_gain_is_the_smallest_clean_one() {
 fn modified_objective_outreaches_the_classic_one() {
     // The paper's claim, with each objective at the smallest gain that keeps eq. 10 clean.
     let m = Model::kr500();
-    let base = ControllerConfig::default();
+    let base = paper();
     let o = AmplitudeOptions::default();
     let prime = Objective::Modified { k1: 20000.0, k2: 20.0 };
     let gp = amplitude::calibrate_gain(&m, &base, prime, 1000.0).0.unwrap();

@@ -1,6 +1,6 @@
 //! The paper's claims, checked on simulations with the documented defaults.
 
-use regler::controller::{ControllerConfig, Mode};
+use regler::controller::{ControllerConfig, Mode, Solver};
 use regler::sim::{simulate, LoopKind, PlantKind, SimResult, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{Model, Objective};
@@ -10,8 +10,14 @@ fn run(traj: Trajectory, cfg: ControllerConfig, plant: PlantKind, loop_kind: Loo
     simulate(&Model::kr500(), &spec).unwrap()
 }
 
+/// The paper's method: unconstrained step, then the limit shaper (these tests check the
+/// paper's claims as it ran them; the default SNS solver is checked in `cabin_safety.rs`).
+fn paper() -> ControllerConfig {
+    ControllerConfig { solver: Solver::Paper, ..Default::default() }
+}
+
 fn with(objective: Objective) -> ControllerConfig {
-    ControllerConfig { objective, ..Default::default() }
+    ControllerConfig { objective, ..paper() }
 }
 
 fn max_error_in(r: &SimResult, t: std::ops::Range<f64>) -> f64 {
@@ -20,7 +26,7 @@ fn max_error_in(r: &SimResult, t: std::ops::Range<f64>) -> f64 {
 
 #[test]
 fn eq12_with_omega_prime_tracks_sub_millimetre() {
-    let r = run(Trajectory::eq12(), ControllerConfig::default(), PlantKind::Ideal, LoopKind::Closed);
+    let r = run(Trajectory::eq12(), paper(), PlantKind::Ideal, LoopKind::Closed);
     let s = &r.summary;
     assert!(s.max_pos_error_after_1s < 1e-3, "max error {} m", s.max_pos_error_after_1s);
     assert!(s.max_ang_error_after_1s < 0.01f64.to_radians());
@@ -32,7 +38,7 @@ fn eq12_with_omega_prime_tracks_sub_millimetre() {
 
 #[test]
 fn eq10_with_omega_prime_keeps_off_the_limits_and_leaves_the_path() {
-    let r = run(Trajectory::eq10(), ControllerConfig::default(), PlantKind::Ideal, LoopKind::Closed);
+    let r = run(Trajectory::eq10(), paper(), PlantKind::Ideal, LoopKind::Closed);
     let s = &r.summary;
     assert_eq!(s.total_contacts(), 0, "contacts {:?}", s.limit_contacts);
     assert!(s.min_limit_distance > 0.5f64.to_radians(), "closest {}°", s.min_limit_distance.to_degrees());
@@ -57,7 +63,7 @@ fn eq10_without_objective_runs_into_the_limits() {
 
 #[test]
 fn null_space_mode_does_not_disturb_the_task() {
-    let cfg = ControllerConfig { mode: Mode::NullSpace, objective: Objective::Centre, k_n: 2.0, ..Default::default() };
+    let cfg = ControllerConfig { mode: Mode::NullSpace, objective: Objective::Centre, k_n: 2.0, ..paper() };
     let r = run(Trajectory::eq12(), cfg, PlantKind::Ideal, LoopKind::Closed);
     assert!(r.summary.max_pos_error_after_1s < 1e-3, "{}", r.summary.max_pos_error_after_1s);
     // The null-space motion moved the free heading toward the centre (ω1 grew vs. no objective).
@@ -72,7 +78,7 @@ fn closed_loop_rejects_a_disturbance_open_loop_cannot() {
     d[1] = 0.5f64.to_radians();
     d[2] = -0.3f64.to_radians();
     let plant = PlantKind::Lag { tau: 0.012, dead_cycles: 3, disturbance: d, disturbance_start: 2.0 };
-    let cfg = ControllerConfig { k: 20.0, ..Default::default() };
+    let cfg = ControllerConfig { k: 20.0, ..paper() };
     let closed = run(Trajectory::eq12(), cfg, plant, LoopKind::Closed);
     let open = run(Trajectory::eq12(), cfg, plant, LoopKind::Open);
     let (c, o) = (max_error_in(&closed, 5.0..20.0), max_error_in(&open, 5.0..20.0));
@@ -87,9 +93,9 @@ fn integrating_from_measured_q_ramps_a_servo_offset() {
     let mut d = [0.0; 6];
     d[1] = 0.5f64.to_radians();
     let plant = PlantKind::Lag { tau: 0.0, dead_cycles: 0, disturbance: d, disturbance_start: 2.0 };
-    let lit = ControllerConfig { integration: regler::controller::Integration::Measured, ..Default::default() };
+    let lit = ControllerConfig { integration: regler::controller::Integration::Measured, ..paper() };
     let measured = run(Trajectory::eq12(), lit, plant, LoopKind::Closed);
-    let setpoint = run(Trajectory::eq12(), ControllerConfig::default(), plant, LoopKind::Closed);
+    let setpoint = run(Trajectory::eq12(), paper(), plant, LoopKind::Closed);
     let (m, s) = (max_error_in(&measured, 5.0..20.0), max_error_in(&setpoint, 5.0..20.0));
     assert!(s < 1e-3, "set-point integration error {s}");
     assert!(m > 10.0 * s, "measured {m} vs set-point {s}");
@@ -97,7 +103,7 @@ fn integrating_from_measured_q_ramps_a_servo_offset() {
 
 #[test]
 fn twelve_ms_cycle_also_tracks_eq12() {
-    let cfg = ControllerConfig { ts: 0.012, k: 30.0, ..Default::default() };
+    let cfg = ControllerConfig { ts: 0.012, k: 30.0, ..paper() };
     let r = run(Trajectory::eq12(), cfg, PlantKind::Ideal, LoopKind::Closed);
     assert!(r.summary.max_pos_error_after_1s < 2e-3, "{}", r.summary.max_pos_error_after_1s);
 }

@@ -109,7 +109,7 @@ pub fn projected_gradient(model: &Model, q: &Joints) -> Vector6<f64> {
 pub fn climb(model: &Model, start: &Joints, opts: &StartPoseOptions) -> StartPoseResult {
     let mut q = *start;
     for (i, j) in model.joints.iter().enumerate() {
-        if j.is_limited() {
+        if j.objective_range().is_some() {
             let d = j.centre - q[i];
             q[i] += if d.abs() < 1e-12 { 1e-4 } else { 1e-4 * d.signum() };
         }
@@ -158,7 +158,7 @@ pub fn global_search(model: &Model, n_random: usize, seed: u64, opts: &StartPose
     let mut next = move || rng.next_f64();
     while starts.len() < n_random + 2 {
         let q = Joints::from_fn(|i, _| {
-            let (lo, hi) = model.joints[i].range.unwrap_or((-0.5, 0.5));
+            let (lo, hi) = model.joints[i].objective_range().unwrap_or((-0.5, 0.5));
             lo + (hi - lo) * next()
         });
         // Level the cabin by moving A5 (A2 + A3 + A5 = 0 with A4 = A6 = 0).

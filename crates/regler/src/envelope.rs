@@ -1,0 +1,195 @@
+//! The cabin envelope applied to the desired pose before the controller solves for it.
+//!
+//! Two steps, each flagged when it changes the command:
+//! 1. [`clamp`]: roll and pitch into ±max, the cabin point into the box (base frame, m, rad).
+//! 2. [`Reference`]: the optional speed and acceleration limits per pose component. A desired
+//!    motion that stays within them passes unchanged (pose and rate); a jump becomes a motion
+//!    that accelerates, cruises and brakes within them toward the (moving) desired pose.
+
+use crate::euler::wrap;
+use crate::model::CabinEnvelope;
+use nalgebra::Vector6;
+
+/// Flags of what the envelope changed in one cycle (bits).
+pub mod flags {
+    /// Roll or pitch clamped to the envelope.
+    pub const ORIENTATION: u8 = 1;
+    /// Cabin point clamped into the box.
+    pub const POSITION: u8 = 2;
+    /// Speed or acceleration limit shaped the desired motion.
+    pub const RATE: u8 = 4;
+}
+
+/// Clamp a desired pose into the envelope; returns the pose and the flags.
+pub fn clamp(env: &CabinEnvelope, x: &Vector6<f64>) -> (Vector6<f64>, u8) {
+    let mut out = *x;
+    let mut f = 0;
+    for (i, lim) in [(3, env.max_roll), (4, env.max_pitch)] {
+        let a = wrap(x[i]);
+        if a.abs() > lim {
+            f |= flags::ORIENTATION;
+            out[i] = a.clamp(-lim, lim);
+        }
+    }
+    if let Some((lo, hi)) = env.position_box {
+        for i in 0..3 {
+            if x[i] < lo[i] || x[i] > hi[i] {
+                f |= flags::POSITION;
+                out[i] = x[i].clamp(lo[i], hi[i]);
+            }
+        }
+    }
+    (out, f)
+}
+
+/// Largest v with Ts·v + v²/(2a) ≤ d: the speed from which a stop within d is still possible.
+fn braking_speed(d: f64, a: f64, ts: f64) -> f64 {
+    if d <= 0.0 {
+        return 0.0;
+    }
+    2.0 * d / (ts + (ts * ts + 2.0 * d / a).sqrt())
+}
+
+/// Rate limiter state: the shaped desired pose and its rate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference {
+    x: Vector6<f64>,
+    v: Vector6<f64>,
+    /// Per component: the reference equalled the desired pose last cycle.
+    synced: [bool; 6],
+}
+
+impl Reference {
+    /// At rest at `x`.
+    pub fn at_rest(x: Vector6<f64>) -> Reference {
+        Reference { x, v: Vector6::zeros(), synced: [false; 6] }
+    }
+
+    /// The current shaped pose.
+    pub fn pose(&self) -> Vector6<f64> {
+        self.x
+    }
+
+    /// One cycle toward the desired pose `xd` with rate `vd` for the components in `mask`
+    /// (bit c for pose component c; the others follow `xd` unchanged). Returns the shaped pose,
+    /// its rate and whether a limit shaped it.
+    pub fn step(
+        &mut self,
+        env: &CabinEnvelope,
+        xd: &Vector6<f64>,
+        vd: &Vector6<f64>,
+        ts: f64,
+        mask: u8,
+    ) -> (Vector6<f64>, Vector6<f64>, bool) {
+        let mut limited = false;
+        let mut x_out = *xd;
+        let mut v_out = *vd;
+        for i in 0..6 {
+            let (vmax, amax) =
+                if i < 3 { (env.max_speed, env.max_acceleration) } else { (env.max_angular_speed, env.max_angular_acceleration) };
+            let (vmax, amax) = (vmax.unwrap_or(f64::INFINITY), amax.unwrap_or(f64::INFINITY));
+            if mask & (1 << i) == 0 || (vmax.is_infinite() && amax.is_infinite()) {
+                self.x[i] = xd[i];
+                self.v[i] = vd[i];
+                self.synced[i] = true;
+                continue;
+            }
+            let d = if i < 3 { xd[i] - self.x[i] } else { wrap(xd[i] - self.x[i]) };
+            let step_v = d / ts;
+            let tol = 1e-9 * (1.0 + step_v.abs());
+            // In step with the desired motion: pass it through unchanged.
+            if step_v.abs() <= vmax + tol && (step_v - self.v[i]).abs() <= amax * ts + tol && vd[i].abs() <= vmax + tol {
+                self.x[i] = xd[i];
+                self.v[i] = step_v;
+                if !self.synced[i] {
+                    // Arriving: this cycle's rate is the step taken, the desired rate from now on.
+                    v_out[i] = step_v;
+                    limited = true;
+                }
+                self.synced[i] = true;
+                continue;
+            }
+            limited = true;
+            self.synced[i] = false;
+            // Chase in the frame of the moving target: `rel` is how far the target is ahead
+            // of the reference (its motion in this cycle taken out); close it no faster than
+            // allows stopping on it.
+            let vd_i = vd[i].clamp(-vmax, vmax);
+            let rel = d - vd_i * ts;
+            let chase = vd_i + rel.signum() * braking_speed(rel.abs(), amax, ts);
+            let v = chase.clamp(-vmax, vmax).clamp(self.v[i] - amax * ts, self.v[i] + amax * ts);
+            self.x[i] = if i < 3 { self.x[i] + v * ts } else { wrap(self.x[i] + v * ts) };
+            self.v[i] = v;
+            x_out[i] = self.x[i];
+            v_out[i] = v;
+        }
+        (x_out, v_out, limited)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env() -> CabinEnvelope {
+        CabinEnvelope {
+            max_speed: Some(1.0),
+            max_acceleration: Some(2.0),
+            max_angular_speed: Some(1.0),
+            max_angular_acceleration: Some(2.0),
+            position_box: Some(([0.0, -1.0, 3.0], [2.5, 1.0, 4.5])),
+            ..CabinEnvelope::default()
+        }
+    }
+
+    #[test]
+    fn clamp_limits_angles_and_box() {
+        let (x, f) = clamp(&env(), &Vector6::new(3.0, 0.0, 3.5, 1.2, -0.1, 2.0));
+        assert_eq!(f, flags::ORIENTATION | flags::POSITION);
+        assert!((x[0] - 2.5).abs() < 1e-12 && (x[3] - 40f64.to_radians()).abs() < 1e-12 && x[4] == -0.1 && x[5] == 2.0);
+        let (_, f) = clamp(&env(), &Vector6::new(1.0, 0.0, 3.5, 0.1, -0.1, 2.0));
+        assert_eq!(f, 0);
+    }
+
+    #[test]
+    fn smooth_motion_passes_unchanged() {
+        let e = env();
+        let mut r = Reference::at_rest(Vector6::new(1.0, 0.0, 4.0, 0.0, 0.0, 0.0));
+        let ts = 0.004;
+        // 0.2 m/s and 0.4 m/s²: within limits, but it starts moving: the first cycles shape it.
+        let mut shaped_after_start = 0;
+        for k in 0..2000 {
+            let t = k as f64 * ts;
+            let w = 2.0;
+            let xd = Vector6::new(1.0 + 0.1 * (w * t).sin(), 0.0, 4.0, 0.0, 0.0, 0.0);
+            let vd = Vector6::new(0.1 * w * (w * t).cos(), 0.0, 0.0, 0.0, 0.0, 0.0);
+            let (x, v, lim) = r.step(&e, &xd, &vd, ts, 0b11111);
+            if t > 0.5 {
+                shaped_after_start += lim as usize;
+                assert!((x - xd).amax() < 1e-12 && (v - vd).amax() < 1e-12);
+            }
+        }
+        assert_eq!(shaped_after_start, 0);
+    }
+
+    #[test]
+    fn a_jump_becomes_a_limited_motion_that_arrives() {
+        let e = env();
+        let ts = 0.004;
+        let mut r = Reference::at_rest(Vector6::new(1.0, 0.0, 4.0, 0.0, 0.0, 0.0));
+        let target = Vector6::new(2.0, 0.5, 4.0, 0.3, 0.0, 0.0);
+        let (mut x_prev, mut v_prev): (Vector6<f64>, Vector6<f64>) = (r.pose(), Vector6::zeros());
+        for _ in 0..1000 {
+            let (x, v, _) = r.step(&e, &target, &Vector6::zeros(), ts, 0b11111);
+            for i in 0..5 {
+                assert!(v[i].abs() <= 1.0 + 1e-9, "speed {}", v[i]);
+                assert!((v[i] - v_prev[i]).abs() <= 2.0 * ts + 1e-9, "acceleration: axis {i} {} → {}", v_prev[i], v[i]);
+                assert!(((x[i] - x_prev[i]) / ts - v[i]).abs() < 1e-9);
+            }
+            x_prev = x;
+            v_prev = v;
+        }
+        assert!((x_prev - target).amax() < 1e-9, "{x_prev:?}");
+        assert!(v_prev.amax() < 1e-9);
+    }
+}
