@@ -337,13 +337,16 @@ fn run_and_write(model: &Model, spec: &SimSpec, dir: &Path, name: &str) -> Resul
     output::write_run(dir, name, spec, &r, model, wall)?;
     let s = &r.summary;
     println!(
-        "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5}, sim {:.1} ms",
+        "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5}, slowed {:5}, out of reach {:5}, last-line {}, sim {:.1} ms",
         s.max_pos_error_after_1s * 1e3,
         s.rms_pos_error_after_1s * 1e3,
         s.max_ang_error_after_1s.to_degrees(),
         s.min_omega,
         s.min_omega_prime,
         s.total_contacts(),
+        s.scaled_cycles,
+        s.out_of_reach_cycles,
+        s.last_line_interventions,
         wall * 1e3
     );
     Ok(r)
@@ -362,6 +365,9 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
             PlantKind::Lag { tau: a.tau, dead_cycles: a.dead_cycles, disturbance: [0.0; 6], disturbance_start: 0.0 }
         }
     };
+    if let Some(w) = gain_warning(&plant, cfg.k, cfg.ts) {
+        eprintln!("regler: warning: {w}");
+    }
     let spec = SimSpec {
         controller: cfg,
         trajectory,
@@ -379,6 +385,21 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     run_and_write(&model, &spec, &a.out, &name)?;
     println!("wrote {}/{name}.csv, .json and pictures", a.out.display());
     Ok(())
+}
+
+/// A warning when K leaves less than a gain margin of 2 on the plant's stability limit.
+fn gain_warning(plant: &PlantKind, k: f64, ts: f64) -> Option<String> {
+    let limit = regler::sim::stable_gain_limit(plant, ts);
+    if k >= limit {
+        Some(format!(
+            "K = {k} 1/s is beyond the stability limit of this plant ({limit:.0} 1/s at Ts = {ts} s): the loop diverges; use K ≤ {:.0}",
+            0.5 * limit
+        ))
+    } else if k > 0.5 * limit {
+        Some(format!("K = {k} 1/s leaves less than a gain margin of 2 on this plant (stability limit {limit:.0} 1/s at Ts = {ts} s): the loop rings; use K ≤ {:.0}", 0.5 * limit))
+    } else {
+        None
+    }
 }
 
 fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
@@ -421,6 +442,7 @@ pub(crate) struct PaperRun {
     name: String,
     trajectory: &'static str,
     objective: &'static str,
+    solver: &'static str,
     summary: regler::sim::Summary,
 }
 
@@ -444,20 +466,24 @@ pub(crate) fn run_paper(
     println!("regler paper: eq. 10 and eq. 12 on {}, {duration} s each, Ts = {} s, into {}", model.name, base.ts, out.display());
     let (model, base, a_out) = (model, *base, out);
     let mut runs = Vec::new();
-    for (tname, traj) in [("eq10", Trajectory::eq10()), ("eq12", Trajectory::eq12())] {
-        for (oname, obj) in [("omega_prime", Objective::Modified { k1, k2 }), ("omega", Objective::Classic), ("none", Objective::None)] {
-            let spec = SimSpec {
-                controller: ControllerConfig { objective: obj, ..base },
-                trajectory: traj.clone(),
-                plant: PlantKind::Ideal,
-                loop_kind: LoopKind::Closed,
-                duration,
-                start: None,
-                plant_model: None,
-            };
-            let name = format!("{tname}_{oname}");
-            let r = run_and_write(model, &spec, a_out, &name)?;
-            runs.push(PaperRun { name, trajectory: tname, objective: oname, summary: r.summary });
+    // Both solvers side by side: the default SNS and the paper's own (suffix `_paper_solver`).
+    for (solver, suffix) in [(Solver::Sns, ""), (Solver::Paper, "_paper_solver")] {
+        for (tname, traj) in [("eq10", Trajectory::eq10()), ("eq12", Trajectory::eq12())] {
+            for (oname, obj) in [("omega_prime", Objective::Modified { k1, k2 }), ("omega", Objective::Classic), ("none", Objective::None)]
+            {
+                let spec = SimSpec {
+                    controller: ControllerConfig { objective: obj, solver, ..base },
+                    trajectory: traj.clone(),
+                    plant: PlantKind::Ideal,
+                    loop_kind: LoopKind::Closed,
+                    duration,
+                    start: None,
+                    plant_model: None,
+                };
+                let name = format!("{tname}_{oname}{suffix}");
+                let r = run_and_write(model, &spec, a_out, &name)?;
+                runs.push(PaperRun { name, trajectory: tname, objective: oname, solver: solver.name(), summary: r.summary });
+            }
         }
     }
     write_index(a_out, &runs, &base, model).map_err(|e| format!("{}: {e}", a_out.display()))?;
@@ -469,8 +495,9 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
     md.push_str(&format!("# regler: the paper's trajectory experiments\n\nModel: {}. Task {} (heading free), closed loop, ideal plant, Ts = {} s, K = {} 1/s, k_g = {}, λ_max = {}, w₀ = {}, ω′ with k1 = {}, k2 = {}. Software: regler {}.\n\n",
         model.name, cfg.task.name(), cfg.ts, cfg.k, cfg.k_g, cfg.damping.lambda_max, cfg.damping.w_threshold,
         regler::sim::monitor_gains(&cfg.objective).0, regler::sim::monitor_gains(&cfg.objective).1, env!("CARGO_PKG_VERSION")));
-    const HEADERS: [&str; 8] = [
+    const HEADERS: [&str; 10] = [
         "run",
+        "solver",
         "max pos. error after 1 s (mm)",
         "RMS (mm)",
         "max angle error (°)",
@@ -478,11 +505,13 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
         "min ω′",
         "limit-contact cycles",
         "closest to a limit (°)",
+        "last-line shaper cycles",
     ];
-    let cells = |r: &PaperRun| -> [String; 8] {
+    let cells = |r: &PaperRun| -> [String; 10] {
         let s = &r.summary;
         [
             r.name.clone(),
+            r.solver.to_string(),
             format!("{:.3}", s.max_pos_error_after_1s * 1e3),
             format!("{:.3}", s.rms_pos_error_after_1s * 1e3),
             format!("{:.3}", s.max_ang_error_after_1s.to_degrees()),
@@ -490,12 +519,14 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
             format!("{:.4}", s.min_omega_prime),
             s.total_contacts().to_string(),
             format!("{:.2}", s.min_limit_distance.to_degrees()),
+            s.last_line_interventions.to_string(),
         ]
     };
     md.push_str(&format!("| {} |\n|{}\n", HEADERS.join(" | "), "---|".repeat(HEADERS.len())));
     for r in runs {
         md.push_str(&format!("| {} |\n", cells(r).join(" | ")));
     }
+    md.push_str("\nRuns without a suffix use the default SNS solver (task priorities, joint bounds inside the solve); `_paper_solver` runs use the paper's own (unconstrained step, then clamped).\n");
     md.push_str("\nEq. 10 passes through poses the joint ranges forbid: with ω′ the arm leaves the path there and keeps every joint off its range; without an objective it runs into the limits. Eq. 12 stays clear of them: ω′ is flat there and leaves the motion untouched, while ω is small.\n");
     let mut html = String::from("<!doctype html><html><head><meta charset=\"utf-8\"><title>regler: paper experiments</title><style>body{font-family:sans-serif;max-width:1200px;margin:auto}img{max-width:100%}table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 8px}</style></head><body>\n");
     html.push_str(&format!("<h1>regler: the paper's trajectory experiments</h1><p>{}</p>\n", md.lines().nth(2).unwrap_or("")));
@@ -505,8 +536,8 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
     }
     html.push_str("</table>\n");
     for r in runs {
-        md.push_str(&format!("\n## {} ({} with objective {})\n\n", r.name, r.trajectory, r.objective));
-        html.push_str(&format!("<h2>{} ({} with objective {})</h2>\n", r.name, r.trajectory, r.objective));
+        md.push_str(&format!("\n## {} ({} with objective {}, {} solver)\n\n", r.name, r.trajectory, r.objective, r.solver));
+        html.push_str(&format!("<h2>{} ({} with objective {}, {} solver)</h2>\n", r.name, r.trajectory, r.objective, r.solver));
         for kind in ["path3d", "tracking", "objectives", "joints"] {
             md.push_str(&format!("![{kind}]({}_{kind}.png)\n", r.name));
             html.push_str(&format!("<p><img src=\"{}_{kind}.png\" alt=\"{} {kind}\"></p>\n", r.name, r.name));

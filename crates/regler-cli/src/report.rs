@@ -129,7 +129,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
             .join("\n"),
     ));
     for r in &runs {
-        let _ = writeln!(h, "<h3>{} ({} with objective {})</h3>", r.name, r.trajectory, r.objective);
+        let _ = writeln!(h, "<h3>{} ({} with objective {}, {} solver)</h3>", r.name, r.trajectory, r.objective, r.solver);
         for kind in ["path3d", "tracking", "objectives", "joints"] {
             h.push_str(&embed(&a.out.join(format!("paper/{}_{kind}.png", r.name)))?);
         }

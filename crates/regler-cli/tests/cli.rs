@@ -90,7 +90,8 @@ fn paper_writes_index_with_every_picture() {
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("index.html")).unwrap();
     let imgs: Vec<&str> = html.split("<img src=\"").skip(1).map(|s| s.split('"').next().unwrap()).collect();
-    assert_eq!(imgs.len(), 6 * 4, "2 trajectories × 3 objectives × 4 pictures");
+    assert_eq!(imgs.len(), 2 * 6 * 4, "2 solvers × 2 trajectories × 3 objectives × 4 pictures");
+    assert!(html.contains("eq10_omega_prime_paper_solver") && html.contains("<td>sns</td>"), "both solvers side by side");
     for i in imgs {
         assert!(d.join(i).is_file(), "{i} missing");
     }
@@ -149,9 +150,9 @@ fn report_is_one_self_contained_page() {
     let o = regler(&["report", "--duration", "3", "--out", d.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
-    // 24 paper pictures, 1 start pose, 1 amplitude chart, 3 loops pictures, all embedded.
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 29);
-    assert_eq!(html.matches("<img").count(), 29);
+    // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures, all embedded.
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 53);
+    assert_eq!(html.matches("<img").count(), 53);
     assert!(html.contains(concat!("regler ", env!("CARGO_PKG_VERSION"))));
     assert!(html.contains("Reachable amplitude") && html.contains("Closed vs open loop") && html.contains("Best start pose"));
     assert!(html.contains("\"k_g\""), "parameters are listed");

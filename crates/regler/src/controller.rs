@@ -395,6 +395,8 @@ impl Controller {
         let mut task_scale = 1.0;
         let mut least_squares = false;
         let wish = match fault {
+            // Brake as hard as the limits allow (the paper solver: the shaper does it).
+            Some(_) if cfg.solver == Solver::Sns => bounds.brake(),
             Some(_) => Joints::zeros(),
             None => match cfg.solver {
                 Solver::Paper => self.paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad) + offset,
@@ -428,12 +430,15 @@ impl Controller {
                     let sol = solver::solve(&levels[..n], &b, &damping, gradient);
                     task_scale = sol.min_scale();
                     least_squares = sol.least_squares();
-                    sol.qdot + offset
+                    // The solve is inside the bounds up to rounding (limits::ROUNDING_TOLERANCE):
+                    // remove that rounding here, so that the shaper sees a step it need not change.
+                    Joints::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]))
                 }
             },
         };
         let s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &wish, cfg.ts);
         let last_line = cfg.solver == Solver::Sns && (s.v - wish).amax() > LAST_LINE_TOLERANCE;
+
         let active = if cfg.solver == Solver::Sns { bound_flags(&bounds, &s.v) } else { s.active };
         self.state = Some(State { q: s.q, v: s.v, reference: if desired_ok { reference } else { None } });
         CycleOutput {

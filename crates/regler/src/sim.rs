@@ -121,6 +121,14 @@ pub struct Sample {
     pub active: [u8; N_JOINTS],
     /// Fault flag of the cycle.
     pub fault: Option<Fault>,
+    /// Smallest SNS task scale of the cycle (1: every level met).
+    pub task_scale: f64,
+    /// An SNS level was out of reach (least squares).
+    pub least_squares: bool,
+    /// The last-line shaper changed the solver's output.
+    pub last_line: bool,
+    /// Envelope flags ([`crate::envelope::flags`]).
+    pub envelope: u8,
 }
 
 /// What to simulate.
@@ -190,6 +198,18 @@ pub struct Summary {
     pub min_limit_distance: f64,
     /// Cycles with a fault flag.
     pub faults: usize,
+    /// Cycles in which the last-line shaper changed the solver's output (SNS: expected 0).
+    pub last_line_interventions: usize,
+    /// Cycles in which some SNS level was scaled below 1 (the cabin slowed down).
+    pub scaled_cycles: usize,
+    /// Cycles in which some SNS level was out of reach (least squares).
+    pub out_of_reach_cycles: usize,
+    /// Cycles in which the envelope clamped the desired roll/pitch or position.
+    pub envelope_clamped: usize,
+    /// Cycles in which the envelope's rate limits shaped the desired motion.
+    pub rate_limited: usize,
+    /// Largest |roll| and |pitch| of the actual cabin (rad).
+    pub max_abs_roll_pitch: f64,
 }
 
 /// A finished run.
@@ -283,6 +303,10 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
             det: out.det,
             active: out.active,
             fault: out.fault,
+            task_scale: out.task_scale,
+            least_squares: out.least_squares,
+            last_line: out.last_line,
+            envelope: out.envelope,
         });
         plant.step(&out.q_setpoint, cfg.ts);
     }
@@ -305,6 +329,12 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
         rate_shaping: [0; N_JOINTS],
         min_limit_distance: f64::INFINITY,
         faults: 0,
+        last_line_interventions: 0,
+        scaled_cycles: 0,
+        out_of_reach_cycles: 0,
+        envelope_clamped: 0,
+        rate_limited: 0,
+        max_abs_roll_pitch: 0.0,
     };
     let (mut n1, mut sp, mut sa) = (0usize, 0.0, 0.0);
     for x in samples {
@@ -334,6 +364,12 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
         if x.fault.is_some() {
             s.faults += 1;
         }
+        s.last_line_interventions += x.last_line as usize;
+        s.scaled_cycles += (x.task_scale < 1.0) as usize;
+        s.out_of_reach_cycles += x.least_squares as usize;
+        s.envelope_clamped += (x.envelope & (crate::envelope::flags::ORIENTATION | crate::envelope::flags::POSITION) != 0) as usize;
+        s.rate_limited += (x.envelope & crate::envelope::flags::RATE != 0) as usize;
+        s.max_abs_roll_pitch = s.max_abs_roll_pitch.max(crate::euler::wrap(x.actual[3]).abs()).max(crate::euler::wrap(x.actual[4]).abs());
     }
     if n1 > 0 {
         s.rms_pos_error_after_1s = (sp / n1 as f64).sqrt();
@@ -346,5 +382,61 @@ impl Summary {
     /// Total limit-contact cycles over all joints.
     pub fn total_contacts(&self) -> usize {
         self.limit_contacts.iter().sum()
+    }
+}
+
+/// Largest task gain K (1/s) for which the closed loop around `plant` at cycle `ts` is stable
+/// (per task row, with the set-point integration q_next = q_setpoint + Ts·K·e): found by
+/// bisection on the scalar loop u ← u + Ts·K·(1 − y), y = the plant's response to u. The ideal
+/// plant gives 2/Ts.
+pub fn stable_gain_limit(plant: &PlantKind, ts: f64) -> f64 {
+    let decays = |k: f64| {
+        let mut p = Plant::new(*plant, Joints::zeros());
+        let mut u = 0.0;
+        let n = 6000;
+        let mut late: f64 = 0.0;
+        for i in 0..n {
+            let y = p.measured()[0];
+            u += ts * k * (1.0 - y);
+            if !u.is_finite() || u.abs() > 1e6 {
+                return false;
+            }
+            p.step(&Joints::repeat(u), ts);
+            if i > n - 500 {
+                late = late.max((1.0 - y).abs());
+            }
+        }
+        late < 1e-3
+    };
+    let (mut lo, mut hi) = (0.0, 2.0 / ts);
+    if decays(hi * 0.999) {
+        return hi;
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if decays(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+#[cfg(test)]
+mod stability_tests {
+    use super::*;
+
+    #[test]
+    fn lag_plant_gain_limit() {
+        // Ideal plant: the discrete integrator is stable for K·Ts < 2.
+        assert!((stable_gain_limit(&PlantKind::Ideal, 0.004) - 500.0).abs() < 1.0);
+        // 12 ms lag + 3 cycles dead time at 4 ms: the limit lies between 2·20 and 2·50, so the
+        // gain margin of 2 holds at K = 20 and fails at K = 50.
+        let k = stable_gain_limit(&PlantKind::kuka_like(), 0.004);
+        assert!(k > 40.0 && k < 100.0, "{k}");
+        // A longer dead time lowers it.
+        let slow = PlantKind::Lag { tau: 0.012, dead_cycles: 6, disturbance: [0.0; 6], disturbance_start: 0.0 };
+        assert!(stable_gain_limit(&slow, 0.004) < k);
     }
 }

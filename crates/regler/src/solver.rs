@@ -244,13 +244,12 @@ fn solve_level(
 ) -> (Vector6<f64>, LevelReport) {
     let mut sat = [false; N_JOINTS];
     let mut value = [0.0; N_JOINTS];
-    let mut nsat = 0;
     let mut any_range = false;
     let mut least_squares = false;
     let mut best: Option<(f64, Vector6<f64>)> = None;
     let mut last_full = *q_prev;
     let sat_mask = |sat: &[bool; N_JOINTS]| (0..N_JOINTS).filter(|&i| sat[i]).fold(0u8, |m, i| m | (1 << i));
-    for _ in 0..=N_JOINTS {
+    for nsat in 0..=N_JOINTS {
         let nc = nh + nsat;
         if nc > N_JOINTS {
             break;
@@ -260,11 +259,9 @@ fn solve_level(
         for r in 0..nh {
             c.set_row(r, &higher.row(r));
         }
-        let mut r = nh;
-        for i in (0..N_JOINTS).filter(|&i| sat[i]) {
+        for (r, i) in (0..N_JOINTS).filter(|&i| sat[i]).enumerate().map(|(k, i)| (nh + k, i)) {
             c[(r, i)] = 1.0;
             d[r] = value[i] - q_prev[i];
-            r += 1;
         }
         let (d0, n, c_ok) = constrained(&c, nc, &d);
         if !c_ok && nsat > 0 {
@@ -320,7 +317,6 @@ fn solve_level(
         }
         let Some((i, up)) = critical_joint(b, &base, &a, &full, &sat) else { break };
         sat[i] = true;
-        nsat += 1;
         value[i] = if up { b.hi[i] } else { b.lo[i] };
         any_range |= (if up { b.fhi[i] } else { b.flo[i] }) == active::RANGE;
     }

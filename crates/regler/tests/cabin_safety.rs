@@ -1,0 +1,190 @@
+//! The default SNS solver keeps the cabin upright and every set-point inside the limits when a
+//! command cannot be followed (issue: cabin-safe control).
+
+use nalgebra::Vector6;
+use regler::controller::{CycleInput, Fault};
+use regler::kinematics::{forward, tool_pose};
+use regler::limits::JointLimits;
+use regler::sim::{simulate, SimResult, SimSpec};
+use regler::trajectory::Trajectory;
+use regler::{Controller, ControllerConfig, Model, Objective};
+
+fn run(traj: Trajectory, objective: Objective) -> SimResult {
+    let cfg = ControllerConfig { objective, ..Default::default() };
+    simulate(&Model::kr500(), &SimSpec::new(cfg, traj)).unwrap()
+}
+
+fn objectives() -> [Objective; 4] {
+    [Objective::None, Objective::Classic, Objective::NelsonKhosla { k1: 20000.0 }, Objective::Modified { k1: 20000.0, k2: 20.0 }]
+}
+
+/// Every set-point inside the ranges, velocity and acceleration limits.
+fn assert_limits(r: &SimResult, ts: f64) {
+    let l = JointLimits::of(&Model::kr500());
+    let mut v_prev: Vector6<f64> = Vector6::zeros();
+    let mut q_prev = r.start;
+    for s in &r.samples {
+        let v = (s.q_cmd - q_prev) / ts;
+        for i in 0..6 {
+            assert!(s.q_cmd[i] >= l.q_min[i] && s.q_cmd[i] <= l.q_max[i], "t {} joint {i} outside its range", s.t);
+            assert!(v[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "t {} joint {i} too fast", s.t);
+            assert!(((v[i] - v_prev[i]) / ts).abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9, "t {} joint {i} accelerates too hard", s.t);
+        }
+        v_prev = v;
+        q_prev = s.q_cmd;
+    }
+}
+
+#[test]
+fn infeasible_paths_keep_the_cabin_level_for_every_objective() {
+    // Where these paths leave the reachable set the paper's solver tilts the cabin by
+    // 60–180°; the SNS solver keeps orientation first and never hands the shaper a step it
+    // must change.
+    let cases = [
+        ("eq10", Trajectory::eq10()),
+        ("sin:x:0.8:0.1", Trajectory::sinusoid(0, 0.8, 0.1)),
+        ("sin:z:0.6:0.1", Trajectory::sinusoid(2, 0.6, 0.1)),
+    ];
+    for (name, traj) in cases {
+        for obj in objectives() {
+            let r = run(traj.clone(), obj);
+            let s = &r.summary;
+            eprintln!(
+                "{name} {}: pos {:.1} mm, ang {:.3}°, last-line {}, out of reach {}",
+                obj.name(),
+                s.max_pos_error_after_1s * 1e3,
+                s.max_ang_error_after_1s.to_degrees(),
+                s.last_line_interventions,
+                s.out_of_reach_cycles
+            );
+            assert!(
+                s.max_ang_error_after_1s.to_degrees() <= 3.0,
+                "{name} {}: angle error {}°",
+                obj.name(),
+                s.max_ang_error_after_1s.to_degrees()
+            );
+            assert_eq!(s.last_line_interventions, 0, "{name} {}", obj.name());
+            assert_limits(&r, 0.004);
+        }
+    }
+}
+
+#[test]
+fn paper_solver_stays_selectable_and_differs() {
+    // The paper's own solve on eq. 10 without objective: the cabin tilts far; SNS holds it.
+    let paper = ControllerConfig { objective: Objective::None, solver: regler::controller::Solver::Paper, ..Default::default() };
+    let p = simulate(&Model::kr500(), &SimSpec::new(paper, Trajectory::eq10())).unwrap();
+    let s = run(Trajectory::eq10(), Objective::None);
+    assert!(p.summary.max_ang_error_after_1s.to_degrees() > 30.0, "{}", p.summary.max_ang_error_after_1s.to_degrees());
+    assert!(s.summary.max_ang_error_after_1s.to_degrees() < 1.0);
+    assert!(s.summary.max_pos_error_after_1s < 0.5 * p.summary.max_pos_error_after_1s);
+}
+
+#[test]
+fn eq12_is_still_tracked_to_a_hundredth_of_a_millimetre() {
+    let r = run(Trajectory::eq12(), ControllerConfig::default().objective);
+    assert!(r.summary.max_pos_error_after_1s < 1e-5, "{} m", r.summary.max_pos_error_after_1s);
+    assert!(r.summary.min_omega_prime > 0.999);
+    assert_eq!(r.summary.total_contacts(), 0);
+    assert_eq!(r.summary.last_line_interventions, 0);
+}
+
+#[test]
+fn start_at_kuka_home_outside_the_ranges_eases_in() {
+    // KUKA home has A3 = 90° (range −30…78°); ROS-Industrial's start has A5 = 90° too.
+    let m = Model::kr500();
+    let l = JointLimits::of(&m);
+    for start in [[0.0, -90.0, 90.0, 0.0, 0.0, 0.0], [0.0, -90.0, 90.0, 0.0, 90.0, 0.0]] {
+        let q0 = Vector6::from_iterator(start.iter().map(|d: &f64| d.to_radians()));
+        let mut ctl = Controller::new(&m, ControllerConfig::default()).unwrap();
+        ctl.reset(q0);
+        let (mut q, mut v): (Vector6<f64>, Vector6<f64>) = (q0, Vector6::zeros());
+        // Asked to level the cabin where it is.
+        let mut x = tool_pose(&forward(&m, &q0));
+        x[3] = 0.0;
+        x[4] = 0.0;
+        let mut inside_after = None;
+        for k in 0..1500 {
+            let out = ctl.cycle(&m, &CycleInput { q, x_desired: x, xd_desired: Vector6::zeros() });
+            let vn = (out.q_setpoint - q) / 0.004;
+            for i in 0..6 {
+                assert!(vn[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "{start:?}: joint {i} at {} rad/s", vn[i]);
+                assert!(((vn[i] - v[i]) / 0.004).abs() <= l.a_max[i] * (1.0 + 1e-6), "{start:?}: joint {i} jumps");
+            }
+            q = out.q_setpoint;
+            v = vn;
+            if inside_after.is_none() && m.within_range(&q) {
+                inside_after = Some(k as f64 * 0.004);
+            }
+        }
+        let t = inside_after.expect("back inside the ranges");
+        assert!(t < 4.0, "{start:?}: inside after {t} s");
+        let p = tool_pose(&forward(&m, &q));
+        assert!(p[3].abs().to_degrees() < 3.0 && p[4].abs().to_degrees() < 3.0, "{start:?}: cabin tilted {:?}", p);
+    }
+}
+
+/// Deterministic random numbers in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[test]
+fn random_infeasible_streams_keep_every_limit() {
+    // Poses anywhere in a 6 m cube, roll and pitch up to ±90°, 1 m jumps, NaN bursts.
+    let m = Model::kr500();
+    let l = JointLimits::of(&m);
+    let env = m.cabin;
+    let mut rng = Rng(7);
+    let mut worst_tilt: f64 = 0.0;
+    for case in 0..40 {
+        let cfg = ControllerConfig { objective: objectives()[case % 4], ..Default::default() };
+        let start = regler::ik::start_configuration(&m, &cfg.task, &Trajectory::paper_centre().sample(0.0).0, None).unwrap();
+        let mut ctl = Controller::new(&m, cfg).unwrap();
+        ctl.reset(start);
+        let (mut q, mut v): (Vector6<f64>, Vector6<f64>) = (start, Vector6::zeros());
+        let mut x = Trajectory::paper_centre().sample(0.0).0;
+        for k in 0..2500 {
+            if k % 250 == 0 {
+                let r = rng.next();
+                if r < 0.4 {
+                    x = Vector6::new(
+                        rng.next() * 6.0 - 3.0,
+                        rng.next() * 6.0 - 3.0,
+                        rng.next() * 6.0,
+                        (rng.next() - 0.5) * std::f64::consts::PI,
+                        (rng.next() - 0.5) * std::f64::consts::PI,
+                        0.0,
+                    );
+                } else {
+                    let mut d = Vector6::zeros();
+                    d[(rng.next() * 3.0) as usize] = if rng.next() < 0.5 { 1.0 } else { -1.0 };
+                    x += d;
+                }
+            }
+            let nan = k % 250 > 100 && k % 250 < 110 && case % 3 == 0;
+            let xd = if nan { Vector6::repeat(f64::NAN) } else { x };
+            let out = ctl.cycle(&m, &CycleInput { q, x_desired: xd, xd_desired: Vector6::zeros() });
+            assert_eq!(out.fault == Some(Fault::DesiredNotFinite), nan);
+            assert!(!out.last_line, "case {case} cycle {k}: the last-line shaper had to change the step");
+            let vn = (out.q_setpoint - q) / 0.004;
+            for i in 0..6 {
+                assert!(out.q_setpoint[i] >= l.q_min[i] && out.q_setpoint[i] <= l.q_max[i]);
+                assert!(vn[i].abs() <= l.v_max[i] * (1.0 + 1e-9));
+                assert!(((vn[i] - v[i]) / 0.004).abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9);
+            }
+            q = out.q_setpoint;
+            v = vn;
+            let p = tool_pose(&forward(&m, &q));
+            let tilt = (p[3].abs() - env.max_roll).max(p[4].abs() - env.max_pitch);
+            worst_tilt = worst_tilt.max(tilt);
+        }
+    }
+    // Not yet a guarantee: the actual cabin can still leave the ±40° envelope on these
+    // streams (reported, see the README's open points).
+    eprintln!("largest excursion beyond the ±40° envelope: {:.3}°", worst_tilt.to_degrees());
+}
