@@ -361,8 +361,7 @@ impl Controller {
         let (x_followed, xd_followed, env_flags) = if desired_ok {
             let (xc, mut f) = envelope::clamp(&model.cabin, &input.x_desired);
             let r = reference.get_or_insert_with(|| Reference::at_rest(pose));
-            let mask = task.components().iter().fold(0u8, |m, &c| m | (1 << c));
-            let (x, v, limited) = r.step(&model.cabin, &xc, &input.xd_desired, cfg.ts, mask);
+            let (x, v, limited) = r.step(&model.cabin, &xc, &input.xd_desired, cfg.ts, task.select_mask());
             if limited {
                 f |= envelope::flags::RATE;
             }
@@ -385,7 +384,9 @@ impl Controller {
         let w = det.sqrt();
         let w0 = cfg.damping.w_threshold;
         let lambda2 = if w < w0 { cfg.damping.lambda_max.powi(2) * (1.0 - (w / w0).powi(2)) } else { 0.0 };
-        let error = if desired_ok { task.error(&x_followed, &pose) } else { Vector6::zeros() };
+        // Error of every pose component (angles wrapped); the task's rows are `error`.
+        let e6 = if desired_ok { Task::full().error(&x_followed, &pose) } else { Vector6::zeros() };
+        let error = task.select(&e6);
         // Set-point velocity offset of the literal closed loop (q_next = q_measured + Ts·q̇).
         let offset = match cfg.integration {
             Integration::Setpoint => Joints::zeros(),
@@ -399,14 +400,13 @@ impl Controller {
             Some(_) if cfg.solver == Solver::Sns => bounds.brake(),
             Some(_) => Joints::zeros(),
             None => match cfg.solver {
-                Solver::Paper => self.paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad) + offset,
+                Solver::Paper => self
+                    .paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad)
+                    .map_or(Joints::zeros(), |qdot| qdot + offset),
                 Solver::Sns => {
-                    let y_full = {
-                        // Wished rate of every pose component (only task rows are used); the
-                        // feedback part is capped by the envelope's rate limits (below).
-                        let e6 = Task::full().error(&x_followed, &pose);
-                        xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, &task.select_mask())
-                    };
+                    // Wished rate of every pose component (only task rows are used); the
+                    // feedback part is capped by the envelope's rate limits.
+                    let y_full = xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
                     let (masks, n) = cfg.priorities.levels(task);
                     let mut levels = [Level { j: Matrix6::zeros(), m: 0, xdot: Vector6::zeros() }; solver::MAX_LEVELS];
                     for (lv, &mask) in levels.iter_mut().zip(&masks[..n]) {
@@ -461,8 +461,9 @@ impl Controller {
         }
     }
 
-    /// The paper's unconstrained step J⁺_λ·y + gradient term.
-    fn paper_step(&self, j: &Matrix6<f64>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &Joints) -> Joints {
+    /// The paper's unconstrained step J⁺_λ·y + gradient term (None if J·Jᵀ + λ²I has no
+    /// Cholesky factor).
+    fn paper_step(&self, j: &Matrix6<f64>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &Joints) -> Option<Joints> {
         let cfg = &self.config;
         let m = cfg.task.dim();
         // Factor of J·Jᵀ + λ²I on the task block (identity on the unused rows).
@@ -475,7 +476,7 @@ impl Controller {
         } else {
             gram.chol
         };
-        let Some(ch) = chol else { return Joints::zeros() };
+        let ch = chol?;
         let mut qdot = j.transpose() * ch.solve(y);
         match cfg.mode {
             Mode::Paper => qdot += grad * cfg.k_g,
@@ -484,7 +485,7 @@ impl Controller {
                 qdot += (Matrix6::identity() - jpj) * grad * cfg.k_n;
             }
         }
-        qdot
+        Some(qdot)
     }
 }
 
@@ -492,7 +493,7 @@ impl Controller {
 /// speed and acceleration limits allow: min(v_max, √(2·a_max·|e|)) — a cabin far from its
 /// desired pose returns at the cabin speed limit and brakes in time, instead of being asked
 /// for K·|e| (50 m/s for 1 m of error). Only components in `mask` count.
-fn capped_feedback(env: &crate::model::CabinEnvelope, e: &Vector6<f64>, k: f64, mask: &u8) -> Vector6<f64> {
+fn capped_feedback(env: &crate::model::CabinEnvelope, e: &Vector6<f64>, k: f64, mask: u8) -> Vector6<f64> {
     let mut out = e * k;
     for (range, vmax, amax) in [(0..3, env.max_speed, env.max_acceleration), (3..6, env.max_angular_speed, env.max_angular_acceleration)] {
         let norm = range.clone().filter(|c| mask & (1 << c) != 0).map(|c| e[c] * e[c]).sum::<f64>().sqrt();

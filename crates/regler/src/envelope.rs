@@ -7,6 +7,7 @@
 //!    that accelerates, cruises and brakes within them toward the (moving) desired pose.
 
 use crate::euler::wrap;
+use crate::limits::braking_speed;
 use crate::model::CabinEnvelope;
 use nalgebra::Vector6;
 
@@ -40,14 +41,6 @@ pub fn clamp(env: &CabinEnvelope, x: &Vector6<f64>) -> (Vector6<f64>, u8) {
         }
     }
     (out, f)
-}
-
-/// Largest v with Ts·v + v²/(2a) ≤ d: the speed from which a stop within d is still possible.
-fn braking_speed(d: f64, a: f64, ts: f64) -> f64 {
-    if d <= 0.0 {
-        return 0.0;
-    }
-    2.0 * d / (ts + (ts * ts + 2.0 * d / a).sqrt())
 }
 
 /// Rate limiter state: the shaped desired pose and its rate.

@@ -68,7 +68,7 @@ pub struct Shaped {
 }
 
 /// Largest v with Ts·v + v²/(2a) ≤ d (d ≥ 0), i.e. the braking bound toward a limit d away.
-fn braking_speed(d: f64, a: f64, ts: f64) -> f64 {
+pub(crate) fn braking_speed(d: f64, a: f64, ts: f64) -> f64 {
     if d <= 0.0 {
         return 0.0;
     }
@@ -200,15 +200,8 @@ fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, 
 /// binding bound is its range (braking) bound is saturated on its own at that bound and the
 /// others are scaled again, so that one joint at its limit does not freeze the others.
 /// None if `base` itself is outside the intervals.
-#[allow(clippy::too_many_arguments)]
-fn fit(
-    base: &Vector6<f64>,
-    w: &Vector6<f64>,
-    lo: &[f64; 6],
-    hi: &[f64; 6],
-    flo: &[u8; 6],
-    fhi: &[u8; 6],
-) -> Option<(Vector6<f64>, f64, [u8; N_JOINTS])> {
+fn fit(base: &Vector6<f64>, w: &Vector6<f64>, b: &Bounds) -> Option<(Vector6<f64>, f64, [u8; N_JOINTS])> {
+    let (lo, hi, flo, fhi) = (&b.lo, &b.hi, &b.flo, &b.fhi);
     for i in 0..N_JOINTS {
         // Small tolerance for rounding of a state exactly on its bound.
         let tol = 1e-12 * (1.0 + base[i].abs());
@@ -276,7 +269,7 @@ pub fn shape_within(l: &JointLimits, b: &Bounds, q0: &Vector6<f64>, v0: &Vector6
     let (lo, hi, flo, fhi) = (&b.lo, &b.hi, &b.flo, &b.fhi);
     let w = wish.map(|x| if x.is_finite() { x } else { 0.0 });
     let zero = Vector6::zeros();
-    let fitted = fit(&zero, &w, lo, hi, flo, fhi).filter(|r| r.1 > 0.0 || w == zero).or_else(|| fit(v0, &w, lo, hi, flo, fhi));
+    let fitted = fit(&zero, &w, b).filter(|r| r.1 > 0.0 || w == zero).or_else(|| fit(v0, &w, b));
     let (v, scale, act) = fitted.unwrap_or_else(|| {
         // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint clamp.
         let mut v = w;
