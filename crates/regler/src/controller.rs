@@ -27,7 +27,7 @@ use crate::kinematics::{self, Joints};
 use crate::limits::{self, Bounds, JointLimits, Shaped};
 use crate::model::{Model, N_JOINTS};
 use crate::objective::{self, Gram, Objective, Terms};
-use crate::solver::{self, GradientUse, Level, LevelDamping};
+use crate::solver::{self, GradientUse, LevelDamping};
 use crate::task::{self, Priorities, Task};
 use nalgebra::{Matrix6, Vector6};
 
@@ -286,9 +286,16 @@ pub struct Controller {
 
 impl Controller {
     /// A controller for `model`; the first cycle starts at rest at the fed-back q.
+    ///
+    /// The paper solver runs with the paper's limits: ranges, velocity and acceleration, but no
+    /// joint barrier (the stretched-elbow barrier of the KR 500 is not in the paper).
     pub fn new(model: &Model, config: ControllerConfig) -> Result<Controller, ConfigError> {
         config.validate()?;
-        Ok(Controller { config, limits: JointLimits::of(model), state: None })
+        let mut limits = JointLimits::of(model);
+        if config.solver == Solver::Paper {
+            limits.barrier = [None; N_JOINTS];
+        }
+        Ok(Controller { config, limits, state: None })
     }
 
     /// The configuration.
@@ -408,14 +415,7 @@ impl Controller {
                     // feedback part is capped by the envelope's rate limits.
                     let y_full = xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
                     let (masks, n) = cfg.priorities.levels(task);
-                    let mut levels = [Level { j: Matrix6::zeros(), m: 0, xdot: Vector6::zeros() }; solver::MAX_LEVELS];
-                    for (lv, &mask) in levels.iter_mut().zip(&masks[..n]) {
-                        for c in (0..6).filter(|c| mask & (1 << c) != 0) {
-                            lv.j.set_row(lv.m, &full_j.row(c));
-                            lv.xdot[lv.m] = y_full[c];
-                            lv.m += 1;
-                        }
-                    }
+                    let levels = solver::levels_of(&masks[..n], &full_j, &y_full);
                     let mut b = bounds;
                     for i in 0..N_JOINTS {
                         b.lo[i] -= offset[i];

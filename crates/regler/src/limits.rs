@@ -29,6 +29,26 @@ pub struct JointLimits {
     pub v_max: [f64; N_JOINTS],
     /// Acceleration limit (> 0).
     pub a_max: [f64; N_JOINTS],
+    /// Angle the joint never crosses and the distance kept from it (rad), e.g. the KR 500's
+    /// stretched elbow on A3: the joint stays on the side of it where it is.
+    pub barrier: [Option<(f64, f64)>; N_JOINTS],
+}
+
+impl JointLimits {
+    /// The range joint `i` may use from `q0` (rad): its range, narrowed by its barrier to the
+    /// side `q0` is on (at or above the barrier counts as above). A `q0` within the barrier's
+    /// margin lies outside this range and is moved out like any start outside a range.
+    pub fn range_at(&self, i: usize, q0: f64) -> (f64, f64) {
+        let (mut lo, mut hi) = (self.q_min[i], self.q_max[i]);
+        if let Some((b, margin)) = self.barrier[i] {
+            if q0 >= b {
+                lo = lo.max(b + margin);
+            } else {
+                hi = hi.min(b - margin);
+            }
+        }
+        (lo, hi)
+    }
 }
 
 impl JointLimits {
@@ -40,6 +60,7 @@ impl JointLimits {
             q_max,
             v_max: std::array::from_fn(|i| model.joints[i].max_velocity),
             a_max: std::array::from_fn(|i| model.joints[i].max_acceleration),
+            barrier: std::array::from_fn(|i| model.joints[i].barrier),
         }
     }
 }
@@ -166,8 +187,9 @@ fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, 
         hi = acc_hi;
         fhi = active::ACCELERATION;
     }
-    let up = braking_speed(l.q_max[i] - q0, am, ts);
-    let down = -braking_speed(q0 - l.q_min[i], am, ts);
+    let (q_min, q_max) = l.range_at(i, q0);
+    let up = braking_speed(q_max - q0, am, ts);
+    let down = -braking_speed(q0 - q_min, am, ts);
     if up < hi {
         hi = up;
         fhi = active::RANGE;
@@ -178,10 +200,10 @@ fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, 
     }
     // Outside the range: move back at the recovery speed (no further out, no jump).
     let rec = RECOVERY_FRACTION * vm;
-    if q0 > l.q_max[i] {
+    if q0 > q_max {
         hi = hi.min(-rec).max(lo);
         fhi = active::RANGE;
-    } else if q0 < l.q_min[i] {
+    } else if q0 < q_min {
         lo = lo.max(rec).min(hi);
         flo = active::RANGE;
     }
@@ -284,7 +306,8 @@ pub fn shape_within(l: &JointLimits, b: &Bounds, q0: &Vector6<f64>, v0: &Vector6
     // Guard against rounding past a range bound; a joint outside its range (a start state
     // outside it) is only kept from moving further out, never pulled in by a jump.
     for i in 0..N_JOINTS {
-        q[i] = q[i].clamp(l.q_min[i].min(q0[i]), l.q_max[i].max(q0[i]));
+        let (lo, hi) = l.range_at(i, q0[i]);
+        q[i] = q[i].clamp(lo.min(q0[i]), hi.max(q0[i]));
     }
     let v = (q - q0) / ts;
     Shaped { q, v, scale, active: act }
@@ -379,6 +402,36 @@ mod tests {
         // 12° of A3 at 12.5°/s and 32° of A5 at 17.5°/s: about 2 s.
         assert!((k as f64) * ts < 2.5, "{} s", k as f64 * ts);
         assert!(q[2] <= l.q_max[2] && q[4] <= l.q_max[4]);
+    }
+
+    #[test]
+    fn a_barrier_is_never_crossed() {
+        // A3 pushed down hard from 20° toward the stretched elbow at 3.07°: it stops 2° above.
+        let mut l = limits();
+        let (b, margin) = (3.07f64.to_radians(), 2f64.to_radians());
+        l.barrier[2] = Some((b, margin));
+        let mut q = Model::kr500().centres();
+        q[2] = 20f64.to_radians();
+        let mut v = Vector6::zeros();
+        let mut w = Vector6::zeros();
+        w[2] = -10.0;
+        for _ in 0..3000 {
+            let s = shape(&l, &q, &v, &w, 0.004);
+            assert!(s.q[2] >= b + margin - 1e-12, "A3 at {}°", s.q[2].to_degrees());
+            q = s.q;
+            v = s.v;
+        }
+        assert!((q[2] - (b + margin)).abs() < 1e-6);
+        // From below the barrier it stays below.
+        q[2] = -10f64.to_radians();
+        v = Vector6::zeros();
+        w[2] = 10.0;
+        for _ in 0..3000 {
+            let s = shape(&l, &q, &v, &w, 0.004);
+            assert!(s.q[2] <= b - margin + 1e-12);
+            q = s.q;
+            v = s.v;
+        }
     }
 
     #[test]

@@ -38,6 +38,9 @@ pub struct Joint {
     /// True if the range enters the objectives (P, ω1); false for a range that only the limits
     /// enforce (the KR 500's A4 and A6 cable limits of ±350°, outside the paper's n joints).
     pub in_objectives: bool,
+    /// An angle the controller never lets the joint cross, with the distance it keeps from it
+    /// (rad): a singularity such as the KR 500's stretched elbow on A3. `None`: no barrier.
+    pub barrier: Option<(f64, f64)>,
 }
 
 impl Joint {
@@ -50,6 +53,9 @@ impl Joint {
         self.range.filter(|_| self.in_objectives)
     }
 }
+
+/// Distance kept from a joint barrier when the model file gives none (deg).
+pub const DEFAULT_BARRIER_MARGIN_DEG: f64 = 2.0;
 
 /// Where the cabin may be asked to go (base frame; m, rad, m/s, rad/s).
 ///
@@ -177,6 +183,8 @@ struct RawJoint {
     max_acceleration_deg_s2: toml::Spanned<f64>,
     /// Default true.
     in_objectives: Option<bool>,
+    barrier_deg: Option<toml::Spanned<f64>>,
+    barrier_margin_deg: Option<toml::Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -339,6 +347,21 @@ impl Model {
                 max_velocity: ck.positive(&j.max_velocity_deg_s, f("max_velocity_deg_s"))?.to_radians(),
                 max_acceleration: ck.positive(&j.max_acceleration_deg_s2, f("max_acceleration_deg_s2"))?.to_radians(),
                 in_objectives: j.in_objectives.unwrap_or(true),
+                barrier: match (&j.barrier_deg, &j.barrier_margin_deg) {
+                    (None, None) => None,
+                    (None, Some(m)) => return ck.fail(m.span(), f("barrier_margin_deg"), "needs barrier_deg"),
+                    (Some(b), m) => {
+                        let bv = *b.get_ref();
+                        if !bv.is_finite() {
+                            return ck.fail(b.span(), f("barrier_deg"), "not a finite number");
+                        }
+                        let margin = match m {
+                            Some(m) => ck.positive(m, f("barrier_margin_deg"))?,
+                            None => DEFAULT_BARRIER_MARGIN_DEG,
+                        };
+                        Some((bv.to_radians(), margin.to_radians()))
+                    }
+                },
             });
         }
         let joints: [Joint; N_JOINTS] = joints.try_into().expect("length checked");
@@ -459,6 +482,16 @@ mod tests {
         assert!(e.contains("cabin.box_max") && e.contains("above"), "{e}");
         let e = err_of(&with_edit("max_pitch_deg = 40", "max_pitch_deg = 120"));
         assert!(e.contains("cabin.max_pitch_deg") && e.contains("at most 90"), "{e}");
+    }
+
+    #[test]
+    fn barrier_is_read_and_checked() {
+        let m = Model::kr500();
+        let (b, margin) = m.joints[2].barrier.expect("A3 has the stretched-elbow barrier");
+        assert!((b.to_degrees() - (0.055f64 / 1.025).atan().to_degrees()).abs() < 1e-3);
+        assert!((margin.to_degrees() - 2.0).abs() < 1e-12);
+        let e = err_of(&with_edit("barrier_margin_deg = 2", "barrier_margin_deg = -2"));
+        assert!(e.contains("joint[3].barrier_margin_deg") && e.contains("positive"), "{e}");
     }
 
     #[test]

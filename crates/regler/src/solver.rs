@@ -25,7 +25,10 @@
 //!   further joints are saturated as needed: the cabin moves toward the closest reachable
 //!   pose instead of stopping where the first joint touched its range;
 //! * otherwise (velocity or acceleration bounds: the wish is too fast) the best scaled
-//!   solution found is used: the task slows down along its own path.
+//!   solution found is used: the task slows down along its own path;
+//! * if not even the level's zero velocity fits the bounds (joints still moving fast, under
+//!   their acceleration bounds), no scale helps: the level is solved in the least-squares
+//!   sense too, saturating joints until the result fits.
 //!
 //! A level never makes a higher level's result infeasible: if nothing fits it contributes the
 //! largest feasible fraction of its step from q̇_{k−1}, which is feasible by construction.
@@ -50,6 +53,21 @@ pub struct Level {
     pub m: usize,
     /// Wished level velocity ẋ_k (m/s, rad/s).
     pub xdot: Vector6<f64>,
+}
+
+/// The levels for component masks `masks` (bit c = pose component c, highest priority first):
+/// each level takes the rows of `full_j` (rows x, y, z, r, p, h) and the entries of `xdot`
+/// of its components.
+pub fn levels_of(masks: &[u8], full_j: &Matrix6<f64>, xdot: &Vector6<f64>) -> [Level; MAX_LEVELS] {
+    let mut levels = [Level { j: Matrix6::zeros(), m: 0, xdot: Vector6::zeros() }; MAX_LEVELS];
+    for (lv, &mask) in levels.iter_mut().zip(masks.iter().take(MAX_LEVELS)) {
+        for c in (0..6).filter(|c| mask & (1 << c) != 0) {
+            lv.j.set_row(lv.m, &full_j.row(c));
+            lv.xdot[lv.m] = xdot[c];
+            lv.m += 1;
+        }
+    }
+    levels
 }
 
 /// How one level was met.
@@ -309,10 +327,13 @@ fn solve_level(
             return (full, LevelReport { scale: 1.0, least_squares, saturated: sat_mask(&sat) });
         }
         if !least_squares {
-            if let Some((s, _)) = b.max_scale(&base, &a) {
-                if best.is_none_or(|(bs, _)| s > bs) {
-                    best = Some((s, base + a * s));
-                }
+            match b.max_scale(&base, &a) {
+                Some((s, _)) if best.is_none_or(|(bs, _)| s > bs) => best = Some((s, base + a * s)),
+                Some(_) => {}
+                // Not even the level's zero velocity fits (the joints' own momentum, under the
+                // acceleration bounds): no scale can help; least squares within the bounds.
+                None if best.is_none() => least_squares = true,
+                None => {}
             }
         }
         let Some((i, up)) = critical_joint(b, &base, &a, &full, &sat) else { break };
@@ -365,7 +386,9 @@ pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: Gra
     let mut nh = 0;
     let n_levels = levels.len().min(MAX_LEVELS);
     for (k, lv) in levels.iter().take(n_levels).enumerate() {
-        let (qk, rep) = solve_level(lv, &stack, nh, &q, &keep, b, damping);
+        // The first level (the cabin orientation by default) is not disturbed by the gradient.
+        let level_keep = if k == 0 { Vector6::zeros() } else { keep };
+        let (qk, rep) = solve_level(lv, &stack, nh, &q, &level_keep, b, damping);
         q = qk;
         report[k] = rep;
         for r in 0..lv.m {

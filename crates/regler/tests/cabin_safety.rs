@@ -3,6 +3,7 @@
 
 use nalgebra::Vector6;
 use regler::controller::{CycleInput, Fault};
+use regler::experiments::reach::{self, ReachOptions};
 use regler::kinematics::{forward, tool_pose};
 use regler::limits::JointLimits;
 use regler::sim::{simulate, SimResult, SimSpec};
@@ -35,35 +36,56 @@ fn assert_limits(r: &SimResult, ts: f64) {
     }
 }
 
+/// Max position and angle error from `t0` on (m, rad).
+fn max_after(r: &SimResult, t0: f64) -> (f64, f64) {
+    r.samples.iter().filter(|s| s.t >= t0).fold((0.0, 0.0), |(p, a), s| (p.max(s.pos_error), a.max(s.ang_error)))
+}
+
+/// The cases: trajectory, start of the judged window (s), and whether only geometry
+/// limits the cabin (slow path: the tighter bound applies with no objective).
+fn cases() -> Vec<(&'static str, Trajectory, f64, bool)> {
+    // A 1 m step in x at t = 0 from the paper's centre: judged from 1 s after the 1.41 s the
+    // envelope's 1 m/s and 2 m/s² need for 1 m.
+    let c = Trajectory::paper_centre().sample(0.0).0;
+    let mut far = c;
+    far[0] += 1.0;
+    let step = Trajectory::Table { t: vec![0.0, 0.004, 20.0], x: vec![c, far, far] };
+    vec![
+        ("eq10", Trajectory::eq10(), 1.0, true),
+        ("sin:x:0.8:0.1", Trajectory::sinusoid(0, 0.8, 0.1), 1.0, true),
+        ("sin:z:0.6:0.1", Trajectory::sinusoid(2, 0.6, 0.1), 1.0, true),
+        ("sin:p:40:0.2", Trajectory::sinusoid(4, 40f64.to_radians(), 0.2), 1.0, false),
+        ("step 1 m in x", step, 2.41, false),
+    ]
+}
+
 #[test]
-fn infeasible_paths_keep_the_cabin_level_for_every_objective() {
+fn infeasible_paths_stay_near_the_reach_bound_for_every_objective() {
     // Where these paths leave the reachable set the paper's solver tilts the cabin by
-    // 60–180°; the SNS solver keeps orientation first and never hands the shaper a step it
-    // must change.
-    let cases = [
-        ("eq10", Trajectory::eq10()),
-        ("sin:x:0.8:0.1", Trajectory::sinusoid(0, 0.8, 0.1)),
-        ("sin:z:0.6:0.1", Trajectory::sinusoid(2, 0.6, 0.1)),
-    ];
-    for (name, traj) in cases {
+    // 60–180°. The SNS solver keeps the cabin within 3° of the desired orientation and within
+    // 3 × the reach bound + 50 mm of the desired position (1.25 × + 20 mm on the slow paths
+    // with no objective), and never hands the shaper a step it must change.
+    let m = Model::kr500();
+    let cfg = ControllerConfig::default();
+    for (name, traj, t0, slow) in cases() {
+        let bound = reach::bound(&m, &cfg, &traj, 20.0, &ReachOptions::default());
+        let (bp, _) = reach::max_after(&bound, t0);
         for obj in objectives() {
             let r = run(traj.clone(), obj);
-            let s = &r.summary;
+            let (p, a) = max_after(&r, t0);
+            let limit = if slow && obj == Objective::None { 1.25 * bp + 0.02 } else { 3.0 * bp + 0.05 };
             eprintln!(
-                "{name} {}: pos {:.1} mm, ang {:.3}°, last-line {}, out of reach {}",
+                "{name:<14} {:<12} pos {:7.1} mm  bound {:7.1} mm  ratio {:.2}  angle {:.2}°  last-line {}",
                 obj.name(),
-                s.max_pos_error_after_1s * 1e3,
-                s.max_ang_error_after_1s.to_degrees(),
-                s.last_line_interventions,
-                s.out_of_reach_cycles
+                p * 1e3,
+                bp * 1e3,
+                p / bp.max(1e-9),
+                a.to_degrees(),
+                r.summary.last_line_interventions
             );
-            assert!(
-                s.max_ang_error_after_1s.to_degrees() <= 3.0,
-                "{name} {}: angle error {}°",
-                obj.name(),
-                s.max_ang_error_after_1s.to_degrees()
-            );
-            assert_eq!(s.last_line_interventions, 0, "{name} {}", obj.name());
+            assert!(p <= limit, "{name} {}: {} mm against a limit of {} mm", obj.name(), p * 1e3, limit * 1e3);
+            assert!(a.to_degrees() <= 3.0, "{name} {}: angle error {}°", obj.name(), a.to_degrees());
+            assert_eq!(r.summary.last_line_interventions, 0, "{name} {}", obj.name());
             assert_limits(&r, 0.004);
         }
     }
@@ -124,6 +146,9 @@ fn start_at_kuka_home_outside_the_ranges_eases_in() {
     }
 }
 
+/// How far the actual roll or pitch may exceed the envelope (rad): the README's stated 5°.
+const ENVELOPE_TOLERANCE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
 /// Deterministic random numbers in [0, 1).
 struct Rng(u64);
 impl Rng {
@@ -134,7 +159,7 @@ impl Rng {
 }
 
 #[test]
-fn random_infeasible_streams_keep_every_limit() {
+fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
     // Poses anywhere in a 6 m cube, roll and pitch up to ±90°, 1 m jumps, NaN bursts.
     let m = Model::kr500();
     let l = JointLimits::of(&m);
@@ -184,7 +209,9 @@ fn random_infeasible_streams_keep_every_limit() {
             worst_tilt = worst_tilt.max(tilt);
         }
     }
-    // Not yet a guarantee: the actual cabin can still leave the ±40° envelope on these
-    // streams (reported, see the README's open points).
+    // The desired orientation is clamped to ±40°; the actual cabin leaves that only where the
+    // joint ranges forbid the clamped orientation at the pose the cabin is in, by at most the
+    // stated tolerance.
     eprintln!("largest excursion beyond the ±40° envelope: {:.3}°", worst_tilt.to_degrees());
+    assert!(worst_tilt <= ENVELOPE_TOLERANCE, "cabin left the envelope by {}°", worst_tilt.to_degrees());
 }

@@ -3,5 +3,6 @@
 
 pub mod amplitude;
 pub mod loops;
+pub mod reach;
 pub mod startpose;
 pub mod sweep;
