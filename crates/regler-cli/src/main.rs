@@ -3,6 +3,7 @@
 mod experiments;
 mod output;
 mod plot;
+mod reach;
 mod report;
 mod rsi;
 
@@ -40,6 +41,9 @@ enum Cmd {
     Loops(experiments::LoopsArgs),
     /// Grid over numeric options (k1, k2, kg, …), in parallel, with heat maps.
     Sweep(experiments::SweepArgs),
+    /// Reachability bound: per sample the closest pose any controller inside the ranges could
+    /// reach; `--compare RUN.csv` judges a run against it.
+    Reach(reach::ReachArgs),
     /// Everything above into one self-contained HTML report.
     Report(report::ReportArgs),
     /// The RSI control daemon: answers every robot packet with one controller cycle.
@@ -560,6 +564,7 @@ fn main() -> ExitCode {
         Cmd::Amplitude(a) => experiments::cmd_amplitude(a).map(drop),
         Cmd::Loops(a) => experiments::cmd_loops(a).map(drop),
         Cmd::Sweep(a) => experiments::cmd_sweep(a).map(drop),
+        Cmd::Reach(a) => reach::cmd_reach(a),
         Cmd::Report(a) => report::cmd_report(a),
         Cmd::Serve(a) => rsi::cmd_serve(a),
         Cmd::Emulate(a) => rsi::cmd_emulate(a),

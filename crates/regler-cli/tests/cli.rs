@@ -206,3 +206,30 @@ fn serve_stops_on_sigterm_and_keeps_its_log() {
     assert!(replies > 150 && replies <= 250, "{text}");
     assert_eq!(std::fs::read_to_string(&log).unwrap().lines().count(), replies + 1, "header + one line per answered cycle");
 }
+
+#[test]
+fn reach_judges_a_run_against_the_bound() {
+    let d = tmp("reach");
+    let ds = d.to_str().unwrap();
+    let o = regler(&["simulate", "--trajectory", "eq10", "--objective", "none", "--duration", "6", "--out", ds, "--name", "run"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = d.join("run.csv");
+    let o = regler(&["reach", "--trajectory", "eq10", "--duration", "6", "--compare", run.to_str().unwrap(), "--out", ds]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("bound after 1 s: position") && out.contains("× the bound"), "{out}");
+    let csv = std::fs::read_to_string(d.join("reach.csv")).unwrap();
+    assert!(csv.starts_with("t_s,bound_pos_error_m,bound_ang_error_deg,run_pos_error_m,run_ang_error_deg\n"));
+    // 6 s at 20 ms: 301 samples; near t = 2.5 s the bound is well above zero (the path leaves
+    // the reachable set) and the run is no closer than the bound.
+    let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 301);
+    let at = rows.iter().find(|r| (r[0] - 2.5).abs() < 1e-9).unwrap();
+    assert!(at[1] > 0.01, "bound {} m at 2.5 s", at[1]);
+    assert!(at[3] >= at[1] - 1e-4, "run {} m beats the bound {} m", at[3], at[1]);
+    // A broken run file is named with its line.
+    std::fs::write(d.join("bad.csv"), "t_s,pos_error_m,ang_error_deg\n0.0,0.1,0\n0.004,abc,0\n").unwrap();
+    let o = regler(&["reach", "--trajectory", "eq10", "--duration", "1", "--compare", d.join("bad.csv").to_str().unwrap(), "--out", ds]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.csv:3: column `pos_error_m`: `abc` is not a number"), "{}", stderr(&o));
+}

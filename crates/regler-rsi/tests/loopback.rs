@@ -177,6 +177,42 @@ fn lost_pose_stream_holds_the_cabin_and_brakes_within_limits() {
 }
 
 #[test]
+fn poses_far_outside_and_pitched_60_degrees_keep_the_cabin_in_its_envelope() {
+    // The experiment program asks for the cabin 1.5 m beyond the workspace (x) and pitched
+    // 60°: the daemon clamps the pitch to the envelope's 40°, the cabin goes as far as it can
+    // within every joint limit and stays within the envelope (+ the stated 5° tolerance).
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let pose_addr = free_port();
+    let d = start_daemon(daemon_config(&m, PoseSource::Udp(pose_addr)));
+    let mut far = Trajectory::paper_centre().sample(0.0).0;
+    far[0] += 1.5;
+    far[4] = 60f64.to_radians();
+    let streamer = stream_poses(pose_addr, (0..900).map(|k| (k + 1, far)), Duration::from_millis(4));
+    let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, 1000);
+    ec.lockstep = true;
+    let er = emulate(ec);
+    streamer.join().unwrap();
+    let dr = d.finish();
+    assert!(er.stopped.is_none(), "{:?}", er.stopped);
+    assert!(dr.poses_accepted > 500, "{dr:?}");
+    assert_within_limits(&m, &start, &er, 0.004);
+    let limit = m.cabin.max_pitch.max(m.cabin.max_roll) + 5f64.to_radians();
+    let worst = er.samples.iter().map(|s| s.pose[3].abs().max(s.pose[4].abs())).fold(0.0, f64::max);
+    eprintln!("largest cabin roll/pitch: {:.2}°", worst.to_degrees());
+    assert!(worst <= limit, "cabin tilted {}°", worst.to_degrees());
+    // It did pitch toward the request and moved out toward it.
+    let last = er.samples.last().unwrap().pose;
+    assert!(last[4].to_degrees() > 30.0, "pitch {}°", last[4].to_degrees());
+    assert!(last[0] > start_x(&m, &start) + 0.1, "x {}", last[0]);
+}
+
+fn start_x(m: &Model, q: &Joints) -> f64 {
+    regler::kinematics::tool_pose(&regler::kinematics::forward(m, q))[0]
+}
+
+#[test]
 fn garbage_and_strangers_are_ignored_and_counted() {
     let _g = serial();
     let m = Model::kr500();

@@ -256,7 +256,7 @@ pub struct CycleOutput {
     /// Smallest task scale of the SNS levels (1: every level met; 1 for the paper solver).
     pub task_scale: f64,
     /// Some SNS level was out of reach and solved in the least-squares sense.
-    pub least_squares: bool,
+    pub out_of_reach: bool,
     /// The last-line shaper changed the solver's output (never expected with SNS).
     pub last_line: bool,
     /// What the envelope changed in the desired pose ([`crate::envelope::flags`]).
@@ -401,7 +401,7 @@ impl Controller {
         };
         let bounds = Bounds::new(&self.limits, &st.q, &st.v, cfg.ts);
         let mut task_scale = 1.0;
-        let mut least_squares = false;
+        let mut out_of_reach = false;
         let wish = match fault {
             // Brake as hard as the limits allow (the paper solver: the shaper does it).
             Some(_) if cfg.solver == Solver::Sns => bounds.brake(),
@@ -429,7 +429,7 @@ impl Controller {
                     let damping = LevelDamping { lambda_max: cfg.damping.lambda_max, sigma_threshold: cfg.damping.sigma_threshold };
                     let sol = solver::solve(&levels[..n], &b, &damping, gradient);
                     task_scale = sol.min_scale();
-                    least_squares = sol.least_squares();
+                    out_of_reach = sol.out_of_reach();
                     // The solve is inside the bounds up to rounding (limits::ROUNDING_TOLERANCE):
                     // remove that rounding here, so that the shaper sees a step it need not change.
                     Joints::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]))
@@ -454,7 +454,7 @@ impl Controller {
             scale: if cfg.solver == Solver::Sns { task_scale } else { s.scale },
             fault,
             task_scale,
-            least_squares,
+            out_of_reach,
             last_line,
             envelope: env_flags,
             x_followed,

@@ -124,7 +124,7 @@ pub struct Sample {
     /// Smallest SNS task scale of the cycle (1: every level met).
     pub task_scale: f64,
     /// An SNS level was out of reach (least squares).
-    pub least_squares: bool,
+    pub out_of_reach: bool,
     /// The last-line shaper changed the solver's output.
     pub last_line: bool,
     /// Envelope flags ([`crate::envelope::flags`]).
@@ -304,7 +304,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
             active: out.active,
             fault: out.fault,
             task_scale: out.task_scale,
-            least_squares: out.least_squares,
+            out_of_reach: out.out_of_reach,
             last_line: out.last_line,
             envelope: out.envelope,
         });
@@ -366,7 +366,7 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
         }
         s.last_line_interventions += x.last_line as usize;
         s.scaled_cycles += (x.task_scale < 1.0) as usize;
-        s.out_of_reach_cycles += x.least_squares as usize;
+        s.out_of_reach_cycles += x.out_of_reach as usize;
         s.envelope_clamped += (x.envelope & (crate::envelope::flags::ORIENTATION | crate::envelope::flags::POSITION) != 0) as usize;
         s.rate_limited += (x.envelope & crate::envelope::flags::RATE != 0) as usize;
         s.max_abs_roll_pitch = s.max_abs_roll_pitch.max(crate::euler::wrap(x.actual[3]).abs()).max(crate::euler::wrap(x.actual[4]).abs());

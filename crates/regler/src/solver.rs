@@ -75,8 +75,10 @@ pub fn levels_of(masks: &[u8], full_j: &Matrix6<f64>, xdot: &Vector6<f64>) -> [L
 pub struct LevelReport {
     /// Scale s applied to the wish (1: met; 0: the level got no motion of its own).
     pub scale: f64,
-    /// The level's wish was out of reach (range bounds): least-squares solution kept.
-    pub least_squares: bool,
+    /// The level's wish was out of reach (a range bound left the level without enough joints):
+    /// the least-squares solution was kept. Least squares because of the joints' momentum
+    /// (see the module doc) is not counted here.
+    pub out_of_reach: bool,
     /// Joints saturated at this level (bit i = joint i).
     pub saturated: u8,
 }
@@ -92,10 +94,11 @@ pub struct LevelDamping {
     pub sigma_threshold: f64,
 }
 
-/// Smallest singular value of the first `m` rows of `x`, given the Cholesky factor of its
-/// Gram matrix and det: a cheap lower bound first (λ_min ≥ det / (tr/(m−1))^(m−1)), else
-/// inverse iteration with the factor.
-fn smallest_singular_value(x: &Matrix6<f64>, m: usize, ch: &nalgebra::Cholesky<f64, nalgebra::U6>, det: f64) -> f64 {
+/// Smallest singular value of the first `m` rows of `x`, or a lower bound of it when that is
+/// already at least `threshold` (all damping needs): the cheap bound
+/// λ_min ≥ det / (tr/(m−1))^(m−1) first, inverse iteration with the Gram factor `ch` only
+/// below it.
+fn smallest_singular_value(x: &Matrix6<f64>, m: usize, ch: &nalgebra::Cholesky<f64, nalgebra::U6>, det: f64, threshold: f64) -> f64 {
     if m == 0 {
         return f64::INFINITY;
     }
@@ -104,7 +107,7 @@ fn smallest_singular_value(x: &Matrix6<f64>, m: usize, ch: &nalgebra::Cholesky<f
         return tr.sqrt();
     }
     let bound = det / (tr / (m - 1) as f64).powi(m as i32 - 1);
-    if bound >= 1.0 {
+    if bound >= threshold * threshold {
         return bound.sqrt();
     }
     // Inverse iteration on G (padded rows have eigenvalue 1 and are ignored).
@@ -140,9 +143,9 @@ impl Solution {
     pub fn min_scale(&self) -> f64 {
         self.report[..self.levels].iter().map(|r| r.scale).fold(1.0, f64::min)
     }
-    /// True if some level fell back to least squares.
-    pub fn least_squares(&self) -> bool {
-        self.report[..self.levels].iter().any(|r| r.least_squares)
+    /// True if some level was out of reach.
+    pub fn out_of_reach(&self) -> bool {
+        self.report[..self.levels].iter().any(|r| r.out_of_reach)
     }
 }
 
@@ -264,6 +267,7 @@ fn solve_level(
     let mut value = [0.0; N_JOINTS];
     let mut any_range = false;
     let mut least_squares = false;
+    let mut out_of_reach = false;
     let mut best: Option<(f64, Vector6<f64>)> = None;
     let mut last_full = *q_prev;
     let sat_mask = |sat: &[bool; N_JOINTS]| (0..N_JOINTS).filter(|&i| sat[i]).fold(0u8, |m, i| m | (1 << i));
@@ -286,9 +290,10 @@ fn solve_level(
             // The last saturation cannot be made without disturbing a higher level.
             break;
         }
-        let x = lv.j * n;
+        // No constraint: the projector is the identity.
+        let x = if nc == 0 { lv.j } else { lv.j * n };
         let Some((ch0, full_rank, det)) = gram_factor(&x, lv.m, 0.0) else { break };
-        let sigma = smallest_singular_value(&x, lv.m, &ch0, det);
+        let sigma = smallest_singular_value(&x, lv.m, &ch0, det, damping.sigma_threshold);
         let ch = if sigma < damping.sigma_threshold && damping.lambda_max > 0.0 {
             let l2 = damping.lambda_max.powi(2) * (1.0 - (sigma / damping.sigma_threshold).powi(2));
             match gram_factor(&x, lv.m, l2) {
@@ -301,6 +306,7 @@ fn solve_level(
         if !full_rank && nsat > 0 && !least_squares {
             if any_range {
                 least_squares = true;
+                out_of_reach = true;
             } else {
                 break;
             }
@@ -324,7 +330,7 @@ fn solve_level(
         let full = base + a;
         last_full = full;
         if b.contains(&full) {
-            return (full, LevelReport { scale: 1.0, least_squares, saturated: sat_mask(&sat) });
+            return (full, LevelReport { scale: 1.0, out_of_reach, saturated: sat_mask(&sat) });
         }
         if !least_squares {
             match b.max_scale(&base, &a) {
@@ -343,13 +349,13 @@ fn solve_level(
     }
     if let Some((s, q)) = best {
         if b.contains(&q) {
-            return (q, LevelReport { scale: s, least_squares: false, saturated: sat_mask(&sat) });
+            return (q, LevelReport { scale: s, out_of_reach: false, saturated: sat_mask(&sat) });
         }
     }
     // Nothing fitted: the largest feasible part of the step from q_prev.
     let dir = last_full - q_prev;
     let (s, _) = b.max_scale(q_prev, &dir).unwrap_or((0.0, None));
-    (q_prev + dir * s, LevelReport { scale: 0.0, least_squares: false, saturated: sat_mask(&sat) })
+    (q_prev + dir * s, LevelReport { scale: 0.0, out_of_reach: false, saturated: sat_mask(&sat) })
 }
 
 /// What the objective's gradient does after the task levels.
@@ -489,7 +495,7 @@ mod tests {
         b.fhi[0] = active::RANGE;
         b.flo[0] = active::RANGE;
         let s = solve(&[lv], &b, &NO_DAMPING, GradientUse::None);
-        assert!(s.report[0].least_squares, "{:?}", s.report[0]);
+        assert!(s.report[0].out_of_reach, "{:?}", s.report[0]);
         // min (q1 − 2)² + (q1 − 1)² → q1 = 1.5.
         assert!((s.qdot[1] - 1.5).abs() < 1e-6, "{:?}", s.qdot);
         assert!(s.qdot[0].abs() < 1e-12);

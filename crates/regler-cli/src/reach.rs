@@ -1,0 +1,130 @@
+//! `regler reach`: the reachability bound of a trajectory, and a run judged against it.
+
+use crate::{load_model, parse_trajectory, ControlArgs};
+use clap::Args;
+use regler::experiments::reach::{self, ReachOptions, ReachSample};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct ReachArgs {
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// Trajectory (as for `simulate`).
+    #[arg(long, default_value = "eq10")]
+    pub trajectory: String,
+    /// Duration (s).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Time between bound samples (s).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.02)]
+    pub stride: f64,
+    /// Judge from this time on (s).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
+    pub after: f64,
+    /// A run's CSV (from `simulate` or `paper`) to compare with the bound.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out/reach")]
+    pub out: PathBuf,
+}
+
+/// (t, position error m, angle error rad) per line of a run's CSV.
+fn read_run(path: &Path) -> Result<Vec<(f64, f64, f64)>, String> {
+    let file = path.display();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: cannot read run: {e}"))?;
+    let mut lines = text.lines().enumerate();
+    let (_, header) = lines.next().ok_or_else(|| format!("{file}: empty file"))?;
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let col =
+        |name: &str| cols.iter().position(|c| *c == name).ok_or_else(|| format!("{file}:1: no column `{name}` (not a regler run CSV)"));
+    let (ct, cp, ca) = (col("t_s")?, col("pos_error_m")?, col("ang_error_deg")?);
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |c: usize, name: &str| -> Result<f64, String> {
+            let v = f.get(c).ok_or_else(|| format!("{file}:{}: column `{name}` missing", i + 1))?;
+            v.trim().parse::<f64>().map_err(|_| format!("{file}:{}: column `{name}`: `{v}` is not a number", i + 1))
+        };
+        out.push((num(ct, "t_s")?, num(cp, "pos_error_m")?, num(ca, "ang_error_deg")?.to_radians()));
+    }
+    Ok(out)
+}
+
+/// The run's errors at the bound's sample times (nearest run sample at or before each time).
+fn at_samples(run: &[(f64, f64, f64)], bound: &[ReachSample]) -> Vec<Option<(f64, f64)>> {
+    bound
+        .iter()
+        .map(|b| {
+            let k = run.partition_point(|r| r.0 <= b.t + 1e-9);
+            (k > 0).then(|| (run[k - 1].1, run[k - 1].2))
+        })
+        .collect()
+}
+
+pub fn cmd_reach(a: &ReachArgs) -> Result<(), String> {
+    let model = load_model(&a.control.model)?;
+    let cfg = a.control.config()?;
+    let traj = parse_trajectory(&a.trajectory)?;
+    for (n, v) in [("duration", a.duration), ("stride", a.stride)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("--{n} must be a positive number of seconds, got {v}"));
+        }
+    }
+    if a.duration / a.stride > 1e6 {
+        return Err(format!("--duration / --stride = {} samples is more than 10⁶", a.duration / a.stride));
+    }
+    let run = a.compare.as_deref().map(read_run).transpose()?;
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
+    let t0 = std::time::Instant::now();
+    let o = ReachOptions { stride: a.stride, ..ReachOptions::default() };
+    let bound = reach::bound(&model, &cfg, &traj, a.duration, &o);
+    let (bp, ba) = reach::max_after(&bound, a.after);
+    println!(
+        "regler reach: {} on {}, task {}: closest reachable pose, {} samples in {:.2} s",
+        traj.describe(),
+        model.name,
+        cfg.task.name(),
+        bound.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    println!("  bound after {} s: position {:.1} mm, angle {:.3}°", a.after, bp * 1e3, ba.to_degrees());
+    let matched = run.as_deref().map(|r| at_samples(r, &bound));
+    let mut csv = String::from("t_s,bound_pos_error_m,bound_ang_error_deg");
+    if matched.is_some() {
+        csv.push_str(",run_pos_error_m,run_ang_error_deg");
+    }
+    csv.push('\n');
+    for (k, b) in bound.iter().enumerate() {
+        let _ = write!(csv, "{:.4},{:.6},{:.5}", b.t, b.pos_error, b.ang_error.to_degrees());
+        if let Some(m) = &matched {
+            match m[k] {
+                Some((p, an)) => {
+                    let _ = write!(csv, ",{p:.6},{:.5}", an.to_degrees());
+                }
+                None => csv.push_str(",,"),
+            }
+        }
+        csv.push('\n');
+    }
+    let path = a.out.join("reach.csv");
+    std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+    if let (Some(run), Some(file)) = (&run, &a.compare) {
+        let (rp, ra) = run.iter().filter(|r| r.0 >= a.after).fold((0.0f64, 0.0f64), |(p, an), r| (p.max(r.1), an.max(r.2)));
+        println!(
+            "  run {}: position {:.1} mm ({:.2} × the bound; 3 × + 50 mm = {:.1} mm, 1.25 × + 20 mm = {:.1} mm), angle {:.3}°",
+            file.display(),
+            rp * 1e3,
+            rp / bp.max(1e-12),
+            (3.0 * bp + 0.05) * 1e3,
+            (1.25 * bp + 0.02) * 1e3,
+            ra.to_degrees()
+        );
+    }
+    println!("wrote {}", path.display());
+    Ok(())
+}
