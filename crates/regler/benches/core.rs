@@ -49,6 +49,34 @@ fn bench(c: &mut Criterion) {
             ctl.cycle(&m, black_box(&CycleInput { q: q_near, x_desired: x10, xd_desired: xd10 }))
         })
     });
+    // A cycle of the 40° pitch sine at 0.2 Hz in which at least three joints end on a bound
+    // (found by running it; the controller is cloned just before that cycle).
+    let (ctl_sat, input_sat) = {
+        let traj = Trajectory::sinusoid(4, 40f64.to_radians(), 0.2);
+        let start = regler::ik::start_configuration(&m, &cfg.task, &traj.sample(0.0).0, None).unwrap();
+        let mut ctl = Controller::new(&m, cfg).unwrap();
+        ctl.reset(start);
+        let mut q = start;
+        let mut found = None;
+        for k in 0..5000 {
+            let (x, xd) = traj.sample(k as f64 * 0.004);
+            let input = CycleInput { q, x_desired: x, xd_desired: xd };
+            let before = ctl.clone();
+            let out = ctl.cycle(&m, &input);
+            q = out.q_setpoint;
+            if out.active.iter().filter(|f| **f != 0).count() >= 3 {
+                found = Some((before, input));
+                break;
+            }
+        }
+        found.expect("a cycle with three joints on a bound")
+    };
+    c.bench_function("clik_cycle_5d_sns_three_joints_saturated", |b| {
+        b.iter(|| {
+            let mut ctl = ctl_sat.clone();
+            ctl.cycle(&m, black_box(&input_sat))
+        })
+    });
     let spec = SimSpec {
         controller: cfg,
         trajectory: Trajectory::eq12(),

@@ -253,16 +253,25 @@ fn critical_joint(
     best
 }
 
-/// Solve one level from the higher levels' result `q_prev` (inside `b`).
+/// Where a level starts: the higher levels' result `q`, a point `safe` inside the bounds to fall
+/// back on, and the joint velocity `keep` whose task-space effect the level does not cancel
+/// (the paper-mode gradient step).
+struct LevelStart {
+    q: Vector6<f64>,
+    safe: Vector6<f64>,
+    keep: Vector6<f64>,
+}
+
+/// Solve one level from the higher levels' result.
 fn solve_level(
     lv: &Level,
     higher: &Matrix6<f64>,
     nh: usize,
-    q_prev: &Vector6<f64>,
-    keep: &Vector6<f64>,
+    from: &LevelStart,
     b: &Bounds,
     damping: &LevelDamping,
 ) -> (Vector6<f64>, LevelReport) {
+    let LevelStart { q: q_prev, safe, keep } = from;
     let mut sat = [false; N_JOINTS];
     let mut value = [0.0; N_JOINTS];
     let mut any_range = false;
@@ -352,10 +361,10 @@ fn solve_level(
             return (q, LevelReport { scale: s, out_of_reach: false, saturated: sat_mask(&sat) });
         }
     }
-    // Nothing fitted: the largest feasible part of the step from q_prev.
-    let dir = last_full - q_prev;
-    let (s, _) = b.max_scale(q_prev, &dir).unwrap_or((0.0, None));
-    (q_prev + dir * s, LevelReport { scale: 0.0, out_of_reach: false, saturated: sat_mask(&sat) })
+    // Nothing fitted: the largest feasible part of the step from the feasible `safe`.
+    let dir = last_full - safe;
+    let (s, _) = b.max_scale(safe, &dir).unwrap_or((0.0, None));
+    (safe + dir * s, LevelReport { scale: 0.0, out_of_reach: false, saturated: sat_mask(&sat) })
 }
 
 /// What the objective's gradient does after the task levels.
@@ -370,20 +379,24 @@ pub enum GradientUse {
 }
 
 /// Solve the hierarchy `levels` (highest priority first) within `b`, then add the gradient.
-///
-/// `start` is where the solve starts (the velocities it may keep where no task asks for
-/// anything): the hardest braking allowed ([`Bounds::brake`]), which lies inside `b`.
 pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: GradientUse) -> Solution {
-    let mut q = b.brake();
-    // Paper mode: the gradient step comes first (the part of it that fits) and the levels add
-    // their wish on top without fighting it, as in q̇ = J⁺·ẋ + k_g·∇w.
+    // The levels' minimum-norm solutions are taken from zero; `safe` is a feasible point to
+    // fall back on, the hardest braking allowed. (Starting the solves from the braking
+    // velocity instead would carry each fast joint's velocity into the redundant directions,
+    // where no level removes it: the arm would drift along its self-motion.)
+    let mut safe = b.brake();
+    let mut q = Vector6::zeros();
+    // Paper mode: the gradient step comes first (the part of it that fits on top of the
+    // braking) and the levels add their wish on top without fighting it, as in
+    // q̇ = J⁺·ẋ + k_g·∇w.
     let mut keep = Vector6::zeros();
     let mut gradient_scale = 1.0;
     if let GradientUse::Unprojected(g) = gradient {
         if g.iter().all(|x| x.is_finite()) {
-            let (s, _) = b.max_scale(&q, &g).unwrap_or((0.0, None));
-            q += g * s;
+            let (s, _) = b.max_scale(&safe, &g).unwrap_or((0.0, None));
             keep = g * s;
+            q += keep;
+            safe += keep;
             gradient_scale = s;
         }
     }
@@ -394,8 +407,9 @@ pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: Gra
     for (k, lv) in levels.iter().take(n_levels).enumerate() {
         // The first level (the cabin orientation by default) is not disturbed by the gradient.
         let level_keep = if k == 0 { Vector6::zeros() } else { keep };
-        let (qk, rep) = solve_level(lv, &stack, nh, &q, &level_keep, b, damping);
+        let (qk, rep) = solve_level(lv, &stack, nh, &LevelStart { q, safe, keep: level_keep }, b, damping);
         q = qk;
+        safe = qk;
         report[k] = rep;
         for r in 0..lv.m {
             if nh < N_JOINTS {
@@ -403,6 +417,9 @@ pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: Gra
                 nh += 1;
             }
         }
+    }
+    if !b.contains(&q) {
+        q = safe;
     }
     if let GradientUse::NullSpace(g) = gradient {
         let g = constrained(&stack, nh, &Vector6::zeros()).1 * g;

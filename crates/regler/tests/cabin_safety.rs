@@ -215,3 +215,19 @@ fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
     eprintln!("largest excursion beyond the ±40° envelope: {:.3}°", worst_tilt.to_degrees());
     assert!(worst_tilt <= ENVELOPE_TOLERANCE, "cabin left the envelope by {}°", worst_tilt.to_degrees());
 }
+
+#[test]
+fn redundancy_is_resolved_without_self_motion_drift() {
+    // A 38° roll sine at 0.1 Hz is reachable. With no objective nothing should move the arm
+    // along its self-motion, so after the start the joint path repeats with the 10 s period.
+    // (Starting the solves from the braking velocity once carried each fast joint's momentum
+    // into the free heading: A4/A6 drifted period after period into A5's range, 200 contact
+    // cycles, 18 mm.)
+    let r = run(Trajectory::sinusoid(3, 38f64.to_radians(), 0.1), Objective::None);
+    assert!(r.summary.max_pos_error_after_1s < 1e-4, "{} m", r.summary.max_pos_error_after_1s);
+    assert_eq!(r.summary.total_contacts(), 0);
+    let period = 2500; // cycles of 4 ms
+    let drift = (1250..5000 - period).map(|k| (r.samples[k + period].q_cmd - r.samples[k].q_cmd).amax()).fold(0.0, f64::max);
+    eprintln!("joint path change over one period: {:.4}°", drift.to_degrees());
+    assert!(drift < 0.01f64.to_radians(), "the joint path moved by {}° in one period", drift.to_degrees());
+}
