@@ -279,16 +279,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
             (None, LoopKind::Closed) => out.pose,
             (None, LoopKind::Open) => tool_pose(&forward(model, &measured)),
         };
-        let e = cfg.task.error(&xd, &actual);
-        let mut pos2 = 0.0;
-        let mut ang: f64 = 0.0;
-        for (r, &c) in cfg.task.components().iter().enumerate() {
-            if c < 3 {
-                pos2 += e[r] * e[r];
-            } else {
-                ang = ang.max(e[r].abs());
-            }
-        }
+        let (pos_error, ang_error) = cfg.task.error_norms(&cfg.task.error(&xd, &actual));
         samples.push(Sample {
             t,
             desired: xd,
@@ -296,8 +287,8 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
             q: measured,
             q_cmd: out.q_setpoint,
             v_cmd: out.v_setpoint,
-            pos_error: pos2.sqrt(),
-            ang_error: ang,
+            pos_error,
+            ang_error,
             omega: out.p * out.det.sqrt(),
             omega_prime: (1.0 - (-k1 * out.p).exp()) * (1.0 - (-k2 * out.det).exp()),
             det: out.det,

@@ -109,6 +109,20 @@ impl Task {
         }
         e
     }
+    /// Position error |p_d − p| over the task's position rows (m) and the largest angle error
+    /// over its angle rows (rad), from a task error `e` of [`Task::error`].
+    pub fn error_norms(&self, e: &Vector6<f64>) -> (f64, f64) {
+        let mut pos2 = 0.0;
+        let mut ang: f64 = 0.0;
+        for (r, &c) in self.components().iter().enumerate() {
+            if c < 3 {
+                pos2 += e[r] * e[r];
+            } else {
+                ang = ang.max(e[r].abs());
+            }
+        }
+        (pos2.sqrt(), ang)
+    }
     /// Name such as "x,y,z,r,p".
     pub fn name(&self) -> String {
         self.components().iter().map(|&c| AXIS_NAMES[c]).collect::<Vec<_>>().join(",")

@@ -55,17 +55,7 @@ pub struct ReachSample {
 
 /// Position and angle error of `q` against `target` on the task's rows.
 fn errors(model: &Model, task: &Task, target: &Vector6<f64>, q: &Joints) -> (f64, f64) {
-    let e = task.error(target, &tool_pose(&forward(model, q)));
-    let mut pos2 = 0.0;
-    let mut ang: f64 = 0.0;
-    for (r, &c) in task.components().iter().enumerate() {
-        if c < 3 {
-            pos2 += e[r] * e[r];
-        } else {
-            ang = ang.max(e[r].abs());
-        }
-    }
-    (pos2.sqrt(), ang)
+    task.error_norms(&task.error(target, &tool_pose(&forward(model, q))))
 }
 
 /// True if (pos, ang) is better than `b` in priority order (orientation first, to 10⁻⁹ rad).
