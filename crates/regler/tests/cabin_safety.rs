@@ -41,54 +41,68 @@ fn max_after(r: &SimResult, t0: f64) -> (f64, f64) {
     r.samples.iter().filter(|s| s.t >= t0).fold((0.0, 0.0), |(p, a), s| (p.max(s.pos_error), a.max(s.ang_error)))
 }
 
-/// The cases: trajectory, start of the judged window (s), and whether only geometry
-/// limits the cabin (slow path: the tighter bound applies with no objective).
-fn cases() -> Vec<(&'static str, Trajectory, f64, bool)> {
-    // A 1 m step in x at t = 0 from the paper's centre: judged from 1 s after the 1.41 s the
-    // envelope's 1 m/s and 2 m/s² need for 1 m.
+/// A 1 m step in x at t = 0 from the paper's centre.
+fn step() -> Trajectory {
     let c = Trajectory::paper_centre().sample(0.0).0;
     let mut far = c;
     far[0] += 1.0;
-    let step = Trajectory::Table { t: vec![0.0, 0.004, 20.0], x: vec![c, far, far] };
-    vec![
-        ("eq10", Trajectory::eq10(), 1.0, true),
-        ("sin:x:0.8:0.1", Trajectory::sinusoid(0, 0.8, 0.1), 1.0, true),
-        ("sin:z:0.6:0.1", Trajectory::sinusoid(2, 0.6, 0.1), 1.0, true),
-        ("sin:p:40:0.2", Trajectory::sinusoid(4, 40f64.to_radians(), 0.2), 1.0, false),
-        ("step 1 m in x", step, 2.41, false),
-    ]
+    Trajectory::Table { t: vec![0.0, 0.004, 20.0], x: vec![c, far, far] }
+}
+
+/// Where the paths leave the reachable set the paper's solver tilts the cabin by 60–180°.
+/// The SNS solver keeps, for every objective, the cabin within 3° of the desired orientation
+/// and within 3 × the reach bound + 50 mm of the desired position from `t0` on (1.25 × + 20 mm
+/// on the slow paths with no objective, `slow`), and never hands the shaper a step it must
+/// change.
+fn check_against_the_bound(name: &str, traj: Trajectory, t0: f64, slow: bool) {
+    let m = Model::kr500();
+    let cfg = ControllerConfig::default();
+    let bound = reach::bound(&m, &cfg, &traj, 20.0, &ReachOptions::default());
+    let (bp, _) = reach::max_after(&bound, t0);
+    for obj in objectives() {
+        let r = run(traj.clone(), obj);
+        let (p, a) = max_after(&r, t0);
+        let limit = if slow && obj == Objective::None { 1.25 * bp + 0.02 } else { 3.0 * bp + 0.05 };
+        eprintln!(
+            "{name:<14} {:<12} pos {:7.1} mm  bound {:7.1} mm  ratio {:.2}  angle {:.2}°  last-line {}",
+            obj.name(),
+            p * 1e3,
+            bp * 1e3,
+            p / bp.max(1e-9),
+            a.to_degrees(),
+            r.summary.last_line_interventions
+        );
+        assert!(p <= limit, "{name} {}: {} mm against a limit of {} mm", obj.name(), p * 1e3, limit * 1e3);
+        assert!(a.to_degrees() <= 3.0, "{name} {}: angle error {}°", obj.name(), a.to_degrees());
+        assert_eq!(r.summary.last_line_interventions, 0, "{name} {}", obj.name());
+        assert_limits(&r, 0.004);
+    }
 }
 
 #[test]
-fn infeasible_paths_stay_near_the_reach_bound_for_every_objective() {
-    // Where these paths leave the reachable set the paper's solver tilts the cabin by
-    // 60–180°. The SNS solver keeps the cabin within 3° of the desired orientation and within
-    // 3 × the reach bound + 50 mm of the desired position (1.25 × + 20 mm on the slow paths
-    // with no objective), and never hands the shaper a step it must change.
-    let m = Model::kr500();
-    let cfg = ControllerConfig::default();
-    for (name, traj, t0, slow) in cases() {
-        let bound = reach::bound(&m, &cfg, &traj, 20.0, &ReachOptions::default());
-        let (bp, _) = reach::max_after(&bound, t0);
-        for obj in objectives() {
-            let r = run(traj.clone(), obj);
-            let (p, a) = max_after(&r, t0);
-            let limit = if slow && obj == Objective::None { 1.25 * bp + 0.02 } else { 3.0 * bp + 0.05 };
-            eprintln!(
-                "{name:<14} {:<12} pos {:7.1} mm  bound {:7.1} mm  ratio {:.2}  angle {:.2}°  last-line {}",
-                obj.name(),
-                p * 1e3,
-                bp * 1e3,
-                p / bp.max(1e-9),
-                a.to_degrees(),
-                r.summary.last_line_interventions
-            );
-            assert!(p <= limit, "{name} {}: {} mm against a limit of {} mm", obj.name(), p * 1e3, limit * 1e3);
-            assert!(a.to_degrees() <= 3.0, "{name} {}: angle error {}°", obj.name(), a.to_degrees());
-            assert_eq!(r.summary.last_line_interventions, 0, "{name} {}", obj.name());
-            assert_limits(&r, 0.004);
-        }
-    }
+fn eq10_stays_near_the_reach_bound() {
+    check_against_the_bound("eq10", Trajectory::eq10(), 1.0, true);
+}
+
+#[test]
+fn sin_x_0_8_stays_near_the_reach_bound() {
+    check_against_the_bound("sin:x:0.8:0.1", Trajectory::sinusoid(0, 0.8, 0.1), 1.0, true);
+}
+
+#[test]
+fn sin_z_0_6_stays_near_the_reach_bound() {
+    check_against_the_bound("sin:z:0.6:0.1", Trajectory::sinusoid(2, 0.6, 0.1), 1.0, true);
+}
+
+#[test]
+fn sin_p_40_stays_near_the_reach_bound() {
+    check_against_the_bound("sin:p:40:0.2", Trajectory::sinusoid(4, 40f64.to_radians(), 0.2), 1.0, false);
+}
+
+#[test]
+fn one_metre_step_stays_near_the_reach_bound() {
+    // Judged from 1 s after the 1.41 s the envelope's 1 m/s and 2 m/s² need for 1 m.
+    check_against_the_bound("step 1 m in x", step(), 2.41, false);
 }
 
 #[test]
@@ -160,14 +174,17 @@ impl Rng {
 
 #[test]
 fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
-    // Poses anywhere in a 6 m cube, roll and pitch up to ±90°, 1 m jumps, NaN bursts.
+    // Poses anywhere in a 6 m cube, roll and pitch up to ±90°, 1 m jumps, NaN bursts; every
+    // objective in paper and null-space mode.
     let m = Model::kr500();
     let l = JointLimits::of(&m);
     let env = m.cabin;
     let mut rng = Rng(7);
     let mut worst_tilt: f64 = 0.0;
     for case in 0..40 {
-        let cfg = ControllerConfig { objective: objectives()[case % 4], ..Default::default() };
+        // Every objective, in both modes.
+        let mode = if (case / 4) % 2 == 0 { regler::controller::Mode::Paper } else { regler::controller::Mode::NullSpace };
+        let cfg = ControllerConfig { objective: objectives()[case % 4], mode, ..Default::default() };
         let start = regler::ik::start_configuration(&m, &cfg.task, &Trajectory::paper_centre().sample(0.0).0, None).unwrap();
         let mut ctl = Controller::new(&m, cfg).unwrap();
         ctl.reset(start);
