@@ -378,6 +378,79 @@ pub enum GradientUse {
     NullSpace(Vector6<f64>),
 }
 
+/// The fast path: when no level needs damping and the stacked rows have full rank, the exact
+/// hierarchical solution is the minimum-norm solution of all levels stacked (each level's
+/// step lies in the row space of the stack), and each level's projected Gram matrix is the
+/// diagonal block of the stacked Cholesky factor. One factorisation then gives the solution
+/// and the damping test; if the result fits the bounds it is the optimum the SNS loop would
+/// approach, so the loop is skipped. `q0` is the start (the fitted paper-mode gradient step,
+/// `keep`, which every level but the first leaves alone). None: take the SNS loop.
+fn unconstrained(
+    levels: &[Level],
+    b: &Bounds,
+    damping: &LevelDamping,
+    q0: &Vector6<f64>,
+    keep: &Vector6<f64>,
+    gradient: GradientUse,
+    gradient_scale: f64,
+) -> Option<Solution> {
+    let mut js = Matrix6::zeros();
+    let mut y = Vector6::zeros();
+    let mut n = 0;
+    for (k, lv) in levels.iter().enumerate() {
+        let cancel = if k == 0 { lv.j * keep } else { Vector6::zeros() };
+        for r in 0..lv.m {
+            if n == N_JOINTS {
+                return None;
+            }
+            js.set_row(n, &lv.j.row(r));
+            y[n] = lv.xdot[r] - cancel[r];
+            n += 1;
+        }
+    }
+    let (ch, full_rank, _) = gram_factor(&js, n, 0.0)?;
+    if !full_rank {
+        return None;
+    }
+    // Damping test per level on the diagonal block L_kk of the factor (σ_min² = λ_min(L_kk·L_kkᵀ)).
+    let l = ch.l_dirty();
+    let mut r0 = 0;
+    for lv in levels {
+        let m = lv.m;
+        let (mut det, mut tr) = (1.0, 0.0);
+        for r in r0..r0 + m {
+            det *= l[(r, r)] * l[(r, r)];
+            for c in r0..=r {
+                tr += l[(r, c)] * l[(r, c)];
+            }
+        }
+        let bound = if m == 1 { tr } else { det / (tr / (m - 1) as f64).powi(m as i32 - 1) };
+        if damping.lambda_max > 0.0 && bound < damping.sigma_threshold * damping.sigma_threshold {
+            return None;
+        }
+        r0 += m;
+    }
+    let jst = js.transpose();
+    let mut q = q0 + jst * ch.solve(&y);
+    if !b.contains(&q) {
+        return None;
+    }
+    let mut gs = gradient_scale;
+    if let GradientUse::NullSpace(g) = gradient {
+        let g = (Matrix6::identity() - jst * ch.solve(&js)) * g;
+        if g.iter().all(|x| x.is_finite()) {
+            let (s, _) = b.max_scale(&q, &g).unwrap_or((0.0, None));
+            q += g * s;
+            gs = s;
+        }
+    }
+    let mut report = [LevelReport::default(); MAX_LEVELS];
+    for r in report.iter_mut().take(levels.len()) {
+        r.scale = 1.0;
+    }
+    Some(Solution { qdot: q, report, levels: levels.len(), gradient_scale: gs })
+}
+
 /// Solve the hierarchy `levels` (highest priority first) within `b`, then add the gradient.
 pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: GradientUse) -> Solution {
     // The levels' minimum-norm solutions are taken from zero; `safe` is a feasible point to
@@ -400,11 +473,27 @@ pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: Gra
             gradient_scale = s;
         }
     }
+    let n_levels = levels.len().min(MAX_LEVELS);
+    if let Some(sol) = unconstrained(&levels[..n_levels], b, damping, &q, &keep, gradient, gradient_scale) {
+        return sol;
+    }
+    sns_loop(&levels[..n_levels], b, damping, (q, safe, keep), gradient, gradient_scale)
+}
+
+/// The SNS loop over the levels from start `q` (feasible fallback `safe`, gradient step `keep`).
+fn sns_loop(
+    levels: &[Level],
+    b: &Bounds,
+    damping: &LevelDamping,
+    (mut q, mut safe, keep): (Vector6<f64>, Vector6<f64>, Vector6<f64>),
+    gradient: GradientUse,
+    mut gradient_scale: f64,
+) -> Solution {
+    let n_levels = levels.len();
     let mut report = [LevelReport::default(); MAX_LEVELS];
     let mut stack = Matrix6::zeros();
     let mut nh = 0;
-    let n_levels = levels.len().min(MAX_LEVELS);
-    for (k, lv) in levels.iter().take(n_levels).enumerate() {
+    for (k, lv) in levels.iter().enumerate() {
         // The first level (the cabin orientation by default) is not disturbed by the gradient.
         let level_keep = if k == 0 { Vector6::zeros() } else { keep };
         let (qk, rep) = solve_level(lv, &stack, nh, &LevelStart { q, safe, keep: level_keep }, b, damping);
@@ -533,13 +622,42 @@ mod tests {
                 b.fhi[i] = b.flo[i];
             }
             let lv1 = level(&[[r(), r(), r(), r(), r(), r()], [r(), r(), r(), r(), r(), r()]], &[r() * 5.0, r() * 5.0]);
-            let lv2 = level(&[[r(), r(), r(), r(), r(), r()]; 3], &[r() * 5.0, r() * 5.0, r() * 5.0]);
+            let rows: [[f64; 6]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| r()));
+            let lv2 = level(&rows, &[r() * 5.0, r() * 5.0, r() * 5.0]);
             let g = Vector6::from_fn(|_, _| r() * 3.0);
             for grad in [GradientUse::None, GradientUse::Unprojected(g), GradientUse::NullSpace(g)] {
                 let s = solve(&[lv1, lv2], &b, &LevelDamping { lambda_max: 0.2, sigma_threshold: 0.05 }, grad);
                 assert!(b.contains(&s.qdot), "{:?} outside {:?}", s.qdot, b);
             }
         }
+    }
+
+    #[test]
+    fn fast_path_equals_the_sns_loop_when_everything_fits() {
+        // Well-conditioned random hierarchies with wide bounds: the stacked minimum-norm
+        // solution (fast path) and the level-by-level SNS loop agree.
+        let mut rng = crate::rng::XorShift::new(23);
+        let mut r = || 2.0 * rng.next_f64() - 1.0;
+        let damping = LevelDamping { lambda_max: 0.2, sigma_threshold: 0.05 };
+        let mut compared = 0;
+        for _ in 0..500 {
+            let lv1 = level(&[[r(), r(), r(), r(), r(), r()], [r(), r(), r(), r(), r(), r()]], &[r(), r()]);
+            let rows: [[f64; 6]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| r()));
+            let lv2 = level(&rows, &[r(), r(), r()]);
+            let b = wide_bounds(100.0);
+            let g = Vector6::from_fn(|_, _| r());
+            for grad in [GradientUse::None, GradientUse::Unprojected(g), GradientUse::NullSpace(g)] {
+                let (q0, keep, gs) = match grad {
+                    GradientUse::Unprojected(g) => (g, g, 1.0),
+                    _ => (Vector6::zeros(), Vector6::zeros(), 1.0),
+                };
+                let Some(fast) = unconstrained(&[lv1, lv2], &b, &damping, &q0, &keep, grad, gs) else { continue };
+                let slow = sns_loop(&[lv1, lv2], &b, &damping, (q0, b.brake() + keep, keep), grad, gs);
+                assert!((fast.qdot - slow.qdot).amax() < 1e-8 * (1.0 + slow.qdot.amax()), "{:?} vs {:?}", fast.qdot, slow.qdot);
+                compared += 1;
+            }
+        }
+        assert!(compared > 1000, "only {compared} well-conditioned cases");
     }
 
     #[test]
