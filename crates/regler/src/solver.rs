@@ -21,21 +21,30 @@
 //! the level is solved again (the SNS loop). If saturations leave the level without enough
 //! joints (rank of X below the level's rows):
 //! * when a saturation of the level is a *range* bound (the pose is out of reach), the damped
-//!   least-squares solution with the saturated joints fixed is kept (`least_squares`), and
-//!   further joints are saturated as needed: the cabin moves toward the closest reachable
-//!   pose instead of stopping where the first joint touched its range;
+//!   least-squares solution with the saturated joints fixed is kept (reported as
+//!   `out_of_reach`), and further joints are saturated as needed: the cabin moves toward the
+//!   closest reachable pose instead of stopping where the first joint touched its range;
 //! * otherwise (velocity or acceleration bounds: the wish is too fast) the best scaled
 //!   solution found is used: the task slows down along its own path;
 //! * if not even the level's zero velocity fits the bounds (joints still moving fast, under
 //!   their acceleration bounds), no scale helps: the level is solved in the least-squares
 //!   sense too, saturating joints until the result fits.
 //!
-//! A level never makes a higher level's result infeasible: if nothing fits it contributes the
-//! largest feasible fraction of its step from q̇_{k−1}, which is feasible by construction.
+//! The minimum-norm solves start from zero velocity, so nothing moves the arm along its
+//! self-motion. A level never makes a higher level's result infeasible: if nothing fits it
+//! contributes the largest feasible fraction of its step from the last feasible result (for
+//! the first level, the hardest braking allowed).
+//!
 //! The objective's gradient, in the paper's mode, comes first (the fraction of k_g·∇w that
-//! fits) and the levels add their wish on top of it without cancelling its task-space effect,
-//! as the paper's q̇ = J⁺·ẋ + k_g·∇w does; in null-space mode it comes last, projected out of
-//! every task row and scaled into what the boxes leave.
+//! fits) and the levels below the first add their wish on top of it without cancelling its
+//! task-space effect, as the paper's q̇ = J⁺·ẋ + k_g·∇w does; the first level, the cabin
+//! orientation by default, does cancel it: the gradient may move the cabin off its path,
+//! never tilt it. In null-space mode it comes last, projected out of every task row and scaled
+//! into what the boxes leave.
+//!
+//! Fast path: when no level needs damping and the stacked rows have full rank, the exact
+//! hierarchy is the minimum-norm solution of all levels stacked; if that fits the bounds it is
+//! taken without the loop ([`solve`]).
 
 use crate::limits::{active, Bounds};
 use crate::model::N_JOINTS;
