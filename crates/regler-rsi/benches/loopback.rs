@@ -64,7 +64,15 @@ fn main() {
     let r = er.round_trip;
     println!("real-time scheduling: {}", rt.map_or("off".to_string(), |p| format!("SCHED_FIFO daemon {p}, emulator {}", p + 1)));
     println!("threads pinned to CPUs 0 (daemon) and 1 (emulator): {pinned}");
-    println!("loopback {seconds} s at 4 ms: {} cycles, {} replies, {} late, stopped: {:?}", er.cycles, dr.replies, er.late, er.stopped);
+    println!(
+        "loopback {seconds} s at 4 ms: {} cycles, {} replies, {} late ({} of them answered within 4 ms of a packet the emulator sent late), stopped: {:?}",
+        er.cycles, dr.replies, er.late, er.late_sent_late, er.stopped
+    );
+    let sd = er.send_delay;
+    println!(
+        "emulator send delay after its tick: p50 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs",
+        sd.p50_us, sd.p999_us, sd.max_us
+    );
     println!(
         "daemon receive→reply: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs (with per-cycle CSV logging)",
         l.p50_us, l.p99_us, l.p999_us, l.max_us

@@ -180,7 +180,19 @@ fn spawn_logger(path: PathBuf) -> Result<(SyncSender<Record>, std::thread::JoinH
         .spawn(move || {
             let mut w = std::io::BufWriter::new(file);
             writeln!(w, "{LOG_HEADER}")?;
-            for r in rx {
+            // Poll rather than block: a receiver blocked in `recv` makes every `try_send` of
+            // the control thread a futex wake-up (a system call, often a cross-CPU interrupt)
+            // inside the cycle. Polling every 20 ms keeps the control thread free of it; the
+            // channel holds 16 384 records (65 s at 4 ms).
+            loop {
+                let r = match rx.try_recv() {
+                    Ok(r) => r,
+                    Err(std::sync::mpsc::TryRecvError::Empty) => {
+                        std::thread::sleep(std::time::Duration::from_millis(20));
+                        continue;
+                    }
+                    Err(std::sync::mpsc::TryRecvError::Disconnected) => break,
+                };
                 write!(w, "{},{:.4},{:.1}", r.ipoc, r.t, r.latency_us)?;
                 for v in r.measured.iter().chain(&r.setpoint).chain(&r.correction) {
                     write!(w, ",{v:.5}")?;

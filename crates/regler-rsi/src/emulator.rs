@@ -110,6 +110,10 @@ pub struct EmulatorReport {
     pub on_time: u64,
     /// Late or missing replies.
     pub late: u64,
+    /// Of the late replies, those that came within one cycle of the packet actually being
+    /// sent: the emulator itself woke up late for its tick (a real robot controller sends on
+    /// its real-time clock), not the daemon answering late.
+    pub late_sent_late: u64,
     /// Cycles whose correction was not applied (no reply in time; in lockstep mode a late
     /// reply is still applied). This is what the `Delay` tag reports to the daemon.
     pub missed: u64,
@@ -121,6 +125,8 @@ pub struct EmulatorReport {
     pub stopped: Option<String>,
     /// Send-to-reply round trip.
     pub round_trip: Percentiles,
+    /// How long after its tick the emulator sent each packet (its own wake-up delay).
+    pub send_delay: Percentiles,
     /// Every cycle.
     pub samples: Vec<EmuSample>,
 }
@@ -150,15 +156,18 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
     let mut out = ReplyBuffer::default();
     let mut buf = [0u8; protocol::MAX_PACKET + 1];
     let mut rt = Histogram::default();
+    let mut sd = Histogram::default();
     let mut rep = EmulatorReport {
         cycles: 0,
         on_time: 0,
         late: 0,
+        late_sent_late: 0,
         missed: 0,
         dropped: 0,
         bad_replies: 0,
         stopped: None,
         round_trip: rt.percentiles(),
+        send_delay: sd.percentiles(),
         samples: Vec::with_capacity(cfg.cycles as usize),
     };
     let period = Duration::from_secs_f64(cfg.cycle);
@@ -208,6 +217,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
         } else {
             protocol::build_robot_packet(&mut out, &cfg.protocol, &pkt).map_err(|_| std::io::Error::other("packet too long"))?;
             let sent = Instant::now();
+            sd.record((sent - tick).as_nanos() as u64);
             sock.send_to(out.as_bytes(), cfg.target)?;
             let wait_until = if cfg.lockstep { sent + Duration::from_secs(2) } else { deadline };
             loop {
@@ -222,6 +232,9 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                             let arrived = Instant::now();
                             rt.record((arrived - sent).as_nanos() as u64);
                             got = Some((reply.ak, arrived <= deadline));
+                            if arrived > deadline && arrived - sent <= period {
+                                rep.late_sent_late += 1;
+                            }
                             stop_flag |= reply.stop;
                             break;
                         }
@@ -294,5 +307,6 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
         w.flush()?;
     }
     rep.round_trip = rt.percentiles();
+    rep.send_delay = sd.percentiles();
     Ok(rep)
 }
