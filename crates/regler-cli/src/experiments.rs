@@ -3,7 +3,7 @@
 use crate::plot::Figure;
 use crate::{load_model, output, parse_angles, parse_trajectory, ControlArgs};
 use clap::{Args, ValueEnum};
-use regler::experiments::amplitude::{self, AmplitudeOptions};
+use regler::experiments::amplitude::{self, AmplitudeOptions, GainChoice, CALIBRATION_MAX_GAIN};
 use regler::experiments::loops;
 use regler::experiments::startpose::{self, SingularStart, StartPoseOptions};
 use regler::experiments::sweep::{self, Grid, SweepCell};
@@ -203,9 +203,6 @@ impl StartposeArgs {
 
 // ---------------------------------------------------------------- amplitude
 
-/// Largest gradient gain tried when calibrating an objective on eq. 10.
-const CALIBRATION_MAX_GAIN: f64 = 1000.0;
-
 #[derive(Args)]
 pub struct AmplitudeArgs {
     #[command(flatten)]
@@ -286,19 +283,13 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
     let mut gains = Vec::new();
     let _ = writeln!(md, "| objective | gain k_g | how chosen |\n|---|---|---|");
     for obj in objectives {
-        let (g, how) = match obj {
-            Objective::None => (0.0, "no gradient".to_string()),
-            _ if a.fixed_gains => (a.control.kg, "fixed by --kg".to_string()),
-            _ => {
-                let (g, n) = amplitude::calibrate_gain(&model, &base, obj, CALIBRATION_MAX_GAIN);
-                sims += n;
-                match g {
-                    Some(g) => (g, format!("smallest gain keeping eq. 10 off every range limit ({n} runs)")),
-                    None => {
-                        (a.control.kg, format!("no gain up to {CALIBRATION_MAX_GAIN} keeps eq. 10 off the limits ({n} runs); --kg used"))
-                    }
-                }
-            }
+        let (g, choice) = amplitude::choose_gain(&model, &base, obj, a.fixed_gains.then_some(a.control.kg), a.control.kg);
+        sims += choice.runs();
+        let how = match choice {
+            GainChoice::NoGradient => "no gradient".to_string(),
+            GainChoice::Fixed => "fixed by --kg".to_string(),
+            GainChoice::Calibrated { runs } => format!("smallest gain keeping eq. 10 off every range limit ({runs} runs)"),
+            GainChoice::NotFound { runs } => format!("no gain up to {CALIBRATION_MAX_GAIN} keeps eq. 10 off the limits ({runs} runs); --kg used"),
         };
         println!("  {:<12} k_g = {g:.4}  ({how})", obj.name());
         let _ = writeln!(md, "| {} | {g:.4} | {how} |", obj.name());
@@ -416,7 +407,7 @@ pub fn cmd_loops(a: &LoopsArgs) -> Result<LoopsOutcome, String> {
         );
         for (lk, r) in [("closed", &c.closed), ("open", &c.open)] {
             let p = a.out.join(format!("loops_{}_{lk}.csv", c.case.name));
-            output::write_csv(&p, r).map_err(|e| format!("{}: {e}", p.display()))?;
+            output::write_csv(&p, r, output::Digits::Fixed).map_err(|e| format!("{}: {e}", p.display()))?;
         }
         let base = a.out.join(format!("loops_{}", c.case.name));
         let title = format!("{}: closed vs open loop", c.case.description);

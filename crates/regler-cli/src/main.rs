@@ -8,12 +8,13 @@ mod report;
 mod rsi;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use regler::controller::{ControllerConfig, Damping, Integration, Mode, Solver};
+use regler::controller::ControllerConfig;
+use regler::options::{ControlOptions, SimOptions};
 use regler::kinematics::{forward, tool_pose, Joints};
 use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
-use regler::task::Priorities;
 use regler::trajectory::Trajectory;
-use regler::{Model, Objective, Task};
+use regler::controller::Solver;
+use regler::{Model, Objective};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -234,6 +235,24 @@ struct SimulateArgs {
     /// File name prefix (default: from trajectory and objective).
     #[arg(long)]
     name: Option<String>,
+    /// Write every CSV number with all its digits (the shortest form that reads back as the
+    /// same f64), to compare runs bit for bit.
+    #[arg(long)]
+    exact: bool,
+}
+
+impl SimulateArgs {
+    /// These flags as simulation options.
+    fn options(&self) -> SimOptions {
+        SimOptions {
+            trajectory: self.trajectory.clone(),
+            duration: self.duration,
+            plant: word(&self.plant.to_possible_value()),
+            tau: self.tau,
+            dead_cycles: self.dead_cycles,
+            loop_kind: word(&self.loop_kind.to_possible_value()),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -264,71 +283,47 @@ fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
     }
 }
 
-fn finite(name: &str, v: f64) -> Result<f64, String> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("--{name} must be a finite number, got {v}"))
-    }
-}
-
 impl ControlArgs {
-    fn objective(&self) -> Objective {
-        match self.objective {
-            ObjectiveArg::None => Objective::None,
-            ObjectiveArg::Omega => Objective::Classic,
-            ObjectiveArg::OmegaNk => Objective::NelsonKhosla { k1: self.k1 },
-            ObjectiveArg::OmegaPrime => Objective::Modified { k1: self.k1, k2: self.k2 },
-            ObjectiveArg::Yoshikawa => Objective::Yoshikawa,
-            ObjectiveArg::Centre => Objective::Centre,
-        }
-    }
     fn config(&self) -> Result<ControllerConfig, String> {
         self.config_with_default_k(50.0)
     }
     fn config_with_default_k(&self, default_k: f64) -> Result<ControllerConfig, String> {
-        let k = self.k.unwrap_or(default_k);
-        let task = Task::parse(&self.task)
-            .ok_or_else(|| format!("--task: `{}` is not a task (5d, 6d, position, level, or components like x,y,z,r)", self.task))?;
-        for (n, v) in [
-            ("k", k),
-            ("kg", self.kg),
-            ("kn", self.kn),
-            ("k1", self.k1),
-            ("k2", self.k2),
-            ("lambda-max", self.lambda_max),
-            ("w0", self.w0),
-            ("sigma0", self.sigma0),
-            ("ts", self.ts),
-        ] {
-            finite(n, v)?;
-        }
-        let cfg = ControllerConfig {
-            task,
-            mode: match self.mode {
-                ModeArg::Paper => Mode::Paper,
-                ModeArg::Nullspace => Mode::NullSpace,
-            },
-            objective: self.objective(),
-            k,
-            k_g: self.kg,
-            k_n: self.kn,
-            damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0, sigma_threshold: self.sigma0 },
+        // The flag names in messages: the options' field names with `-` for `_`.
+        self.options().config(default_k).map_err(|e| flag_message(&e))
+    }
+    /// These flags as run options (the words are the flags' values).
+    fn options(&self) -> ControlOptions {
+        ControlOptions {
+            objective: word(&self.objective.to_possible_value()),
+            mode: word(&self.mode.to_possible_value()),
+            task: self.task.clone(),
+            k: self.k,
+            kg: self.kg,
+            kn: self.kn,
+            k1: self.k1,
+            k2: self.k2,
+            lambda_max: self.lambda_max,
+            w0: self.w0,
+            sigma0: self.sigma0,
             ts: self.ts,
-            integration: match self.integrate_from {
-                IntegrationArg::Setpoint => Integration::Setpoint,
-                IntegrationArg::Measured => Integration::Measured,
-            },
-            solver: match self.solver {
-                SolverArg::Sns => Solver::Sns,
-                SolverArg::Paper => Solver::Paper,
-            },
-            priorities: Priorities::parse(&self.priorities).ok_or_else(|| {
-                format!("--priorities: `{}` is not a list of levels like r,p;x,y,z (each component once)", self.priorities)
-            })?,
-        };
-        cfg.validate().map_err(|e| format!("controller configuration: {e}"))?;
-        Ok(cfg)
+            integrate_from: word(&self.integrate_from.to_possible_value()),
+            solver: word(&self.solver.to_possible_value()),
+            priorities: self.priorities.clone(),
+        }
+    }
+}
+
+/// The word a flag's value stands for (the option's value).
+fn word(v: &Option<clap::builder::PossibleValue>) -> String {
+    v.as_ref().map(|p| p.get_name().to_string()).unwrap_or_default()
+}
+
+/// An options error as the command line says it: the field as its flag (`--lambda-max`).
+fn flag_message(e: &regler::options::OptionsError) -> String {
+    let text = e.to_string();
+    match e.field() {
+        Some(f) => format!("--{}{}", f.replace('_', "-"), &text[f.len()..]),
+        None => text,
     }
 }
 
@@ -343,39 +338,20 @@ fn parse_angles(flag: &str, s: &str) -> Result<Joints, String> {
 
 /// A trajectory given on the command line (errors name the value; callers name the flag).
 fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
-    match s {
-        "eq10" => return Ok(Trajectory::eq10()),
-        "eq12" => return Ok(Trajectory::eq12()),
-        "centre" | "center" | "const" => return Ok(Trajectory::paper_centre()),
-        _ => {}
-    }
-    if let Some(rest) = s.strip_prefix("sin:") {
-        let parts: Vec<&str> = rest.split(':').collect();
-        let usage = || format!("trajectory `{s}`: expected sin:AXIS:AMPLITUDE:FREQ_HZ, e.g. sin:z:0.1:0.5 or sin:r:5:0.2");
-        if parts.len() != 3 {
-            return Err(usage());
-        }
-        let axis = regler::task::AXIS_NAMES.iter().position(|a| *a == parts[0]).ok_or_else(usage)?;
-        let amp: f64 = parts[1].parse().map_err(|_| usage())?;
-        let f: f64 = parts[2].parse().map_err(|_| usage())?;
-        if !(amp.is_finite() && f.is_finite() && f >= 0.0) {
-            return Err(usage());
-        }
-        let amp = if axis >= 3 { amp.to_radians() } else { amp };
-        return Ok(Trajectory::sinusoid(axis, amp, f));
-    }
-    let p = Path::new(s);
-    if p.exists() {
-        return Trajectory::from_csv_file(p).map_err(|e| e.to_string());
-    }
-    Err(format!("trajectory `{s}`: not eq10, eq12, centre, sin:AXIS:AMP:FREQ, nor an existing CSV file"))
+    Trajectory::parse(s).map_err(|e| e.to_string())
 }
 
-fn run_and_write(model: &Model, spec: &SimSpec, dir: &Path, name: &str) -> Result<regler::sim::SimResult, String> {
+fn run_and_write(
+    model: &Model,
+    spec: &SimSpec,
+    dir: &Path,
+    name: &str,
+    digits: output::Digits,
+) -> Result<regler::sim::SimResult, String> {
     let t0 = Instant::now();
     let r = simulate(model, spec).map_err(|e| format!("{name}: {e}"))?;
     let wall = t0.elapsed().as_secs_f64();
-    output::write_run(dir, name, spec, &r, model, wall)?;
+    output::write_run(dir, name, spec, &r, model, wall, digits)?;
     let s = &r.summary;
     println!(
         "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5} cycles{}, rate-shaped {:5}, slowed {:5}, out of reach {:5}, last-line {}, sim {:.1} ms",
@@ -412,36 +388,15 @@ fn run_and_write(model: &Model, spec: &SimSpec, dir: &Path, name: &str) -> Resul
 fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     let model = load_model(&a.control.model)?;
     let cfg = a.control.config()?;
-    let trajectory = parse_trajectory(&a.trajectory)?;
-    let plant = match a.plant {
-        PlantArg::Ideal => PlantKind::Ideal,
-        PlantArg::Lag => {
-            if !(a.tau.is_finite() && a.tau >= 0.0) {
-                return Err(format!("--tau must be a finite number ≥ 0, got {}", a.tau));
-            }
-            PlantKind::Lag { tau: a.tau, dead_cycles: a.dead_cycles, disturbance: [0.0; 6], disturbance_start: 0.0 }
-        }
-    };
-    if let Some(w) = gain_warning(&plant, cfg.k, cfg.ts) {
+    let spec = a.options().spec(cfg).map_err(|e| flag_message(&e))?;
+    if let Some(w) = gain_warning(&spec.plant, cfg.k, cfg.ts) {
         eprintln!("regler: warning: {w}");
     }
-    let spec = SimSpec {
-        controller: cfg,
-        trajectory,
-        plant,
-        loop_kind: match a.loop_kind {
-            LoopArg::Closed => LoopKind::Closed,
-            LoopArg::Open => LoopKind::Open,
-        },
-        duration: a.duration,
-        start: None,
-        plant_model: None,
-    };
     let stem: String = a.trajectory.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
     let name = a.name.clone().unwrap_or_else(|| format!("{}_{}", stem.trim_start_matches('_'), cfg.objective.name()));
     // Runs with other options write other names (--name); the same name twice needs --force.
     fresh_file(&a.out.join(format!("{name}.csv")), "--out or --name")?;
-    run_and_write(&model, &spec, &a.out, &name)?;
+    run_and_write(&model, &spec, &a.out, &name, if a.exact { output::Digits::Exact } else { output::Digits::Fixed })?;
     println!("wrote {}/{name}.csv, .json and pictures", a.out.display());
     Ok(())
 }
@@ -558,7 +513,7 @@ pub(crate) fn run_paper(
                     plant_model: None,
                 };
                 let name = format!("{tname}_{oname}{suffix}");
-                let r = run_and_write(model, &spec, a_out, &name)?;
+                let r = run_and_write(model, &spec, a_out, &name, output::Digits::Fixed)?;
                 runs.push(PaperRun { name, trajectory: tname, objective: oname, solver: solver.name(), summary: r.summary });
             }
         }

@@ -37,27 +37,53 @@ fn flags(f: u8) -> &'static str {
     }
 }
 
+/// How many digits the time-series CSV gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Digits {
+    /// Enough for plots and reading (0.1 ms, 1 µm, 10⁻⁵ deg).
+    Fixed,
+    /// Every number in its shortest form that reads back as the same f64 (angles converted to
+    /// degrees by `f64::to_degrees`), for comparing runs bit for bit.
+    Exact,
+}
+
 /// Write the time series (`limitN`: R range, V velocity, A acceleration bound active).
-pub fn write_csv(path: &Path, r: &SimResult) -> std::io::Result<()> {
+pub fn write_csv(path: &Path, r: &SimResult, digits: Digits) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(w, "{}", csv_header())?;
+    let exact = digits == Digits::Exact;
+    // One number with `decimals` (or all digits) and an exponent form if `sci`.
+    let num = |w: &mut std::io::BufWriter<std::fs::File>, v: f64, decimals: usize, sci: bool| -> std::io::Result<()> {
+        match (exact, sci) {
+            (true, _) => write!(w, ",{v:?}"),
+            (false, true) => write!(w, ",{v:.decimals$e}"),
+            (false, false) => write!(w, ",{v:.decimals$}"),
+        }
+    };
     for s in &r.samples {
-        write!(w, "{:.4}", s.t)?;
+        if exact {
+            write!(w, "{:?}", s.t)?;
+        } else {
+            write!(w, "{:.4}", s.t)?;
+        }
         for v in [&s.desired, &s.actual] {
             for i in 0..6 {
                 if i < 3 {
-                    write!(w, ",{:.6}", v[i])?;
+                    num(&mut w, v[i], 6, false)?;
                 } else {
-                    write!(w, ",{:.5}", v[i].to_degrees())?;
+                    num(&mut w, v[i].to_degrees(), 5, false)?;
                 }
             }
         }
         for v in [&s.q, &s.q_cmd, &s.v_cmd] {
             for i in 0..6 {
-                write!(w, ",{:.5}", v[i].to_degrees())?;
+                num(&mut w, v[i].to_degrees(), 5, false)?;
             }
         }
-        write!(w, ",{:.6e},{:.6e},{:.6e},{:.6e},{:.5}", s.omega, s.omega_prime, s.det, s.pos_error, s.ang_error.to_degrees())?;
+        for v in [s.omega, s.omega_prime, s.det, s.pos_error] {
+            num(&mut w, v, 6, true)?;
+        }
+        num(&mut w, s.ang_error.to_degrees(), 5, false)?;
         for f in s.active {
             write!(w, ",{}", flags(f))?;
         }
@@ -95,10 +121,18 @@ pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wa
 
 /// Everything one run writes into `dir` with file prefix `name`. Data first, then pictures,
 /// so a failing picture never costs the data.
-pub fn write_run(dir: &Path, name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64) -> Result<Vec<PathBuf>, String> {
+pub fn write_run(
+    dir: &Path,
+    name: &str,
+    spec: &SimSpec,
+    r: &SimResult,
+    model: &Model,
+    wall_s: f64,
+    digits: Digits,
+) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
     let csv = dir.join(format!("{name}.csv"));
-    write_csv(&csv, r).map_err(|e| format!("{}: {e}", csv.display()))?;
+    write_csv(&csv, r, digits).map_err(|e| format!("{}: {e}", csv.display()))?;
     let json = dir.join(format!("{name}.json"));
     let text = serde_json::to_string_pretty(&summary_json(name, spec, r, model, wall_s)).expect("summary serialises");
     std::fs::write(&json, text + "\n").map_err(|e| format!("{}: {e}", json.display()))?;

@@ -8,9 +8,10 @@ use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 /// Joint vector (rad).
 pub type Joints = Vector6<f64>;
 
-/// Everything forward kinematics computes at one configuration (base frame).
+/// Where every joint, the flange and the tool are at one configuration (base frame): forward
+/// kinematics without the Euler angles (for FK and Jacobians of frames, e.g. batched calls).
 #[derive(Clone, Copy, Debug)]
-pub struct Frames {
+pub struct Placements {
     /// World unit axis of each joint.
     pub axis: [Vector3<f64>; N_JOINTS],
     /// World position of each joint origin (m).
@@ -23,8 +24,24 @@ pub struct Frames {
     pub tool_pos: Vector3<f64>,
     /// Tool orientation.
     pub tool_rot: Matrix3<f64>,
+}
+
+/// Everything forward kinematics computes at one configuration (base frame): the
+/// [`Placements`] (reached through `Deref`: `f.axis`, `f.tool_pos`, …) and the tool's Euler
+/// angles.
+#[derive(Clone, Copy, Debug)]
+pub struct Frames {
+    /// Joint, flange and tool placements.
+    pub at: Placements,
     /// Tool orientation as ZYX Euler angles (r, p, h), rad.
     pub tool_euler: Vector3<f64>,
+}
+
+impl std::ops::Deref for Frames {
+    type Target = Placements;
+    fn deref(&self) -> &Placements {
+        &self.at
+    }
 }
 
 /// Rotation by `angle` (rad) about the unit vector `a` (Rodrigues).
@@ -46,8 +63,8 @@ fn axis_rotation(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     )
 }
 
-/// Forward kinematics of all joints, the flange and the tool.
-pub fn forward(model: &Model, q: &Joints) -> Frames {
+/// Placements of all joints, the flange and the tool (forward kinematics without Euler angles).
+pub fn placements(model: &Model, q: &Joints) -> Placements {
     let mut rot = Matrix3::identity();
     let mut pos = Vector3::zeros();
     let mut axis = [Vector3::zeros(); N_JOINTS];
@@ -66,16 +83,27 @@ pub fn forward(model: &Model, q: &Joints) -> Frames {
     let flange_pos = pos + rot * model.flange.translation.vector;
     let tool_rot = flange_rot * model.tool.rotation.to_rotation_matrix().into_inner();
     let tool_pos = flange_pos + flange_rot * model.tool.translation.vector;
-    let tool_euler = crate::euler::from_matrix(&tool_rot);
-    Frames { axis, origin, flange_pos, flange_rot, tool_pos, tool_rot, tool_euler }
+    Placements { axis, origin, flange_pos, flange_rot, tool_pos, tool_rot }
+}
+
+/// Forward kinematics of all joints, the flange and the tool, with the tool's Euler angles.
+pub fn forward(model: &Model, q: &Joints) -> Frames {
+    let at = placements(model, q);
+    Frames { tool_euler: crate::euler::from_matrix(&at.tool_rot), at }
 }
 
 /// Geometric Jacobian of the tool point: rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) in the base
 /// frame, columns joints. `v = J_v q̇` (m/s), `ω = J_ω q̇` (rad/s).
 pub fn geometric_jacobian(f: &Frames) -> Matrix6<f64> {
+    point_jacobian(f, &f.tool_pos)
+}
+
+/// Geometric Jacobian of a point `p` (base frame, m) fixed to the last link, e.g. the flange
+/// origin: rows (v, ω) in the base frame, as Pinocchio's `LOCAL_WORLD_ALIGNED` frame Jacobian.
+pub fn point_jacobian(f: &Placements, p: &Vector3<f64>) -> Matrix6<f64> {
     let mut j = Matrix6::zeros();
     for i in 0..N_JOINTS {
-        let v = f.axis[i].cross(&(f.tool_pos - f.origin[i]));
+        let v = f.axis[i].cross(&(p - f.origin[i]));
         j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
         j.fixed_view_mut::<3, 1>(3, i).copy_from(&f.axis[i]);
     }

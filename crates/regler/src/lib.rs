@@ -9,6 +9,7 @@
 //! * [`objective`] — ω1, ω2, P, ω, ω_NK, ω′ with exact gradients
 //! * [`limits`] — range / velocity / acceleration shaping
 //! * [`controller`] — one CLIK cycle per call
+//! * [`options`] — run options by name (the CLI's flags, the Python keyword arguments)
 //! * [`ik`] — start configuration on a trajectory's first point
 //! * [`trajectory`], [`sim`] — desired motions, plants, closed and open loops
 
@@ -22,6 +23,7 @@ pub mod kinematics;
 pub mod limits;
 pub mod model;
 pub mod objective;
+pub mod options;
 pub mod rng;
 pub mod sim;
 pub mod solver;

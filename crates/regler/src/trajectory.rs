@@ -65,6 +65,14 @@ pub enum TrajectoryError {
         /// What is wrong.
         message: String,
     },
+    /// A trajectory named on the command line (or in options) that is none of the known forms.
+    #[error("trajectory `{spec}`: {message}")]
+    Spec {
+        /// What was given.
+        spec: String,
+        /// What is expected.
+        message: String,
+    },
 }
 
 fn centre_pose() -> Vector6<f64> {
@@ -72,6 +80,38 @@ fn centre_pose() -> Vector6<f64> {
 }
 
 impl Trajectory {
+    /// A trajectory by name: eq10, eq12, centre, sin:AXIS:AMPLITUDE:FREQ_HZ (AXIS x, y, z in
+    /// m; r, p, h in deg), or the path of an existing CSV file.
+    pub fn parse(s: &str) -> Result<Trajectory, TrajectoryError> {
+        match s {
+            "eq10" => return Ok(Trajectory::eq10()),
+            "eq12" => return Ok(Trajectory::eq12()),
+            "centre" | "center" | "const" => return Ok(Trajectory::paper_centre()),
+            _ => {}
+        }
+        let err = |message: &str| TrajectoryError::Spec { spec: s.to_string(), message: message.to_string() };
+        if let Some(rest) = s.strip_prefix("sin:") {
+            let usage = || err("expected sin:AXIS:AMPLITUDE:FREQ_HZ, e.g. sin:z:0.1:0.5 or sin:r:5:0.2");
+            let parts: Vec<&str> = rest.split(':').collect();
+            if parts.len() != 3 {
+                return Err(usage());
+            }
+            let axis = crate::task::AXIS_NAMES.iter().position(|a| *a == parts[0]).ok_or_else(usage)?;
+            let amp: f64 = parts[1].parse().map_err(|_| usage())?;
+            let f: f64 = parts[2].parse().map_err(|_| usage())?;
+            if !(amp.is_finite() && f.is_finite() && f >= 0.0) {
+                return Err(usage());
+            }
+            let amp = if axis >= 3 { amp.to_radians() } else { amp };
+            return Ok(Trajectory::sinusoid(axis, amp, f));
+        }
+        let p = Path::new(s);
+        if p.exists() {
+            return Trajectory::from_csv_file(p);
+        }
+        Err(err("not eq10, eq12, centre, sin:AXIS:AMP:FREQ, nor an existing CSV file"))
+    }
+
     /// Paper eq. 10: x = 0.25 sin(0.2πt) + 1.74, y = 0.5 cos(0.2πt) − 0.01, z = 0.1 sin(0.2πt) + 3.95.
     pub fn eq10() -> Trajectory {
         Trajectory::Ellipse { amplitude: [0.25, 0.5, 0.1], phase: [0.0, PI / 2.0, 0.0], omega: 0.2 * PI, centre: centre_pose() }

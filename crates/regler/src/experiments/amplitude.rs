@@ -154,6 +154,52 @@ pub fn calibrate_gain(model: &Model, base: &ControllerConfig, objective: Objecti
     (None, n)
 }
 
+/// Largest gradient gain the calibration tries.
+pub const CALIBRATION_MAX_GAIN: f64 = 1000.0;
+
+/// How the gain of an objective's column was chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GainChoice {
+    /// The objective has no gradient (gain 0).
+    NoGradient,
+    /// Given by the user.
+    Fixed,
+    /// The smallest gain keeping eq. 10 off every range limit, after `runs` simulations.
+    Calibrated {
+        /// Simulations of the calibration.
+        runs: usize,
+    },
+    /// No gain up to [`CALIBRATION_MAX_GAIN`] keeps eq. 10 off the limits; the fallback is used.
+    NotFound {
+        /// Simulations of the calibration.
+        runs: usize,
+    },
+}
+
+impl GainChoice {
+    /// Simulations the choice took.
+    pub fn runs(&self) -> usize {
+        match *self {
+            GainChoice::Calibrated { runs } | GainChoice::NotFound { runs } => runs,
+            _ => 0,
+        }
+    }
+}
+
+/// The gain for `objective`'s column: 0 without a gradient, `fixed` if given, else calibrated
+/// on eq. 10 ([`calibrate_gain`]), `fallback` if that finds none.
+pub fn choose_gain(model: &Model, base: &ControllerConfig, objective: Objective, fixed: Option<f64>, fallback: f64) -> (f64, GainChoice) {
+    match (objective, fixed) {
+        (Objective::None, _) => (0.0, GainChoice::NoGradient),
+        (_, Some(g)) => (g, GainChoice::Fixed),
+        _ => match calibrate_gain(model, base, objective, CALIBRATION_MAX_GAIN) {
+            (Some(g), runs) => (g, GainChoice::Calibrated { runs }),
+            (None, runs) => (fallback, GainChoice::NotFound { runs }),
+        },
+    }
+}
+
 /// The whole table: every (axis, objective) cell in parallel. `objectives` carry the gain
 /// to use with them.
 pub fn table(model: &Model, base: &ControllerConfig, axes: &[usize], objectives: &[(Objective, f64)], o: &AmplitudeOptions) -> Vec<Cell> {

@@ -1,0 +1,849 @@
+//! Python bindings of regler: the `regler._regler` extension module (the `regler` Python
+//! package wraps it; see `python/regler/__init__.py` and the stubs `__init__.pyi`).
+//!
+//! Units are SI as in the core: m, rad, s; poses (x, y, z, r, p, h) with ZYX Euler angles, all
+//! in the robot base frame. Batched calls take an (N, 6) array of configurations (one per
+//! row), release the GIL and run on all cores (rayon).
+
+use numpy::ndarray::{Array1, Array2, ArrayViewD};
+use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rayon::prelude::*;
+use regler::controller::{Controller, CycleInput, CycleOutput};
+use regler::experiments::amplitude::{self, AmplitudeOptions};
+use regler::experiments::startpose::{climb, SingularStart, StartPoseOptions};
+use regler::experiments::sweep::{self, Grid};
+use regler::kinematics::{forward, placements, point_jacobian, tool_pose, Joints, Placements};
+use regler::model::N_JOINTS;
+use regler::objective::{self, Objective, Terms};
+use regler::options::{ControlOptions, SimOptions};
+use regler::sim::{simulate as run_simulation, SimResult};
+use regler::task::{Task, AXIS_NAMES};
+use regler::Model;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+pyo3::create_exception!(_regler, ReglerError, PyValueError, "An error of regler's (bad model file, option, trajectory, …); the message is the Rust error's.");
+
+fn err(e: impl std::fmt::Display) -> PyErr {
+    ReglerError::new_err(e.to_string())
+}
+
+// ------------------------------------------------------------------------------ model
+
+/// What a model was loaded from: kept so that a model pickles (to Dask workers) as its text.
+#[derive(Clone, Debug)]
+enum Source {
+    Kr500,
+    Toml { text: String, file: String },
+    Urdf { urdf: String, file: String, side: String, side_file: String },
+}
+
+impl Source {
+    fn load(&self) -> PyResult<Model> {
+        match self {
+            Source::Kr500 => Ok(Model::kr500()),
+            Source::Toml { text, file } => Model::from_toml_str(text, file).map_err(err),
+            Source::Urdf { urdf, file, side, side_file } => regler::urdf::from_urdf_str(urdf, file, side, side_file).map_err(err),
+        }
+    }
+    fn parts(&self) -> (&'static str, Vec<String>) {
+        match self {
+            Source::Kr500 => ("kr500", vec![]),
+            Source::Toml { text, file } => ("toml", vec![text.clone(), file.clone()]),
+            Source::Urdf { urdf, file, side, side_file } => ("urdf", vec![urdf.clone(), file.clone(), side.clone(), side_file.clone()]),
+        }
+    }
+}
+
+fn read(path: &std::path::Path) -> PyResult<String> {
+    std::fs::read_to_string(path).map_err(|e| err(format!("{}: cannot read: {e}", path.display())))
+}
+
+/// What `Model.__reduce__` returns: the constructor and its arguments.
+type Reduced<'py> = (Bound<'py, PyAny>, (&'static str, Vec<String>));
+
+/// A robot model (the data only; see `Controller` for the per-cycle state).
+#[pyclass(name = "Model", module = "regler._regler", frozen)]
+struct PyModel {
+    model: Arc<Model>,
+    source: Source,
+}
+
+impl PyModel {
+    fn of(source: Source) -> PyResult<PyModel> {
+        Ok(PyModel { model: Arc::new(source.load()?), source })
+    }
+}
+
+/// Configurations given as a (6,) or (N, 6) array (rad), row after row: borrowed from numpy
+/// when the array is C-contiguous, copied otherwise.
+struct Rows<'a> {
+    flat: std::borrow::Cow<'a, [f64]>,
+    /// One configuration was given (the (6,) form): results drop the leading axis.
+    single: bool,
+}
+
+impl Rows<'_> {
+    fn len(&self) -> usize {
+        self.flat.len() / N_JOINTS
+    }
+    fn iter(&self) -> impl Iterator<Item = Joints> + '_ {
+        self.flat.chunks_exact(N_JOINTS).map(Joints::from_column_slice)
+    }
+}
+
+fn joint_rows<'a>(q: &'a ArrayViewD<'_, f64>, what: &str) -> PyResult<Rows<'a>> {
+    let single = match q.shape() {
+        [n] if *n == N_JOINTS => true,
+        [_, n] if *n == N_JOINTS => false,
+        s => return Err(PyValueError::new_err(format!("{what} must have shape ({N_JOINTS},) or (N, {N_JOINTS}) (rad), got {s:?}"))),
+    };
+    let flat = match q.as_slice() {
+        Some(s) => std::borrow::Cow::Borrowed(s),
+        None => std::borrow::Cow::Owned(q.iter().copied().collect()),
+    };
+    Ok(Rows { flat, single })
+}
+
+/// One vector of six (rad, m): `what` names it in the error.
+fn six(v: &ArrayViewD<'_, f64>, what: &str) -> PyResult<nalgebra::Vector6<f64>> {
+    if v.ndim() == 1 && v.len() == 6 {
+        Ok(nalgebra::Vector6::from_iterator(v.iter().copied()))
+    } else {
+        Err(PyValueError::new_err(format!("{what} must have shape (6,), got {:?}", v.shape())))
+    }
+}
+
+/// Rows fewer than this run on the calling thread, with the GIL held.
+const PARALLEL_ROWS: usize = 256;
+
+/// `f` over every row, in parallel without the GIL when there are many.
+fn par_map<T: Send>(py: Python<'_>, rows: &Rows<'_>, f: impl Fn(&Joints) -> T + Sync + Send) -> Vec<T> {
+    if rows.len() < PARALLEL_ROWS {
+        rows.iter().map(|q| f(&q)).collect()
+    } else {
+        py.detach(|| rows.flat.par_chunks_exact(N_JOINTS).with_min_len(PARALLEL_ROWS).map(|q| f(&Joints::from_column_slice(q))).collect())
+    }
+}
+
+/// Outputs of `width` numbers per row, written in place by `f(q, out)`: in parallel without
+/// the GIL when there are many rows (no allocation per row).
+fn fill_rows(py: Python<'_>, rows: &Rows<'_>, width: usize, f: impl Fn(&Joints, &mut [f64]) + Sync + Send) -> Vec<f64> {
+    let mut out = vec![0.0; rows.len() * width];
+    let work = |(o, q): (&mut [f64], &[f64])| f(&Joints::from_column_slice(q), o);
+    if rows.len() < PARALLEL_ROWS {
+        out.chunks_mut(width).zip(rows.flat.chunks_exact(N_JOINTS)).for_each(work);
+    } else {
+        py.detach(|| out.par_chunks_mut(width).zip(rows.flat.par_chunks_exact(N_JOINTS)).with_min_len(PARALLEL_ROWS).for_each(work));
+    }
+    out
+}
+
+/// As [`fill_rows`], two outputs per row (`a` and `b` numbers) into two buffers.
+fn fill_rows2(
+    py: Python<'_>,
+    rows: &Rows<'_>,
+    (a, b): (usize, usize),
+    f: impl Fn(&Joints, &mut [f64], &mut [f64]) + Sync + Send,
+) -> (Vec<f64>, Vec<f64>) {
+    let (mut oa, mut ob) = (vec![0.0; rows.len() * a], vec![0.0; rows.len() * b]);
+    let work = |((x, y), q): ((&mut [f64], &mut [f64]), &[f64])| f(&Joints::from_column_slice(q), x, y);
+    if rows.len() < PARALLEL_ROWS {
+        oa.chunks_mut(a).zip(ob.chunks_mut(b)).zip(rows.flat.chunks_exact(N_JOINTS)).for_each(work);
+    } else {
+        py.detach(|| {
+            oa.par_chunks_mut(a).zip(ob.par_chunks_mut(b)).zip(rows.flat.par_chunks_exact(N_JOINTS)).with_min_len(PARALLEL_ROWS).for_each(work)
+        });
+    }
+    (oa, ob)
+}
+
+/// Stack per-row outputs of `shape` into an array of `shape` (one row) or (N, *shape).
+fn stacked<'py>(py: Python<'py>, single: bool, shape: &[usize], flat: Vec<f64>) -> Bound<'py, PyAny> {
+    let n = flat.len() / shape.iter().product::<usize>().max(1);
+    let mut full = if single { vec![] } else { vec![n] };
+    full.extend_from_slice(shape);
+    numpy::ndarray::ArrayD::from_shape_vec(full, flat).expect("shape matches the data").into_pyarray(py).into_any()
+}
+
+/// Which frame a kinematic call is about.
+#[derive(Clone, Copy)]
+enum FrameArg {
+    Tool,
+    Flange,
+}
+
+fn frame_arg(s: &str) -> PyResult<FrameArg> {
+    match s {
+        "tool" | "cabin" => Ok(FrameArg::Tool),
+        "flange" => Ok(FrameArg::Flange),
+        _ => Err(PyValueError::new_err(format!("frame `{s}` is not one of tool (the cabin point), flange"))),
+    }
+}
+
+/// The 4×4 transform of `frame`, row-major into `out` (16 numbers).
+fn homogeneous(f: &Placements, frame: FrameArg, out: &mut [f64]) {
+    let (r, p) = match frame {
+        FrameArg::Tool => (f.tool_rot, f.tool_pos),
+        FrameArg::Flange => (f.flange_rot, f.flange_pos),
+    };
+    for i in 0..3 {
+        out[4 * i..4 * i + 4].copy_from_slice(&[r[(i, 0)], r[(i, 1)], r[(i, 2)], p[i]]);
+    }
+    out[12..16].copy_from_slice(&[0.0, 0.0, 0.0, 1.0]);
+}
+
+/// The geometric Jacobian of `frame`'s origin, row-major into `out` (36 numbers).
+fn frame_jacobian(f: &Placements, frame: FrameArg, out: &mut [f64]) {
+    let j = point_jacobian(
+        f,
+        match frame {
+            FrameArg::Tool => &f.tool_pos,
+            FrameArg::Flange => &f.flange_pos,
+        },
+    );
+    for i in 0..6 {
+        for k in 0..N_JOINTS {
+            out[i * N_JOINTS + k] = j[(i, k)];
+        }
+    }
+}
+
+/// The objective named `name` (CLI words, plus `p` for the joint-limit product P and `det`
+/// for D = det(J·Jᵀ)) as a function of the terms.
+enum ObjectiveArg {
+    Named(Objective),
+    LimitProduct,
+    Det,
+}
+
+fn objective_arg(name: &str, k1: Option<f64>, k2: Option<f64>) -> PyResult<ObjectiveArg> {
+    match name {
+        "p" | "P" => return Ok(ObjectiveArg::LimitProduct),
+        "det" | "D" => return Ok(ObjectiveArg::Det),
+        _ => {}
+    }
+    let d = ControlOptions::default();
+    let o = ControlOptions { objective: name.to_string(), k1: k1.unwrap_or(d.k1), k2: k2.unwrap_or(d.k2), ..d };
+    o.objective().map(ObjectiveArg::Named).map_err(|e| PyValueError::new_err(format!("{e}, p, det")))
+}
+
+#[pymethods]
+impl PyModel {
+    /// The embedded KUKA KR 500 (the paper's model).
+    #[staticmethod]
+    fn kr500() -> PyResult<PyModel> {
+        PyModel::of(Source::Kr500)
+    }
+
+    /// A model from a regler TOML file (format in `models/kr500.toml`).
+    #[staticmethod]
+    fn from_toml(path: PathBuf) -> PyResult<PyModel> {
+        PyModel::of(Source::Toml { text: read(&path)?, file: path.display().to_string() })
+    }
+
+    /// A model from a URDF file and its side file (default `NAME.regler.toml` next to it:
+    /// flange link, cabin point, envelope, acceleration limits).
+    #[staticmethod]
+    #[pyo3(signature = (path, side=None))]
+    fn from_urdf(path: PathBuf, side: Option<PathBuf>) -> PyResult<PyModel> {
+        let side = side.unwrap_or_else(|| path.with_extension("regler.toml"));
+        PyModel::of(Source::Urdf {
+            urdf: read(&path)?,
+            file: path.display().to_string(),
+            side: read(&side)?,
+            side_file: side.display().to_string(),
+        })
+    }
+
+    /// Rebuild from `__reduce__`'s parts (pickling).
+    #[staticmethod]
+    fn _from_source(kind: &str, parts: Vec<String>) -> PyResult<PyModel> {
+        let p = |i: usize| parts.get(i).cloned().ok_or_else(|| PyValueError::new_err("model source parts missing"));
+        PyModel::of(match kind {
+            "kr500" => Source::Kr500,
+            "toml" => Source::Toml { text: p(0)?, file: p(1)? },
+            "urdf" => Source::Urdf { urdf: p(0)?, file: p(1)?, side: p(2)?, side_file: p(3)? },
+            _ => return Err(PyValueError::new_err(format!("unknown model source `{kind}`"))),
+        })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py>> {
+        let ctor = slf.get_type().getattr("_from_source")?;
+        Ok((ctor, slf.get().source.parts()))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Model({:?}, {} joints)", self.model.name, N_JOINTS)
+    }
+
+    /// Model name.
+    #[getter]
+    fn name(&self) -> String {
+        self.model.name.clone()
+    }
+
+    /// Number of joints.
+    #[getter]
+    fn n_joints(&self) -> usize {
+        N_JOINTS
+    }
+
+    /// Joint names, base to wrist.
+    #[getter]
+    fn joint_names(&self) -> Vec<String> {
+        self.model.joints.iter().map(|j| j.name.clone()).collect()
+    }
+
+    /// Operating ranges, (n, 2) array (rad); NaN for an unlimited joint.
+    #[getter]
+    fn ranges<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        let mut a = Array2::from_elem((N_JOINTS, 2), f64::NAN);
+        for (i, j) in self.model.joints.iter().enumerate() {
+            if let Some((lo, hi)) = j.range {
+                a[(i, 0)] = lo;
+                a[(i, 1)] = hi;
+            }
+        }
+        a.into_pyarray(py).into_any()
+    }
+
+    /// Velocity limits (rad/s).
+    #[getter]
+    fn max_velocity<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        Array1::from_iter(self.model.joints.iter().map(|j| j.max_velocity)).into_pyarray(py).into_any()
+    }
+
+    /// Acceleration limits (rad/s²).
+    #[getter]
+    fn max_acceleration<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        Array1::from_iter(self.model.joints.iter().map(|j| j.max_acceleration)).into_pyarray(py).into_any()
+    }
+
+    /// Range centres (rad), the preferred angles of ω1.
+    #[getter]
+    fn centres<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        Array1::from_iter(self.model.joints.iter().map(|j| j.centre)).into_pyarray(py).into_any()
+    }
+
+    /// Homogeneous transform (4, 4) of `frame` ("tool": the cabin point, or "flange") in the
+    /// base frame at q (rad); (N, 4, 4) for q of shape (N, n).
+    #[pyo3(signature = (q, frame="tool"))]
+    fn fk<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
+        let frame = frame_arg(frame)?;
+        let view = q.as_array();
+        let rows = joint_rows(&view, "q")?;
+        let single = rows.single;
+        let m = &*self.model;
+        let out = fill_rows(py, &rows, 16, |q, o| homogeneous(&placements(m, q), frame, o));
+        Ok(stacked(py, single, &[4, 4], out))
+    }
+
+    /// Cabin pose (6,) = (x, y, z m; r, p, h rad, ZYX Euler) at q; (N, 6) for (N, n).
+    fn pose<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
+        let view = q.as_array();
+        let rows = joint_rows(&view, "q")?;
+        let single = rows.single;
+        let m = &*self.model;
+        let out = fill_rows(py, &rows, 6, |q, o| o.copy_from_slice(tool_pose(&forward(m, q)).as_slice()));
+        Ok(stacked(py, single, &[6], out))
+    }
+
+    /// Geometric Jacobian (6, n) of `frame`'s origin: rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) in
+    /// the base frame (m/s and rad/s per rad/s), Pinocchio's LOCAL_WORLD_ALIGNED; (N, 6, n)
+    /// for q of shape (N, n).
+    #[pyo3(signature = (q, frame="tool"))]
+    fn jacobian<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
+        let frame = frame_arg(frame)?;
+        let view = q.as_array();
+        let rows = joint_rows(&view, "q")?;
+        let single = rows.single;
+        let m = &*self.model;
+        let out = fill_rows(py, &rows, 6 * N_JOINTS, |q, o| frame_jacobian(&placements(m, q), frame, o));
+        Ok(stacked(py, single, &[6, N_JOINTS], out))
+    }
+
+    /// Both `fk` and `jacobian` of `frame` from one forward-kinematics pass: (T (4, 4),
+    /// J (6, n)), or (N, 4, 4) and (N, 6, n).
+    #[pyo3(signature = (q, frame="tool"))]
+    fn fk_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        frame: &str,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let frame = frame_arg(frame)?;
+        let view = q.as_array();
+        let rows = joint_rows(&view, "q")?;
+        let single = rows.single;
+        let m = &*self.model;
+        let (t, j) = fill_rows2(py, &rows, (16, 6 * N_JOINTS), |q, t, j| {
+            let p = placements(m, q);
+            homogeneous(&p, frame, t);
+            frame_jacobian(&p, frame, j);
+        });
+        Ok((stacked(py, single, &[4, 4], t), stacked(py, single, &[6, N_JOINTS], j)))
+    }
+
+    /// Value and exact gradient (rad⁻¹) of an objective at q for `task`: `name` is one of
+    /// none, omega, omega-nk, omega-prime, yoshikawa, centre (the CLI's), p (joint-limit
+    /// product P) or det (D = det(J·Jᵀ) of the task Jacobian). Returns (value, gradient (n,));
+    /// for q of shape (N, n): (values (N,), gradients (N, n)).
+    #[pyo3(signature = (name, q, task="5d", k1=None, k2=None))]
+    fn objective<'py>(
+        &self,
+        py: Python<'py>,
+        name: &str,
+        q: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        task: &str,
+        k1: Option<f64>,
+        k2: Option<f64>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let which = objective_arg(name, k1, k2)?;
+        let task = Task::parse(task)
+            .ok_or_else(|| PyValueError::new_err(format!("task `{task}` is not 5d, 6d, position, level, or components like x,y,z,r")))?;
+        let view = q.as_array();
+        let rows = joint_rows(&view, "q")?;
+        let single = rows.single;
+        let m = &*self.model;
+        let per = par_map(py, &rows, |q| {
+            let tj = task.jacobian_with_derivatives(&forward(m, q));
+            let t = Terms::new(m, q, &tj, task.dim());
+            match &which {
+                ObjectiveArg::Named(o) => objective::evaluate(o, &t),
+                ObjectiveArg::LimitProduct => (t.p, t.grad_p),
+                ObjectiveArg::Det => (t.d, t.grad_d),
+            }
+        });
+        let values: Vec<f64> = per.iter().map(|p| p.0).collect();
+        let grads: Vec<f64> = per.iter().flat_map(|p| p.1.iter().copied()).collect();
+        let v = if single { values[0].into_pyobject(py)?.into_any() } else { Array1::from(values).into_pyarray(py).into_any() };
+        Ok((v, stacked(py, single, &[N_JOINTS], grads)))
+    }
+
+    /// True where q (rad) lies inside every joint's operating range; bool or (N,) array.
+    fn within_range<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
+        let view = q.as_array();
+        let rows = joint_rows(&view, "q")?;
+        let single = rows.single;
+        let r: Vec<bool> = rows.iter().map(|q| self.model.within_range(&q)).collect();
+        Ok(if single { r[0].into_pyobject(py)?.to_owned().into_any() } else { Array1::from(r).into_pyarray(py).into_any() })
+    }
+}
+
+// ------------------------------------------------------------------------------ options
+
+/// A keyword-argument dict as JSON (numbers, strings, booleans, None).
+fn kwargs_json(kw: Option<&Bound<'_, PyDict>>) -> PyResult<serde_json::Map<String, serde_json::Value>> {
+    let mut out = serde_json::Map::new();
+    let Some(kw) = kw else { return Ok(out) };
+    for (k, v) in kw.iter() {
+        let key: String = k.extract()?;
+        let val = if v.is_none() {
+            serde_json::Value::Null
+        } else if let Ok(b) = v.cast::<pyo3::types::PyBool>() {
+            serde_json::Value::Bool(b.is_true())
+        } else if let Ok(i) = v.extract::<i64>() {
+            serde_json::Value::from(i)
+        } else if let Ok(f) = v.extract::<f64>() {
+            // NaN and ∞ have no JSON form: refuse them by name here.
+            serde_json::Number::from_f64(f)
+                .map(serde_json::Value::Number)
+                .ok_or_else(|| PyValueError::new_err(format!("{key} must be a finite number, got {f}")))?
+        } else if let Ok(s) = v.extract::<String>() {
+            serde_json::Value::String(s)
+        } else {
+            return Err(PyTypeError::new_err(format!("{key}: expected a number, string or bool, got {}", v.get_type().name()?)));
+        };
+        out.insert(key, val);
+    }
+    Ok(out)
+}
+
+/// The field names an options struct takes (from its default serialised).
+fn field_names<T: serde::Serialize + Default>() -> Vec<String> {
+    match serde_json::to_value(T::default()) {
+        Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+        _ => vec![],
+    }
+}
+
+/// Split keyword arguments into controller options, simulation options and the rest (which
+/// the caller takes or refuses).
+fn split_options(
+    kw: serde_json::Map<String, serde_json::Value>,
+    with_sim: bool,
+    extra: &[&str],
+) -> PyResult<(ControlOptions, SimOptions, serde_json::Map<String, serde_json::Value>)> {
+    let control_names = field_names::<ControlOptions>();
+    let sim_names = if with_sim { field_names::<SimOptions>() } else { vec![] };
+    let (mut c, mut s, mut rest) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
+    for (k, v) in kw {
+        if control_names.contains(&k) {
+            c.insert(k, v);
+        } else if sim_names.contains(&k) {
+            s.insert(k, v);
+        } else if extra.contains(&k.as_str()) {
+            rest.insert(k, v);
+        } else {
+            let mut known: Vec<&str> = control_names.iter().chain(&sim_names).map(String::as_str).chain(extra.iter().copied()).collect();
+            known.sort_unstable();
+            return Err(PyTypeError::new_err(format!("unexpected option `{k}`; the options are: {}", known.join(", "))));
+        }
+    }
+    let c: ControlOptions = serde_json::from_value(serde_json::Value::Object(c)).map_err(err)?;
+    let s: SimOptions = serde_json::from_value(serde_json::Value::Object(s)).map_err(err)?;
+    Ok((c, s, rest))
+}
+
+fn model_or_default(model: Option<&PyModel>) -> Arc<Model> {
+    model.map_or_else(|| Arc::new(Model::kr500()), |m| m.model.clone())
+}
+
+// ------------------------------------------------------------------------------ controller
+
+/// What one cycle returned (arrays in rad, rad/s, m).
+#[pyclass(name = "Cycle", module = "regler._regler", frozen)]
+struct PyCycle {
+    out: CycleOutput,
+}
+
+fn vec6<'py>(py: Python<'py>, v: &nalgebra::Vector6<f64>) -> Bound<'py, PyAny> {
+    Array1::from_iter(v.iter().copied()).into_pyarray(py).into_any()
+}
+
+#[pymethods]
+impl PyCycle {
+    /// Next joint set-point (rad), inside every limit.
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        vec6(py, &self.out.q_setpoint)
+    }
+    /// Set-point velocity (rad/s).
+    #[getter]
+    fn qd<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        vec6(py, &self.out.v_setpoint)
+    }
+    /// Cabin pose at the fed-back q (m, rad).
+    #[getter]
+    fn pose<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        vec6(py, &self.out.pose)
+    }
+    /// Task error e (first m entries: the task's rows).
+    #[getter]
+    fn error<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        vec6(py, &self.out.error)
+    }
+    /// Desired pose after the cabin envelope (what was followed).
+    #[getter]
+    fn x_followed<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        vec6(py, &self.out.x_followed)
+    }
+    /// det(J·Jᵀ) of the task Jacobian at q.
+    #[getter]
+    fn det(&self) -> f64 {
+        self.out.det
+    }
+    /// Joint-limit product P at q.
+    #[getter]
+    fn p(&self) -> f64 {
+        self.out.p
+    }
+    /// Value of the configured objective at q.
+    #[getter]
+    fn objective(&self) -> f64 {
+        self.out.objective
+    }
+    /// Limit flags per joint (1 range, 2 velocity, 4 acceleration bound active).
+    #[getter]
+    fn active<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        Array1::from_iter(self.out.active.iter().copied()).into_pyarray(py).into_any()
+    }
+    /// Smallest SNS task scale (1: every priority level met).
+    #[getter]
+    fn task_scale(&self) -> f64 {
+        self.out.task_scale
+    }
+    /// Fault the cycle detected ("desired_not_finite", "measured_not_finite") or None.
+    #[getter]
+    fn fault(&self) -> Option<String> {
+        self.out.fault.map(|f| serde_json::to_value(f).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default())
+    }
+    fn __repr__(&self) -> String {
+        format!("Cycle(q={:?}, fault={:?})", self.out.q_setpoint.as_slice(), self.out.fault)
+    }
+}
+
+/// A CLIK controller for a model: one `cycle` per robot cycle (keeps the last set-point).
+///
+/// Keyword options are the CLI's (`regler simulate --help`) with `_` for `-`: objective,
+/// mode, task, k (default 50 1/s), kg, kn, k1, k2, lambda_max, w0, sigma0, ts,
+/// integrate_from, solver, priorities.
+#[pyclass(name = "Controller", module = "regler._regler")]
+struct PyController {
+    model: Arc<Model>,
+    inner: Controller,
+    options: ControlOptions,
+}
+
+#[pymethods]
+impl PyController {
+    #[new]
+    #[pyo3(signature = (model=None, **config))]
+    fn new(model: Option<&PyModel>, config: Option<&Bound<'_, PyDict>>) -> PyResult<PyController> {
+        let (options, _, _) = split_options(kwargs_json(config)?, false, &[])?;
+        let model = model_or_default(model);
+        let cfg = options.config(50.0).map_err(err)?;
+        let inner = Controller::new(&model, cfg).map_err(err)?;
+        Ok(PyController { model, inner, options })
+    }
+
+    /// One cycle: fed-back joints q (rad), desired pose x_d (m, rad) and its rate xd_d
+    /// (default zeros). NaN or ∞ in the input give a braking set-point and a fault, never an
+    /// exception.
+    #[pyo3(signature = (q, x_d, xd_d=None))]
+    fn cycle(
+        &mut self,
+        q: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+        x_d: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+        xd_d: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<PyCycle> {
+        let q = six(&q.as_array(), "q")?;
+        let x_desired = six(&x_d.as_array(), "x_d")?;
+        let xd_desired = match xd_d {
+            Some(v) => six(&v.as_array(), "xd_d")?,
+            None => nalgebra::Vector6::zeros(),
+        };
+        let out = self.inner.cycle(&self.model, &CycleInput { q, x_desired, xd_desired });
+        Ok(PyCycle { out })
+    }
+
+    /// Forget the last set-point: the next cycle starts at rest at q (rad).
+    fn reset(&mut self, q: PyArrayLikeDyn<'_, f64, AllowTypeChange>) -> PyResult<()> {
+        let q = six(&q.as_array(), "q")?;
+        self.inner.reset(q);
+        Ok(())
+    }
+
+    /// The options this controller was built with (the CLI's names), as a dict.
+    #[getter]
+    fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &serde_json::to_value(&self.options).map_err(err)?)
+    }
+}
+
+fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    py.import("json")?.call_method1("loads", (v.to_string(),))
+}
+
+// ------------------------------------------------------------------------------ simulate
+
+fn columns<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let n = r.samples.len();
+    let mat = |f: &dyn Fn(&regler::sim::Sample) -> nalgebra::Vector6<f64>| {
+        let mut a = Array2::zeros((n, 6));
+        for (i, s) in r.samples.iter().enumerate() {
+            let v = f(s);
+            for c in 0..6 {
+                a[(i, c)] = v[c];
+            }
+        }
+        a
+    };
+    let col = |f: &dyn Fn(&regler::sim::Sample) -> f64| Array1::from_iter(r.samples.iter().map(f));
+    d.set_item("t", col(&|s| s.t).into_pyarray(py))?;
+    d.set_item("desired", mat(&|s| s.desired).into_pyarray(py))?;
+    d.set_item("actual", mat(&|s| s.actual).into_pyarray(py))?;
+    d.set_item("q", mat(&|s| s.q).into_pyarray(py))?;
+    d.set_item("q_cmd", mat(&|s| s.q_cmd).into_pyarray(py))?;
+    d.set_item("v_cmd", mat(&|s| s.v_cmd).into_pyarray(py))?;
+    d.set_item("omega", col(&|s| s.omega).into_pyarray(py))?;
+    d.set_item("omega_prime", col(&|s| s.omega_prime).into_pyarray(py))?;
+    d.set_item("det", col(&|s| s.det).into_pyarray(py))?;
+    d.set_item("pos_error", col(&|s| s.pos_error).into_pyarray(py))?;
+    d.set_item("ang_error", col(&|s| s.ang_error).into_pyarray(py))?;
+    d.set_item("task_scale", col(&|s| s.task_scale).into_pyarray(py))?;
+    let mut active = Array2::<u8>::zeros((n, 6));
+    for (i, s) in r.samples.iter().enumerate() {
+        for c in 0..6 {
+            active[(i, c)] = s.active[c];
+        }
+    }
+    d.set_item("active", active.into_pyarray(py))?;
+    d.set_item("start", vec6(py, &r.start))?;
+    d.set_item("summary", json_to_py(py, &serde_json::to_value(&r.summary).map_err(err)?)?)?;
+    Ok(d)
+}
+
+/// Simulate a run as `regler simulate` does with the same options (closed loop, ideal plant
+/// and eq. 12 by default; start by IK): a dict of numpy columns (t, desired, actual, q,
+/// q_cmd, v_cmd, omega, omega_prime, det, pos_error, ang_error, task_scale, active, start)
+/// and `summary`, a dict of the run's aggregates.
+#[pyfunction]
+#[pyo3(signature = (model=None, **options))]
+fn simulate<'py>(py: Python<'py>, model: Option<&PyModel>, options: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
+    let spec = s.spec(c.config(50.0).map_err(err)?).map_err(err)?;
+    let model = model_or_default(model);
+    let r = py.detach(|| run_simulation(&model, &spec)).map_err(err)?;
+    columns(py, &r)
+}
+
+// ------------------------------------------------------------------------------ experiments
+
+/// The start-pose search of the paper (climbs (1 + ω1)·ω2 with the cabin level) from
+/// `start` ("wrist", "elbow", or six joint angles in rad): a dict with start, q (rad), value,
+/// converged, history (the objective per iteration).
+#[pyfunction]
+#[pyo3(signature = (model=None, start=None, max_iterations=20000))]
+fn startpose<'py>(py: Python<'py>, model: Option<&PyModel>, start: Option<&Bound<'py, PyAny>>, max_iterations: usize) -> PyResult<Bound<'py, PyDict>> {
+    let model = model_or_default(model);
+    let from = match start {
+        None => SingularStart::Wrist,
+        Some(s) => match s.extract::<String>() {
+            Ok(w) if w == "wrist" => SingularStart::Wrist,
+            Ok(w) if w == "elbow" => SingularStart::Elbow,
+            Ok(w) => return Err(PyValueError::new_err(format!("start `{w}` is not wrist, elbow, or six joint angles (rad)"))),
+            Err(_) => {
+                let v: Vec<f64> = s.extract()?;
+                if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+                    return Err(PyValueError::new_err(format!("start: expected six finite joint angles (rad), got {v:?}")));
+                }
+                SingularStart::Given(Joints::from_iterator(v))
+            }
+        },
+    };
+    let opts = StartPoseOptions { max_iterations, ..Default::default() };
+    let q0 = from.joints(&model);
+    let r = py.detach(|| climb(&model, &q0, &opts));
+    let d = PyDict::new(py);
+    d.set_item("start", vec6(py, &r.start))?;
+    d.set_item("q", vec6(py, &r.q))?;
+    d.set_item("value", r.value())?;
+    d.set_item("converged", r.converged)?;
+    d.set_item("history", Array1::from(r.history.clone()).into_pyarray(py))?;
+    Ok(d)
+}
+
+/// The amplitude table: for each direction (`axes`, e.g. "x,y,z,r,p") and each of the four
+/// objectives (none, omega, omega_nk, omega_prime), the largest sinusoid amplitude (m or rad)
+/// followed within tolerance without a limit contact. Gains are calibrated on eq. 10 unless
+/// `fixed_gains` (then `kg`). A list of dicts (axis, objective, k_g, amplitude, first_fail,
+/// simulations).
+#[pyfunction]
+#[pyo3(signature = (model=None, axes="x,y,z,r,p", frequency=0.1, periods=2.0, tol_mm=5.0, tol_deg=0.5, fixed_gains=false, **control))]
+#[allow(clippy::too_many_arguments)]
+fn amplitude_table<'py>(
+    py: Python<'py>,
+    model: Option<&PyModel>,
+    axes: &str,
+    frequency: f64,
+    periods: f64,
+    tol_mm: f64,
+    tol_deg: f64,
+    fixed_gains: bool,
+    control: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let (c, _, _) = split_options(kwargs_json(control)?, false, &[])?;
+    let base = c.config(50.0).map_err(err)?;
+    let axes: Vec<usize> = axes
+        .split(',')
+        .map(|s| AXIS_NAMES.iter().position(|n| *n == s.trim()).ok_or_else(|| PyValueError::new_err(format!("axes: `{s}` is not one of x,y,z,r,p,h"))))
+        .collect::<PyResult<_>>()?;
+    for (n, v) in [("frequency", frequency), ("periods", periods), ("tol_mm", tol_mm), ("tol_deg", tol_deg)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(PyValueError::new_err(format!("{n} must be a positive number, got {v}")));
+        }
+    }
+    let o = AmplitudeOptions { frequency, periods, tol_position: tol_mm * 1e-3, tol_angle: tol_deg.to_radians(), ..Default::default() };
+    let model = model_or_default(model);
+    let objectives =
+        [Objective::None, Objective::Classic, Objective::NelsonKhosla { k1: c.k1 }, Objective::Modified { k1: c.k1, k2: c.k2 }];
+    let cells = py.detach(|| {
+        let gains: Vec<(Objective, f64)> =
+            objectives.iter().map(|&ob| (ob, amplitude::choose_gain(&model, &base, ob, fixed_gains.then_some(c.kg), c.kg).0)).collect();
+        amplitude::table(&model, &base, &axes, &gains, &o)
+    });
+    let list = PyList::empty(py);
+    for cell in &cells {
+        list.append(json_to_py(py, &serde_json::to_value(cell).map_err(err)?)?)?;
+    }
+    Ok(list)
+}
+
+/// Run the sweep cells `cells` ((M, k) array: one row of values per cell, in the order of
+/// `names`) on the simulation the options describe; a list of summary dicts, one per cell, in
+/// order. `regler.sweep` builds the grid and spreads chunks over Dask workers with this.
+#[pyfunction]
+#[pyo3(signature = (names, cells, model=None, **options))]
+fn sweep_cells<'py>(
+    py: Python<'py>,
+    names: Vec<String>,
+    cells: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    model: Option<&PyModel>,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
+    let spec = s.spec(c.config(50.0).map_err(err)?).map_err(err)?;
+    let a = cells.as_array();
+    if a.ndim() != 2 || a.shape()[1] != names.len() {
+        return Err(PyValueError::new_err(format!("cells must have shape (M, {}) for parameters {names:?}, got {:?}", names.len(), a.shape())));
+    }
+    // Each cell as a one-cell grid: the core's sweep sets, validates and runs it.
+    let grids: Vec<Grid> =
+        a.outer_iter().map(|row| Grid { axes: names.iter().cloned().zip(row.iter().map(|&v| vec![v])).collect() }).collect();
+    let model = model_or_default(model);
+    let results = py.detach(|| {
+        grids.par_iter().map(|g| sweep::run(&model, &spec, g, &|| {}).map(|mut v| v.remove(0))).collect::<Result<Vec<_>, _>>()
+    });
+    let list = PyList::empty(py);
+    for cell in results.map_err(err)? {
+        list.append(json_to_py(py, &serde_json::to_value(&cell.summary).map_err(err)?)?)?;
+    }
+    Ok(list)
+}
+
+/// Sample a trajectory (eq10, eq12, centre, sin:AXIS:AMPLITUDE:FREQ_HZ, or a CSV file path,
+/// as for `simulate`) at times `t` (s): (poses (N, 6), pose rates (N, 6)) in m, rad, m/s, rad/s.
+#[pyfunction]
+fn trajectory<'py>(
+    py: Python<'py>,
+    name: &str,
+    t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let tr = regler::trajectory::Trajectory::parse(name).map_err(err)?;
+    let t = t.as_array();
+    let (mut x, mut xd) = (Vec::with_capacity(6 * t.len()), Vec::with_capacity(6 * t.len()));
+    for &ti in t.iter() {
+        let (p, v) = tr.sample(ti);
+        x.extend(p.iter());
+        xd.extend(v.iter());
+    }
+    Ok((stacked(py, false, &[6], x), stacked(py, false, &[6], xd)))
+}
+
+/// The names a sweep can vary.
+#[pyfunction]
+fn sweep_parameters() -> Vec<&'static str> {
+    sweep::PARAMETERS.to_vec()
+}
+
+#[pymodule]
+fn _regler(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyModel>()?;
+    m.add_class::<PyController>()?;
+    m.add_class::<PyCycle>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(startpose, m)?)?;
+    m.add_function(wrap_pyfunction!(amplitude_table, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_cells, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(trajectory, m)?)?;
+    m.add("ReglerError", m.py().get_type::<ReglerError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,115 @@
+"""regler: closed-loop, singularity-aware control of an industrial arm used as a motion
+simulator (default: KUKA KR 500), from Python.
+
+Units are SI everywhere: m, rad, s. Poses are (x, y, z, r, p, h) with ZYX Euler angles
+(R = Rz(h)·Ry(p)·Rx(r)), all in the robot base frame. Joint arrays are (n,) for one
+configuration or (N, n) for N of them (one per row); batched calls release the GIL and run on
+all cores.
+
+    >>> import regler, numpy as np
+    >>> m = regler.Model.kr500()
+    >>> m.pose(np.zeros(6)).shape
+    (6,)
+
+Errors from the Rust core (a bad model file, option or trajectory) raise
+``regler.ReglerError`` (a ``ValueError``) carrying the core's message: file, line and field.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any, Dict, Iterable, Mapping, Optional
+
+import numpy as np
+
+from ._regler import (  # noqa: F401  (re-exported)
+    Controller,
+    Cycle,
+    Model,
+    ReglerError,
+    __version__,
+    amplitude_table as amplitude,
+    simulate,
+    startpose,
+    sweep_cells as _sweep_cells,
+    sweep_parameters as _sweep_parameters,
+    trajectory,
+)
+
+__all__ = [
+    "Controller",
+    "Cycle",
+    "Model",
+    "ReglerError",
+    "amplitude",
+    "simulate",
+    "startpose",
+    "sweep",
+    "sweep_parameters",
+    "trajectory",
+]
+
+
+def sweep_parameters() -> list:
+    """The controller options a sweep can vary (k, kg, kn, k1, k2, lambda_max, w0, ts)."""
+    return list(_sweep_parameters())
+
+
+def _run_chunk(cells: np.ndarray, names: list, model: Optional[Model], options: dict) -> list:
+    """One chunk of sweep cells (runs on a Dask worker, or locally)."""
+    return list(_sweep_cells(names, cells, model, **options))
+
+
+def _grid_cells(grid: Mapping[str, Iterable[float]]) -> tuple:
+    if not grid:
+        raise ValueError("grid is empty: give at least one parameter with its values, e.g. {'k1': [1e3, 2e4]}")
+    names = list(grid)
+    known = sweep_parameters()
+    for n in names:
+        if n not in known:
+            raise ValueError(f"unknown sweep parameter `{n}` (one of {', '.join(known)})")
+    values = [[float(v) for v in grid[n]] for n in names]
+    for n, v in zip(names, values):
+        if not v:
+            raise ValueError(f"grid parameter `{n}` has no values")
+    cells = np.array(list(itertools.product(*values)), dtype=float).reshape(-1, len(names))
+    return names, cells
+
+
+def sweep(
+    grid: Mapping[str, Iterable[float]],
+    model: Optional[Model] = None,
+    client: Any = None,
+    chunk: Optional[int] = None,
+    **options: Any,
+) -> Dict[str, np.ndarray]:
+    """Simulate every cell of a grid of controller options, as ``regler sweep`` does.
+
+    ``grid`` maps option names (see :func:`sweep_parameters`) to their values; cells are
+    row-major (the last parameter varies fastest). ``options`` are those of
+    :func:`simulate` (trajectory, duration, objective, …) for every cell.
+
+    With ``client=None`` the cells run on this machine's cores. With a
+    ``dask.distributed.Client`` they run on its cluster, in chunks of ``chunk`` cells
+    (default: about four chunks per worker); the results are the same, cell for cell, as the
+    local run's.
+
+    Returns one array per parameter and one per numeric field of the run summary
+    (``max_pos_error_after_1s`` in m, ``contact_cycles``, ``min_omega_prime``, …).
+    """
+    names, cells = _grid_cells(grid)
+    if client is None:
+        summaries = _run_chunk(cells, names, model, options)
+    else:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        size = chunk or max(1, math.ceil(len(cells) / (4 * workers)))
+        parts = [cells[i : i + size] for i in range(0, len(cells), size)]
+        futures = client.map(_run_chunk, parts, names=names, model=model, options=dict(options), pure=False)
+        summaries = [s for part in client.gather(futures) for s in part]
+    out: Dict[str, np.ndarray] = {n: cells[:, i].copy() for i, n in enumerate(names)}
+    for key in summaries[0] if summaries else []:
+        column = [s[key] for s in summaries]
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in column):
+            out[key] = np.array(column)
+    return out

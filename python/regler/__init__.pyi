@@ -1,0 +1,144 @@
+"""Type stubs of regler (units: m, rad, s; poses (x, y, z, r, p, h), ZYX Euler, base frame)."""
+
+from __future__ import annotations
+
+from os import PathLike
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union, overload
+
+import numpy as np
+import numpy.typing as npt
+
+ArrayLike = npt.ArrayLike
+Array = npt.NDArray[np.float64]
+PathArg = Union[str, PathLike[str]]
+
+__version__: str
+
+class ReglerError(ValueError):
+    """An error of the Rust core (bad model file, option, trajectory); the message names the
+    file, line and field."""
+
+class Model:
+    """A robot model (data only). Joint arrays are (n,) or (N, n), rad."""
+
+    @staticmethod
+    def kr500() -> Model:
+        """The embedded KUKA KR 500."""
+    @staticmethod
+    def from_toml(path: PathArg) -> Model:
+        """A regler TOML model file (format in models/kr500.toml)."""
+    @staticmethod
+    def from_urdf(path: PathArg, side: Optional[PathArg] = None) -> Model:
+        """A URDF file with its side file (default NAME.regler.toml beside it)."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def n_joints(self) -> int: ...
+    @property
+    def joint_names(self) -> List[str]: ...
+    @property
+    def ranges(self) -> Array:
+        """(n, 2) operating ranges, rad; NaN where a joint has none."""
+    @property
+    def max_velocity(self) -> Array:
+        """(n,) rad/s."""
+    @property
+    def max_acceleration(self) -> Array:
+        """(n,) rad/s²."""
+    @property
+    def centres(self) -> Array:
+        """(n,) range centres, rad."""
+    def fk(self, q: ArrayLike, frame: str = "tool") -> Array:
+        """(4, 4) homogeneous transform of "tool" (cabin point) or "flange" in the base frame
+        (m); (N, 4, 4) for q of shape (N, n)."""
+    def pose(self, q: ArrayLike) -> Array:
+        """(6,) cabin pose (m, rad); (N, 6) for (N, n)."""
+    def jacobian(self, q: ArrayLike, frame: str = "tool") -> Array:
+        """(6, n) geometric Jacobian of the frame's origin, rows (v, ω) in the base frame
+        (Pinocchio's LOCAL_WORLD_ALIGNED); (N, 6, n) for (N, n)."""
+    def objective(
+        self, name: str, q: ArrayLike, task: str = "5d", k1: Optional[float] = None, k2: Optional[float] = None
+    ) -> Tuple[Any, Array]:
+        """(value, gradient (n,) per rad) of none, omega, omega-nk, omega-prime, yoshikawa,
+        centre, p or det; (values (N,), gradients (N, n)) for (N, n)."""
+    def within_range(self, q: ArrayLike) -> Any:
+        """bool, or (N,) bool array."""
+
+class Cycle:
+    """What one controller cycle returned."""
+
+    @property
+    def q(self) -> Array:
+        """(n,) next joint set-point, rad, inside every limit."""
+    @property
+    def qd(self) -> Array:
+        """(n,) set-point velocity, rad/s."""
+    @property
+    def pose(self) -> Array:
+        """(6,) cabin pose at the fed-back q."""
+    @property
+    def error(self) -> Array:
+        """(6,) task error (the task's rows first)."""
+    @property
+    def x_followed(self) -> Array:
+        """(6,) desired pose after the cabin envelope."""
+    @property
+    def det(self) -> float: ...
+    @property
+    def p(self) -> float: ...
+    @property
+    def objective(self) -> float: ...
+    @property
+    def active(self) -> npt.NDArray[np.uint8]:
+        """(n,) flags: 1 range, 2 velocity, 4 acceleration bound active."""
+    @property
+    def task_scale(self) -> float: ...
+    @property
+    def fault(self) -> Optional[str]:
+        """"desired_not_finite", "measured_not_finite" or None."""
+
+class Controller:
+    """A CLIK controller; options are the CLI's (objective, mode, task, k = 50 1/s, kg, kn, k1,
+    k2, lambda_max, w0, sigma0, ts, integrate_from, solver, priorities)."""
+
+    def __init__(self, model: Optional[Model] = None, **config: Any) -> None: ...
+    def cycle(self, q: ArrayLike, x_d: ArrayLike, xd_d: Optional[ArrayLike] = None) -> Cycle:
+        """One cycle: fed-back q (rad), desired pose (m, rad) and rate (m/s, rad/s)."""
+    def reset(self, q: ArrayLike) -> None:
+        """Start again at rest at q."""
+    @property
+    def options(self) -> Dict[str, Any]: ...
+
+def simulate(model: Optional[Model] = None, **options: Any) -> Dict[str, Any]:
+    """A run as `regler simulate` (trajectory="eq12", duration=20, plant="ideal", tau,
+    dead_cycles, loop="closed", plus the controller options): numpy columns t, desired,
+    actual, q, q_cmd, v_cmd, omega, omega_prime, det, pos_error, ang_error, task_scale,
+    active, start, and the summary dict."""
+
+def trajectory(name: str, t: ArrayLike) -> Tuple[Array, Array]:
+    """Poses (N, 6) and rates (N, 6) of a named trajectory at times t (s)."""
+
+def startpose(model: Optional[Model] = None, start: Union[str, Sequence[float], None] = None, max_iterations: int = 20000) -> Dict[str, Any]:
+    """The paper's start-pose search from "wrist", "elbow" or six angles (rad)."""
+
+def amplitude(
+    model: Optional[Model] = None,
+    axes: str = "x,y,z,r,p",
+    frequency: float = 0.1,
+    periods: float = 2.0,
+    tol_mm: float = 5.0,
+    tol_deg: float = 0.5,
+    fixed_gains: bool = False,
+    **control: Any,
+) -> List[Dict[str, Any]]:
+    """The amplitude table: one dict per (direction, objective) cell."""
+
+def sweep_parameters() -> List[str]: ...
+def sweep(
+    grid: Mapping[str, Iterable[float]],
+    model: Optional[Model] = None,
+    client: Any = None,
+    chunk: Optional[int] = None,
+    **options: Any,
+) -> Dict[str, Array]:
+    """Simulate every grid cell, locally or on a dask.distributed Client."""

@@ -1,0 +1,115 @@
+"""The Python controller: same set-points as the CLI bit for bit, limits under hostile input,
+errors that say what was wrong."""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+import pickle
+import subprocess
+
+import numpy as np
+import pytest
+
+import regler
+from conftest import MODELS, REPO
+
+
+def regler_binary() -> pathlib.Path:
+    exe = REPO / "target" / "release" / "regler"
+    if not exe.exists():
+        subprocess.run(["cargo", "build", "--release", "-p", "regler-cli"], cwd=REPO, check=True)
+    return exe
+
+
+OPTIONS = dict(trajectory="eq10", duration=2.0, objective="omega-nk", k1=500.0, kg=0.2, k=40.0, solver="paper")
+FLAGS = ["--trajectory", "eq10", "--duration", "2", "--objective", "omega-nk", "--k1", "500", "--kg", "0.2", "--k", "40", "--solver", "paper"]
+
+
+def test_simulate_equals_the_cli_bit_for_bit(tmp_path):
+    out = tmp_path / "run"
+    subprocess.run([str(regler_binary()), "simulate", *FLAGS, "--exact", "--out", str(out), "--name", "run"], check=True, capture_output=True)
+    with open(out / "run.csv") as f:
+        rows = list(csv.DictReader(f))
+    r = regler.simulate(**OPTIONS)
+    assert len(rows) == len(r["t"]) == 500
+    cli_q = np.array([[float(row[f"qcmd{i}_deg"]) for i in range(1, 7)] for row in rows])
+    cli_x = np.array([[float(row[f"actual_{c}_m"]) for c in "xyz"] for row in rows])
+    # The CLI writes degrees with f64::to_degrees (x · 57.29577951308232): the same product here.
+    assert np.array_equal(cli_q, r["q_cmd"] * 57.29577951308232)
+    assert np.array_equal(cli_x, r["actual"][:, :3])
+    # And one cycle at a time through Controller: the same set-points again.
+    c = regler.Controller(objective="omega-nk", k1=500.0, kg=0.2, k=40.0, solver="paper")
+    x_d, xd_d = regler.trajectory("eq10", r["t"])
+    assert np.array_equal(x_d, r["desired"])
+    q = r["start"]
+    for i in range(len(r["t"])):
+        out_i = c.cycle(q, x_d[i], xd_d[i])
+        assert np.array_equal(out_i.q, r["q_cmd"][i]), f"cycle {i}"
+        q = out_i.q  # ideal plant: measured = commanded
+
+
+def test_no_setpoint_breaks_a_limit_under_hostile_input():
+    m = regler.Model.kr500()
+    c = regler.Controller(m)
+    rng = np.random.default_rng(5)
+    ranges, vmax, amax = m.ranges, m.max_velocity, m.max_acceleration
+    ts = 0.004
+    q = np.radians([0, -60, 60, 0, 45, 0])
+    last_q, last_v = q.copy(), np.zeros(6)
+    for k in range(3000):
+        kind = k % 4
+        if kind == 0:  # far jumps, unreachable
+            x = rng.uniform(-20, 20, 6)
+        elif kind == 1:  # NaN and infinity
+            x = np.array([np.nan, 1.0, np.inf, 0, 0, 0])
+        else:  # near the paper's centre
+            x = np.array([1.74, -0.01, 3.95, 0, 0, 0]) + rng.normal(0, 0.3, 6)
+        out = c.cycle(q, x, rng.normal(0, 5, 6))
+        qn, vn = out.q, out.qd
+        assert np.all(np.isfinite(qn))
+        assert np.all(qn >= ranges[:, 0] - 1e-9) and np.all(qn <= ranges[:, 1] + 1e-9)
+        assert np.all(np.abs(vn) <= vmax * (1 + 1e-9))
+        assert np.all(np.abs(vn - last_v) <= amax * ts * (1 + 1e-6) + 1e-12)
+        if kind == 1:
+            assert out.fault == "desired_not_finite"
+        last_q, last_v, q = qn, vn, qn
+
+
+def test_options_errors_name_what_was_wrong():
+    with pytest.raises(TypeError, match=r"unexpected option `kk`; the options are: .*k1"):
+        regler.Controller(kk=3)
+    with pytest.raises(regler.ReglerError, match="solver: `fast` is not one of sns, paper"):
+        regler.Controller(solver="fast")
+    with pytest.raises(regler.ReglerError, match=r"K·Ts = 2.4 must lie in \(0, 2\)"):
+        regler.Controller(k=600)
+    with pytest.raises(ValueError, match="kg must be a finite number, got NaN"):
+        regler.Controller(kg=float("nan"))
+    with pytest.raises(regler.ReglerError, match="trajectory `eq99`"):
+        regler.simulate(trajectory="eq99")
+    with pytest.raises(ValueError, match=r"x_d must have shape \(6,\)"):
+        regler.Controller().cycle(np.zeros(6), np.zeros(5))
+
+
+def test_bad_model_files_name_file_line_and_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    text = (MODELS / "kr500.toml").read_text().replace("max_velocity_deg_s = 60", "max_velocity_deg_s = -60", 1)
+    assert text != (MODELS / "kr500.toml").read_text(), "kr500.toml changed; update this test"
+    bad.write_text(text)
+    with pytest.raises(regler.ReglerError) as e:
+        regler.Model.from_toml(bad)
+    assert str(bad) in str(e.value) and "max_velocity_deg_s" in str(e.value)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text((MODELS / "kr500.urdf").read_text().replace('<joint name="A3" type="revolute">', '<joint name="A3" type="screw">'))
+    (tmp_path / "arm.regler.toml").write_text((MODELS / "kr500.regler.toml").read_text())
+    with pytest.raises(regler.ReglerError, match="arm.urdf"):
+        regler.Model.from_urdf(urdf)
+    with pytest.raises(regler.ReglerError, match="cannot read"):
+        regler.Model.from_toml(tmp_path / "missing.toml")
+
+
+def test_models_pickle_as_their_text():
+    for m in (regler.Model.kr500(), regler.Model.from_urdf(MODELS / "kr500.urdf"), regler.Model.from_toml(MODELS / "kr500.toml")):
+        back = pickle.loads(pickle.dumps(m))
+        q = np.radians([10, -50, 40, 5, 30, 20])
+        assert back.name == m.name and np.array_equal(back.pose(q), m.pose(q))

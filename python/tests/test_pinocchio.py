@@ -1,0 +1,69 @@
+"""FK and the geometric Jacobian of every shipped model and of a UR5 from example-robot-data
+against Pinocchio, on 1000 random configurations, to 1e-12."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import regler
+from conftest import MODELS, random_configurations
+
+TOL = 1e-12
+
+
+def pinocchio_frame(urdf: str, flange: str, tool: np.ndarray):
+    """Pinocchio model, data and the id of a frame at `tool` (m) in the flange link's frame."""
+    model = pin.buildModelFromUrdf(urdf)
+    fid = model.getFrameId(flange)
+    f = model.frames[fid]
+    placement = f.placement * pin.SE3(np.eye(3), tool)
+    cabin = model.addFrame(pin.Frame("regler_tool", f.parentJoint, fid, placement, pin.FrameType.OP_FRAME))
+    return model, model.createData(), fid, cabin
+
+
+def compare(ours: regler.Model, urdf: str, flange: str, tool: np.ndarray, seed: int) -> float:
+    pm, pd, flange_id, tool_id = pinocchio_frame(urdf, flange, tool)
+    assert pm.nq == ours.n_joints, "one Pinocchio coordinate per joint (revolute joints only)"
+    qs = random_configurations(ours, 1000, seed)
+    fk = {"flange": ours.fk(qs, frame="flange"), "tool": ours.fk(qs)}
+    jac = {"flange": ours.jacobian(qs, frame="flange"), "tool": ours.jacobian(qs)}
+    worst = 0.0
+    for i, q in enumerate(qs):
+        pin.forwardKinematics(pm, pd, q)
+        pin.updateFramePlacements(pm, pd)
+        for name, fid in (("flange", flange_id), ("tool", tool_id)):
+            expected = pd.oMf[fid].homogeneous
+            j = pin.computeFrameJacobian(pm, pd, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            worst = max(worst, np.abs(fk[name][i] - expected).max(), np.abs(jac[name][i] - j).max())
+    return worst
+
+
+def test_kr500_toml_model_equals_pinocchio_on_the_kr500_urdf():
+    worst = compare(regler.Model.kr500(), str(MODELS / "kr500.urdf"), "flange", np.array([0, 0, 0.984]), 1)
+    assert worst <= TOL, f"largest difference {worst:.3e}"
+
+
+def test_kr500_urdf_model_equals_pinocchio():
+    ours = regler.Model.from_urdf(MODELS / "kr500.urdf")
+    worst = compare(ours, str(MODELS / "kr500.urdf"), "flange", np.array([0, 0, 0.984]), 2)
+    assert worst <= TOL, f"largest difference {worst:.3e}"
+
+
+def test_ur5_from_example_robot_data_equals_pinocchio(ur5_urdf):
+    ours = regler.Model.from_urdf(ur5_urdf)
+    assert ours.joint_names[0] == "shoulder_pan_joint"
+    worst = compare(ours, str(ur5_urdf), "tool0", np.zeros(3), 3)
+    assert worst <= TOL, f"largest difference {worst:.3e}"
+
+
+def test_a_wrong_link_length_is_seen(tmp_path):
+    """The comparison can fail: a KR 500 URDF with A2 moved by 1 mm differs by about 1e-3."""
+    text = (MODELS / "kr500.urdf").read_text()
+    shifted = text.replace('xyz="0.5 0 1.045"', 'xyz="0.501 0 1.045"', 1)
+    assert shifted != text, "the A2 origin of models/kr500.urdf moved; update this test"
+    urdf = tmp_path / "kr500.urdf"
+    urdf.write_text(shifted)
+    worst = compare(regler.Model.kr500(), str(urdf), "flange", np.array([0, 0, 0.984]), 4)
+    assert 5e-4 < worst < 5e-3
