@@ -505,7 +505,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
         }
         pb.inc(1);
     };
-    let cells = sweep::run(&model, &spec, &grid, &progress)?;
+    let cells = sweep::run(&model, &spec, &grid, &progress).map_err(|e| e.to_string())?;
     pb.finish_and_clear();
     let names: Vec<&str> = grid.axes.iter().map(|(n, _)| n.as_str()).collect();
     let mut csv = format!(

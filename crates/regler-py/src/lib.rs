@@ -403,8 +403,7 @@ impl PyModel {
         k2: Option<f64>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let which = objective_arg(name, k1, k2)?;
-        let task = Task::parse(task)
-            .ok_or_else(|| PyValueError::new_err(format!("task `{task}` is not 5d, 6d, position, level, or components like x,y,z,r")))?;
+        let task = Task::parse(task).map_err(|e| PyValueError::new_err(e.to_string()))?;
         let view = q.as_array();
         let rows = joint_rows(&view, "q")?;
         let single = rows.single;
@@ -584,7 +583,6 @@ impl PyCycle {
 /// integrate_from, solver, priorities.
 #[pyclass(name = "Controller", module = "regler._regler")]
 struct PyController {
-    model: Arc<Model>,
     inner: Controller,
     options: ControlOptions,
 }
@@ -597,8 +595,8 @@ impl PyController {
         let (options, _, _) = split_options(kwargs_json(config)?, false, &[])?;
         let model = model_or_default(model);
         let cfg = options.config(50.0).map_err(err)?;
-        let inner = Controller::new(&model, cfg).map_err(err)?;
-        Ok(PyController { model, inner, options })
+        let inner = Controller::new(model.clone(), cfg).map_err(err)?;
+        Ok(PyController { inner, options })
     }
 
     /// One cycle: fed-back joints q (rad), desired pose x_d (m, rad) and its rate xd_d
@@ -617,7 +615,7 @@ impl PyController {
             Some(v) => six(&v.as_array(), "xd_d")?,
             None => nalgebra::Vector6::zeros(),
         };
-        let out = self.inner.cycle(&self.model, &CycleInput { q, x_desired, xd_desired });
+        let out = self.inner.cycle(&CycleInput { q, x_desired, xd_desired });
         Ok(PyCycle { out })
     }
 

@@ -289,7 +289,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             Err(e) => eprintln!("regler serve: warning: {e}; running without real-time scheduling"),
         }
     }
-    let mut ctl = Controller::new(&cfg.model, cfg.controller)?;
+    let mut ctl = Controller::new(cfg.model.clone(), cfg.controller)?;
     let inbox = Arc::new(PoseInbox::default());
     let receiver = match &cfg.poses {
         PoseSource::Udp(addr) => {
@@ -442,7 +442,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 cycles += 1;
                 match desired {
                     Some((x, v)) => {
-                        let out = ctl.cycle(&cfg.model, &CycleInput { q: q_meas, x_desired: x, xd_desired: v });
+                        let out = ctl.cycle(&CycleInput { q: q_meas, x_desired: x, xd_desired: v });
                         if out.fault.is_some() {
                             faults += 1;
                         }

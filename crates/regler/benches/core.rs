@@ -30,11 +30,11 @@ fn bench(c: &mut Criterion) {
     let cfg = ControllerConfig::default();
     let (x, xd) = Trajectory::eq12().sample(0.3);
     c.bench_function("clik_cycle_5d_omega_prime_shaped", |b| {
-        let mut ctl = Controller::new(&m, cfg).unwrap();
+        let mut ctl = Controller::new(m.clone(), cfg).unwrap();
         ctl.reset(q);
         let mut qm = q;
         b.iter(|| {
-            let out = ctl.cycle(&m, black_box(&CycleInput { q: qm, x_desired: x, xd_desired: xd }));
+            let out = ctl.cycle(black_box(&CycleInput { q: qm, x_desired: x, xd_desired: xd }));
             qm = out.q_setpoint;
             out
         })
@@ -43,10 +43,10 @@ fn bench(c: &mut Criterion) {
     let q_near = Vector6::new(-4.2f64, -56.0, 6.0, 0.1, 57.0, 0.0).map(f64::to_radians);
     let (x10, xd10) = Trajectory::eq10().sample(2.0);
     c.bench_function("clik_cycle_5d_omega_prime_near_singularity", |b| {
-        let mut ctl = Controller::new(&m, cfg).unwrap();
+        let mut ctl = Controller::new(m.clone(), cfg).unwrap();
         b.iter(|| {
             ctl.reset(q_near);
-            ctl.cycle(&m, black_box(&CycleInput { q: q_near, x_desired: x10, xd_desired: xd10 }))
+            ctl.cycle(black_box(&CycleInput { q: q_near, x_desired: x10, xd_desired: xd10 }))
         })
     });
     // A cycle of the 40° pitch sine at 0.2 Hz in which at least three joints end on a bound
@@ -54,7 +54,7 @@ fn bench(c: &mut Criterion) {
     let (ctl_sat, input_sat) = {
         let traj = Trajectory::sinusoid(4, 40f64.to_radians(), 0.2);
         let start = regler::ik::start_configuration(&m, &cfg.task, &traj.sample(0.0).0, None).unwrap();
-        let mut ctl = Controller::new(&m, cfg).unwrap();
+        let mut ctl = Controller::new(m.clone(), cfg).unwrap();
         ctl.reset(start);
         let mut q = start;
         let mut found = None;
@@ -62,7 +62,7 @@ fn bench(c: &mut Criterion) {
             let (x, xd) = traj.sample(k as f64 * 0.004);
             let input = CycleInput { q, x_desired: x, xd_desired: xd };
             let before = ctl.clone();
-            let out = ctl.cycle(&m, &input);
+            let out = ctl.cycle(&input);
             q = out.q_setpoint;
             if out.active.iter().filter(|f| **f != 0).count() >= 3 {
                 found = Some((before, input));
@@ -74,7 +74,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("clik_cycle_5d_sns_three_joints_saturated", |b| {
         b.iter(|| {
             let mut ctl = ctl_sat.clone();
-            ctl.cycle(&m, black_box(&input_sat))
+            ctl.cycle(black_box(&input_sat))
         })
     });
     let spec = SimSpec {

@@ -109,7 +109,7 @@ fn default_sigma_threshold() -> f64 {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ControllerConfig {
     /// Task rows followed.
-    #[serde(skip, default = "Task::five_d")]
+    #[serde(default = "Task::five_d")]
     pub task: Task,
     /// How the gradient is used.
     pub mode: Mode,
@@ -276,10 +276,13 @@ struct State {
 /// Tolerance (rad/s) within which the last-line shaper counts as not having changed a step.
 pub const LAST_LINE_TOLERANCE: f64 = 1e-9;
 
-/// A CLIK controller: configuration plus the last set-point (its only state).
+/// A CLIK controller: its model, configuration and the last set-point (its only state).
 #[derive(Clone, Debug)]
 pub struct Controller {
+    model: std::sync::Arc<Model>,
     config: ControllerConfig,
+    /// An objective of the user's, climbed instead of `config.objective`.
+    custom: Option<std::sync::Arc<dyn objective::ObjectiveFn>>,
     limits: JointLimits,
     state: Option<State>,
 }
@@ -289,13 +292,31 @@ impl Controller {
     ///
     /// The paper solver runs with the paper's limits: ranges, velocity and acceleration, but no
     /// joint barrier (the stretched-elbow barrier of the KR 500 is not in the paper).
-    pub fn new(model: &Model, config: ControllerConfig) -> Result<Controller, ConfigError> {
+    pub fn new(model: impl Into<std::sync::Arc<Model>>, config: ControllerConfig) -> Result<Controller, ConfigError> {
         config.validate()?;
-        let mut limits = JointLimits::of(model);
+        let model = model.into();
+        let mut limits = JointLimits::of(&model);
         if config.solver == Solver::Paper {
             limits.barrier = [None; N_JOINTS];
         }
-        Ok(Controller { config, limits, state: None })
+        Ok(Controller { model, config, custom: None, limits, state: None })
+    }
+
+    /// Climb `f` instead of the configuration's objective (gains and mode as configured).
+    pub fn set_objective(&mut self, f: std::sync::Arc<dyn objective::ObjectiveFn>) {
+        self.custom = Some(f);
+    }
+
+    /// Add a joint limit of the user's: the controller's limits become the intersection with
+    /// it, never wider than the model's ([`JointLimits::with`]).
+    pub fn add_limit(&mut self, limit: crate::limits::Limit) -> Result<(), crate::limits::LimitError> {
+        self.limits = self.limits.with(limit)?;
+        Ok(())
+    }
+
+    /// The model the controller runs.
+    pub fn model(&self) -> &Model {
+        &self.model
     }
 
     /// The configuration.
@@ -349,7 +370,8 @@ impl Controller {
     }
 
     /// Run one control cycle.
-    pub fn cycle(&mut self, model: &Model, input: &CycleInput) -> CycleOutput {
+    pub fn cycle(&mut self, input: &CycleInput) -> CycleOutput {
+        let model: &Model = &self.model;
         let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
@@ -389,16 +411,20 @@ impl Controller {
             (pose, Vector6::zeros(), 0)
         };
 
-        let terms = if objective::needs_det_gradient(&cfg.objective, gram.det) {
-            Some(Terms::from_frames(model, &q, task, &frames, &j, &gram))
-        } else if matches!(cfg.objective, Objective::None) {
+        let obj: &dyn objective::ObjectiveFn = match &self.custom {
+            Some(f) => &**f,
+            None => &cfg.objective,
+        };
+        let terms = if obj.is_none() {
             None
+        } else if obj.needs_det_gradient(gram.det) {
+            Some(Terms::from_frames(model, &q, task, &frames, &j, &gram))
         } else {
             Some(Terms::without_det_gradient(model, &q, gram.det))
         };
         let det = gram.det;
         let p = terms.map_or_else(|| objective::limit_product(model, &q).0, |t| t.p);
-        let (obj_value, grad) = terms.map_or((0.0, Joints::zeros()), |t| objective::evaluate(&cfg.objective, &t));
+        let (obj_value, grad) = terms.map_or((0.0, Joints::zeros()), |t| obj.evaluate(model, &q, &t));
 
         let w = det.sqrt();
         let w0 = cfg.damping.w_threshold;
@@ -434,7 +460,7 @@ impl Controller {
                         b.hi[i] -= offset[i];
                     }
                     let gradient = match cfg.mode {
-                        _ if matches!(cfg.objective, Objective::None) => GradientUse::None,
+                        _ if obj.is_none() => GradientUse::None,
                         Mode::Paper => GradientUse::Unprojected(grad * cfg.k_g),
                         Mode::NullSpace => GradientUse::NullSpace(grad * cfg.k_n),
                     };

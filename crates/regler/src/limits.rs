@@ -34,7 +34,91 @@ pub struct JointLimits {
     pub barrier: [Option<(f64, f64)>; N_JOINTS],
 }
 
+/// A joint limit of the user's, added to the model's: a narrower range, a lower velocity or
+/// acceleration limit (rad, rad/s, rad/s²). Limits compose by intersection: each can only
+/// narrow what the model and the limits before it allow.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Limit {
+    /// Keep joint `joint` (0-based) within [min, max].
+    Range {
+        /// Joint index (0 = A1).
+        joint: usize,
+        /// Lower bound (rad).
+        min: f64,
+        /// Upper bound (rad).
+        max: f64,
+    },
+    /// At most `max` rad/s on joint `joint`.
+    Velocity {
+        /// Joint index.
+        joint: usize,
+        /// Limit (rad/s).
+        max: f64,
+    },
+    /// At most `max` rad/s² on joint `joint`.
+    Acceleration {
+        /// Joint index.
+        joint: usize,
+        /// Limit (rad/s²).
+        max: f64,
+    },
+}
+
+/// A [`Limit`] that cannot be added.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LimitError {
+    /// The joint does not exist.
+    #[error("joint {joint} does not exist (the model has {N_JOINTS} joints, 0-based)")]
+    NoJoint {
+        /// The index given.
+        joint: usize,
+    },
+    /// A bound that is NaN, or a velocity/acceleration limit ≤ 0.
+    #[error("{0:?}: limits must be finite (velocity and acceleration limits > 0)")]
+    Invalid(Limit),
+    /// The range left by the intersection is empty.
+    #[error("{limit:?} leaves no range: the joint may already use only [{min}, {max}] rad")]
+    Empty {
+        /// The limit added.
+        limit: Limit,
+        /// The range before it (rad).
+        min: f64,
+        /// The range before it (rad).
+        max: f64,
+    },
+}
+
 impl JointLimits {
+    /// These limits with `limit` added (the intersection: never wider than before).
+    pub fn with(mut self, limit: Limit) -> Result<JointLimits, LimitError> {
+        let joint = match limit {
+            Limit::Range { joint, .. } | Limit::Velocity { joint, .. } | Limit::Acceleration { joint, .. } => joint,
+        };
+        if joint >= N_JOINTS {
+            return Err(LimitError::NoJoint { joint });
+        }
+        match limit {
+            Limit::Range { min, max, .. } => {
+                if min.is_nan() || max.is_nan() {
+                    return Err(LimitError::Invalid(limit));
+                }
+                let (lo, hi) = (self.q_min[joint].max(min), self.q_max[joint].min(max));
+                if lo >= hi {
+                    return Err(LimitError::Empty { limit, min: self.q_min[joint], max: self.q_max[joint] });
+                }
+                self.q_min[joint] = lo;
+                self.q_max[joint] = hi;
+            }
+            Limit::Velocity { max, .. } | Limit::Acceleration { max, .. } if !(max.is_finite() && max > 0.0) => {
+                return Err(LimitError::Invalid(limit));
+            }
+            Limit::Velocity { max, .. } => self.v_max[joint] = self.v_max[joint].min(max),
+            Limit::Acceleration { max, .. } => self.a_max[joint] = self.a_max[joint].min(max),
+        }
+        Ok(self)
+    }
+
     /// The range joint `i` may use from `q0` (rad): its range, narrowed by its barrier to the
     /// side `q0` is on (at or above the barrier counts as above). A `q0` within the barrier's
     /// margin lies outside this range and is moved out like any start outside a range.

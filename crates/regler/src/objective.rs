@@ -70,6 +70,43 @@ impl Objective {
     }
 }
 
+/// An objective the controller climbs: value and exact gradient (per rad) at a configuration,
+/// from the task's [`Terms`] there (D = det(J·Jᵀ), P, ω1 and their gradients).
+///
+/// The paper's objectives are the [`Objective`] values, which implement it; an objective of
+/// one's own implements it too and goes to [`crate::Controller::set_objective`].
+pub trait ObjectiveFn: Send + Sync + std::fmt::Debug {
+    /// Short name for output.
+    fn name(&self) -> &str;
+    /// Value and gradient at `q` (rad). `terms.grad_d` is zero unless
+    /// [`ObjectiveFn::needs_det_gradient`] asked for it at this D.
+    fn evaluate(&self, model: &Model, q: &Vector6<f64>, terms: &Terms) -> (f64, Vector6<f64>);
+    /// Whether `evaluate` needs ∇D at determinant `det` (the Jacobian derivatives, about 0.8 µs
+    /// of a cycle). Default: always.
+    fn needs_det_gradient(&self, _det: f64) -> bool {
+        true
+    }
+    /// True for an objective with no gradient at all (the cycle then skips the terms).
+    fn is_none(&self) -> bool {
+        false
+    }
+}
+
+impl ObjectiveFn for Objective {
+    fn name(&self) -> &str {
+        Objective::name(self)
+    }
+    fn evaluate(&self, _model: &Model, _q: &Vector6<f64>, terms: &Terms) -> (f64, Vector6<f64>) {
+        evaluate(self, terms)
+    }
+    fn needs_det_gradient(&self, det: f64) -> bool {
+        needs_det_gradient(self, det)
+    }
+    fn is_none(&self) -> bool {
+        matches!(self, Objective::None)
+    }
+}
+
 /// D, P, ω1 and their gradients at one configuration.
 #[derive(Clone, Copy, Debug)]
 pub struct Terms {

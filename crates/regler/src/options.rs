@@ -176,16 +176,9 @@ impl ControlOptions {
         ] {
             finite(n, v)?;
         }
-        let task = Task::parse(&self.task).ok_or_else(|| OptionsError::UnknownValue {
-            field: "task",
-            value: self.task.clone(),
-            expected: "5d, 6d, position, level, or components like x,y,z,r",
-        })?;
-        let priorities = Priorities::parse(&self.priorities).ok_or_else(|| OptionsError::UnknownValue {
-            field: "priorities",
-            value: self.priorities.clone(),
-            expected: "levels like r,p;x,y,z (each component once)",
-        })?;
+        let unknown = |e: crate::task::ParseError| OptionsError::UnknownValue { field: e.what, value: e.value, expected: e.expected };
+        let task = Task::parse(&self.task).map_err(unknown)?;
+        let priorities = Priorities::parse(&self.priorities).map_err(unknown)?;
         let cfg = ControllerConfig {
             task,
             mode: word("mode", &self.mode, "paper, nullspace", &[("paper", Mode::Paper), ("nullspace", Mode::NullSpace)])?,

@@ -279,7 +279,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
     if cycles.is_finite() && cycles > MAX_CYCLES as f64 {
         return Err(SimError::TooLong { duration: spec.duration, cycles, ts: cfg.ts });
     }
-    let mut ctl = Controller::new(model, cfg)?;
+    let mut ctl = Controller::new(model.clone(), cfg)?;
     let start = match spec.start {
         Some(q) => q,
         None => crate::ik::start_configuration(model, &cfg.task, &spec.trajectory.sample(0.0).0, None)?,
@@ -299,7 +299,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
             LoopKind::Closed => measured,
             LoopKind::Open => own,
         };
-        let out = ctl.cycle(model, &CycleInput { q: fed, x_desired: xd, xd_desired: vd });
+        let out = ctl.cycle(&CycleInput { q: fed, x_desired: xd, xd_desired: vd });
         own = out.q_setpoint;
         let actual = match (&spec.plant_model, spec.loop_kind) {
             (Some(true_model), _) => tool_pose(&forward(true_model, &measured)),

@@ -21,8 +21,29 @@ pub enum JacobianKind {
     Geometric,
 }
 
+/// A task or a priority list that cannot be read.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} `{value}` is not {expected}")]
+pub struct ParseError {
+    /// What was being read ("task", "priorities").
+    pub what: &'static str,
+    /// The text given.
+    pub value: String,
+    /// What is accepted.
+    pub expected: &'static str,
+}
+
+/// What a task name may be.
+pub const TASK_FORMS: &str = "5d, 6d, position, level, or components like x,y,z,r";
+/// What a priority list may be.
+pub const PRIORITY_FORMS: &str = "levels like r,p;x,y,z (each component once)";
+
 /// A selection of pose components.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+///
+/// Serialised as its name (`"x,y,z,r,p"`) for the analytic Jacobian, and as
+/// `{ components = "x,y,z", jacobian = "geometric" }` otherwise; both forms read back.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "TaskRepr", into = "TaskRepr")]
 pub struct Task {
     rows: [usize; 6],
     m: usize,
@@ -30,18 +51,46 @@ pub struct Task {
     pub kind: JacobianKind,
 }
 
+/// The serialised form of a [`Task`].
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(untagged)]
+enum TaskRepr {
+    Name(String),
+    Rows { components: String, jacobian: JacobianKind },
+}
+
+impl From<Task> for TaskRepr {
+    fn from(t: Task) -> TaskRepr {
+        match t.kind {
+            JacobianKind::Analytic => TaskRepr::Name(t.name()),
+            kind => TaskRepr::Rows { components: t.name(), jacobian: kind },
+        }
+    }
+}
+
+impl TryFrom<TaskRepr> for Task {
+    type Error = ParseError;
+    fn try_from(r: TaskRepr) -> Result<Task, ParseError> {
+        match r {
+            TaskRepr::Name(s) => Task::parse(&s),
+            TaskRepr::Rows { components, jacobian } => Ok(Task { kind: jacobian, ..Task::parse(&components)? }),
+        }
+    }
+}
+
 impl Task {
     /// A task from a list of pose component indices (0 = x … 5 = h), strictly increasing.
-    pub fn from_components(components: &[usize], kind: JacobianKind) -> Option<Task> {
-        if components.is_empty() || components.len() > 6 || components.windows(2).any(|w| w[0] >= w[1]) {
-            return None;
-        }
-        if components.iter().any(|&c| c > 5) {
-            return None;
+    pub fn from_components(components: &[usize], kind: JacobianKind) -> Result<Task, ParseError> {
+        if components.is_empty() || components.windows(2).any(|w| w[0] >= w[1]) || components.iter().any(|&c| c > 5) {
+            return Err(ParseError {
+                what: "task components",
+                value: format!("{components:?}"),
+                expected: "a strictly increasing list of pose components 0 (x) … 5 (h)",
+            });
         }
         let mut rows = [0; 6];
         rows[..components.len()].copy_from_slice(components);
-        Some(Task { rows, m: components.len(), kind })
+        Ok(Task { rows, m: components.len(), kind })
     }
     /// Full 6-D pose (analytic Jacobian).
     pub fn full() -> Task {
@@ -60,19 +109,20 @@ impl Task {
         Task::from_components(&[3, 4], JacobianKind::Analytic).unwrap()
     }
     /// Parse a name: `6d`, `5d`, `position`, `level`, or a list such as `x,y,z,r`.
-    pub fn parse(s: &str) -> Option<Task> {
+    pub fn parse(s: &str) -> Result<Task, ParseError> {
+        let err = || ParseError { what: "task", value: s.to_string(), expected: TASK_FORMS };
         match s {
-            "6d" | "full" => Some(Task::full()),
-            "5d" => Some(Task::five_d()),
-            "position" | "xyz" => Some(Task::position()),
-            "level" | "rp" => Some(Task::level()),
+            "6d" | "full" => Ok(Task::full()),
+            "5d" => Ok(Task::five_d()),
+            "position" | "xyz" => Ok(Task::position()),
+            "level" | "rp" => Ok(Task::level()),
             _ => {
                 let mut c: Vec<usize> = Vec::new();
                 for part in s.split(',') {
-                    c.push(AXIS_NAMES.iter().position(|n| *n == part.trim())?);
+                    c.push(AXIS_NAMES.iter().position(|n| *n == part.trim()).ok_or_else(err)?);
                 }
                 c.sort_unstable();
-                Task::from_components(&c, JacobianKind::Analytic)
+                Task::from_components(&c, JacobianKind::Analytic).map_err(|_| err())
             }
         }
     }
@@ -132,7 +182,8 @@ impl Task {
 /// Priority levels of the task rows for the constrained solver: each level a set of pose
 /// components (bit c = component c), highest priority first. Components the task does not
 /// follow are dropped; task components in no level form a last level of their own.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub struct Priorities {
     masks: [u8; 6],
     n: usize,
@@ -145,18 +196,32 @@ impl Default for Priorities {
     }
 }
 
+impl From<Priorities> for String {
+    fn from(p: Priorities) -> String {
+        p.name()
+    }
+}
+
+impl TryFrom<String> for Priorities {
+    type Error = ParseError;
+    fn try_from(s: String) -> Result<Priorities, ParseError> {
+        Priorities::parse(&s)
+    }
+}
+
 impl Priorities {
     /// Parse levels separated by `;`, components by `,` (e.g. `r,p;x,y,z`); each component at
     /// most once.
-    pub fn parse(s: &str) -> Option<Priorities> {
+    pub fn parse(s: &str) -> Result<Priorities, ParseError> {
+        let err = || ParseError { what: "priorities", value: s.to_string(), expected: PRIORITY_FORMS };
         let mut p = Priorities { masks: [0; 6], n: 0 };
         let mut seen = 0u8;
         for level in s.split(';').map(str::trim).filter(|l| !l.is_empty()) {
             let mut mask = 0u8;
             for part in level.split(',') {
-                let c = AXIS_NAMES.iter().position(|n| *n == part.trim())?;
+                let c = AXIS_NAMES.iter().position(|n| *n == part.trim()).ok_or_else(err)?;
                 if seen & (1 << c) != 0 {
-                    return None;
+                    return Err(err());
                 }
                 seen |= 1 << c;
                 mask |= 1 << c;
@@ -164,7 +229,11 @@ impl Priorities {
             p.masks[p.n] = mask;
             p.n += 1;
         }
-        (p.n > 0).then_some(p)
+        if p.n > 0 {
+            Ok(p)
+        } else {
+            Err(err())
+        }
     }
     /// Name such as `r,p;x,y,z;h`.
     pub fn name(&self) -> String {
@@ -194,19 +263,6 @@ impl Priorities {
             n += 1;
         }
         (out, n)
-    }
-}
-
-impl serde::Serialize for Priorities {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&self.name())
-    }
-}
-
-impl<'de> serde::Deserialize<'de> for Priorities {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        Priorities::parse(&s).ok_or_else(|| serde::de::Error::custom(format!("invalid priorities `{s}` (e.g. `r,p;x,y,z`)")))
     }
 }
 
@@ -408,8 +464,8 @@ mod tests {
         assert_eq!((n, l[0], l[1]), (2, 0b11000, 0b00111));
         let (l, n) = Priorities::parse("x,y,z").unwrap().levels(&Task::five_d());
         assert_eq!((n, l[0], l[1]), (2, 0b00111, 0b11000), "unlisted rows form a last level");
-        assert!(Priorities::parse("r,p;p").is_none());
-        assert!(Priorities::parse("r,q").is_none());
+        assert!(Priorities::parse("r,p;p").is_err());
+        assert!(Priorities::parse("r,q").is_err());
         let json = serde_json::to_string(&p).unwrap();
         assert_eq!(serde_json::from_str::<Priorities>(&json).unwrap(), p);
     }
@@ -418,8 +474,8 @@ mod tests {
     fn parse_and_error_wrap() {
         assert_eq!(Task::parse("5d").unwrap().name(), "x,y,z,r,p");
         assert_eq!(Task::parse("z, x").unwrap().components(), &[0, 2]);
-        assert!(Task::parse("x,w").is_none());
-        assert!(Task::parse("x,x").is_none());
+        assert!(Task::parse("x,w").is_err());
+        assert!(Task::parse("x,x").is_err());
         let t = Task::five_d();
         let e = t.error(&Vector6::new(0.0, 0.0, 0.0, 3.1, 0.0, 0.0), &Vector6::new(0.0, 0.0, 0.0, -3.1, 0.0, 0.0));
         assert!((e[3] - (6.2 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);

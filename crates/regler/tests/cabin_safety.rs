@@ -132,7 +132,7 @@ fn start_at_kuka_home_outside_the_ranges_eases_in() {
     let l = JointLimits::of(&m);
     for start in [[0.0, -90.0, 90.0, 0.0, 0.0, 0.0], [0.0, -90.0, 90.0, 0.0, 90.0, 0.0]] {
         let q0 = Vector6::from_iterator(start.iter().map(|d: &f64| d.to_radians()));
-        let mut ctl = Controller::new(&m, ControllerConfig::default()).unwrap();
+        let mut ctl = Controller::new(m.clone(), ControllerConfig::default()).unwrap();
         ctl.reset(q0);
         let (mut q, mut v): (Vector6<f64>, Vector6<f64>) = (q0, Vector6::zeros());
         // Asked to level the cabin where it is.
@@ -141,7 +141,7 @@ fn start_at_kuka_home_outside_the_ranges_eases_in() {
         x[4] = 0.0;
         let mut inside_after = None;
         for k in 0..1500 {
-            let out = ctl.cycle(&m, &CycleInput { q, x_desired: x, xd_desired: Vector6::zeros() });
+            let out = ctl.cycle(&CycleInput { q, x_desired: x, xd_desired: Vector6::zeros() });
             let vn = (out.q_setpoint - q) / 0.004;
             for i in 0..6 {
                 assert!(vn[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "{start:?}: joint {i} at {} rad/s", vn[i]);
@@ -186,7 +186,7 @@ fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
         let mode = if (case / 4) % 2 == 0 { regler::controller::Mode::Paper } else { regler::controller::Mode::NullSpace };
         let cfg = ControllerConfig { objective: objectives()[case % 4], mode, ..Default::default() };
         let start = regler::ik::start_configuration(&m, &cfg.task, &Trajectory::paper_centre().sample(0.0).0, None).unwrap();
-        let mut ctl = Controller::new(&m, cfg).unwrap();
+        let mut ctl = Controller::new(m.clone(), cfg).unwrap();
         ctl.reset(start);
         let (mut q, mut v): (Vector6<f64>, Vector6<f64>) = (start, Vector6::zeros());
         let mut x = Trajectory::paper_centre().sample(0.0).0;
@@ -210,7 +210,7 @@ fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
             }
             let nan = k % 250 > 100 && k % 250 < 110 && case % 3 == 0;
             let xd = if nan { Vector6::repeat(f64::NAN) } else { x };
-            let out = ctl.cycle(&m, &CycleInput { q, x_desired: xd, xd_desired: Vector6::zeros() });
+            let out = ctl.cycle(&CycleInput { q, x_desired: xd, xd_desired: Vector6::zeros() });
             assert_eq!(out.fault == Some(Fault::DesiredNotFinite), nan);
             assert!(!out.last_line, "case {case} cycle {k}: the last-line shaper had to change the step");
             let vn = (out.q_setpoint - q) / 0.004;

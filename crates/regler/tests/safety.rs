@@ -78,14 +78,14 @@ fn start_joints(model: &Model, s: &[f64; 6]) -> Vector6<f64> {
     })
 }
 
-/// Model, limits and a controller at rest at the start state `s`.
-fn at_rest(cfg: ControllerConfig, s: &[f64; 6]) -> (Model, JointLimits, Controller, Vector6<f64>) {
+/// Limits and a controller on the KR 500 at rest at the start state `s`.
+fn at_rest(cfg: ControllerConfig, s: &[f64; 6]) -> (JointLimits, Controller, Vector6<f64>) {
     let model = Model::kr500();
     let l = JointLimits::of(&model);
     let q0 = start_joints(&model, s);
-    let mut ctl = Controller::new(&model, cfg).unwrap();
+    let mut ctl = Controller::new(model, cfg).unwrap();
     ctl.reset(q0);
-    (model, l, ctl, q0)
+    (l, ctl, q0)
 }
 
 /// Check one set-point against every limit; returns its velocity.
@@ -112,7 +112,7 @@ proptest! {
 
     #[test]
     fn no_setpoint_breaks_a_limit(cfg in config(), s in start(), steps in prop::collection::vec((desired(), feedback(), 1usize..40), 1..12)) {
-        let (model, l, mut ctl, q0) = at_rest(cfg, &s);
+        let (l, mut ctl, q0) = at_rest(cfg, &s);
         let (mut q_prev, mut v_prev) = (q0, Vector6::zeros());
         let centre = Vector6::new(1.74, -0.01, 3.95, 0.0, 0.0, 0.0);
         for (d, fb, hold) in steps {
@@ -133,7 +133,7 @@ proptest! {
                     Feedback::Jump(j) => q_prev + Vector6::from(*j),
                     Feedback::Broken(i) => { let mut q = q_prev; q[*i] = f64::NAN; q }
                 };
-                let out = ctl.cycle(&model, &CycleInput { q: q_fb, x_desired: x, xd_desired: xd });
+                let out = ctl.cycle(&CycleInput { q: q_fb, x_desired: x, xd_desired: xd });
                 v_prev = check_step(&l, &q_prev, &v_prev, &out.q_setpoint, cfg.ts)?;
                 let broken = matches!(d, Desired::Broken(..)) || matches!(fb, Feedback::Broken(_));
                 prop_assert_eq!(out.fault.is_some(), broken);
@@ -145,11 +145,11 @@ proptest! {
     #[test]
     fn braking_after_loss_stays_within_limits(cfg in config(), s in start(), n in 1usize..200) {
         // Drive toward a far pose, then brake every cycle: velocity decays to zero within limits.
-        let (model, l, mut ctl, q0) = at_rest(cfg, &s);
+        let (l, mut ctl, q0) = at_rest(cfg, &s);
         let (mut q_prev, mut v_prev) = (q0, Vector6::zeros());
         let far = Vector6::new(3.0, 2.0, 1.0, 0.5, 0.5, 0.5);
         for _ in 0..n {
-            let out = ctl.cycle(&model, &CycleInput { q: q_prev, x_desired: far, xd_desired: Vector6::zeros() });
+            let out = ctl.cycle(&CycleInput { q: q_prev, x_desired: far, xd_desired: Vector6::zeros() });
             v_prev = check_step(&l, &q_prev, &v_prev, &out.q_setpoint, cfg.ts)?;
             q_prev = out.q_setpoint;
         }

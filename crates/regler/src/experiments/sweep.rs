@@ -9,8 +9,40 @@ use rayon::prelude::*;
 /// Names of the numeric options a sweep can vary.
 pub const PARAMETERS: [&str; 8] = ["k", "kg", "kn", "k1", "k2", "lambda_max", "w0", "ts"];
 
+/// Why a sweep cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A parameter the sweep does not know.
+    #[error("unknown sweep parameter `{0}` (one of {list})", list = PARAMETERS.join(", "))]
+    Unknown(String),
+    /// k1 or k2 with an objective that has no such constant.
+    #[error("{name} has no effect on objective {objective}")]
+    NoEffect {
+        /// The parameter.
+        name: &'static str,
+        /// The objective's name.
+        objective: &'static str,
+    },
+    /// A cell's configuration is refused.
+    #[error("cell {cell:?}: {source}")]
+    Config {
+        /// The cell's parameter values.
+        cell: Vec<f64>,
+        /// Why.
+        source: crate::controller::ConfigError,
+    },
+    /// A cell's simulation did not run.
+    #[error("cell {cell:?}: {source}")]
+    Sim {
+        /// The cell's parameter values.
+        cell: Vec<f64>,
+        /// Why.
+        source: SimError,
+    },
+}
+
 /// Set option `name` of `cfg` to `value`; k1/k2 apply to the objective that has them.
-pub fn set_parameter(cfg: &mut ControllerConfig, name: &str, value: f64) -> Result<(), String> {
+pub fn set_parameter(cfg: &mut ControllerConfig, name: &str, value: f64) -> Result<(), SweepError> {
     match name {
         "k" => cfg.k = value,
         "kg" => cfg.k_g = value,
@@ -20,13 +52,13 @@ pub fn set_parameter(cfg: &mut ControllerConfig, name: &str, value: f64) -> Resu
         "ts" => cfg.ts = value,
         "k1" => match &mut cfg.objective {
             Objective::Modified { k1, .. } | Objective::NelsonKhosla { k1 } => *k1 = value,
-            o => return Err(format!("k1 has no effect on objective {}", o.name())),
+            o => return Err(SweepError::NoEffect { name: "k1", objective: o.name() }),
         },
         "k2" => match &mut cfg.objective {
             Objective::Modified { k2, .. } => *k2 = value,
-            o => return Err(format!("k2 has no effect on objective {}", o.name())),
+            o => return Err(SweepError::NoEffect { name: "k2", objective: o.name() }),
         },
-        _ => return Err(format!("unknown sweep parameter `{name}` (one of {})", PARAMETERS.join(", "))),
+        _ => return Err(SweepError::Unknown(name.to_string())),
     }
     Ok(())
 }
@@ -57,12 +89,12 @@ impl Grid {
         v
     }
     /// The configuration of cell `i`.
-    pub fn config(&self, base: &ControllerConfig, i: usize) -> Result<ControllerConfig, String> {
+    pub fn config(&self, base: &ControllerConfig, i: usize) -> Result<ControllerConfig, SweepError> {
         let mut cfg = *base;
         for ((name, _), v) in self.axes.iter().zip(self.cell(i)) {
             set_parameter(&mut cfg, name, v)?;
         }
-        cfg.validate().map_err(|e| format!("cell {:?}: {e}", self.cell(i)))?;
+        cfg.validate().map_err(|source| SweepError::Config { cell: self.cell(i), source })?;
         Ok(cfg)
     }
 }
@@ -78,13 +110,13 @@ pub struct SweepCell {
 
 /// Run every cell of `grid` in parallel on `spec` (whose controller is the base); `progress`
 /// is called once per finished cell.
-pub fn run(model: &Model, spec: &SimSpec, grid: &Grid, progress: &(dyn Fn() + Sync)) -> Result<Vec<SweepCell>, String> {
+pub fn run(model: &Model, spec: &SimSpec, grid: &Grid, progress: &(dyn Fn() + Sync)) -> Result<Vec<SweepCell>, SweepError> {
     let cfgs: Vec<ControllerConfig> = (0..grid.len()).map(|i| grid.config(&spec.controller, i)).collect::<Result<_, _>>()?;
     cfgs.par_iter()
         .enumerate()
         .map(|(i, cfg)| {
             let r = simulate(model, &SimSpec { controller: *cfg, ..spec.clone() })
-                .map_err(|e: SimError| format!("cell {:?}: {e}", grid.cell(i)))?;
+                .map_err(|source| SweepError::Sim { cell: grid.cell(i), source })?;
             progress();
             Ok(SweepCell { values: grid.cell(i), summary: r.summary })
         })
@@ -106,7 +138,7 @@ mod tests {
         assert_eq!(c.k_g, 0.3);
         assert!(matches!(c.objective, Objective::Modified { k1, .. } if k1 == 2.0));
         let mut cfg = ControllerConfig { objective: Objective::Classic, ..Default::default() };
-        assert!(set_parameter(&mut cfg, "k2", 1.0).unwrap_err().contains("no effect"));
-        assert!(set_parameter(&mut cfg, "speed", 1.0).unwrap_err().contains("unknown"));
+        assert_eq!(set_parameter(&mut cfg, "k2", 1.0).unwrap_err().to_string(), "k2 has no effect on objective omega");
+        assert!(set_parameter(&mut cfg, "speed", 1.0).unwrap_err().to_string().starts_with("unknown sweep parameter `speed` (one of k, kg"));
     }
 }
