@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test of regler: the Rust workspace (cargo test) and the Python package (pytest:
-# bindings, the Pinocchio cross-check, the CLI bit-for-bit match, Dask, the README example).
+# bindings, the Pinocchio cross-check, the CLI bit-for-bit match, Dask, the README example,
+# the 3-D viewer in headless chromium).
 # Makes its own virtual environment (.venv, or $REGLER_VENV) and installs what it needs there;
 # any suite that cannot run fails the script.
 set -euo pipefail
@@ -8,6 +9,15 @@ cd "$(dirname "$0")"
 
 echo "== Rust: cargo test --release --workspace"
 cargo test --release --workspace
+
+echo "== Browser: Debian chromium and chromium-driver (the viewer's test)"
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+    sudo=""
+    if [ "$(id -u)" != 0 ]; then sudo="sudo"; fi
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq chromium chromium-driver >/dev/null
+fi
+chromium --version
 
 venv="${REGLER_VENV:-.venv}"
 echo "== Python: virtual environment $venv"

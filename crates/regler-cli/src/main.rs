@@ -6,6 +6,7 @@ mod plot;
 mod reach;
 mod report;
 mod rsi;
+mod view;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use regler::controller::ControllerConfig;
@@ -80,6 +81,8 @@ enum Cmd {
     Reach(reach::ReachArgs),
     /// Everything above into one self-contained HTML report.
     Report(report::ReportArgs),
+    /// A run in 3-D: a self-contained HTML page (three.js bundled) animating the arm and cabin.
+    View(view::ViewArgs),
     /// The RSI control daemon: answers the robot's packets, one controller cycle per robot
     /// cycle, with RSI sessions, IPOC rules and plausibility checks.
     Serve(rsi::ServeArgs),
@@ -514,6 +517,7 @@ pub(crate) fn run_paper(
                 };
                 let name = format!("{tname}_{oname}{suffix}");
                 let r = run_and_write(model, &spec, a_out, &name, output::Digits::Fixed)?;
+                view::write_beside(&a_out.join(format!("{name}.csv")), model)?;
                 runs.push(PaperRun { name, trajectory: tname, objective: oname, solver: solver.name(), summary: r.summary });
             }
         }
@@ -564,12 +568,18 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
     html.push_str(&format!("<h1>regler: the paper's trajectory experiments</h1><p>{}</p>\n", md.lines().nth(2).unwrap_or("")));
     html.push_str(&format!("<table><tr>{}</tr>\n", HEADERS.iter().map(|h| format!("<th>{h}</th>")).collect::<String>()));
     for r in runs {
-        html.push_str(&format!("<tr>{}</tr>\n", cells(r).iter().map(|c| format!("<td>{c}</td>")).collect::<String>()));
+        let mut c = cells(r);
+        c[0] = format!("<a href=\"#{0}\">{0}</a>", r.name);
+        html.push_str(&format!("<tr>{}</tr>\n", c.iter().map(|c| format!("<td>{c}</td>")).collect::<String>()));
     }
     html.push_str("</table>\n");
     for r in runs {
         md.push_str(&format!("\n## {} ({} with objective {}, {} solver)\n\n", r.name, r.trajectory, r.objective, r.solver));
-        html.push_str(&format!("<h2>{} ({} with objective {}, {} solver)</h2>\n", r.name, r.trajectory, r.objective, r.solver));
+        html.push_str(&format!(
+            "<h2 id=\"{0}\">{0} ({1} with objective {2}, {3} solver)</h2>\n<p><a href=\"{0}_view.html\">3-D view of the arm and cabin</a> (opens in the browser, works offline)</p>\n",
+            r.name, r.trajectory, r.objective, r.solver
+        ));
+        md.push_str(&format!("[3-D view]({}_view.html)\n\n", r.name));
         for kind in ["path3d", "tracking", "objectives", "joints"] {
             md.push_str(&format!("![{kind}]({}_{kind}.png)\n", r.name));
             html.push_str(&format!("<p><img src=\"{}_{kind}.png\" alt=\"{} {kind}\"></p>\n", r.name, r.name));
@@ -601,6 +611,7 @@ fn main() -> ExitCode {
         Cmd::Sweep(a) => experiments::cmd_sweep(a).map(drop),
         Cmd::Reach(a) => reach::cmd_reach(a),
         Cmd::Report(a) => report::cmd_report(a),
+        Cmd::View(a) => view::cmd_view(a),
         Cmd::Serve(a) => rsi::cmd_serve(a),
         Cmd::Emulate(a) => rsi::cmd_emulate(a),
         Cmd::SendPoses(a) => rsi::cmd_send_poses(a),

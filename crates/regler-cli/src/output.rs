@@ -95,6 +95,37 @@ pub fn write_csv(path: &Path, r: &SimResult, digits: Digits) -> std::io::Result<
     w.flush()
 }
 
+/// The columns `names` of a run's CSV (as `write_csv` writes it), one vector per line in the
+/// order of `names`; errors name the file, line and column.
+pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, String> {
+    let file = path.display();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: cannot read run: {e}"))?;
+    let mut lines = text.lines().enumerate();
+    let (_, header) = lines.next().ok_or_else(|| format!("{file}: empty file"))?;
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let at: Vec<usize> = names
+        .iter()
+        .map(|n| cols.iter().position(|c| c == n).ok_or_else(|| format!("{file}:1: no column `{n}` (not a regler run CSV)")))
+        .collect::<Result<_, _>>()?;
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        let row = at
+            .iter()
+            .zip(names)
+            .map(|(&c, name)| {
+                let v = f.get(c).ok_or_else(|| format!("{file}:{}: column `{name}` missing", i + 1))?;
+                v.trim().parse::<f64>().map_err(|_| format!("{file}:{}: column `{name}`: `{v}` is not a number", i + 1))
+            })
+            .collect::<Result<Vec<f64>, String>>()?;
+        out.push(row);
+    }
+    Ok(out)
+}
+
 /// JSON summary of a run.
 pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64) -> serde_json::Value {
     let s = &r.summary;

@@ -32,27 +32,8 @@ pub struct ReachArgs {
 
 /// (t, position error m, angle error rad) per line of a run's CSV.
 fn read_run(path: &Path) -> Result<Vec<(f64, f64, f64)>, String> {
-    let file = path.display();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: cannot read run: {e}"))?;
-    let mut lines = text.lines().enumerate();
-    let (_, header) = lines.next().ok_or_else(|| format!("{file}: empty file"))?;
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let col =
-        |name: &str| cols.iter().position(|c| *c == name).ok_or_else(|| format!("{file}:1: no column `{name}` (not a regler run CSV)"));
-    let (ct, cp, ca) = (col("t_s")?, col("pos_error_m")?, col("ang_error_deg")?);
-    let mut out = Vec::new();
-    for (i, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').collect();
-        let num = |c: usize, name: &str| -> Result<f64, String> {
-            let v = f.get(c).ok_or_else(|| format!("{file}:{}: column `{name}` missing", i + 1))?;
-            v.trim().parse::<f64>().map_err(|_| format!("{file}:{}: column `{name}`: `{v}` is not a number", i + 1))
-        };
-        out.push((num(ct, "t_s")?, num(cp, "pos_error_m")?, num(ca, "ang_error_deg")?.to_radians()));
-    }
-    Ok(out)
+    let rows = crate::output::read_columns(path, &["t_s", "pos_error_m", "ang_error_deg"])?;
+    Ok(rows.iter().map(|r| (r[0], r[1], r[2].to_radians())).collect())
 }
 
 /// The run's errors at the bound's sample times (nearest run sample at or before each time).

@@ -148,6 +148,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     ));
     for r in &runs {
         let _ = writeln!(h, "<h3 id=\"{0}\">{0} ({1} with objective {2}, {3} solver)</h3>", escape(&r.name), r.trajectory, r.objective, r.solver);
+        let _ = writeln!(h, "<p><a href=\"paper/{0}_view.html\">3-D view of the arm and cabin</a></p>", escape(&r.name));
         for kind in ["path3d", "tracking", "objectives", "joints"] {
             h.push_str(&embed(&a.out.join(format!("paper/{}_{kind}.png", r.name)))?);
         }

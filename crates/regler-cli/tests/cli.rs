@@ -384,3 +384,31 @@ fn a_reduced_task_also_reports_the_full_pose_error() {
     let o = regler(&["simulate", "--trajectory", "eq12", "--duration", "2", "--out", d.to_str().unwrap(), "--name", "full"]);
     assert!(!String::from_utf8_lossy(&o.stdout).contains("full pose"));
 }
+
+#[test]
+fn view_writes_a_self_contained_page_and_names_a_bad_csv() {
+    let dir = tmp("view");
+    let d = dir.to_str().unwrap();
+    assert!(regler(&["simulate", "--trajectory", "eq10", "--duration", "2", "--out", d, "--name", "r"]).status.success());
+    let out = regler(&["view", &format!("{d}/r.csv")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let page = std::fs::read_to_string(dir.join("r_view.html")).unwrap();
+    // three.js inside, no network address to load anything from.
+    assert!(page.contains("WebGLRenderer") && !page.contains("<script src="), "the page must carry its script");
+    assert!(!page.contains("https://cdn") && !page.contains("unpkg.com"));
+    // 2 s at 4 ms = 500 samples, shown at 50 frames/s: 100 frames and the last sample.
+    let json = &page[page.find("id=\"regler-data\" type=\"application/json\">").unwrap()..];
+    let json = &json[json.find('>').unwrap() + 1..json.find("</script>").unwrap()];
+    let v: serde_json::Value = serde_json::from_str(json).unwrap();
+    assert_eq!(v["t"].as_array().unwrap().len(), 101);
+    assert_eq!(v["points"].as_array().unwrap().len(), 101 * 8 * 3);
+    // The same page again is refused without --force.
+    let again = regler(&["view", &format!("{d}/r.csv")]);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--force"));
+    // A CSV that is not a run: the file, line and column are named.
+    std::fs::write(dir.join("bad.csv"), "t_s,x\n0,1\n").unwrap();
+    let bad = regler(&["view", &format!("{d}/bad.csv")]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("bad.csv:1: no column `omega_prime`"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

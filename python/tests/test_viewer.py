@@ -1,0 +1,79 @@
+"""The 3-D viewer in a real headless browser (Debian chromium, driven by selenium):
+no console error, a drawn canvas, the cabin where the run's CSV has it, a slider that moves
+the arm."""
+
+from __future__ import annotations
+
+import csv
+import pathlib
+import shutil
+import subprocess
+
+import pytest
+from selenium import webdriver
+from selenium.webdriver.chrome.service import Service
+from selenium.webdriver.support.ui import WebDriverWait
+
+from test_controller import regler_binary
+
+CHROMIUM = shutil.which("chromium")
+CHROMEDRIVER = shutil.which("chromedriver")
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    d = tmp_path_factory.mktemp("view")
+    exe = str(regler_binary())
+    subprocess.run([exe, "simulate", "--trajectory", "eq10", "--duration", "6", "--out", str(d), "--name", "run"], check=True, capture_output=True)
+    subprocess.run([exe, "view", str(d / "run.csv")], check=True, capture_output=True)
+    with open(d / "run.csv") as f:
+        rows = {round(float(r["t_s"]), 4): r for r in csv.DictReader(f)}
+    return d / "run_view.html", rows
+
+
+@pytest.fixture(scope="module")
+def browser():
+    # ./test.sh installs Debian's chromium and chromium-driver; without them this fails (it
+    # must not skip: CI runs it).
+    assert CHROMIUM and CHROMEDRIVER, "chromium and chromedriver are needed (Debian packages chromium, chromium-driver)"
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for a in ["--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1200,900", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]:
+        opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    drv = webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+    yield drv
+    drv.quit()
+
+
+def test_the_page_draws_the_run_without_errors(page, browser):
+    path, rows = page
+    browser.get(pathlib.Path(path).as_uri())
+    WebDriverWait(browser, 30).until(lambda d: d.execute_script("return document.body.dataset.ready === '1'"))
+    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert errors == [], errors
+    assert browser.execute_script("return window.reglerView.pixelStats()") > 20, "the canvas looks blank"
+    # The cabin the page draws is where the CSV's actual cabin was, at three times.
+    for t in (0.5, 2.96, 5.5):
+        shown = browser.execute_script(f"return window.reglerView.setTime({t})")
+        assert abs(shown - t) <= 0.02
+        cabin = browser.execute_script("return window.reglerView.cabin()")
+        row = rows[round(shown, 4)]
+        expected = [float(row[f"actual_{c}_m"]) for c in "xyz"]
+        assert max(abs(a - b) for a, b in zip(cabin, expected)) < 3e-6, (t, cabin, expected)
+
+
+def test_the_slider_moves_the_arm(page, browser):
+    path, _ = page
+    browser.get(pathlib.Path(path).as_uri())
+    WebDriverWait(browser, 30).until(lambda d: d.execute_script("return document.body.dataset.ready === '1'"))
+    before = browser.execute_script("return [window.reglerView.time(), window.reglerView.cabin()]")
+    browser.execute_script(
+        "const s = document.getElementById('slider'); s.value = String(Math.floor(s.max / 2));"
+        "s.dispatchEvent(new Event('input'));"
+    )
+    after = browser.execute_script("return [window.reglerView.time(), window.reglerView.cabin()]")
+    assert after[0] > before[0] + 1.0
+    assert max(abs(a - b) for a, b in zip(after[1], before[1])) > 0.05
+    text = browser.find_element("id", "readout").text
+    assert "ω′ =" in text and "closest to a limit" in text
