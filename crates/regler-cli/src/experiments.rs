@@ -44,10 +44,10 @@ pub struct StartposeArgs {
     /// Robot model file (TOML); default: the embedded KR 500.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Singular configuration to start from.
-    #[arg(long, value_enum, default_value = "wrist")]
-    from: FromArg,
-    /// Start angles A1..A6 in degrees (with --from angles), comma separated.
+    /// Singular configuration to start from [default: wrist; angles when --angles is given].
+    #[arg(long, value_enum)]
+    from: Option<FromArg>,
+    /// Start angles A1..A6 in degrees, comma separated (implies --from angles).
     #[arg(long, allow_hyphen_values = true)]
     angles: Option<String>,
     /// Random level starts for the global search (0: none).
@@ -83,7 +83,7 @@ fn at_limit(model: &Model, q: &Joints) -> Vec<String> {
 pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
     crate::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.model)?;
-    let start = match a.from {
+    let start = match a.from_arg()? {
         FromArg::Wrist => SingularStart::Wrist,
         FromArg::Elbow => SingularStart::Elbow,
         FromArg::Angles => {
@@ -184,8 +184,20 @@ pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
 }
 
 impl StartposeArgs {
+    /// The start: --from, or angles when only --angles is given.
+    fn from_arg(&self) -> Result<FromArg, String> {
+        match (self.from, &self.angles) {
+            (None, Some(_)) => Ok(FromArg::Angles),
+            (None, None) => Ok(FromArg::Wrist),
+            (Some(FromArg::Angles), _) | (Some(_), None) => Ok(self.from.expect("given")),
+            (Some(f), Some(_)) => Err(format!(
+                "--angles starts the search at those angles, --from {} at a preset: give one of them",
+                f.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
+            )),
+        }
+    }
     fn start_name(&self) -> &'static str {
-        match self.from {
+        match self.from_arg().unwrap_or(FromArg::Wrist) {
             FromArg::Wrist => "wrist",
             FromArg::Elbow => "elbow",
             FromArg::Angles => "angles",
@@ -193,7 +205,7 @@ impl StartposeArgs {
     }
     /// The command's defaults, writing into `out`.
     pub fn defaults(out: PathBuf) -> StartposeArgs {
-        StartposeArgs { model: None, from: FromArg::Wrist, angles: None, global: 8, seed: 1, max_iterations: 20000, out }
+        StartposeArgs { model: None, from: None, angles: None, global: 8, seed: 1, max_iterations: 20000, out }
     }
     /// With a model file.
     pub fn with_model(self, model: Option<PathBuf>) -> StartposeArgs {

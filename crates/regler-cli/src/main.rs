@@ -1,5 +1,6 @@
 //! `regler`: run the controller offline, reproduce the paper's figures, inspect poses.
 
+mod config;
 mod experiments;
 mod output;
 mod plot;
@@ -8,7 +9,7 @@ mod report;
 mod rsi;
 mod view;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use regler::controller::ControllerConfig;
 use regler::options::{ControlOptions, SimOptions};
 use regler::kinematics::{forward, tool_pose, Joints};
@@ -28,6 +29,10 @@ struct Cli {
     /// Write over the files of an earlier run (without it a command refuses to).
     #[arg(long, global = true)]
     force: bool,
+    /// Options from a file, after the command: a TOML table (`kg = 0.2`, `trajectory =
+    /// "eq10"`) or a run's JSON summary (replays the run); flags on the command line win.
+    #[arg(long, global = true, value_name = "FILE")]
+    config: Option<PathBuf>,
 }
 
 /// `--force` was given.
@@ -263,8 +268,18 @@ struct PoseArgs {
     /// Joint angles A1 … A6 (deg).
     #[arg(num_args = 6, required = true, value_names = ["A1", "A2", "A3", "A4", "A5", "A6"], allow_negative_numbers = true)]
     angles: Vec<f64>,
-    #[command(flatten)]
-    control: ControlArgs,
+    /// Robot model file (TOML or URDF); default: the embedded KUKA KR 500.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Task whose det(J·Jᵀ) is shown: 5d (x,y,z,r,p), 6d, position, level, or a list like x,y,z,r.
+    #[arg(long, default_value = "5d")]
+    task: String,
+    /// Joint-limit sharpness k1 of the ω′ shown.
+    #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_K1)]
+    k1: f64,
+    /// Singularity sharpness k2 of the ω′ shown.
+    #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_K2)]
+    k2: f64,
 }
 
 #[derive(Args)]
@@ -295,7 +310,7 @@ impl ControlArgs {
         self.options().config(default_k).map_err(|e| flag_message(&e))
     }
     /// These flags as run options (the words are the flags' values).
-    fn options(&self) -> ControlOptions {
+    pub(crate) fn options(&self) -> ControlOptions {
         ControlOptions {
             objective: word(&self.objective.to_possible_value()),
             mode: word(&self.mode.to_possible_value()),
@@ -314,6 +329,17 @@ impl ControlArgs {
             priorities: self.priorities.clone(),
         }
     }
+}
+
+/// JSON objects merged into one (later keys win).
+fn merged(parts: &[serde_json::Result<serde_json::Value>]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    for p in parts {
+        if let Ok(serde_json::Value::Object(m)) = p {
+            out.extend(m.clone());
+        }
+    }
+    serde_json::Value::Object(out)
 }
 
 /// The word a flag's value stands for (the option's value).
@@ -349,12 +375,12 @@ fn run_and_write(
     spec: &SimSpec,
     dir: &Path,
     name: &str,
-    digits: output::Digits,
+    files: &output::RunFiles,
 ) -> Result<regler::sim::SimResult, String> {
     let t0 = Instant::now();
     let r = simulate(model, spec).map_err(|e| format!("{name}: {e}"))?;
     let wall = t0.elapsed().as_secs_f64();
-    output::write_run(dir, name, spec, &r, model, wall, digits)?;
+    output::write_run(dir, name, spec, &r, model, wall, files)?;
     let s = &r.summary;
     println!(
         "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5} cycles{}, rate-shaped {:5}, slowed {:5}, out of reach {:5}, last-line {}, sim {:.1} ms",
@@ -399,7 +425,11 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     let name = a.name.clone().unwrap_or_else(|| format!("{}_{}", stem.trim_start_matches('_'), cfg.objective.name()));
     // Runs with other options write other names (--name); the same name twice needs --force.
     fresh_file(&a.out.join(format!("{name}.csv")), "--out or --name")?;
-    run_and_write(&model, &spec, &a.out, &name, if a.exact { output::Digits::Exact } else { output::Digits::Fixed })?;
+    let files = output::RunFiles {
+        digits: if a.exact { output::Digits::Exact } else { output::Digits::Fixed },
+        options: merged(&[serde_json::to_value(a.control.options()), serde_json::to_value(a.options())]),
+    };
+    run_and_write(&model, &spec, &a.out, &name, &files)?;
     println!("wrote {}/{name}.csv, .json and pictures", a.out.display());
     Ok(())
 }
@@ -420,24 +450,29 @@ fn gain_warning(plant: &PlantKind, k: f64, ts: f64) -> Option<String> {
 }
 
 fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
-    let model = load_model(&a.control.model)?;
-    let cfg = a.control.config()?;
+    let model = load_model(&a.model)?;
+    let task = regler::Task::parse(&a.task).map_err(|e| format!("--{e}"))?;
+    for (n, v) in [("k1", a.k1), ("k2", a.k2)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("--{n} must be a finite positive number, got {v}"));
+        }
+    }
     if let Some(bad) = a.angles.iter().find(|v| !v.is_finite()) {
         return Err(format!("joint angles must be finite numbers, got {bad}"));
     }
     let q = Joints::from_iterator(a.angles.iter().map(|d| d.to_radians()));
     let f = forward(&model, &q);
     let x = tool_pose(&f);
-    let tj = cfg.task.jacobian_with_derivatives(&f);
-    let terms = regler::objective::Terms::new(&model, &q, &tj, cfg.task.dim());
-    let (k1, k2) = regler::sim::monitor_gains(&cfg.objective);
+    let tj = task.jacobian_with_derivatives(&f);
+    let terms = regler::objective::Terms::new(&model, &q, &tj, task.dim());
+    let (k1, k2) = (a.k1, a.k2);
     let (w, _) = regler::objective::evaluate(&Objective::Classic, &terms);
     let (wp, _) = regler::objective::evaluate(&Objective::Modified { k1, k2 }, &terms);
     println!("model          {}", model.name);
     println!("cabin position x {:.4}  y {:.4}  z {:.4} m", x[0], x[1], x[2]);
     println!("cabin angles   r {:.3}  p {:.3}  h {:.3} deg (KUKA C, B, A)", x[3].to_degrees(), x[4].to_degrees(), x[5].to_degrees());
     println!("flange         x {:.4}  y {:.4}  z {:.4} m", f.flange_pos.x, f.flange_pos.y, f.flange_pos.z);
-    println!("det(J·Jᵀ)      {:.6e}  (task {})", terms.d, cfg.task.name());
+    println!("det(J·Jᵀ)      {:.6e}  (task {})", terms.d, task.name());
     // P, ω and ω′ are defined inside the ranges the objectives use (P < 0 outside).
     let outside: Vec<String> = model
         .joints
@@ -484,7 +519,7 @@ fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
     fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.control.model)?;
     let base = a.control.config()?;
-    run_paper(&model, &base, (a.control.k1, a.control.k2), &a.out, a.duration)?;
+    run_paper(&model, &base, &a.control.options(), &a.out, a.duration)?;
     println!("index: {}/index.html and {}/index.md", a.out.display(), a.out.display());
     Ok(())
 }
@@ -493,10 +528,11 @@ fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
 pub(crate) fn run_paper(
     model: &Model,
     base: &ControllerConfig,
-    (k1, k2): (f64, f64),
+    control: &ControlOptions,
     out: &Path,
     duration: f64,
 ) -> Result<Vec<PaperRun>, String> {
+    let (k1, k2) = (control.k1, control.k2);
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create output folder: {e}", out.display()))?;
     println!("regler paper: eq. 10 and eq. 12 on {}, {duration} s each, Ts = {} s, into {}", model.name, base.ts, out.display());
     let (model, base, a_out) = (model, *base, out);
@@ -516,7 +552,17 @@ pub(crate) fn run_paper(
                     plant_model: None,
                 };
                 let name = format!("{tname}_{oname}{suffix}");
-                let r = run_and_write(model, &spec, a_out, &name, output::Digits::Fixed)?;
+                let options = ControlOptions {
+                    objective: oname.replace('_', "-"),
+                    solver: solver.name().to_string(),
+                    ..control.clone()
+                };
+                let sim = SimOptions { trajectory: tname.to_string(), duration, ..Default::default() };
+                let files = output::RunFiles {
+                    digits: output::Digits::Fixed,
+                    options: merged(&[serde_json::to_value(options), serde_json::to_value(sim)]),
+                };
+                let r = run_and_write(model, &spec, a_out, &name, &files)?;
                 view::write_beside(&a_out.join(format!("{name}.csv")), model)?;
                 runs.push(PaperRun { name, trajectory: tname, objective: oname, solver: solver.name(), summary: r.summary });
             }
@@ -599,7 +645,20 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = Cli::parse();
+    let args = match config::expand(std::env::args_os().collect()) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("regler: error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    // A flag given twice (from --config and on the command line): the last one counts.
+    let matches = Cli::command().mut_subcommands(|c| c.args_override_self(true)).get_matches_from(args);
+    if let Err(e) = config::reject_ignored(&matches) {
+        eprintln!("regler: error: {e}");
+        return ExitCode::from(2);
+    }
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     FORCE.store(cli.force, std::sync::atomic::Ordering::Relaxed);
     let r = match &cli.cmd {
         Cmd::Simulate(a) => cmd_simulate(a),

@@ -47,6 +47,15 @@ pub enum Digits {
     Exact,
 }
 
+/// How a run is written: the CSV's digits, and the options that made it (stored in the JSON
+/// summary as `options`, replayable with `--config RUN.json`).
+pub struct RunFiles {
+    /// CSV digits.
+    pub digits: Digits,
+    /// The command's options by name (`ControlOptions` and `SimOptions` fields).
+    pub options: serde_json::Value,
+}
+
 /// Write the time series (`limitN`: R range, V velocity, A acceleration bound active).
 pub fn write_csv(path: &Path, r: &SimResult, digits: Digits) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
@@ -127,7 +136,7 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, String
 }
 
 /// JSON summary of a run.
-pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64) -> serde_json::Value {
+pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64, options: &serde_json::Value) -> serde_json::Value {
     let s = &r.summary;
     serde_json::json!({
         "name": name,
@@ -147,6 +156,7 @@ pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wa
         "limit_contact_cycles": s.contact_cycles,
         "wall_time_s": wall_s,
         "software": format!("regler {}", env!("CARGO_PKG_VERSION")),
+        "options": options,
     })
 }
 
@@ -159,13 +169,13 @@ pub fn write_run(
     r: &SimResult,
     model: &Model,
     wall_s: f64,
-    digits: Digits,
+    files: &RunFiles,
 ) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
     let csv = dir.join(format!("{name}.csv"));
-    write_csv(&csv, r, digits).map_err(|e| format!("{}: {e}", csv.display()))?;
+    write_csv(&csv, r, files.digits).map_err(|e| format!("{}: {e}", csv.display()))?;
     let json = dir.join(format!("{name}.json"));
-    let text = serde_json::to_string_pretty(&summary_json(name, spec, r, model, wall_s)).expect("summary serialises");
+    let text = serde_json::to_string_pretty(&summary_json(name, spec, r, model, wall_s, &files.options)).expect("summary serialises");
     std::fs::write(&json, text + "\n").map_err(|e| format!("{}: {e}", json.display()))?;
     let comps = spec.controller.task.components().to_vec();
     let titles = [

@@ -78,7 +78,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     let base = a.control.config()?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
     println!("regler report into {}: 1/4 paper figure set", a.out.display());
-    let runs = run_paper(&model, &base, (a.control.k1, a.control.k2), &a.out.join("paper"), a.duration)?;
+    let runs = run_paper(&model, &base, &a.control.options(), &a.out.join("paper"), a.duration)?;
     println!("2/4 start pose");
     let sp = experiments::cmd_startpose(&StartposeArgs::defaults(a.out.join("startpose")).with_model(a.control.model.clone()))?;
     println!("3/4 amplitude table");

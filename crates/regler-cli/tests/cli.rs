@@ -412,3 +412,45 @@ fn view_writes_a_self_contained_page_and_names_a_bad_csv() {
     assert!(!bad.status.success() && err.contains("bad.csv:1: no column `omega_prime`"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn config_files_set_options_and_a_run_summary_replays_the_run() {
+    let d = tmp("config");
+    let p = |s: &str| d.join(s).to_str().unwrap().to_string();
+    let o = regler(&["simulate", "--trajectory", "eq10", "--kg", "0.2", "--objective", "omega-nk", "--duration", "2", "--out", &p("a")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The JSON summary replays the run: the same numbers.
+    let o = regler(&["simulate", "--config", &p("a/eq10_omega_nk.json"), "--out", &p("b")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = |f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(csv("a/eq10_omega_nk.csv"), csv("b/eq10_omega_nk.csv"));
+    // A TOML file does the same; a flag after it wins.
+    std::fs::write(d.join("run.toml"), "trajectory = \"eq10\"\nkg = 0.2\nduration = 2\nobjective = \"omega-nk\"\n").unwrap();
+    let o = regler(&["simulate", "--config", &p("run.toml"), "--out", &p("c")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(csv("a/eq10_omega_nk.csv"), csv("c/eq10_omega_nk.csv"));
+    let o = regler(&["simulate", "--config", &p("run.toml"), "--kg", "0.5", "--out", &p("e")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_str(&csv("e/eq10_omega_nk.json")).unwrap();
+    assert_eq!(json["options"]["kg"], 0.5);
+    assert_eq!(json["options"]["objective"], "omega-nk");
+    // An option the command does not have is named, with the file.
+    std::fs::write(d.join("bad.toml"), "speed = 3\n").unwrap();
+    let o = regler(&["simulate", "--config", &p("bad.toml")]);
+    assert!(!o.status.success() && stderr(&o).contains("bad.toml: `speed` is not an option of `regler simulate`"), "{}", stderr(&o));
+}
+
+#[test]
+fn commands_refuse_options_they_ignore_and_angles_imply_the_start() {
+    for (cmd, flag, value) in [("paper", "--objective", "omega"), ("report", "--solver", "paper"), ("amplitude", "--objective", "omega")] {
+        let o = regler(&[cmd, flag, value, "--out", tmp(cmd).to_str().unwrap()]);
+        let e = stderr(&o);
+        assert!(!o.status.success() && e.contains(&format!("{flag} has no effect on `regler {cmd}`")), "{cmd}: {e}");
+    }
+    let d = tmp("startpose-angles");
+    let o = regler(&["startpose", "--angles", "0,-60,60,0,10,0", "--global", "0", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("from \"angles\" = [0.0, -60.0, 60.0, 0.0, 10.0, 0.0]"));
+    let o = regler(&["startpose", "--from", "elbow", "--angles", "0,-60,60,0,10,0", "--out", tmp("sp2").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("give one of them"));
+}

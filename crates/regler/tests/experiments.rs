@@ -22,6 +22,7 @@ fn start_pose_search_ends_level_at_a_local_maximum_away_from_singularity() {
     for start in [SingularStart::Wrist, SingularStart::Elbow] {
         let q0 = start.joints(&m);
         assert!(startpose::objective(&m, &q0).0 < 1e-3, "{start:?} start is singular");
+        assert!(m.within_range(&q0), "{start:?} starts outside the ranges: {:?}°", q0.map(f64::to_degrees));
         let r = startpose::climb(&m, &q0, &StartPoseOptions::default());
         assert!(r.converged, "{start:?}");
         let q = r.q;

@@ -7,6 +7,7 @@ use crate::model::Model;
 use crate::objective::{evaluate, Objective, Terms};
 use crate::task::{JacobianKind, Task};
 use nalgebra::{Matrix6, Vector6};
+use std::f64::consts::PI;
 
 /// Where the search starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -14,7 +15,8 @@ pub enum SingularStart {
     /// Wrist singularity: A5 = 0 (A4 and A6 aligned) with the cabin level, A2 = −60°,
     /// A3 = +60° (forearm horizontal).
     Wrist,
-    /// Stretched elbow: A3 = atan(0.055/1.025) ≈ +3.07°, flange level.
+    /// Stretched elbow: A3 = atan(0.055/1.025) ≈ +3.07°, flange level, A2 nearest its centre
+    /// with A5 = −(A2 + A3) inside its range (on the KR 500: A2 = −56.1°, A5 = 53°).
     Elbow,
     /// Given joint angles (rad).
     Given(Joints),
@@ -30,7 +32,14 @@ impl SingularStart {
                 let o = model.joints[3].origin.z;
                 let l = model.joints[4].origin.x;
                 let a3 = (o / l).atan();
-                let a2 = model.joints[1].centre;
+                // A5 = −(A2 + A3) keeps the flange level: take A2 nearest its centre with A5
+                // inside its range (5° from either end) so the start is inside every range.
+                let margin = 5f64.to_radians();
+                let (a2_lo, a2_hi) = model.joints[1].range.unwrap_or((-PI, PI));
+                let (a5_lo, a5_hi) = model.joints[4].range.unwrap_or((-PI, PI));
+                let (lo, hi) = ((-(a5_hi - margin) - a3).max(a2_lo + margin), (-(a5_lo + margin) - a3).min(a2_hi - margin));
+                let centre = model.joints[1].centre;
+                let a2 = if lo <= hi { centre.clamp(lo, hi) } else { centre };
                 Joints::new(0.0, a2, a3, 0.0, -(a2 + a3), 0.0)
             }
             SingularStart::Given(q) => q,
