@@ -421,6 +421,12 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     if let Some(w) = gain_warning(&spec.plant, cfg.k, cfg.ts) {
         eprintln!("regler: warning: {w}");
     }
+    // What the trajectory asks beyond the limits, before it runs (sampled every 20 ms).
+    if spec.duration.is_finite() && spec.duration > 0.0 && spec.duration / 0.02 < 1e6 {
+        for f in regler::feasibility::check(&model, &cfg.task, &spec.trajectory, spec.duration, 0.02) {
+            eprintln!("regler: warning: {f}");
+        }
+    }
     let stem: String = a.trajectory.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
     let name = a.name.clone().unwrap_or_else(|| format!("{}_{}", stem.trim_start_matches('_'), cfg.objective.name()));
     // Runs with other options write other names (--name); the same name twice needs --force.

@@ -454,3 +454,15 @@ fn commands_refuse_options_they_ignore_and_angles_imply_the_start() {
     let o = regler(&["startpose", "--from", "elbow", "--angles", "0,-60,60,0,10,0", "--out", tmp("sp2").to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("give one of them"));
 }
+
+#[test]
+fn simulate_warns_before_a_run_that_asks_beyond_the_limits() {
+    let o = regler(&["simulate", "--trajectory", "eq10", "--duration", "5", "--out", tmp("feas10").to_str().unwrap()]);
+    assert!(o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("warning: no configuration inside the joint ranges reaches the trajectory's pose from t = 1.62 s to 3.40 s"), "{e}");
+    let o = regler(&["simulate", "--trajectory", "sin:p:50:0.1", "--duration", "5", "--out", tmp("feasp").to_str().unwrap()]);
+    assert!(stderr(&o).contains("tilts the cabin to p = 50.0°"), "{}", stderr(&o));
+    let o = regler(&["simulate", "--trajectory", "eq12", "--duration", "5", "--out", tmp("feas12").to_str().unwrap()]);
+    assert!(o.status.success() && !stderr(&o).contains("warning"), "{}", stderr(&o));
+}

@@ -18,6 +18,7 @@ mod dense;
 pub mod envelope;
 pub mod euler;
 pub mod experiments;
+pub mod feasibility;
 pub mod ik;
 pub mod kinematics;
 pub mod limits;
