@@ -178,7 +178,8 @@ pub struct ServeArgs {
     /// Per-cycle CSV log.
     #[arg(long)]
     log: Option<PathBuf>,
-    /// Exit when the robot has been silent this long (s) after it started; 0: never.
+    /// Exit when the robot has been silent this long (s), or has sent nothing this long after
+    /// the start; 0: never.
     #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     idle_exit: f64,
     /// Run the control thread under SCHED_FIFO with this priority (1–99) and lock memory

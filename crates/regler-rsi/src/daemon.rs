@@ -224,7 +224,7 @@ fn to_deg(q: &Joints) -> [f64; 6] {
     std::array::from_fn(|i| q[i].to_degrees())
 }
 
-/// Run the daemon until `stop` is set (or the robot went quiet for `idle_stop`).
+/// Run the daemon until `stop` is set (or the robot went quiet, or never spoke, for `idle_stop`).
 pub fn run(cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, DaemonError> {
     let sock = UdpSocket::bind(cfg.bind).map_err(io(format!("cannot bind the RSI port {}", cfg.bind)))?;
     run_on(sock, cfg, stop)
@@ -303,6 +303,10 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         None => None,
     };
     let mut session = Session::new(cfg.session.clone());
+    // Silence for --idle-exit: since the last accepted packet, or since the start when no
+    // robot has sent one yet.
+    let started = Instant::now();
+    let silent_for = |session: &Session, now: Instant| session.silence(now).unwrap_or_else(|| now.saturating_duration_since(started));
     let mut hist = Histogram::default();
     let mut status = Status::new(cfg.status);
     let mut buf = [0u8; protocol::MAX_PACKET + 1];
@@ -332,10 +336,8 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                     log_transition(&t);
                 }
                 // Only accepted packets count: stale-only traffic is silence.
-                if let (Some(idle), Some(silence)) = (cfg.idle_stop, session.silence(now)) {
-                    if silence > idle {
-                        break;
-                    }
+                if cfg.idle_stop.is_some_and(|idle| silent_for(&session, now) > idle) {
+                    break;
                 }
                 continue;
             }
@@ -348,10 +350,8 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             }
         };
         let t_recv = Instant::now();
-        if let Some(idle) = cfg.idle_stop {
-            if session.silence(t_recv).is_some_and(|s| s > idle) {
-                break;
-            }
+        if cfg.idle_stop.is_some_and(|idle| silent_for(&session, t_recv) > idle) {
+            break;
         }
         match session.check_sender(t_recv, from) {
             Some(Dropped::Address) => {

@@ -614,3 +614,17 @@ fn a_foreign_kr_c2_client_with_resends_is_served() {
     assert!(err < 0.05, "{err:.3} m");
 }
 
+
+#[test]
+fn idle_exit_fires_when_no_robot_ever_connects() {
+    let _g = serial();
+    let m = Model::kr500();
+    let mut cfg = kr_c4_daemon(&m);
+    cfg.idle_stop = Some(Duration::from_millis(300));
+    let sock = UdpSocket::bind(cfg.bind).unwrap();
+    let t0 = std::time::Instant::now();
+    let report = regler_rsi::daemon::run_on(sock, &cfg, Arc::new(AtomicBool::new(false))).unwrap();
+    let took = t0.elapsed();
+    assert!(took >= Duration::from_millis(300) && took < Duration::from_secs(3), "{took:?}");
+    assert_eq!(report.cycles, 0);
+}
