@@ -330,10 +330,7 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
                 ff.map_or("".into(), |f| f.to_string()),
                 c.simulations
             );
-            bars.push((
-                format!("{} {}", AXIS_NAMES[axis], short(obj)),
-                if axis < 3 { c.amplitude * 1e3 } else { c.amplitude.to_degrees() * 10.0 },
-            ));
+            bars.push((axis, if axis < 3 { c.amplitude * 1e3 } else { c.amplitude.to_degrees() }));
         }
         let _ = writeln!(md, "{row}");
     }
@@ -347,20 +344,21 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
     let json = serde_json::json!({"options": o, "gains": gains.iter().map(|(o, g)| serde_json::json!({"objective": o.name(), "k_g": g})).collect::<Vec<_>>(), "cells": cells, "simulations": sims, "wall_time_s": seconds});
     write(&a.out.join("amplitude.json"), &(serde_json::to_string_pretty(&json).expect("json") + "\n"))?;
     let base_pic = a.out.join("amplitude_bars");
-    Figure::Bars("largest amplitude followed (x, y, z in mm; r, p in 0.1°)", "mm / 0.1°", &bars).save(&base_pic, (1200, 600))?;
+    // Grouped by direction, one colour per objective; positions and angles in their own panels.
+    let names: Vec<String> = objectives.iter().map(|&o| short(o).to_string()).collect();
+    let group = |axes_in: &[usize]| -> Vec<(String, Vec<f64>)> {
+        axes.iter()
+            .filter(|a| axes_in.contains(a))
+            .map(|&a| (AXIS_NAMES[a].to_string(), bars.iter().filter(|b| b.0 == a).map(|b| b.1).collect()))
+            .collect()
+    };
+    let panels: Vec<(String, Vec<(String, Vec<f64>)>)> =
+        [("amplitude (mm)", group(&[0, 1, 2])), ("amplitude (°)", group(&[3, 4, 5]))].into_iter().filter(|p| !p.1.is_empty()).map(|(l, g)| (l.to_string(), g)).collect();
+    Figure::GroupedBars("largest amplitude followed per direction", &names, &panels).save(&base_pic, (1200, 600))?;
     println!("wrote {}/amplitude.csv, .md, .json, amplitude_bars.png/.svg", a.out.display());
     Ok(AmplitudeOutcome { markdown: md, pictures: vec![crate::plot::with_ext(&base_pic, "png")] })
 }
 
-fn short(o: Objective) -> &'static str {
-    match o {
-        Objective::None => "none",
-        Objective::Classic => "ω",
-        Objective::NelsonKhosla { .. } => "ω_NK",
-        Objective::Modified { .. } => "ω′",
-        _ => "?",
-    }
-}
 
 // ---------------------------------------------------------------- loops
 
@@ -570,4 +568,15 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
         println!("wrote heat maps {}/sweep_*.png/.svg", a.out.display());
     }
     Ok(cells)
+}
+
+/// The objective's symbol in pictures.
+fn short(o: Objective) -> &'static str {
+    match o {
+        Objective::None => "none",
+        Objective::Classic => "ω",
+        Objective::NelsonKhosla { .. } => "ω_NK",
+        Objective::Modified { .. } => "ω′",
+        _ => "?",
+    }
 }

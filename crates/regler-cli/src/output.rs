@@ -185,7 +185,7 @@ pub fn write_run(
         format!("{name}: joint set-points and ranges"),
     ];
     let figs = [
-        ("path3d", Figure::Path3d(&titles[0], &r.samples), (900, 700)),
+        ("path3d", Figure::Path3d(&titles[0], &r.samples), (1100, 900)),
         ("tracking", Figure::Tracking(&titles[1], &r.samples, &comps), (1100, 900)),
         ("objectives", Figure::Objectives(&titles[2], &r.samples), (1000, 700)),
         ("joints", Figure::Joints(&titles[3], &r.samples, model), (1100, 900)),

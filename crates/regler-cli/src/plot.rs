@@ -3,6 +3,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use regler::sim::Sample;
 use regler::Model;
 use std::path::Path;
@@ -46,8 +47,9 @@ pub enum Figure<'a> {
     Objectives(&'a str, &'a [Sample]),
     /// Joints against their ranges.
     Joints(&'a str, &'a [Sample], &'a Model),
-    /// Bars: title, y label, labelled values.
-    Bars(&'a str, &'a str, &'a [(String, f64)]),
+    /// Grouped bars: title, the series (one colour each), and panels of (y label, groups of
+    /// (group name, one value per series)).
+    GroupedBars(&'a str, &'a [String], &'a [(String, Vec<(String, Vec<f64>)>)]),
     /// Named series against an x axis: title, x label, y label, x values, lines.
     Series(&'a str, &'a str, &'a str, &'a [f64], &'a [(String, Vec<f64>)]),
     /// Closed vs open loop per task axis and the position error.
@@ -63,7 +65,7 @@ impl Figure<'_> {
             Figure::Tracking(t, s, c) => tracking(area, t, s, c),
             Figure::Objectives(t, s) => objectives(area, t, s),
             Figure::Joints(t, s, m) => joints(area, t, s, m),
-            Figure::Bars(t, y, items) => bars(area, t, y, items),
+            Figure::GroupedBars(t, names, panels) => grouped_bars(area, t, names, panels),
             Figure::Series(t, xl, yl, x, lines) => series(area, t, xl, yl, x, lines),
             Figure::Loops(t, closed, open) => loops(area, t, closed, open),
             Figure::Heatmap(t, xn, xs, yn, ys, z, zl) => heatmap(area, t, (xn, xs), (yn, ys), z, zl),
@@ -227,46 +229,139 @@ fn tick(v: f64, d: usize) -> String {
     }
 }
 
-/// Desired vs actual cabin path in 3-D (m).
+/// Desired vs actual cabin path (m): top (x–y), side (x–z) and front (y–z) views at equal
+/// scale, and a 3-D view turned so that the path is seen as open as possible (not edge-on).
+/// The desired path is dashed and drawn on top; the key is in the caption.
 pub fn path3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample]) -> DrawResult {
+    let area = area.titled(&format!("{title}   (dashed grey: desired, solid red: actual)"), ("sans-serif", 17)).map_err(err)?;
+    let cells = area.split_evenly((2, 2));
+    for (cell, (a, b, name)) in cells.iter().zip([(0, 1, "top view"), (0, 2, "side view"), (1, 2, "front view")]) {
+        ortho_view(cell, name, s, a, b)?;
+    }
+    view3d(&cells[3], s)
+}
+
+const AXIS_LABELS: [&str; 3] = ["x (m)", "y (m)", "z (m)"];
+
+/// One orthographic view of the path onto pose components `a` (right) and `b` (up), both axes
+/// at the same scale.
+fn ortho_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, name: &str, s: &[Sample], a: usize, b: usize) -> DrawResult {
+    let r = |i: usize| range_of(s.iter().flat_map(|x| [x.desired[i], x.actual[i]]));
+    let (mut ra, mut rb) = (r(a), r(b));
+    // Equal scale: widen the narrower range to the plot's aspect (label areas taken off).
+    let (w, h) = area.dim_in_pixel();
+    let (pw, ph) = ((w as f64 - 70.0).max(10.0), (h as f64 - 60.0).max(10.0));
+    let (sa, sb) = (ra.1 - ra.0, rb.1 - rb.0);
+    let per_px = (sa / pw).max(sb / ph);
+    let grow = |r: (f64, f64), span: f64| {
+        let c = 0.5 * (r.0 + r.1);
+        (c - 0.5 * span, c + 0.5 * span)
+    };
+    ra = grow(ra, per_px * pw);
+    rb = grow(rb, per_px * ph);
+    let mut chart = ChartBuilder::on(area)
+        .caption(name, ("sans-serif", 14))
+        .margin(6)
+        .x_label_area_size(30)
+        .y_label_area_size(54)
+        .build_cartesian_2d(ra.0..ra.1, rb.0..rb.1)
+        .map_err(err)?;
+    let (da, db) = (decimals(ra.1 - ra.0), decimals(rb.1 - rb.0));
+    chart
+        .configure_mesh()
+        .x_desc(AXIS_LABELS[a])
+        .y_desc(AXIS_LABELS[b])
+        .x_label_formatter(&|v| tick(*v, da))
+        .y_label_formatter(&|v| tick(*v, db))
+        .x_labels(6)
+        .y_labels(6)
+        .label_style(("sans-serif", 11))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(err)?;
+    chart.draw_series(LineSeries::new(s.iter().map(|p| (p.actual[a], p.actual[b])), ACTUAL.stroke_width(2))).map_err(err)?;
+    chart.draw_series(DashedLineSeries::new(s.iter().map(|p| (p.desired[a], p.desired[b])), 7, 5, DESIRED.stroke_width(2))).map_err(err)?;
+    Ok(())
+}
+
+/// Yaw and pitch (rad) of the 3-D view that shows the closed path `pts` (plotter axes: x, up,
+/// depth) with the largest projected area; a standard view when the path has no area.
+fn best_view(pts: &[(f64, f64, f64)]) -> (f64, f64) {
+    const DEFAULT: (f64, f64) = (0.6, 0.45);
+    if pts.len() < 3 {
+        return DEFAULT;
+    }
+    // Each axis mapped onto [0, 1000], as the chart maps its ranges onto the box.
+    let span = |f: &dyn Fn(&(f64, f64, f64)) -> f64| {
+        let (lo, hi) = pts.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        (lo, (hi - lo).max(1e-9))
+    };
+    let (sx, sy, sz) = (span(&|p| p.0), span(&|p| p.1), span(&|p| p.2));
+    let step = (pts.len() / 400).max(1);
+    let cube: Vec<(f64, f64, f64)> =
+        pts.iter().step_by(step).map(|p| (1000.0 * (p.0 - sx.0) / sx.1, 1000.0 * (p.1 - sy.0) / sy.1, 1000.0 * (p.2 - sz.0) / sz.1)).collect();
+    let area = |yaw: f64, pitch: f64| {
+        let mut b = plotters::coord::ranged3d::ProjectionMatrixBuilder::new();
+        b.yaw = yaw;
+        b.pitch = pitch;
+        b.scale = 1.0;
+        b.set_pivot((500, 500, 500), (0, 0));
+        let m = b.into_matrix();
+        let q: Vec<(f64, f64)> = cube.iter().map(|&p| m * p).map(|(x, y)| (x as f64, y as f64)).collect();
+        let n = q.len();
+        (0..n).map(|i| q[i].0 * q[(i + 1) % n].1 - q[(i + 1) % n].0 * q[i].1).sum::<f64>().abs() * 0.5
+    };
+    let mut best = (area(DEFAULT.0, DEFAULT.1), DEFAULT);
+    for yi in -8..=8 {
+        // Pitch at most 35°: z stays recognisably up.
+        for pi in 4..=10 {
+            let (yaw, pitch) = (yi as f64 * 0.1, pi as f64 * 0.05);
+            let a = area(yaw, pitch);
+            if a > best.0 * 1.02 {
+                best = (a, (yaw, pitch));
+            }
+        }
+    }
+    // A path without area (a line): keep the standard view.
+    if best.0 < 1e3 {
+        DEFAULT
+    } else {
+        best.1
+    }
+}
+
+/// The path in 3-D (plotters' axes: x, z up, y into the picture), turned by [`best_view`].
+fn view3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Sample]) -> DrawResult {
     let r = |i: usize| range_of(s.iter().flat_map(|x| [x.desired[i], x.actual[i]]));
     let (x, y, z) = (r(0), r(1), r(2));
+    let desired: Vec<(f64, f64, f64)> = s.iter().map(|p| (p.desired[0], p.desired[2], p.desired[1])).collect();
+    let (yaw, pitch) = best_view(&desired);
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
+        .caption("3-D view: x and y across, z up (m)", ("sans-serif", 14))
+        .margin(6)
         .build_cartesian_3d(x.0..x.1, z.0..z.1, y.0..y.1)
         .map_err(err)?;
     chart.with_projection(|mut p| {
-        p.pitch = 0.45;
-        p.yaw = 0.6;
-        p.scale = 0.85;
+        p.pitch = pitch;
+        p.yaw = yaw;
+        p.scale = 0.75;
         p.into_matrix()
     });
+    let (dx, dy, dz) = (decimals(x.1 - x.0), decimals(y.1 - y.0), decimals(z.1 - z.0));
     chart
         .configure_axes()
-        .x_formatter(&|v| format!("x {v:.2}"))
-        .y_formatter(&|v| format!("z {v:.2}"))
-        .z_formatter(&|v| format!("y {v:.2}"))
-        .label_style(("sans-serif", 11))
+        .x_formatter(&|v| tick(*v, dx))
+        .y_formatter(&|v| tick(*v, dz))
+        .z_formatter(&|v| tick(*v, dy))
+        .x_labels(4)
+        .y_labels(4)
+        .z_labels(4)
+        .label_style(("sans-serif", 10))
         .draw()
         .map_err(err)?;
-    chart
-        .draw_series(LineSeries::new(s.iter().map(|p| (p.desired[0], p.desired[2], p.desired[1])), DESIRED.stroke_width(2)))
-        .map_err(err)?
-        .label("desired")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], DESIRED.stroke_width(2)));
-    chart
-        .draw_series(LineSeries::new(s.iter().map(|p| (p.actual[0], p.actual[2], p.actual[1])), ACTUAL.stroke_width(2)))
-        .map_err(err)?
-        .label("actual")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], ACTUAL.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    chart.draw_series(LineSeries::new(s.iter().map(|p| (p.actual[0], p.actual[2], p.actual[1])), ACTUAL.stroke_width(2))).map_err(err)?;
+    chart.draw_series(LineSeries::new(desired.iter().copied().step_by(4), DESIRED.stroke_width(1))).map_err(err)?;
+    chart.draw_series(desired.iter().step_by(25).map(|&p| Circle::new(p, 2, DESIRED.filled()))).map_err(err)?;
     Ok(())
 }
 
@@ -321,35 +416,74 @@ pub fn joints<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s:
 }
 
 /// Bar chart of labelled values.
-pub fn bars<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, ylabel: &str, items: &[(String, f64)]) -> DrawResult {
-    let hi = items.iter().map(|x| x.1).fold(0.0, f64::max).max(1e-9) * 1.15;
-    let n = items.len();
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d((0..n).into_segmented(), 0.0..hi)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .y_desc(ylabel)
-        .x_label_formatter(&|v| match v {
-            SegmentValue::CenterOf(i) if *i < n => items[*i].0.clone(),
-            _ => String::new(),
-        })
-        .label_style(("sans-serif", 12))
-        .draw()
-        .map_err(err)?;
-    chart
-        .draw_series(
-            items.iter().enumerate().map(|(i, (_, v))| {
-                Rectangle::new([(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), *v)], OMEGA.mix(0.8).filled())
-            }),
-        )
-        .map_err(err)?;
+/// Bars grouped by name, one colour per series with the key in the caption, one panel per
+/// unit; a zero bar is marked with a 0 so that it does not read as missing.
+pub fn grouped_bars<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    names: &[String],
+    panels: &[(String, Vec<(String, Vec<f64>)>)],
+) -> DrawResult {
+    let key: Vec<String> = names.iter().enumerate().map(|(i, n)| format!("{}: {n}", PALETTE_NAMES[i % PALETTE.len()])).collect();
+    let area = area.titled(&format!("{title}   ({})", key.join(", ")), ("sans-serif", 16)).map_err(err)?;
+    let widths: Vec<usize> = panels.iter().map(|p| p.1.len().max(1)).collect();
+    let total: usize = widths.iter().sum();
+    let (w, _) = area.dim_in_pixel();
+    let mut rest = area.clone();
+    for (k, (ylabel, groups)) in panels.iter().enumerate() {
+        let (cell, r) = if k + 1 < panels.len() {
+            let px = (w as usize * widths[k] / total) as i32;
+            let (a, b) = rest.split_horizontally(px);
+            (a, b)
+        } else {
+            (rest.clone(), rest.clone())
+        };
+        rest = r;
+        let ns = names.len().max(1);
+        let hi = groups.iter().flat_map(|g| g.1.iter().copied()).fold(0.0, f64::max).max(1e-9) * 1.15;
+        // x: group i spans [i, i + 1); its bars fill the middle 80 %.
+        let mut chart = ChartBuilder::on(&cell)
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..groups.len() as f64, 0.0..hi)
+            .map_err(err)?;
+        let yd = decimals(hi);
+        chart
+            .configure_mesh()
+            .y_desc(ylabel.as_str())
+            .disable_x_mesh()
+            .x_labels(groups.len() * 2 + 1)
+            .x_label_formatter(&|v| {
+                let i = v.floor() as usize;
+                if (v - i as f64 - 0.5).abs() < 1e-6 && i < groups.len() {
+                    groups[i].0.clone()
+                } else {
+                    String::new()
+                }
+            })
+            .y_label_formatter(&|v| tick(*v, yd))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
+        for (gi, (_, vals)) in groups.iter().enumerate() {
+            let bw = 0.8 / ns as f64;
+            for (si, v) in vals.iter().enumerate() {
+                let x0 = gi as f64 + 0.1 + si as f64 * bw;
+                let c = PALETTE[si % PALETTE.len()];
+                chart.draw_series(std::iter::once(Rectangle::new([(x0, 0.0), (x0 + bw * 0.9, *v)], c.filled()))).map_err(err)?;
+                if *v == 0.0 {
+                    let style = ("sans-serif", 12).into_font().color(&c);
+                    chart.draw_series(std::iter::once(Text::new("0", (x0 + bw * 0.3, hi * 0.02), style))).map_err(err)?;
+                }
+            }
+        }
+    }
     Ok(())
 }
+
+/// Colour names of [`PALETTE`], for keys in captions.
+const PALETTE_NAMES: [&str; 6] = ["red", "blue", "green", "orange", "purple", "grey"];
 
 const PALETTE: [RGBColor; 6] = [
     RGBColor(200, 40, 40),
@@ -425,8 +559,13 @@ pub fn heatmap<DB: DrawingBackend>(
     let vals: Vec<f64> = z.iter().flatten().copied().filter(|v| v.is_finite()).collect();
     let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
     let span = if hi > lo { hi - lo } else { 1.0 };
-    let mut chart = ChartBuilder::on(area)
-        .caption(format!("{title} — {zl}"), ("sans-serif", 18))
+    // Integers (counts) print as integers; other values with the decimals their spread needs.
+    let integral = vals.iter().all(|v| v.fract() == 0.0);
+    let fmt = |v: f64| if integral { format!("{v:.0}") } else { format!("{v:.*}", decimals(span).max(2)) };
+    let area = area.titled(&format!("{title} — {zl}"), ("sans-serif", 18)).map_err(err)?;
+    let (w, _) = area.dim_in_pixel();
+    let (map, bar) = area.split_horizontally(w as i32 - 110);
+    let mut chart = ChartBuilder::on(&map)
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
@@ -459,21 +598,43 @@ pub fn heatmap<DB: DrawingBackend>(
         .label_style(("sans-serif", 12))
         .draw()
         .map_err(err)?;
+    let centred = |c: &RGBColor| ("sans-serif", 13).into_font().color(c).pos(Pos::new(HPos::Center, VPos::Center));
     for (j, row) in z.iter().enumerate() {
         for (i, v) in row.iter().enumerate() {
             let (i, j) = (i as f64, j as f64);
             chart
                 .draw_series(std::iter::once(Rectangle::new([(i, j), (i + 1.0, j + 1.0)], heat_colour((v - lo) / span).filled())))
                 .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{v:.3}"),
-                    (i + 0.3, j + 0.55),
-                    ("sans-serif", 12).into_font().color(&BLACK),
-                )))
-                .map_err(err)?;
+            let label = if v.is_finite() { fmt(*v) } else { "—".to_string() };
+            // White on the dark end of the scale, black elsewhere.
+            let ink = if (v - lo) / span < 0.35 { WHITE } else { BLACK };
+            chart.draw_series(std::iter::once(Text::new(label, (i + 0.5, j + 0.5), centred(&ink)))).map_err(err)?;
         }
     }
+    // Colour bar: the value scale of the cells, low at the bottom.
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(12)
+        .margin_bottom(52)
+        .margin_right(8)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..1.0, lo..lo + span)
+        .map_err(err)?;
+    // Integer scales tick at integers only.
+    let bar_labels = if integral { (span as usize).min(5) + 1 } else { 6 };
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_label_formatter(&|v| if integral && (v - v.round()).abs() > 1e-9 { String::new() } else { fmt(*v) })
+        .y_labels(bar_labels)
+        .label_style(("sans-serif", 11))
+        .draw()
+        .map_err(err)?;
+    let steps = 60;
+    cb.draw_series((0..steps).map(|k| {
+        let (a, b) = (lo + span * k as f64 / steps as f64, lo + span * (k + 1) as f64 / steps as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], heat_colour((k as f64 + 0.5) / steps as f64).filled())
+    }))
+    .map_err(err)?;
     Ok(())
 }
 
