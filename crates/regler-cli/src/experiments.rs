@@ -83,7 +83,7 @@ fn at_limit(model: &Model, q: &Joints) -> Vec<String> {
 pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
     crate::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.model)?;
-    let start = match a.from_arg()? {
+    let start = match a.start_kind()? {
         FromArg::Wrist => SingularStart::Wrist,
         FromArg::Elbow => SingularStart::Elbow,
         FromArg::Angles => {
@@ -185,7 +185,7 @@ pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
 
 impl StartposeArgs {
     /// The start: --from, or angles when only --angles is given.
-    fn from_arg(&self) -> Result<FromArg, String> {
+    fn start_kind(&self) -> Result<FromArg, String> {
         match (self.from, &self.angles) {
             (None, Some(_)) => Ok(FromArg::Angles),
             (None, None) => Ok(FromArg::Wrist),
@@ -197,7 +197,7 @@ impl StartposeArgs {
         }
     }
     fn start_name(&self) -> &'static str {
-        match self.from_arg().unwrap_or(FromArg::Wrist) {
+        match self.start_kind().unwrap_or(FromArg::Wrist) {
             FromArg::Wrist => "wrist",
             FromArg::Elbow => "elbow",
             FromArg::Angles => "angles",
@@ -352,8 +352,13 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
             .map(|&a| (AXIS_NAMES[a].to_string(), bars.iter().filter(|b| b.0 == a).map(|b| b.1).collect()))
             .collect()
     };
-    let panels: Vec<(String, Vec<(String, Vec<f64>)>)> =
-        [("amplitude (mm)", group(&[0, 1, 2])), ("amplitude (°)", group(&[3, 4, 5]))].into_iter().filter(|p| !p.1.is_empty()).map(|(l, g)| (l.to_string(), g)).collect();
+    let mut panels = Vec::new();
+    for (label, dirs) in [("amplitude (mm)", [0, 1, 2]), ("amplitude (°)", [3, 4, 5])] {
+        let g = group(&dirs);
+        if !g.is_empty() {
+            panels.push((label.to_string(), g));
+        }
+    }
     Figure::GroupedBars("largest amplitude followed per direction", &names, &panels).save(&base_pic, (1200, 600))?;
     println!("wrote {}/amplitude.csv, .md, .json, amplitude_bars.png/.svg", a.out.display());
     Ok(AmplitudeOutcome { markdown: md, pictures: vec![crate::plot::with_ext(&base_pic, "png")] })

@@ -37,6 +37,9 @@ pub fn with_ext(base: &Path, ext: &str) -> std::path::PathBuf {
     s.into()
 }
 
+/// Panels of grouped bars: (y label, groups of (group name, one value per series)).
+pub type BarPanels = [(String, Vec<(String, Vec<f64>)>)];
+
 /// One picture.
 pub enum Figure<'a> {
     /// Desired vs actual path in 3-D.
@@ -49,7 +52,7 @@ pub enum Figure<'a> {
     Joints(&'a str, &'a [Sample], &'a Model),
     /// Grouped bars: title, the series (one colour each), and panels of (y label, groups of
     /// (group name, one value per series)).
-    GroupedBars(&'a str, &'a [String], &'a [(String, Vec<(String, Vec<f64>)>)]),
+    GroupedBars(&'a str, &'a [String], &'a BarPanels),
     /// Named series against an x axis: title, x label, y label, x values, lines.
     Series(&'a str, &'a str, &'a str, &'a [f64], &'a [(String, Vec<f64>)]),
     /// Closed vs open loop per task axis and the position error.
@@ -422,7 +425,7 @@ pub fn grouped_bars<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
     names: &[String],
-    panels: &[(String, Vec<(String, Vec<f64>)>)],
+    panels: &BarPanels,
 ) -> DrawResult {
     let key: Vec<String> = names.iter().enumerate().map(|(i, n)| format!("{}: {n}", PALETTE_NAMES[i % PALETTE.len()])).collect();
     let area = area.titled(&format!("{title}   ({})", key.join(", ")), ("sans-serif", 16)).map_err(err)?;
