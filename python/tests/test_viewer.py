@@ -77,3 +77,57 @@ def test_the_slider_moves_the_arm(page, browser):
     assert max(abs(a - b) for a, b in zip(after[1], before[1])) > 0.05
     text = browser.find_element("id", "readout").text
     assert "ω′ =" in text and "closest to a limit" in text
+
+
+def test_follow_mode_streams_a_growing_daemon_log(tmp_path, browser):
+    """`regler view --follow LOG` serves the page and appends the cycles the log gains."""
+    exe = str(regler_binary())
+    subprocess.run([exe, "simulate", "--trajectory", "eq12", "--duration", "4", "--out", str(tmp_path), "--name", "run"], check=True, capture_output=True)
+    with open(tmp_path / "run.csv") as f:
+        rows = list(csv.DictReader(f))
+    log = tmp_path / "daemon.csv"
+    header = "ipoc,t_s,latency_us," + ",".join(f"aipos{i}_deg" for i in range(1, 7)) + ",x_m,y_m,z_m,r_rad,p_rad,h_rad,braking,state\n"
+
+    def line(k, r):
+        q = ",".join(r[f"q{i}_deg"] for i in range(1, 7))
+        return f"{4 * k},{r['t_s']},30.0,{q},{r['desired_x_m']},{r['desired_y_m']},{r['desired_z_m']},0,0,0,0,running\n"
+
+    with open(log, "w") as f:
+        f.write(header)
+        for k, r in enumerate(rows[:200]):
+            f.write(line(k, r))
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = subprocess.Popen([exe, "view", "--follow", str(log), "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        import time
+
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        browser.get(f"http://127.0.0.1:{port}/")
+        WebDriverWait(browser, 30).until(lambda d: d.execute_script("return window.reglerView && window.reglerView.frameCount >= 40"))
+        first = browser.execute_script("return window.reglerView.frameCount")
+        # A half-written last line must wait for its end.
+        with open(log, "a") as f:
+            for k, r in enumerate(rows[200:], start=200):
+                f.write(line(k, r))
+            f.write("999,9.9,30.0,1,2")
+        WebDriverWait(browser, 30).until(lambda d: d.execute_script("return window.reglerView.frameCount") > first + 50)
+        # Live: the newest frame is shown, and its cabin is where the run's actual cabin was.
+        shown = browser.execute_script("return window.reglerView.time()")
+        cabin = browser.execute_script("return window.reglerView.cabin()")
+        r = next(r for r in rows if abs(float(r["t_s"]) - shown) < 1e-9)
+        assert max(abs(a - float(r[f"actual_{c}_m"])) for a, c in zip(cabin, "xyz")) < 3e-6
+        assert shown > 3.5
+        errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+        assert errors == [], errors
+    finally:
+        server.kill()
+        server.wait()

@@ -15,7 +15,7 @@ import * as THREE from "three";
 import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
 
 const data = JSON.parse(document.getElementById("regler-data").textContent);
-const nFrames = data.t.length;
+let nFrames = data.t.length;
 const nPoints = data.point_names.length; // joint origins, flange, cabin
 
 const container = document.getElementById("view");
@@ -54,8 +54,15 @@ function pathLine(points, color, dashed) {
   scene.add(line);
   return line;
 }
-pathLine(data.actual, 0x1f77b4, false);
-pathLine(data.desired, 0x111111, true);
+let paths = [];
+function drawPaths() {
+  for (const l of paths) {
+    scene.remove(l);
+    l.geometry.dispose();
+  }
+  paths = data.actual.length > 1 ? [pathLine(data.actual, 0x1f77b4, false), pathLine(data.desired, 0x111111, true)] : [];
+}
+drawPaths();
 
 // ------------------------------------------------------------------ arm
 const linkMaterials = [];
@@ -113,6 +120,11 @@ let colourBy = "omega_prime";
 const readout = document.getElementById("readout");
 
 function show(f) {
+  if (nFrames === 0) {
+    readout.textContent = data.follow ? "waiting for the daemon log's first cycles …" : "the run has no samples";
+    renderer.render(scene, camera);
+    return;
+  }
   frame = Math.min(nFrames - 1, Math.max(0, f));
   const p = [];
   for (let i = 0; i < nPoints; i++) p.push(point(frame, i));
@@ -146,8 +158,9 @@ function show(f) {
 
 // ------------------------------------------------------------------ controls
 const slider = document.getElementById("slider");
-slider.max = String(nFrames - 1);
+slider.max = String(Math.max(0, nFrames - 1));
 slider.addEventListener("input", () => {
+  if (live) live.checked = false;
   playing = false;
   playButton.textContent = "play";
   show(parseInt(slider.value, 10));
@@ -167,14 +180,43 @@ document.getElementById("colour").addEventListener("change", (e) => {
 });
 
 // Camera: look at the middle of the run from the side and above, far enough to see it all.
-const box = new THREE.Box3();
-for (let i = 0; i < data.points.length; i += 3) box.expandByPoint(new THREE.Vector3(data.points[i], data.points[i + 1], data.points[i + 2]));
-const centre = box.getCenter(new THREE.Vector3());
-const size = box.getSize(new THREE.Vector3()).length();
-camera.position.set(centre.x + 0.9 * size, centre.y - 1.3 * size, centre.z + 0.6 * size);
-controls.target.copy(centre);
-controls.update();
+let fitted = false;
+function fitCamera() {
+  if (fitted || data.points.length === 0) return;
+  fitted = true;
+  const box = new THREE.Box3();
+  for (let i = 0; i < data.points.length; i += 3) box.expandByPoint(new THREE.Vector3(data.points[i], data.points[i + 1], data.points[i + 2]));
+  const centre = box.getCenter(new THREE.Vector3());
+  const size = Math.max(1.5, box.getSize(new THREE.Vector3()).length());
+  camera.position.set(centre.x + 0.9 * size, centre.y - 1.3 * size, centre.z + 0.6 * size);
+  controls.target.copy(centre);
+  controls.update();
+}
+camera.position.set(6, -8, 5);
+fitCamera();
 controls.addEventListener("change", () => renderer.render(scene, camera));
+
+// Follow mode: ask the server for the frames after the last one, append them, and (when
+// "live" is ticked) show the newest.
+const live = document.getElementById("live");
+if (data.follow) {
+  document.getElementById("live-label").style.display = "";
+  const poll = () =>
+    fetch(`/frames?from=${nFrames}`, { cache: "no-store" })
+      .then((r) => r.json())
+      .then((c) => {
+        if (c.from !== nFrames || c.t.length === 0) return;
+        for (const k of ["t", "points", "tool_rot", "omega_prime", "limit_distance", "limiting", "desired", "actual"]) data[k].push(...c[k]);
+        nFrames = data.t.length;
+        slider.max = String(nFrames - 1);
+        drawPaths();
+        fitCamera();
+        if (live.checked || nFrames === c.t.length) show(nFrames - 1);
+      })
+      .catch(() => {})
+      .finally(() => setTimeout(poll, 200));
+  poll();
+}
 
 function resize() {
   const w = container.clientWidth - 2;
@@ -210,7 +252,9 @@ function frameAt(t) {
   return best;
 }
 window.reglerView = {
-  frameCount: nFrames,
+  get frameCount() {
+    return nFrames;
+  },
   setTime(t) {
     show(frameAt(t));
     return data.t[frame];

@@ -33,9 +33,17 @@ pub struct ViewArgs {
     /// The page to write (default: the run's name with `_view.html`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Follow a live daemon log (`regler serve --log FILE`) instead: serve the page on
+    /// http://127.0.0.1:PORT/ and stream the log's new cycles to it as they are written.
+    #[arg(long)]
+    pub follow: bool,
+    /// Port of `--follow`'s page (on 127.0.0.1 only).
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
 }
 
-/// What the page shows, read from a run's CSV.
+/// What the page shows, read from a run's CSV or a daemon log.
+#[derive(Default)]
 pub struct ViewData {
     t: Vec<f64>,
     q: Vec<Joints>,
@@ -64,6 +72,45 @@ pub fn read_run(path: &Path) -> Result<ViewData, String> {
     })
 }
 
+/// The page's data from a daemon log (`regler serve --log`): measured joints (AIPos) and the
+/// desired cabin position per cycle; ω′ (default k1, k2, 5-D task) and the actual cabin from
+/// the model. `text` is whole lines only; `file` names them in errors, `first_line` is the
+/// 1-based line of the first.
+pub fn read_log(model: &Model, text: &str, header: &str, file: &str, first_line: usize) -> Result<ViewData, String> {
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let mut names = vec!["t_s".to_string()];
+    names.extend((1..=6).map(|i| format!("aipos{i}_deg")));
+    names.extend(["x_m", "y_m", "z_m"].map(String::from));
+    let at: Vec<usize> = names
+        .iter()
+        .map(|n| cols.iter().position(|c| c == n).ok_or_else(|| format!("{file}:1: no column `{n}` (not a regler serve --log file)")))
+        .collect::<Result<_, _>>()?;
+    let mut d = ViewData { t: vec![], q: vec![], omega_prime: vec![], desired: vec![], actual: vec![] };
+    let task = regler::Task::five_d();
+    let omega = regler::Objective::Modified { k1: regler::controller::DEFAULT_K1, k2: regler::controller::DEFAULT_K2 };
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let f: Vec<&str> = line.split(',').collect();
+        let v: Vec<f64> = at
+            .iter()
+            .zip(&names)
+            .map(|(&c, n)| {
+                let x = f.get(c).ok_or_else(|| format!("{file}:{}: column `{n}` missing", first_line + i))?;
+                x.trim().parse::<f64>().map_err(|_| format!("{file}:{}: column `{n}`: `{x}` is not a number", first_line + i))
+            })
+            .collect::<Result<_, _>>()?;
+        let q = Joints::from_fn(|k, _| v[1 + k].to_radians());
+        let frames = regler::kinematics::forward(model, &q);
+        let tj = task.jacobian_with_derivatives(&frames);
+        let terms = regler::objective::Terms::new(model, &q, &tj, task.dim());
+        d.t.push(v[0]);
+        d.q.push(q);
+        d.omega_prime.push(regler::objective::evaluate(&omega, &terms).0);
+        d.desired.push([v[7], v[8], v[9]]);
+        d.actual.push([frames.tool_pos.x, frames.tool_pos.y, frames.tool_pos.z]);
+    }
+    Ok(d)
+}
+
 fn list(out: &mut String, v: impl IntoIterator<Item = f64>, decimals: usize) {
     out.push('[');
     for (i, x) in v.into_iter().enumerate() {
@@ -90,20 +137,30 @@ fn limit_distance(model: &Model, q: &Joints) -> [f64; 6] {
     })
 }
 
-/// The page's data as JSON.
-pub fn data_json(name: &str, model: &Model, d: &ViewData) -> String {
+/// Every `every`-th sample of `d` from `from` on, and the last (frame indices into `d`).
+fn frame_indices(d: &ViewData, from: usize, every: usize) -> Vec<usize> {
     let n = d.t.len();
-    let ts = if n > 1 { (d.t[n - 1] - d.t[0]) / (n - 1) as f64 } else { 1.0 };
-    let every = ((1.0 / FRAME_RATE) / ts).round().max(1.0) as usize;
-    let mut frames: Vec<usize> = (0..n).step_by(every).collect();
-    if frames.last() != Some(&(n - 1)) {
+    let mut frames: Vec<usize> = (from..n).step_by(every.max(1)).collect();
+    if n > from && frames.last() != Some(&(n - 1)) {
         frames.push(n - 1);
     }
+    frames
+}
+
+/// Samples per frame for [`FRAME_RATE`] (from the sample spacing).
+fn frame_step(d: &ViewData) -> usize {
+    let n = d.t.len();
+    let ts = if n > 1 { ((d.t[n - 1] - d.t[0]) / (n - 1) as f64).max(1e-6) } else { 1.0 };
+    ((1.0 / FRAME_RATE) / ts).round().max(1.0) as usize
+}
+
+/// The per-frame arrays of the given frames as JSON members (`"t":[…],"points":[…],…`).
+fn frames_json(model: &Model, d: &ViewData, frames: &[usize]) -> String {
     let mut points = Vec::with_capacity(frames.len() * 8 * 3);
     let mut rot = Vec::with_capacity(frames.len() * 9);
     let mut dist = Vec::with_capacity(frames.len() * 6);
     let mut limiting = Vec::with_capacity(frames.len());
-    for &k in &frames {
+    for &k in frames {
         let p = placements(model, &d.q[k]);
         for o in p.origin.iter().chain([&p.flange_pos, &p.tool_pos]) {
             points.extend([o.x, o.y, o.z]);
@@ -115,18 +172,7 @@ pub fn data_json(name: &str, model: &Model, d: &ViewData) -> String {
         limiting.push((0..6).fold(0, |b, i| if ld[i] < ld[b] { i } else { b }) as f64);
         dist.extend(ld);
     }
-    let path_every = n.div_ceil(MAX_PATH_POINTS).max(1);
-    let path = |v: &[[f64; 3]]| -> Vec<f64> { v.iter().step_by(path_every).chain(v.last()).flat_map(|p| *p).collect() };
-    let mut s = String::new();
-    let _ = write!(s, "{{\"name\":{},\"model\":{},\"n_joints\":6,", json_string(name), json_string(&model.name));
-    let names: Vec<String> = model.joints.iter().map(|j| json_string(&j.name)).collect();
-    let _ = write!(s, "\"joint_names\":[{}],", names.join(","));
-    let _ = write!(
-        s,
-        "\"point_names\":[{},\"flange\",\"cabin\"],",
-        model.joints.iter().map(|j| json_string(&j.name)).collect::<Vec<_>>().join(",")
-    );
-    s.push_str("\"cabin_size\":[1.0,1.0,0.8],\"t\":");
+    let mut s = String::from("\"t\":");
     list(&mut s, frames.iter().map(|&k| d.t[k]), 4);
     s.push_str(",\"points\":");
     list(&mut s, points, 6);
@@ -138,17 +184,42 @@ pub fn data_json(name: &str, model: &Model, d: &ViewData) -> String {
     list(&mut s, dist, 4);
     s.push_str(",\"limiting\":");
     list(&mut s, limiting, 0);
+    s
+}
+
+/// Paths as JSON members (`"desired":[[x,y,z],…],"actual":[…]`) over the samples `idx`.
+fn paths_json(d: &ViewData, idx: &[usize]) -> String {
+    let mut s = String::new();
     for (key, v) in [("desired", &d.desired), ("actual", &d.actual)] {
         let _ = write!(s, ",\"{key}\":[");
-        let flat = path(v);
-        for (i, c) in flat.chunks(3).enumerate() {
-            if i > 0 {
+        for (n, &i) in idx.iter().enumerate() {
+            if n > 0 {
                 s.push(',');
             }
+            let c = v[i];
             let _ = write!(s, "[{:.6},{:.6},{:.6}]", c[0], c[1], c[2]);
         }
         s.push(']');
     }
+    s
+}
+
+/// The page's data as JSON (`follow`: the page polls `/frames` for more).
+pub fn data_json(name: &str, model: &Model, d: &ViewData, follow: bool) -> String {
+    let n = d.t.len();
+    let frames = frame_indices(d, 0, frame_step(d));
+    let path_every = n.div_ceil(MAX_PATH_POINTS).max(1);
+    let mut path_idx: Vec<usize> = (0..n).step_by(path_every).collect();
+    if n > 0 && path_idx.last() != Some(&(n - 1)) {
+        path_idx.push(n - 1);
+    }
+    let mut s = String::new();
+    let _ = write!(s, "{{\"name\":{},\"model\":{},\"n_joints\":6,\"follow\":{follow},", json_string(name), json_string(&model.name));
+    let names: Vec<String> = model.joints.iter().map(|j| json_string(&j.name)).collect();
+    let _ = write!(s, "\"joint_names\":[{}],\"point_names\":[{},\"flange\",\"cabin\"],", names.join(","), names.join(","));
+    s.push_str("\"cabin_size\":[1.0,1.0,0.8],");
+    s.push_str(&frames_json(model, d, &frames));
+    s.push_str(&paths_json(d, &path_idx));
     s.push('}');
     s
 }
@@ -170,8 +241,8 @@ pub enum Script {
 pub const SCRIPT_FILE: &str = "viewer.js";
 
 /// The whole page.
-pub fn page(name: &str, model: &Model, d: &ViewData, script: Script) -> String {
-    let data = data_json(name, model, d).replace("</", "<\\/");
+pub fn page(name: &str, model: &Model, d: &ViewData, script: Script, follow: bool) -> String {
+    let data = data_json(name, model, d, follow).replace("</", "<\\/");
     let script = match script {
         Script::Inline => format!("<script>{VIEWER_JS}</script>"),
         Script::Beside => format!("<script src=\"{SCRIPT_FILE}\"></script>"),
@@ -179,7 +250,7 @@ pub fn page(name: &str, model: &Model, d: &ViewData, script: Script) -> String {
     let title = escape_html(&format!("{name} on {} — regler 3-D view", model.name));
     format!(
         r#"<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title><link rel="icon" href="data:,">
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 12px; color: #222; }}
 #bar {{ display: flex; gap: 10px; align-items: center; flex-wrap: wrap; margin: 6px 0; }}
@@ -195,6 +266,7 @@ html, body {{ overflow-x: hidden; }}
 <button id="play">play</button>
 <label>speed <select id="speed"><option value="0.25">0.25×</option><option value="0.5">0.5×</option><option value="1" selected>1×</option><option value="2">2×</option><option value="4">4×</option></select></label>
 <input id="slider" type="range" min="0" max="0" value="0" aria-label="time">
+<label id="live-label" style="display:none"><input id="live" type="checkbox" checked> live (show the newest cycle)</label>
 <label>colour by <select id="colour"><option value="omega_prime">ω′ (green 1, red 0)</option><option value="limits">joint limits (red at a limit, limiting joint larger)</option></select></label>
 </div>
 <div id="readout"></div>
@@ -210,13 +282,130 @@ html, body {{ overflow-x: hidden; }}
 /// `regler view`.
 pub fn cmd_view(a: &ViewArgs) -> Result<(), String> {
     let model = load_model(&a.model)?;
+    if a.follow {
+        return follow(a, &model);
+    }
     let d = read_run(&a.run)?;
     let name = a.run.file_stem().map_or("run".to_string(), |s| s.to_string_lossy().into_owned());
     let out = a.out.clone().unwrap_or_else(|| a.run.with_file_name(format!("{name}_view.html")));
     crate::fresh_file(&out, "--out")?;
-    std::fs::write(&out, page(&name, &model, &d, Script::Inline)).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::write(&out, page(&name, &model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {} ({} samples, model {})", out.display(), d.t.len(), model.name);
     Ok(())
+}
+
+/// A log being followed: what has been read of it and the frames found so far.
+struct Followed {
+    file: std::fs::File,
+    name: String,
+    /// Bytes consumed (whole lines only).
+    offset: u64,
+    /// Lines consumed (for error messages).
+    lines: usize,
+    header: Option<String>,
+    data: ViewData,
+    /// Sample index of every frame so far.
+    frames: Vec<usize>,
+    /// Samples per frame (from the first samples' spacing).
+    every: Option<usize>,
+}
+
+impl Followed {
+    /// Read the log's new whole lines.
+    fn poll(&mut self, model: &Model) -> Result<(), String> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut buf = Vec::new();
+        self.file.seek(SeekFrom::Start(self.offset)).map_err(|e| format!("{}: {e}", self.name))?;
+        self.file.read_to_end(&mut buf).map_err(|e| format!("{}: {e}", self.name))?;
+        let Some(end) = buf.iter().rposition(|&b| b == b'\n') else { return Ok(()) };
+        let text = String::from_utf8_lossy(&buf[..=end]).into_owned();
+        self.offset += end as u64 + 1;
+        let mut body = text.as_str();
+        if self.header.is_none() {
+            let (h, rest) = body.split_once('\n').unwrap_or((body, ""));
+            self.header = Some(h.trim_end().to_string());
+            self.lines += 1;
+            body = rest;
+        }
+        let header = self.header.clone().unwrap_or_default();
+        let new = read_log(model, body, &header, &self.name, self.lines + 1)?;
+        self.lines += body.lines().count();
+        let d = &mut self.data;
+        d.t.extend(new.t);
+        d.q.extend(new.q);
+        d.omega_prime.extend(new.omega_prime);
+        d.desired.extend(new.desired);
+        d.actual.extend(new.actual);
+        if self.every.is_none() && d.t.len() >= 10 {
+            self.every = Some(frame_step(d));
+        }
+        if let Some(every) = self.every {
+            let mut next = self.frames.last().map_or(0, |f| f + every);
+            while next < d.t.len() {
+                self.frames.push(next);
+                next += every;
+            }
+        }
+        Ok(())
+    }
+
+    /// Frames from number `from` on, with their path points, as a JSON object.
+    fn chunk(&self, model: &Model, from: usize) -> String {
+        let idx: Vec<usize> = self.frames.get(from..).unwrap_or(&[]).to_vec();
+        format!("{{\"from\":{from},{}{}}}", frames_json(model, &self.data, &idx), paths_json(&self.data, &idx))
+    }
+}
+
+/// One HTTP request on `stream`: the page at `/`, new frames at `/frames?from=N`.
+fn answer(mut stream: std::net::TcpStream, page: &str, f: &Followed, model: &Model) -> std::io::Result<()> {
+    use std::io::{Read, Write};
+    stream.set_nonblocking(false)?;
+    stream.set_read_timeout(Some(std::time::Duration::from_secs(2)))?;
+    let mut req = [0u8; 4096];
+    let n = stream.read(&mut req)?;
+    let line = String::from_utf8_lossy(&req[..n]);
+    let path = line.split_whitespace().nth(1).unwrap_or("/");
+    let (status, kind, body) = if path == "/" || path == "/index.html" {
+        ("200 OK", "text/html; charset=utf-8", page.to_string())
+    } else if let Some(q) = path.strip_prefix("/frames?from=") {
+        let from = q.parse::<usize>().unwrap_or(0);
+        ("200 OK", "application/json", f.chunk(model, from))
+    } else {
+        ("404 Not Found", "text/plain", "not here: / (the page) and /frames?from=N (new frames)\n".to_string())
+    };
+    write!(stream, "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n", body.len())?;
+    stream.write_all(body.as_bytes())
+}
+
+/// `regler view --follow LOG`: the page on 127.0.0.1:PORT, fed with the log's new cycles.
+fn follow(a: &ViewArgs, model: &Model) -> Result<(), String> {
+    let name = a.run.display().to_string();
+    let file = std::fs::File::open(&a.run).map_err(|e| format!("{name}: cannot open the log to follow: {e}"))?;
+    let mut f = Followed { file, name: name.clone(), offset: 0, lines: 0, header: None, data: ViewData::default(), frames: vec![], every: None };
+    f.poll(model)?;
+    let listener = std::net::TcpListener::bind(("127.0.0.1", a.port)).map_err(|e| format!("--port {}: {e}", a.port))?;
+    listener.set_nonblocking(true).map_err(|e| e.to_string())?;
+    let stem = a.run.file_stem().map_or("log".to_string(), |s| s.to_string_lossy().into_owned());
+    // The page starts empty and asks for every frame itself.
+    let page = page(&stem, model, &ViewData::default(), Script::Inline, true);
+    println!("regler view: following {name} on http://127.0.0.1:{}/ (Ctrl-C to stop)", a.port);
+    let mut last_poll = std::time::Instant::now();
+    loop {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                if let Err(e) = answer(stream, &page, &f, model) {
+                    eprintln!("regler view: a request failed: {e}");
+                }
+                continue;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(std::time::Duration::from_millis(10)),
+            Err(e) => return Err(format!("--port {}: {e}", a.port)),
+        }
+        if last_poll.elapsed() > std::time::Duration::from_millis(50) {
+            f.poll(model)?;
+            last_poll = std::time::Instant::now();
+        }
+    }
 }
 
 /// Write the view page of a run next to its CSV, with the shared script `viewer.js` in the
@@ -226,7 +415,7 @@ pub fn write_beside(csv: &Path, model: &Model) -> Result<String, String> {
     let name = csv.file_stem().map_or("run".to_string(), |s| s.to_string_lossy().into_owned());
     let file = format!("{name}_view.html");
     let out = csv.with_file_name(&file);
-    std::fs::write(&out, page(&name, model, &d, Script::Beside)).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::write(&out, page(&name, model, &d, Script::Beside, false)).map_err(|e| format!("{}: {e}", out.display()))?;
     let js = csv.with_file_name(SCRIPT_FILE);
     std::fs::write(&js, VIEWER_JS).map_err(|e| format!("{}: {e}", js.display()))?;
     Ok(file)
