@@ -109,7 +109,8 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
     let samples: Vec<_> = times.iter().map(|&t| trajectory.sample(t)).collect();
     let env = &model.cabin;
     for (axis, c, limit) in [("r", 3, env.max_roll), ("p", 4, env.max_pitch)] {
-        let over: Vec<(f64, f64)> = times.iter().zip(&samples).map(|(t, s)| (*t, s.0[c].abs())).filter(|(_, a)| *a > limit + 1e-9).collect();
+        let over: Vec<(f64, f64)> =
+            times.iter().zip(&samples).map(|(t, s)| (*t, s.0[c].abs())).filter(|(_, a)| *a > limit + 1e-9).collect();
         if let Some(&(t, _)) = over.first() {
             out.push(Finding::Angle { axis, asked: over.iter().map(|o| o.1).fold(0.0, f64::max), limit, t });
         }
@@ -162,13 +163,15 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
     for j in 0..N_JOINTS {
         let joint = &model.joints[j];
         // Rates between consecutive reachable samples only.
-        let v: Vec<(f64, f64)> =
-            (1..n).filter_map(|k| Some((times[k], (qs[k]?[j] - qs[k - 1]?[j]) / step))).collect();
+        let v: Vec<(f64, f64)> = (1..n).filter_map(|k| Some((times[k], (qs[k]?[j] - qs[k - 1]?[j]) / step))).collect();
         if let Some((t, asked)) = first_over(&v.iter().map(|p| p.0).collect::<Vec<_>>(), v.iter().map(|p| p.1.abs()), joint.max_velocity) {
             out.push(Finding::Joint { joint: joint.name.clone(), what: "velocity", asked, limit: joint.max_velocity, t });
         }
-        let a: Vec<(f64, f64)> = v.windows(2).filter(|w| (w[1].0 - w[0].0 - step).abs() < 1e-9).map(|w| (w[1].0, (w[1].1 - w[0].1) / step)).collect();
-        if let Some((t, asked)) = first_over(&a.iter().map(|p| p.0).collect::<Vec<_>>(), a.iter().map(|p| p.1.abs()), joint.max_acceleration) {
+        let a: Vec<(f64, f64)> =
+            v.windows(2).filter(|w| (w[1].0 - w[0].0 - step).abs() < 1e-9).map(|w| (w[1].0, (w[1].1 - w[0].1) / step)).collect();
+        if let Some((t, asked)) =
+            first_over(&a.iter().map(|p| p.0).collect::<Vec<_>>(), a.iter().map(|p| p.1.abs()), joint.max_acceleration)
+        {
             out.push(Finding::Joint { joint: joint.name.clone(), what: "acceleration", asked, limit: joint.max_acceleration, t });
         }
     }

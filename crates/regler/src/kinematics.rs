@@ -2,7 +2,7 @@
 //!
 //! All results live in fixed-size stack values; nothing here allocates.
 
-use crate::model::{Model, N_JOINTS};
+use crate::model::{JointKind, Model, N_JOINTS};
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Joint vector (rad).
@@ -14,8 +14,10 @@ pub type Joints = Vector6<f64>;
 pub struct Placements {
     /// World unit axis of each joint.
     pub axis: [Vector3<f64>; N_JOINTS],
-    /// World position of each joint origin (m).
+    /// World position of each joint origin (m); a prismatic joint's before its own travel.
     pub origin: [Vector3<f64>; N_JOINTS],
+    /// Which joints turn (the others slide).
+    pub revolute: [bool; N_JOINTS],
     /// Flange position (m).
     pub flange_pos: Vector3<f64>,
     /// Flange orientation.
@@ -77,13 +79,18 @@ pub fn placements(model: &Model, q: &Joints) -> Placements {
         let a = rot * j.axis;
         axis[i] = a;
         origin[i] = pos;
-        rot *= axis_rotation(&j.axis, q[i]);
+        match j.kind {
+            JointKind::Revolute => rot *= axis_rotation(&j.axis, q[i]),
+            // A rail: the following links slide along the axis by q (m).
+            JointKind::Prismatic => pos += a * q[i],
+        }
     }
     let flange_rot = rot * model.flange.rotation.to_rotation_matrix().into_inner();
     let flange_pos = pos + rot * model.flange.translation.vector;
     let tool_rot = flange_rot * model.tool.rotation.to_rotation_matrix().into_inner();
     let tool_pos = flange_pos + flange_rot * model.tool.translation.vector;
-    Placements { axis, origin, flange_pos, flange_rot, tool_pos, tool_rot }
+    let revolute = std::array::from_fn(|i| model.joints[i].kind == JointKind::Revolute);
+    Placements { axis, origin, revolute, flange_pos, flange_rot, tool_pos, tool_rot }
 }
 
 /// Forward kinematics of all joints, the flange and the tool, with the tool's Euler angles.
@@ -103,24 +110,53 @@ pub fn geometric_jacobian(f: &Frames) -> Matrix6<f64> {
 pub fn point_jacobian(f: &Placements, p: &Vector3<f64>) -> Matrix6<f64> {
     let mut j = Matrix6::zeros();
     for i in 0..N_JOINTS {
-        let v = f.axis[i].cross(&(p - f.origin[i]));
-        j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
-        j.fixed_view_mut::<3, 1>(3, i).copy_from(&f.axis[i]);
+        if f.revolute[i] {
+            let v = f.axis[i].cross(&(p - f.origin[i]));
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+            j.fixed_view_mut::<3, 1>(3, i).copy_from(&f.axis[i]);
+        } else {
+            // Sliding moves every point by the axis and turns nothing.
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&f.axis[i]);
+        }
     }
     j
 }
 
-/// Exact partial derivatives of the geometric Jacobian: `d[k] = ∂J/∂q_k`.
+/// ∂(column i of the geometric Jacobian)/∂q_k as (∂J_v, ∂J_ω), from the world axes `z`, the
+/// linear columns `jv` and which joints turn.
 ///
-/// For revolute joints with world axes z_i: ∂z_i/∂q_k = z_k × z_i (k < i, else 0);
-/// ∂(J_v)_i/∂q_k = z_k × (J_v)_i for k < i and z_i × (J_v)_k for k ≥ i.
+/// Revolute k turns everything after it: for k < i, ∂J_v,i = z_k × J_v,i and ∂z_i = z_k × z_i
+/// (zero for a prismatic i's angular part, which is zero). For k ≥ i only the tool point moves
+/// (by J_v,k): ∂J_v,i = z_i × J_v,k for a revolute i, zero for a prismatic one. Prismatic k
+/// moves the links after it without turning them, so only the k ≥ i case remains.
+#[inline]
+pub(crate) fn column_derivative(
+    z: &[Vector3<f64>],
+    jv: &[Vector3<f64>],
+    revolute: &[bool],
+    k: usize,
+    i: usize,
+) -> (Vector3<f64>, Vector3<f64>) {
+    if k < i {
+        if !revolute[k] {
+            return (Vector3::zeros(), Vector3::zeros());
+        }
+        let dw = if revolute[i] { z[k].cross(&z[i]) } else { Vector3::zeros() };
+        (z[k].cross(&jv[i]), dw)
+    } else if revolute[i] {
+        (z[i].cross(&jv[k]), Vector3::zeros())
+    } else {
+        (Vector3::zeros(), Vector3::zeros())
+    }
+}
+
+/// Exact partial derivatives of the geometric Jacobian: `d[k] = ∂J/∂q_k` ([`column_derivative`]).
 pub fn geometric_jacobian_derivatives(f: &Frames, j: &Matrix6<f64>) -> [Matrix6<f64>; N_JOINTS] {
     let mut d = [Matrix6::zeros(); N_JOINTS];
-    let jv = |c: usize| -> Vector3<f64> { j.fixed_view::<3, 1>(0, c).into_owned() };
+    let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|c| j.fixed_view::<3, 1>(0, c).into_owned());
     for (k, dk) in d.iter_mut().enumerate() {
-        let zk = f.axis[k];
         for i in 0..N_JOINTS {
-            let (dv, dw) = if k < i { (zk.cross(&jv(i)), zk.cross(&f.axis[i])) } else { (f.axis[i].cross(&jv(k)), Vector3::zeros()) };
+            let (dv, dw) = column_derivative(&f.axis, &jv, &f.revolute, k, i);
             dk.fixed_view_mut::<3, 1>(0, i).copy_from(&dv);
             dk.fixed_view_mut::<3, 1>(3, i).copy_from(&dw);
         }
@@ -232,41 +268,55 @@ mod tests {
 
     #[test]
     fn jacobian_matches_finite_differences() {
-        let m = Model::kr500();
-        for q in random_joints(&m, 50, 11) {
-            let f = forward(&m, &q);
-            let j = geometric_jacobian(&f);
-            let h = 1e-6;
-            for k in 0..6 {
-                let mut qp = q;
-                let mut qm = q;
-                qp[k] += h;
-                qm[k] -= h;
-                let (fp, fm) = (forward(&m, &qp), forward(&m, &qm));
-                let dv = (fp.tool_pos - fm.tool_pos) / (2.0 * h);
-                // ω from dR·Rᵀ (skew part).
-                let dr = (fp.tool_rot - fm.tool_rot) / (2.0 * h) * f.tool_rot.transpose();
-                let w = Vector3::new(dr[(2, 1)], dr[(0, 2)], dr[(1, 0)]);
-                assert_close(&j.fixed_view::<3, 1>(0, k).into_owned(), &dv, 1e-7);
-                assert_close(&j.fixed_view::<3, 1>(3, k).into_owned(), &w, 1e-7);
+        for m in crate::testutil::models_with_rails() {
+            for q in random_joints(&m, 50, 11) {
+                let f = forward(&m, &q);
+                let j = geometric_jacobian(&f);
+                let h = 1e-6;
+                for k in 0..6 {
+                    let mut qp = q;
+                    let mut qm = q;
+                    qp[k] += h;
+                    qm[k] -= h;
+                    let (fp, fm) = (forward(&m, &qp), forward(&m, &qm));
+                    let dv = (fp.tool_pos - fm.tool_pos) / (2.0 * h);
+                    // ω from dR·Rᵀ (skew part).
+                    let dr = (fp.tool_rot - fm.tool_rot) / (2.0 * h) * f.tool_rot.transpose();
+                    let w = Vector3::new(dr[(2, 1)], dr[(0, 2)], dr[(1, 0)]);
+                    assert_close(&j.fixed_view::<3, 1>(0, k).into_owned(), &dv, 1e-7);
+                    assert_close(&j.fixed_view::<3, 1>(3, k).into_owned(), &w, 1e-7);
+                }
             }
         }
     }
 
     #[test]
+    fn a_rail_moves_the_cabin_along_its_axis_and_turns_nothing() {
+        let m = &crate::testutil::models_with_rails()[1];
+        for q in random_joints(m, 20, 3) {
+            let mut q2 = q;
+            q2[0] += 0.75;
+            let (a, b) = (forward(m, &q), forward(m, &q2));
+            assert_close(&(b.tool_pos - a.tool_pos), &Vector3::new(0.0, 0.75, 0.0), 1e-12);
+            assert_close(&b.tool_rot, &a.tool_rot, 1e-12);
+        }
+    }
+
+    #[test]
     fn jacobian_derivatives_match_finite_differences() {
-        let m = Model::kr500();
-        for q in random_joints(&m, 30, 13) {
-            let f = forward(&m, &q);
-            let d = geometric_jacobian_derivatives(&f, &geometric_jacobian(&f));
-            let h = 1e-6;
-            for k in 0..6 {
-                let mut qp = q;
-                let mut qm = q;
-                qp[k] += h;
-                qm[k] -= h;
-                let fd = (geometric_jacobian(&forward(&m, &qp)) - geometric_jacobian(&forward(&m, &qm))) / (2.0 * h);
-                assert_close(&d[k], &fd, 1e-7);
+        for m in crate::testutil::models_with_rails() {
+            for q in random_joints(&m, 30, 13) {
+                let f = forward(&m, &q);
+                let d = geometric_jacobian_derivatives(&f, &geometric_jacobian(&f));
+                let h = 1e-6;
+                for k in 0..6 {
+                    let mut qp = q;
+                    let mut qm = q;
+                    qp[k] += h;
+                    qm[k] -= h;
+                    let fd = (geometric_jacobian(&forward(&m, &qp)) - geometric_jacobian(&forward(&m, &qm))) / (2.0 * h);
+                    assert_close(&d[k], &fd, 1e-7);
+                }
             }
         }
     }

@@ -18,12 +18,26 @@ use std::path::Path;
 /// Number of joints of every model (6R arms only).
 pub const N_JOINTS: usize = 6;
 
-/// One revolute joint.
+/// How a joint moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointKind {
+    /// Turns about its axis (angle in rad).
+    #[default]
+    Revolute,
+    /// Slides along its axis (distance in m): a linear rail. Its range, velocity and
+    /// acceleration are in m, m/s, m/s².
+    Prismatic,
+}
+
+/// One joint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
     /// Name shown in output (e.g. "A1").
     pub name: String,
-    /// Unit rotation axis in the frame of the previous link (zero pose).
+    /// Revolute or prismatic.
+    pub kind: JointKind,
+    /// Unit axis (of rotation, or of sliding) in the frame of the previous link (zero pose).
     pub axis: Vector3<f64>,
     /// Position of this joint relative to the previous joint, in the previous link frame (m).
     pub origin: Vector3<f64>,
@@ -177,6 +191,13 @@ pub(crate) struct RawCabin {
 #[serde(deny_unknown_fields)]
 struct RawJoint {
     name: String,
+    /// "revolute" (default) or "prismatic" (then range_deg etc. read as m, m/s, m/s²:
+    /// range_m, max_velocity_m_s, max_acceleration_m_s2).
+    kind: Option<JointKind>,
+    range_m: Option<toml::Spanned<[f64; 2]>>,
+    centre_m: Option<toml::Spanned<f64>>,
+    max_velocity_m_s: Option<toml::Spanned<f64>>,
+    max_acceleration_m_s2: Option<toml::Spanned<f64>>,
     axis: toml::Spanned<[f64; 3]>,
     origin: toml::Spanned<[f64; 3]>,
     /// Rotation of the joint frame (roll, pitch, yaw about fixed x, y, z, deg), default 0.
@@ -184,8 +205,8 @@ struct RawJoint {
     /// Omit for an unlimited joint.
     range_deg: Option<toml::Spanned<[f64; 2]>>,
     centre_deg: Option<toml::Spanned<f64>>,
-    max_velocity_deg_s: toml::Spanned<f64>,
-    max_acceleration_deg_s2: toml::Spanned<f64>,
+    max_velocity_deg_s: Option<toml::Spanned<f64>>,
+    max_acceleration_deg_s2: Option<toml::Spanned<f64>>,
     /// Default true.
     in_objectives: Option<bool>,
     barrier_deg: Option<toml::Spanned<f64>>,
@@ -342,26 +363,84 @@ impl Model {
                 }
                 None => UnitQuaternion::identity(),
             };
-            let range = match &j.range_deg {
+            let kind = j.kind.unwrap_or_default();
+            let prismatic = kind == JointKind::Prismatic;
+            // A revolute joint's numbers are in deg, a prismatic one's in m: the field names say
+            // which, and the other joint kind's fields are refused.
+            let (range_field, vel_field, acc_field) = if prismatic {
+                ("range_m", "max_velocity_m_s", "max_acceleration_m_s2")
+            } else {
+                ("range_deg", "max_velocity_deg_s", "max_acceleration_deg_s2")
+            };
+            let wrong = if prismatic {
+                [
+                    j.range_deg.as_ref().map(|v| (v.span(), "range_deg")),
+                    j.max_velocity_deg_s.as_ref().map(|v| (v.span(), "max_velocity_deg_s")),
+                    j.max_acceleration_deg_s2.as_ref().map(|v| (v.span(), "max_acceleration_deg_s2")),
+                ]
+            } else {
+                [
+                    j.range_m.as_ref().map(|v| (v.span(), "range_m")),
+                    j.max_velocity_m_s.as_ref().map(|v| (v.span(), "max_velocity_m_s")),
+                    j.max_acceleration_m_s2.as_ref().map(|v| (v.span(), "max_acceleration_m_s2")),
+                ]
+            };
+            if let Some((span, name)) = wrong.into_iter().flatten().next() {
+                return ck.fail(
+                    span,
+                    f(name),
+                    format!(
+                        "not a field of a {} joint (use {range_field}, {vel_field}, {acc_field})",
+                        if prismatic { "prismatic" } else { "revolute" }
+                    ),
+                );
+            }
+            let to_si = |v: f64| if prismatic { v } else { v.to_radians() };
+            let raw_range = if prismatic { &j.range_m } else { &j.range_deg };
+            let range = match raw_range {
                 None => None,
                 Some(r) => {
-                    let [lo, hi] = ck.finite(r, f("range_deg"))?;
+                    let [lo, hi] = ck.finite(r, f(range_field))?;
                     if lo >= hi {
-                        return ck.fail(r.span(), f("range_deg"), format!("min ({lo}) must be below max ({hi})"));
+                        return ck.fail(r.span(), f(range_field), format!("min ({lo}) must be below max ({hi})"));
                     }
-                    Some((lo.to_radians(), hi.to_radians()))
+                    Some((to_si(lo), to_si(hi)))
                 }
             };
-            let centre = match &j.centre_deg {
+            let need = |v: &Option<toml::Spanned<f64>>, name: &str| -> Result<f64, ModelError> {
+                match v {
+                    Some(v) => Ok(to_si(ck.positive(v, f(name))?)),
+                    None => ck.fail(j.axis.span(), f(name), "missing (a limit every joint needs)"),
+                }
+            };
+            let (max_velocity, max_acceleration) = if prismatic {
+                (need(&j.max_velocity_m_s, vel_field)?, need(&j.max_acceleration_m_s2, acc_field)?)
+            } else {
+                (need(&j.max_velocity_deg_s, vel_field)?, need(&j.max_acceleration_deg_s2, acc_field)?)
+            };
+            let (centre_raw, centre_field) = if prismatic { (&j.centre_m, "centre_m") } else { (&j.centre_deg, "centre_deg") };
+            if let Some(c) = if prismatic { &j.centre_deg } else { &j.centre_m } {
+                return ck.fail(
+                    c.span(),
+                    f(if prismatic { "centre_deg" } else { "centre_m" }),
+                    format!("not a field of this joint kind (use {centre_field})"),
+                );
+            }
+            if prismatic {
+                if let Some(b) = &j.barrier_deg {
+                    return ck.fail(b.span(), f("barrier_deg"), "a prismatic joint has no barrier");
+                }
+            }
+            let centre = match centre_raw {
                 Some(c) => {
                     let v = *c.get_ref();
                     if !v.is_finite() {
-                        return ck.fail(c.span(), f("centre_deg"), "not a finite number");
+                        return ck.fail(c.span(), f(centre_field), "not a finite number");
                     }
-                    let v = v.to_radians();
+                    let v = to_si(v);
                     if let Some((lo, hi)) = range {
                         if v < lo || v > hi {
-                            return ck.fail(c.span(), f("centre_deg"), "centre lies outside range_deg");
+                            return ck.fail(c.span(), f(centre_field), format!("centre lies outside {range_field}"));
                         }
                     }
                     v
@@ -370,13 +449,14 @@ impl Model {
             };
             joints.push(Joint {
                 name: j.name.clone(),
+                kind,
                 axis: axis / norm,
                 origin,
                 rotation,
                 range,
                 centre,
-                max_velocity: ck.positive(&j.max_velocity_deg_s, f("max_velocity_deg_s"))?.to_radians(),
-                max_acceleration: ck.positive(&j.max_acceleration_deg_s2, f("max_acceleration_deg_s2"))?.to_radians(),
+                max_velocity,
+                max_acceleration,
                 in_objectives: j.in_objectives.unwrap_or(true),
                 barrier: match (&j.barrier_deg, &j.barrier_margin_deg) {
                     (None, None) => None,

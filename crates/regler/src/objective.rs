@@ -443,27 +443,46 @@ mod tests {
 
     #[test]
     fn gradients_match_finite_differences() {
-        let m = Model::kr500();
-        let tasks =
-            [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()];
-        for task in tasks {
-            for q in random_joints(&m, 25, 21) {
-                let tj = task.jacobian_with_derivatives(&forward(&m, &q));
-                let terms = Terms::new(&m, &q, &tj, task.dim());
-                for obj in all_objectives() {
-                    let (_, g) = evaluate(&obj, &terms);
-                    let h = 1e-6;
-                    for k in 0..6 {
-                        let (mut qp, mut qm) = (q, q);
-                        qp[k] += h;
-                        qm[k] -= h;
-                        let fd = (value(&m, &task, &obj, &qp) - value(&m, &task, &obj, &qm)) / (2.0 * h);
-                        let tol = 1e-6 * (1.0 + g.amax());
-                        assert!((g[k] - fd).abs() < tol, "{:?} task {} joint {k}: exact {} fd {fd}", obj, task.name(), g[k]);
+        let mut checked = 0;
+        for m in crate::testutil::models_with_rails() {
+            let tasks =
+                [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()];
+            for task in tasks {
+                for q in random_joints(&m, 25, 21) {
+                    let tj = task.jacobian_with_derivatives(&forward(&m, &q));
+                    let terms = Terms::new(&m, &q, &tj, task.dim());
+                    // The telescopic test arm is singular for the full pose everywhere (D = 0),
+                    // where √D has no derivative: only the D-free objectives are checked there.
+                    let singular = terms.d < 1e-9;
+                    checked += usize::from(!singular);
+                    for obj in all_objectives() {
+                        if singular && !matches!(obj, Objective::Centre | Objective::Modified { .. }) {
+                            continue;
+                        }
+                        let (_, g) = evaluate(&obj, &terms);
+                        let h = 1e-6;
+                        for k in 0..6 {
+                            let (mut qp, mut qm) = (q, q);
+                            qp[k] += h;
+                            qm[k] -= h;
+                            let fd = (value(&m, &task, &obj, &qp) - value(&m, &task, &obj, &qm)) / (2.0 * h);
+                            let tol = 1e-6 * (1.0 + g.amax());
+                            assert!(
+                                (g[k] - fd).abs() < tol,
+                                "{} {:?} task {} joint {k}: exact {} fd {fd}, D = {:e}",
+                                m.name,
+                                obj,
+                                task.name(),
+                                g[k],
+                                terms.d
+                            );
+                        }
                     }
                 }
             }
         }
+        // 3 models × 4 tasks × 25 poses, less the telescopic arm's singular full-pose tasks.
+        assert!(checked >= 200, "only {checked} poses with D > 0");
     }
 
     #[test]

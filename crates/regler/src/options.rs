@@ -125,11 +125,11 @@ impl Default for ControlOptions {
 /// `value` with `_` read as `-`, matched against `(name, result)` pairs.
 fn word<T: Copy>(field: &'static str, value: &str, expected: &'static str, table: &[(&str, T)]) -> Result<T, OptionsError> {
     let v = value.trim().replace('_', "-");
-    table
-        .iter()
-        .find(|(n, _)| *n == v)
-        .map(|(_, t)| *t)
-        .ok_or_else(|| OptionsError::UnknownValue { field, value: value.to_string(), expected })
+    table.iter().find(|(n, _)| *n == v).map(|(_, t)| *t).ok_or_else(|| OptionsError::UnknownValue {
+        field,
+        value: value.to_string(),
+        expected,
+    })
 }
 
 fn finite(field: &'static str, value: f64) -> Result<f64, OptionsError> {
@@ -243,12 +243,7 @@ impl SimOptions {
                 if !(self.tau.is_finite() && self.tau >= 0.0) {
                     return Err(OptionsError::Negative { field: "tau", value: self.tau });
                 }
-                Ok(PlantKind::Lag {
-                    tau: self.tau,
-                    dead_cycles: self.dead_cycles,
-                    disturbance: [0.0; N_JOINTS],
-                    disturbance_start: 0.0,
-                })
+                Ok(PlantKind::Lag { tau: self.tau, dead_cycles: self.dead_cycles, disturbance: [0.0; N_JOINTS], disturbance_start: 0.0 })
             }
         }
     }

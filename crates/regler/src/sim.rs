@@ -412,8 +412,10 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
 impl Summary {
     /// Joints in contact and their cycles, e.g. "A2 120, A3 7" (empty if none).
     pub fn contacts_per_joint(&self, model: &Model) -> String {
-        let parts: Vec<String> =
-            (0..N_JOINTS).filter(|&i| self.limit_contacts[i] > 0).map(|i| format!("{} {}", model.joints[i].name, self.limit_contacts[i])).collect();
+        let parts: Vec<String> = (0..N_JOINTS)
+            .filter(|&i| self.limit_contacts[i] > 0)
+            .map(|i| format!("{} {}", model.joints[i].name, self.limit_contacts[i]))
+            .collect();
         parts.join(", ")
     }
 }

@@ -553,10 +553,15 @@ fn unconstrained(
         }
     }
     let mut r0 = 0;
-    let (ch, rows) = stacked_factor(&js, n, damping, levels.iter().map(|lv| {
-        r0 += lv.m;
-        (r0 - lv.m, lv.m)
-    }))?;
+    let (ch, rows) = stacked_factor(
+        &js,
+        n,
+        damping,
+        levels.iter().map(|lv| {
+            r0 += lv.m;
+            (r0 - lv.m, lv.m)
+        }),
+    )?;
     let mut q = q0 + dense::transpose_times(&rows, n, &ch.solve(&y));
     if !b.contains(&q) {
         return None;

@@ -311,11 +311,14 @@ impl Task {
     /// ∂(E·z_i)/∂q_k = (∂E/∂p·ṗ_k + ∂E/∂h·ḣ_k)·z_i + E·∂z_i/∂q_k, where (ṙ, ṗ, ḣ)_k = E·z_k.
     fn derivative_columns(&self, f: &Frames, mut visit: impl FnMut(usize, usize, &[f64; 6])) -> Matrix6<f64> {
         let z = &f.axis;
-        let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| z[i].cross(&(f.tool_pos - f.origin[i])));
+        let rev = &f.revolute;
+        // Linear and angular columns of the geometric Jacobian (a prismatic joint: (z, 0)).
+        let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if rev[i] { z[i].cross(&(f.tool_pos - f.origin[i])) } else { z[i] });
+        let w: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if rev[i] { z[i] } else { Vector3::zeros() });
         let analytic = self.kind == JacobianKind::Analytic;
         let (e, de_dp, de_dh) =
             if analytic { euler::rate_map(&f.tool_euler) } else { (Matrix3::identity(), Matrix3::zeros(), Matrix3::zeros()) };
-        let ez: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if analytic { e * z[i] } else { z[i] });
+        let ez: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if analytic { e * w[i] } else { w[i] });
         let comps = self.components();
         let mut j = Matrix6::zeros();
         for i in 0..N_JOINTS {
@@ -324,20 +327,15 @@ impl Task {
             }
         }
         let needs_rot = comps.iter().any(|&c| c >= 3);
-        for k in 0..N_JOINTS {
-            let de = de_dp * ez[k].y + de_dh * ez[k].z;
-            for i in 0..N_JOINTS {
+        for (k, ezk) in ez.iter().enumerate() {
+            // ∂E/∂q_k through the Euler rates (ṙ, ṗ, ḣ)_k = E·ω_k.
+            let de = de_dp * ezk.y + de_dh * ezk.z;
+            for (i, wi) in w.iter().enumerate() {
                 let mut col = [0.0f64; 6];
-                let dv = if k < i { z[k].cross(&jv[i]) } else { z[i].cross(&jv[k]) };
+                let (dv, dw) = kinematics::column_derivative(z, &jv, rev, k, i);
                 col[..3].copy_from_slice(dv.as_slice());
                 if needs_rot {
-                    // ∂z_i/∂q_k = z_k × z_i for k < i, zero otherwise.
-                    let drot = match (analytic, k < i) {
-                        (true, true) => de * z[i] + e * z[k].cross(&z[i]),
-                        (true, false) => de * z[i],
-                        (false, true) => z[k].cross(&z[i]),
-                        (false, false) => Vector3::zeros(),
-                    };
+                    let drot = if analytic { de * wi + e * dw } else { dw };
                     col[3..].copy_from_slice(drot.as_slice());
                 }
                 visit(k, i, &col);
@@ -408,20 +406,21 @@ mod tests {
 
     #[test]
     fn task_derivatives_match_finite_differences() {
-        let m = Model::kr500();
-        for task in
-            [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()]
-        {
-            for q in random_joints(&m, 20, 5) {
-                let tj = task.jacobian_with_derivatives(&forward(&m, &q));
-                let h = 1e-6;
-                for k in 0..6 {
-                    let (mut qp, mut qm) = (q, q);
-                    qp[k] += h;
-                    qm[k] -= h;
-                    let fd = (task.jacobian(&forward(&m, &qp)) - task.jacobian(&forward(&m, &qm))) / (2.0 * h);
-                    let scale = 1.0 + tj.d[k].abs().max();
-                    assert_close(&(tj.d[k] / scale), &(fd / scale), 1e-6);
+        for m in crate::testutil::models_with_rails() {
+            for task in
+                [Task::five_d(), Task::full(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()]
+            {
+                for q in random_joints(&m, 20, 5) {
+                    let tj = task.jacobian_with_derivatives(&forward(&m, &q));
+                    let h = 1e-6;
+                    for k in 0..6 {
+                        let (mut qp, mut qm) = (q, q);
+                        qp[k] += h;
+                        qm[k] -= h;
+                        let fd = (task.jacobian(&forward(&m, &qp)) - task.jacobian(&forward(&m, &qm))) / (2.0 * h);
+                        let scale = 1.0 + tj.d[k].abs().max();
+                        assert_close(&(tj.d[k] / scale), &(fd / scale), 1e-6);
+                    }
                 }
             }
         }
@@ -429,16 +428,17 @@ mod tests {
 
     #[test]
     fn derivative_dots_equal_stored_derivatives() {
-        let m = Model::kr500();
-        for task in [Task::five_d(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()] {
-            for q in random_joints(&m, 10, 9) {
-                let f = forward(&m, &q);
-                let tj = task.jacobian_with_derivatives(&f);
-                let w = Matrix6::from_fn(|r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
-                let dots = task.derivative_dots(&f, &w);
-                for k in 0..6 {
-                    let want = w.dot(&tj.d[k]);
-                    assert!((dots[k] - want).abs() < 1e-12 * (1.0 + want.abs()), "{} k {k}", task.name());
+        for m in crate::testutil::models_with_rails() {
+            for task in [Task::five_d(), Task::level(), Task::from_components(&[0, 1, 2, 3, 4, 5], JacobianKind::Geometric).unwrap()] {
+                for q in random_joints(&m, 10, 9) {
+                    let f = forward(&m, &q);
+                    let tj = task.jacobian_with_derivatives(&f);
+                    let w = Matrix6::from_fn(|r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
+                    let dots = task.derivative_dots(&f, &w);
+                    for k in 0..6 {
+                        let want = w.dot(&tj.d[k]);
+                        assert!((dots[k] - want).abs() < 1e-12 * (1.0 + want.abs()), "{} k {k}", task.name());
+                    }
                 }
             }
         }

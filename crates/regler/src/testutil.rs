@@ -17,6 +17,38 @@ pub fn random_joints(model: &Model, n: usize, seed: u64) -> Vec<Vector6<f64>> {
         .collect()
 }
 
+/// The KR 500 and two arms with a prismatic joint made from it: a linear rail along y
+/// (±5 m) in place of A1, and a telescopic joint along x in place of A4 (±0.4 m), so that the
+/// kinematics and derivative tests cover sliding joints first and in the middle of a chain.
+pub fn models_with_rails() -> Vec<Model> {
+    use crate::model::JointKind;
+    let kr = Model::kr500();
+    let mut rail = kr.clone();
+    rail.name = "KR 500 on a rail (test)".into();
+    rail.joints[0] = crate::model::Joint {
+        name: "rail".into(),
+        kind: JointKind::Prismatic,
+        axis: nalgebra::Vector3::y(),
+        range: Some((-5.0, 5.0)),
+        centre: 0.0,
+        max_velocity: 2.0,
+        max_acceleration: 2.0,
+        ..kr.joints[0].clone()
+    };
+    let mut tele = kr.clone();
+    tele.name = "KR 500 with a telescopic forearm (test)".into();
+    tele.joints[3] = crate::model::Joint {
+        name: "tele".into(),
+        kind: JointKind::Prismatic,
+        axis: nalgebra::Vector3::x(),
+        range: Some((-0.4, 0.4)),
+        centre: 0.0,
+        in_objectives: true,
+        ..kr.joints[3].clone()
+    };
+    vec![kr, rail, tele]
+}
+
 /// Assert two matrices agree entry-wise within `tol`.
 pub fn assert_close<R: nalgebra::Dim, C: nalgebra::Dim, S1, S2>(a: &Matrix<f64, R, C, S1>, b: &Matrix<f64, R, C, S2>, tol: f64)
 where

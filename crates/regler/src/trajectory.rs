@@ -309,7 +309,11 @@ mod tests {
     #[test]
     fn csv_angle_units_are_declared_or_checked() {
         let rad = Trajectory::from_csv_str("t,x,y,z,r,p\n0,1,2,3,0.1,-0.2\n1,1,2,3,0.1,-0.2\n", "a.csv").unwrap();
-        let deg = Trajectory::from_csv_str("t_s,x_m,y_m,z_m,r_deg,p_deg\n0,1,2,3,5.729577951308232,-11.459155902616464\n1,1,2,3,5.729577951308232,-11.459155902616464\n", "b.csv").unwrap();
+        let deg = Trajectory::from_csv_str(
+            "t_s,x_m,y_m,z_m,r_deg,p_deg\n0,1,2,3,5.729577951308232,-11.459155902616464\n1,1,2,3,5.729577951308232,-11.459155902616464\n",
+            "b.csv",
+        )
+        .unwrap();
         assert!((rad.sample(0.5).0 - deg.sample(0.5).0).amax() < 1e-15);
         let e = Trajectory::from_csv_str("t,x,y,z,r,p\n0,1,2,3,0,30\n", "a.csv").unwrap_err().to_string();
         assert!(e.starts_with("a.csv:2: column `p`: 30 looks like degrees") && e.contains("`p_deg`"), "{e}");

@@ -14,7 +14,7 @@
 //! whether the range enters the objectives, a barrier, or an operating range narrower than
 //! the URDF's.
 
-use crate::model::{CabinEnvelope, Joint, Model, ModelError, N_JOINTS};
+use crate::model::{CabinEnvelope, Joint, JointKind, Model, ModelError, N_JOINTS};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
@@ -38,6 +38,11 @@ struct SideJoint {
     max_velocity_deg_s: Option<f64>,
     range_deg: Option<[f64; 2]>,
     centre_deg: Option<f64>,
+    /// The same for a prismatic joint (m, m/s, m/s²).
+    max_acceleration_m_s2: Option<f64>,
+    max_velocity_m_s: Option<f64>,
+    range_m: Option<[f64; 2]>,
+    centre_m: Option<f64>,
     in_objectives: Option<bool>,
     barrier_deg: Option<f64>,
     barrier_margin_deg: Option<f64>,
@@ -48,6 +53,21 @@ struct SideJoint {
 struct SideFrame {
     origin: [f64; 3],
     rpy_deg: Option<[f64; 3]>,
+}
+
+impl SideJoint {
+    /// Acceleration, velocity, range and centre in SI units (rad or m) for a joint of `kind`.
+    fn si(&self, kind: JointKind) -> (Option<f64>, Option<f64>, Option<[f64; 2]>, Option<f64>) {
+        match kind {
+            JointKind::Prismatic => (self.max_acceleration_m_s2, self.max_velocity_m_s, self.range_m, self.centre_m),
+            JointKind::Revolute => (
+                self.max_acceleration_deg_s2.map(f64::to_radians),
+                self.max_velocity_deg_s.map(f64::to_radians),
+                self.range_deg.map(|r| r.map(f64::to_radians)),
+                self.centre_deg.map(f64::to_radians),
+            ),
+        }
+    }
 }
 
 /// 1-based line of the first occurrence of `needle` in `text` (0 if absent).
@@ -80,23 +100,29 @@ fn movable_joint(
     max_velocity: f64,
     max_acceleration: f64,
 ) -> Result<Joint, (&'static str, &'static str)> {
-    let range = narrowed(urdf_range, extra.and_then(|e| e.range_deg)).map_err(|why| ("range_deg", why))?;
-    let centre = match extra.and_then(|e| e.centre_deg) {
+    let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
+    let (range_field, centre_field) = if kind == JointKind::Prismatic { ("range_m", "centre_m") } else { ("range_deg", "centre_deg") };
+    let side = extra.map(|e| e.si(kind));
+    let range = narrowed(urdf_range, side.and_then(|s| s.2)).map_err(|why| (range_field, why))?;
+    let centre = match side.and_then(|s| s.3) {
         Some(c) => {
-            let c = c.to_radians();
             if range.is_some_and(|(lo, hi)| c < lo || c > hi) {
-                return Err(("centre_deg", "centre lies outside the range"));
+                return Err((centre_field, "centre lies outside the range"));
             }
             c
         }
         None => range.map_or(0.0, |(lo, hi)| 0.5 * (lo + hi)),
     };
+    if kind == JointKind::Prismatic && extra.and_then(|e| e.barrier_deg).is_some() {
+        return Err(("barrier_deg", "a prismatic joint has no barrier"));
+    }
     let barrier = extra.and_then(|e| e.barrier_deg).map(|b| {
         let margin = extra.and_then(|e| e.barrier_margin_deg).unwrap_or(crate::model::DEFAULT_BARRIER_MARGIN_DEG);
         (b.to_radians(), margin.to_radians())
     });
     Ok(Joint {
         name: j.name.clone(),
+        kind,
         axis: axis.normalize(),
         origin,
         rotation,
@@ -109,10 +135,9 @@ fn movable_joint(
     })
 }
 
-/// The operating range: the URDF's, or the side file's `range_deg` (deg) inside it.
+/// The operating range: the URDF's, or the side file's (rad or m) inside it.
 fn narrowed(urdf: Option<(f64, f64)>, side: Option<[f64; 2]>) -> Result<Option<(f64, f64)>, &'static str> {
     let Some([lo, hi]) = side else { return Ok(urdf) };
-    let (lo, hi) = (lo.to_radians(), hi.to_radians());
     if lo >= hi || lo.is_nan() || hi.is_nan() {
         return Err("min must be below max");
     }
@@ -184,15 +209,29 @@ pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -
             urdf_rs::JointType::Revolute => match revolute_range(&j.limit) {
                 Ok(r) => Some(r),
                 Err((lo, hi)) => {
-                    return Err(invalid(line, field("limit lower/upper"), format!("a revolute joint needs lower < upper (rad), got {lo} and {hi}")))
+                    return Err(invalid(
+                        line,
+                        field("limit lower/upper"),
+                        format!("a revolute joint needs lower < upper (rad), got {lo} and {hi}"),
+                    ))
                 }
             },
             urdf_rs::JointType::Continuous => None,
+            urdf_rs::JointType::Prismatic => match revolute_range(&j.limit) {
+                Ok(r) => Some(r),
+                Err((lo, hi)) => {
+                    return Err(invalid(
+                        line,
+                        field("limit lower/upper"),
+                        format!("a prismatic joint needs lower < upper (m), got {lo} and {hi}"),
+                    ))
+                }
+            },
             ref other => {
                 return Err(invalid(
                     line,
                     field("type"),
-                    format!("{other:?} joints are not supported: regler handles revolute and continuous joints (rails are pending)"),
+                    format!("{other:?} joints are not supported: regler handles revolute, continuous and prismatic joints"),
                 ))
             }
         };
@@ -201,21 +240,18 @@ pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -
             return Err(invalid(line, field("axis xyz"), "must be a finite, non-zero vector".into()));
         }
         let extra = side.joints.iter().find(|s| s.name == j.name);
-        let velocity = match extra.and_then(|e| e.max_velocity_deg_s) {
-            Some(v) => v.to_radians(),
-            None => j.limit.velocity,
-        };
+        let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
+        let side_si = extra.map(|e| e.si(kind));
+        let velocity = side_si.and_then(|s| s.1).unwrap_or(j.limit.velocity);
         if !(velocity.is_finite() && velocity > 0.0) {
             return Err(invalid(line, field("limit velocity"), format!("must be positive (rad/s), got {velocity}")));
         }
-        let acceleration = match extra.and_then(|e| e.max_acceleration_deg_s2) {
-            Some(a) => a.to_radians(),
-            None => j.limit.acceleration,
-        };
+        let acceleration = side_si.and_then(|s| s.0).unwrap_or(j.limit.acceleration);
         if !(acceleration.is_finite() && acceleration > 0.0) {
+            let acc_field = if kind == JointKind::Prismatic { "max_acceleration_m_s2" } else { "max_acceleration_deg_s2" };
             return Err(side_invalid(
-                format!("joint.{}.max_acceleration_deg_s2", j.name),
-                format!("joint `{}` has no acceleration limit: URDF (before 1.2) has none; give max_acceleration_deg_s2 (> 0) in a [[joint]] entry with name = \"{}\"", j.name, j.name),
+                format!("joint.{}.{acc_field}", j.name),
+                format!("joint `{}` has no acceleration limit: URDF (before 1.2) has none; give {acc_field} (> 0) in a [[joint]] entry with name = \"{}\"", j.name, j.name),
             ));
         }
         let (origin, rotation) = (acc.translation.vector, acc.rotation);
@@ -229,7 +265,11 @@ pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -
     }
     let n = joints.len();
     let joints: [Joint; N_JOINTS] = joints.try_into().map_err(|_| {
-        invalid(0, "joint".into(), format!("the chain to `{}` has {n} movable joints; regler handles {N_JOINTS} (N-axis models are pending)", side.flange_link))
+        invalid(
+            0,
+            "joint".into(),
+            format!("the chain to `{}` has {n} movable joints; regler handles {N_JOINTS} (N-axis models are pending)", side.flange_link),
+        )
     })?;
     let t = &side.tool;
     let rpy = t.rpy_deg.unwrap_or([0.0; 3]);

@@ -63,7 +63,8 @@ fn eq10_without_objective_runs_into_the_limits() {
     // Contact cycles count each cycle once, whatever the number of joints in contact; per joint
     // they are counted separately. Recounted here from the samples.
     let (lo, hi) = m_ranges();
-    let recount = r.samples.iter().filter(|x| (0..6).any(|i| (x.q_cmd[i] - lo[i]).min(hi[i] - x.q_cmd[i]) < regler::sim::CONTACT_MARGIN)).count();
+    let recount =
+        r.samples.iter().filter(|x| (0..6).any(|i| (x.q_cmd[i] - lo[i]).min(hi[i] - x.q_cmd[i]) < regler::sim::CONTACT_MARGIN)).count();
     assert_eq!(r.summary.contact_cycles, recount);
     let sum: usize = r.summary.limit_contacts.iter().sum();
     assert!(sum > r.summary.contact_cycles, "several joints in contact at once: {sum} > {}", r.summary.contact_cycles);

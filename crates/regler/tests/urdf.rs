@@ -59,7 +59,8 @@ fn random_urdf(rng: &mut XorShift) -> RandomArm {
     for i in 1..=7 {
         let xyz = [r() * 0.8, r() * 0.8, r() * 0.8];
         let rpy = [r() * 3.0, r() * 1.5, r() * 3.0];
-        let pose = Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]));
+        let pose =
+            Isometry3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]));
         let child = format!("l{i}");
         s.push_str(&format!("<link name=\"{child}\"/>\n"));
         if i == 4 {
@@ -143,9 +144,13 @@ fn bad_urdf_and_side_files_name_the_file_the_joint_and_the_field() {
     let good = std::fs::read_to_string(models_dir().join("kr500.urdf")).unwrap();
     let side = std::fs::read_to_string(models_dir().join("kr500.regler.toml")).unwrap();
     assert!(regler::urdf::from_urdf_str(&good, "kr500.urdf", &side, "kr500.regler.toml").is_ok());
-    // A rail (prismatic joint): not yet.
+    // A prismatic joint's limits are in m: the side file's degrees do not apply, and the
+    // message says which field it needs.
     let e = err(&good.replacen("name=\"A2\" type=\"revolute\"", "name=\"A2\" type=\"prismatic\"", 1), &side);
-    assert!(e.starts_with("arm.urdf:") && e.contains("joint `A2`") && e.contains("Prismatic"), "{e}");
+    assert!(e.starts_with("arm.regler.toml:") && e.contains("joint.A2.max_acceleration_m_s2"), "{e}");
+    // An unsupported joint type names the file, line and joint.
+    let e = err(&good.replacen("name=\"A2\" type=\"revolute\"", "name=\"A2\" type=\"planar\"", 1), &side);
+    assert!(e.starts_with("arm.urdf:") && e.contains("joint `A2`") && e.contains("Planar"), "{e}");
     assert!(e.contains(&format!(":{}:", good.lines().position(|l| l.contains("name=\"A2\"")).unwrap() + 1)), "line number: {e}");
     // A zero velocity.
     let e = err(&good.replacen("velocity=\"0.8726646259971648\"", "velocity=\"0\"", 1), &side);
@@ -171,4 +176,44 @@ fn bad_urdf_and_side_files_name_the_file_the_joint_and_the_field() {
     std::fs::write(dir.join("lonely.urdf"), &good).unwrap();
     let e = Model::from_file(&dir.join("lonely.urdf")).unwrap_err();
     assert!(matches!(e, ModelError::Io { .. }) && e.to_string().contains("lonely.regler.toml (the side file of"), "{e}");
+}
+
+#[test]
+fn a_rail_in_urdf_is_a_prismatic_joint_in_metres() {
+    // The KR 500 with A1 replaced by a 10 m rail along y (limits in m, m/s; m/s² from the side file).
+    let good = std::fs::read_to_string(models_dir().join("kr500.urdf")).unwrap();
+    let side = std::fs::read_to_string(models_dir().join("kr500.regler.toml")).unwrap();
+    let a1 = good.find("<joint name=\"A1\"").unwrap();
+    let end = a1 + good[a1..].find("</joint>").unwrap() + "</joint>".len();
+    let rail = r#"<joint name="A1" type="prismatic">
+    <parent link="base_link"/><child link="link_1"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-5" upper="5" velocity="1.5" effort="1000"/>
+  </joint>"#;
+    let urdf = format!("{}{rail}{}", &good[..a1], &good[end..]);
+    let side = side.replacen("name = \"A1\"\nmax_acceleration_deg_s2 = 100", "name = \"A1\"\nmax_acceleration_m_s2 = 1.2", 1);
+    let m = regler::urdf::from_urdf_str(&urdf, "rail.urdf", &side, "rail.regler.toml").unwrap();
+    let j = &m.joints[0];
+    assert_eq!(j.kind, regler::model::JointKind::Prismatic);
+    assert_eq!((j.range, j.max_velocity, j.max_acceleration), (Some((-5.0, 5.0)), 1.5, 1.2));
+    // Moving the rail by 2 m moves the cabin by 2 m along y.
+    let q = regler::kinematics::Joints::new(0.0, -1.2, 1.0, 0.1, 0.5, 0.2);
+    let mut q2 = q;
+    q2[0] = 2.0;
+    let (a, b) = (regler::kinematics::forward(&m, &q), regler::kinematics::forward(&m, &q2));
+    assert!((b.tool_pos - a.tool_pos - nalgebra::Vector3::new(0.0, 2.0, 0.0)).norm() < 1e-12);
+}
+
+#[test]
+fn a_rail_in_toml_takes_metres_and_refuses_degrees() {
+    let text = std::fs::read_to_string(models_dir().join("kr500.toml")).unwrap();
+    let a1 = "name = \"A1\"\naxis = [0, 0, -1]\norigin = [0, 0, 0]\nrange_deg = [-133, 133]\ncentre_deg = 0\nmax_velocity_deg_s = 60\nmax_acceleration_deg_s2 = 100\n";
+    assert!(text.contains(a1), "models/kr500.toml's A1 changed; update this test");
+    let rail = "name = \"rail\"\nkind = \"prismatic\"\naxis = [0, 1, 0]\norigin = [0, 0, 0]\nrange_m = [-5, 5]\nmax_velocity_m_s = 1.5\nmax_acceleration_m_s2 = 1.2\n";
+    let m = regler::Model::from_toml_str(&text.replacen(a1, rail, 1), "rail.toml").unwrap();
+    assert_eq!(m.joints[0].kind, regler::model::JointKind::Prismatic);
+    assert_eq!((m.joints[0].range, m.joints[0].max_velocity, m.joints[0].max_acceleration), (Some((-5.0, 5.0)), 1.5, 1.2));
+    let degrees = rail.replace("range_m = [-5, 5]", "range_deg = [-5, 5]");
+    let e = regler::Model::from_toml_str(&text.replacen(a1, &degrees, 1), "rail.toml").unwrap_err().to_string();
+    assert!(e.contains("rail.toml:") && e.contains("joint[1].range_deg") && e.contains("use range_m"), "{e}");
 }

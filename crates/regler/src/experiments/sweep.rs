@@ -139,6 +139,9 @@ mod tests {
         assert!(matches!(c.objective, Objective::Modified { k1, .. } if k1 == 2.0));
         let mut cfg = ControllerConfig { objective: Objective::Classic, ..Default::default() };
         assert_eq!(set_parameter(&mut cfg, "k2", 1.0).unwrap_err().to_string(), "k2 has no effect on objective omega");
-        assert!(set_parameter(&mut cfg, "speed", 1.0).unwrap_err().to_string().starts_with("unknown sweep parameter `speed` (one of k, kg"));
+        assert!(set_parameter(&mut cfg, "speed", 1.0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("unknown sweep parameter `speed` (one of k, kg"));
     }
 }
