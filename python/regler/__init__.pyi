@@ -19,7 +19,9 @@ class ReglerError(ValueError):
     file, line and field."""
 
 class Model:
-    """A robot model (data only). Joint arrays are (n,) or (N, n), rad."""
+    """A robot model (data only) of 6, 7 or 8 joints. Joint arrays are (n,) or (N, n), rad
+    (m for a prismatic joint). The kinematics take every model; the controller, objectives
+    and experiments take 6-joint ones."""
 
     @staticmethod
     def kr500() -> Model:
@@ -36,6 +38,9 @@ class Model:
     def n_joints(self) -> int: ...
     @property
     def joint_names(self) -> List[str]: ...
+    @property
+    def joint_kinds(self) -> List[str]:
+        """"revolute" or "prismatic" (a rail: its numbers in m, m/s, m/s²) per joint."""
     @property
     def ranges(self) -> Array:
         """(n, 2) operating ranges, rad; NaN where a joint has none."""

@@ -35,6 +35,23 @@ origin = [0, 0, 0]
 UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
 
 
+def urdf_with_side(tmp_path_factory, relative: str, name: str, flange: str, joints: list) -> pathlib.Path:
+    """A URDF of example-robot-data copied beside a regler side file (flange link, no cabin
+    offset, an assumed acceleration limit of 172°/s² ≈ 3 rad/s² on every joint)."""
+    d = tmp_path_factory.mktemp(pathlib.Path(relative).stem)
+    urdf = d / pathlib.Path(relative).name
+    shutil.copy(example_robot_file(relative), urdf)
+    entries = "".join(f'\n[[joint]]\nname = "{n}"\nmax_acceleration_deg_s2 = 172\n' for n in joints)
+    urdf.with_suffix(".regler.toml").write_text(f'name = "{name}"\nflange_link = "{flange}"\n{entries}\n[tool]\norigin = [0, 0, 0]\n')
+    return urdf
+
+
+@pytest.fixture(scope="session")
+def panda_urdf(tmp_path_factory) -> pathlib.Path:
+    """Franka Emika Panda, 7 revolute joints to panda_link8 (the fingers are not on the chain)."""
+    return urdf_with_side(tmp_path_factory, "panda_description/urdf/panda.urdf", "Panda (example-robot-data)", "panda_link8", [f"panda_joint{i}" for i in range(1, 8)])
+
+
 @pytest.fixture(scope="session")
 def ur5_urdf(tmp_path_factory) -> pathlib.Path:
     """The UR5 URDF of example-robot-data, copied beside a regler side file."""

@@ -13,9 +13,13 @@ from conftest import MODELS, random_configurations
 TOL = 1e-12
 
 
-def pinocchio_frame(urdf: str, flange: str, tool: np.ndarray):
-    """Pinocchio model, data and the id of a frame at `tool` (m) in the flange link's frame."""
+def pinocchio_frame(urdf: str, flange: str, tool: np.ndarray, joints: list):
+    """Pinocchio model (other joints than `joints` locked at 0, e.g. a gripper's fingers),
+    data and the id of a frame at `tool` (m) in the flange link's frame."""
     model = pin.buildModelFromUrdf(urdf)
+    locked = [model.getJointId(n) for n in model.names[1:] if n not in joints]
+    if locked:
+        model = pin.buildReducedModel(model, locked, pin.neutral(model))
     fid = model.getFrameId(flange)
     f = model.frames[fid]
     placement = f.placement * pin.SE3(np.eye(3), tool)
@@ -24,8 +28,9 @@ def pinocchio_frame(urdf: str, flange: str, tool: np.ndarray):
 
 
 def compare(ours: regler.Model, urdf: str, flange: str, tool: np.ndarray, seed: int) -> float:
-    pm, pd, flange_id, tool_id = pinocchio_frame(urdf, flange, tool)
-    assert pm.nq == ours.n_joints, "one Pinocchio coordinate per joint (revolute joints only)"
+    pm, pd, flange_id, tool_id = pinocchio_frame(urdf, flange, tool, ours.joint_names)
+    assert pm.nq == ours.n_joints, "one Pinocchio coordinate per joint (revolute and prismatic joints)"
+    assert list(pm.names[1:]) == ours.joint_names
     qs = random_configurations(ours, 1000, seed)
     fk = {"flange": ours.fk(qs, frame="flange"), "tool": ours.fk(qs)}
     jac = {"flange": ours.jacobian(qs, frame="flange"), "tool": ours.jacobian(qs)}
@@ -67,3 +72,35 @@ def test_a_wrong_link_length_is_seen(tmp_path):
     urdf.write_text(shifted)
     worst = compare(regler.Model.kr500(), str(urdf), "flange", np.array([0, 0, 0.984]), 4)
     assert 5e-4 < worst < 5e-3
+
+
+def test_panda_with_seven_joints_equals_pinocchio(panda_urdf):
+    ours = regler.Model.from_urdf(panda_urdf)
+    assert ours.n_joints == 7 and ours.joint_names[-1] == "panda_joint7"
+    worst = compare(ours, str(panda_urdf), "panda_link8", np.zeros(3), 5)
+    assert worst <= TOL, f"largest difference {worst:.3e}"
+
+
+def test_a_rail_equals_pinocchio(tmp_path):
+    """The KR 500 URDF with A1 replaced by a prismatic rail along y: a sliding joint."""
+    text = (MODELS / "kr500.urdf").read_text()
+    a1 = text.index('<joint name="A1"')
+    end = text.index("</joint>", a1) + len("</joint>")
+    rail = ('<joint name="A1" type="prismatic"><parent link="base_link"/><child link="link_1"/>'
+            '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-5" upper="5" velocity="1.5" effort="1000"/></joint>')
+    urdf = tmp_path / "rail.urdf"
+    urdf.write_text(text[:a1] + rail + text[end:])
+    side = (MODELS / "kr500.regler.toml").read_text().replace('name = "A1"\nmax_acceleration_deg_s2 = 100', 'name = "A1"\nmax_acceleration_m_s2 = 1.2')
+    (tmp_path / "rail.regler.toml").write_text(side)
+    ours = regler.Model.from_urdf(urdf)
+    assert ours.joint_kinds[0] == "prismatic" and list(ours.ranges[0]) == [-5.0, 5.0]
+    worst = compare(ours, str(urdf), "flange", np.array([0, 0, 0.984]), 6)
+    assert worst <= TOL, f"largest difference {worst:.3e}"
+
+
+def test_seven_joint_models_say_what_they_cannot_do_yet(panda_urdf):
+    m = regler.Model.from_urdf(panda_urdf)
+    with pytest.raises(ValueError, match=r"q must have shape \(7,\) or \(N, 7\)"):
+        m.pose(np.zeros(6))
+    with pytest.raises(regler.ReglerError, match="this model has 7 joints: the kinematics .* take it, the controller"):
+        regler.Controller(m)

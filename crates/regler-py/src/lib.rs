@@ -15,7 +15,7 @@ use regler::controller::{Controller, CycleInput, CycleOutput};
 use regler::experiments::amplitude::{self, AmplitudeOptions};
 use regler::experiments::startpose::{climb, SingularStart, StartPoseOptions};
 use regler::experiments::sweep::{self, Grid};
-use regler::kinematics::{forward, placements, point_jacobian, tool_pose, Joints, Placements};
+use regler::kinematics::{forward, placements, point_jacobian, tool_pose, Joints, JointsN, Placements};
 use regler::model::N_JOINTS;
 use regler::objective::{self, Objective, Terms};
 use regler::options::{ControlOptions, SimOptions};
@@ -41,12 +41,51 @@ enum Source {
     Urdf { urdf: String, file: String, side: String, side_file: String },
 }
 
+/// A model of 6, 7 or 8 joints (the kinematics take any; the controller runs six).
+#[derive(Clone, Debug)]
+enum AnyModel {
+    M6(Arc<Model<6>>),
+    M7(Arc<Model<7>>),
+    M8(Arc<Model<8>>),
+}
+
+/// `$body` with `$m` bound to the model, whatever its joint count.
+macro_rules! with_model {
+    ($any:expr, $m:ident => $body:expr) => {
+        match $any {
+            AnyModel::M6($m) => $body,
+            AnyModel::M7($m) => $body,
+            AnyModel::M8($m) => $body,
+        }
+    };
+}
+
+/// The model for `n` joints from `parse` (called with the matching N).
+fn of_count(n: usize, file: &str) -> PyResult<usize> {
+    if (6..=8).contains(&n) {
+        Ok(n)
+    } else {
+        Err(err(format!("{file}: the model has {n} joints; regler loads arms of 6, 7 or 8 joints")))
+    }
+}
+
 impl Source {
-    fn load(&self) -> PyResult<Model> {
+    fn load(&self) -> PyResult<AnyModel> {
         match self {
-            Source::Kr500 => Ok(Model::kr500()),
-            Source::Toml { text, file } => Model::from_toml_str(text, file).map_err(err),
-            Source::Urdf { urdf, file, side, side_file } => regler::urdf::from_urdf_str(urdf, file, side, side_file).map_err(err),
+            Source::Kr500 => Ok(AnyModel::M6(Arc::new(Model::kr500()))),
+            Source::Toml { text, file } => match of_count(regler::model::toml_joint_count(text, file).map_err(err)?, file)? {
+                6 => Ok(AnyModel::M6(Arc::new(Model::<6>::parse_toml(text, file).map_err(err)?))),
+                7 => Ok(AnyModel::M7(Arc::new(Model::<7>::parse_toml(text, file).map_err(err)?))),
+                _ => Ok(AnyModel::M8(Arc::new(Model::<8>::parse_toml(text, file).map_err(err)?))),
+            },
+            Source::Urdf { urdf, file, side, side_file } => {
+                use regler::urdf::parse;
+                match of_count(regler::urdf::joint_count(urdf, file, side, side_file).map_err(err)?, file)? {
+                    6 => Ok(AnyModel::M6(Arc::new(parse::<6>(urdf, file, side, side_file).map_err(err)?))),
+                    7 => Ok(AnyModel::M7(Arc::new(parse::<7>(urdf, file, side, side_file).map_err(err)?))),
+                    _ => Ok(AnyModel::M8(Arc::new(parse::<8>(urdf, file, side, side_file).map_err(err)?))),
+                }
+            }
         }
     }
     fn parts(&self) -> (&'static str, Vec<String>) {
@@ -68,13 +107,29 @@ type Reduced<'py> = (Bound<'py, PyAny>, (&'static str, Vec<String>));
 /// A robot model (the data only; see `Controller` for the per-cycle state).
 #[pyclass(name = "Model", module = "regler._regler", frozen)]
 struct PyModel {
-    model: Arc<Model>,
+    model: AnyModel,
     source: Source,
 }
 
 impl PyModel {
     fn of(source: Source) -> PyResult<PyModel> {
-        Ok(PyModel { model: Arc::new(source.load()?), source })
+        Ok(PyModel { model: source.load()?, source })
+    }
+    /// The model as the controller needs it: six joints.
+    fn six(&self) -> PyResult<Arc<Model>> {
+        match &self.model {
+            AnyModel::M6(m) => Ok(m.clone()),
+            other => Err(err(format!(
+                "this model has {} joints: the kinematics (fk, pose, jacobian) take it, the controller, objectives and experiments run 6-joint arms so far",
+                with_model!(other, m => m.joints.len())
+            ))),
+        }
+    }
+    fn n(&self) -> usize {
+        with_model!(&self.model, m => m.joints.len())
+    }
+    fn joints(&self) -> &[regler::model::Joint] {
+        with_model!(&self.model, m => &m.joints[..])
     }
 }
 
@@ -82,30 +137,33 @@ impl PyModel {
 /// when the array is C-contiguous, copied otherwise.
 struct Rows<'a> {
     flat: std::borrow::Cow<'a, [f64]>,
-    /// One configuration was given (the (6,) form): results drop the leading axis.
+    /// Joints per row.
+    n: usize,
+    /// One configuration was given (the (n,) form): results drop the leading axis.
     single: bool,
 }
 
 impl Rows<'_> {
     fn len(&self) -> usize {
-        self.flat.len() / N_JOINTS
+        self.flat.len() / self.n
     }
+    /// Six-joint rows (the objective path).
     fn iter(&self) -> impl Iterator<Item = Joints> + '_ {
         self.flat.chunks_exact(N_JOINTS).map(Joints::from_column_slice)
     }
 }
 
-fn joint_rows<'a>(q: &'a ArrayViewD<'_, f64>, what: &str) -> PyResult<Rows<'a>> {
+fn joint_rows<'a>(q: &'a ArrayViewD<'_, f64>, what: &str, n: usize) -> PyResult<Rows<'a>> {
     let single = match q.shape() {
-        [n] if *n == N_JOINTS => true,
-        [_, n] if *n == N_JOINTS => false,
-        s => return Err(PyValueError::new_err(format!("{what} must have shape ({N_JOINTS},) or (N, {N_JOINTS}) (rad), got {s:?}"))),
+        [k] if *k == n => true,
+        [_, k] if *k == n => false,
+        s => return Err(PyValueError::new_err(format!("{what} must have shape ({n},) or (N, {n}) (rad), got {s:?}"))),
     };
     let flat = match q.as_slice() {
         Some(s) => std::borrow::Cow::Borrowed(s),
         None => std::borrow::Cow::Owned(q.iter().copied().collect()),
     };
-    Ok(Rows { flat, single })
+    Ok(Rows { flat, n, single })
 }
 
 /// One vector of six (rad, m): `what` names it in the error.
@@ -131,13 +189,13 @@ fn par_map<T: Send>(py: Python<'_>, rows: &Rows<'_>, f: impl Fn(&Joints) -> T + 
 
 /// Outputs of `width` numbers per row, written in place by `f(q, out)`: in parallel without
 /// the GIL when there are many rows (no allocation per row).
-fn fill_rows(py: Python<'_>, rows: &Rows<'_>, width: usize, f: impl Fn(&Joints, &mut [f64]) + Sync + Send) -> Vec<f64> {
+fn fill_rows(py: Python<'_>, rows: &Rows<'_>, width: usize, f: impl Fn(&[f64], &mut [f64]) + Sync + Send) -> Vec<f64> {
     let mut out = vec![0.0; rows.len() * width];
-    let work = |(o, q): (&mut [f64], &[f64])| f(&Joints::from_column_slice(q), o);
+    let work = |(o, q): (&mut [f64], &[f64])| f(q, o);
     if rows.len() < PARALLEL_ROWS {
-        out.chunks_mut(width).zip(rows.flat.chunks_exact(N_JOINTS)).for_each(work);
+        out.chunks_mut(width).zip(rows.flat.chunks_exact(rows.n)).for_each(work);
     } else {
-        py.detach(|| out.par_chunks_mut(width).zip(rows.flat.par_chunks_exact(N_JOINTS)).with_min_len(PARALLEL_ROWS).for_each(work));
+        py.detach(|| out.par_chunks_mut(width).zip(rows.flat.par_chunks_exact(rows.n)).with_min_len(PARALLEL_ROWS).for_each(work));
     }
     out
 }
@@ -147,15 +205,15 @@ fn fill_rows2(
     py: Python<'_>,
     rows: &Rows<'_>,
     (a, b): (usize, usize),
-    f: impl Fn(&Joints, &mut [f64], &mut [f64]) + Sync + Send,
+    f: impl Fn(&[f64], &mut [f64], &mut [f64]) + Sync + Send,
 ) -> (Vec<f64>, Vec<f64>) {
     let (mut oa, mut ob) = (vec![0.0; rows.len() * a], vec![0.0; rows.len() * b]);
-    let work = |((x, y), q): ((&mut [f64], &mut [f64]), &[f64])| f(&Joints::from_column_slice(q), x, y);
+    let work = |((x, y), q): ((&mut [f64], &mut [f64]), &[f64])| f(q, x, y);
     if rows.len() < PARALLEL_ROWS {
-        oa.chunks_mut(a).zip(ob.chunks_mut(b)).zip(rows.flat.chunks_exact(N_JOINTS)).for_each(work);
+        oa.chunks_mut(a).zip(ob.chunks_mut(b)).zip(rows.flat.chunks_exact(rows.n)).for_each(work);
     } else {
         py.detach(|| {
-            oa.par_chunks_mut(a).zip(ob.par_chunks_mut(b)).zip(rows.flat.par_chunks_exact(N_JOINTS)).with_min_len(PARALLEL_ROWS).for_each(work)
+            oa.par_chunks_mut(a).zip(ob.par_chunks_mut(b)).zip(rows.flat.par_chunks_exact(rows.n)).with_min_len(PARALLEL_ROWS).for_each(work)
         });
     }
     (oa, ob)
@@ -185,7 +243,7 @@ fn frame_arg(s: &str) -> PyResult<FrameArg> {
 }
 
 /// The 4×4 transform of `frame`, row-major into `out` (16 numbers).
-fn homogeneous(f: &Placements, frame: FrameArg, out: &mut [f64]) {
+fn homogeneous<const N: usize>(f: &Placements<N>, frame: FrameArg, out: &mut [f64]) {
     let (r, p) = match frame {
         FrameArg::Tool => (f.tool_rot, f.tool_pos),
         FrameArg::Flange => (f.flange_rot, f.flange_pos),
@@ -197,7 +255,7 @@ fn homogeneous(f: &Placements, frame: FrameArg, out: &mut [f64]) {
 }
 
 /// The geometric Jacobian of `frame`'s origin, row-major into `out` (36 numbers).
-fn frame_jacobian(f: &Placements, frame: FrameArg, out: &mut [f64]) {
+fn frame_jacobian<const N: usize>(f: &Placements<N>, frame: FrameArg, out: &mut [f64]) {
     let j = point_jacobian(
         f,
         match frame {
@@ -206,8 +264,8 @@ fn frame_jacobian(f: &Placements, frame: FrameArg, out: &mut [f64]) {
         },
     );
     for i in 0..6 {
-        for k in 0..N_JOINTS {
-            out[i * N_JOINTS + k] = j[(i, k)];
+        for k in 0..N {
+            out[i * N + k] = j[(i, k)];
         }
     }
 }
@@ -277,32 +335,38 @@ impl PyModel {
     }
 
     fn __repr__(&self) -> String {
-        format!("Model({:?}, {} joints)", self.model.name, N_JOINTS)
+        format!("Model({:?}, {} joints)", with_model!(&self.model, m => m.name.clone()), self.n())
     }
 
     /// Model name.
     #[getter]
     fn name(&self) -> String {
-        self.model.name.clone()
+        with_model!(&self.model, m => m.name.clone())
     }
 
     /// Number of joints.
     #[getter]
     fn n_joints(&self) -> usize {
-        N_JOINTS
+        self.n()
     }
 
     /// Joint names, base to wrist.
     #[getter]
     fn joint_names(&self) -> Vec<String> {
-        self.model.joints.iter().map(|j| j.name.clone()).collect()
+        self.joints().iter().map(|j| j.name.clone()).collect()
     }
 
-    /// Operating ranges, (n, 2) array (rad); NaN for an unlimited joint.
+    /// Joint kinds: "revolute" or "prismatic" (a rail, in m).
+    #[getter]
+    fn joint_kinds(&self) -> Vec<&'static str> {
+        self.joints().iter().map(|j| if j.kind == regler::model::JointKind::Prismatic { "prismatic" } else { "revolute" }).collect()
+    }
+
+    /// Operating ranges, (n, 2) array (rad, m for a prismatic joint); NaN for an unlimited joint.
     #[getter]
     fn ranges<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        let mut a = Array2::from_elem((N_JOINTS, 2), f64::NAN);
-        for (i, j) in self.model.joints.iter().enumerate() {
+        let mut a = Array2::from_elem((self.n(), 2), f64::NAN);
+        for (i, j) in self.joints().iter().enumerate() {
             if let Some((lo, hi)) = j.range {
                 a[(i, 0)] = lo;
                 a[(i, 1)] = hi;
@@ -311,22 +375,22 @@ impl PyModel {
         a.into_pyarray(py).into_any()
     }
 
-    /// Velocity limits (rad/s).
+    /// Velocity limits (rad/s, m/s).
     #[getter]
     fn max_velocity<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        Array1::from_iter(self.model.joints.iter().map(|j| j.max_velocity)).into_pyarray(py).into_any()
+        Array1::from_iter(self.joints().iter().map(|j| j.max_velocity)).into_pyarray(py).into_any()
     }
 
-    /// Acceleration limits (rad/s²).
+    /// Acceleration limits (rad/s², m/s²).
     #[getter]
     fn max_acceleration<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        Array1::from_iter(self.model.joints.iter().map(|j| j.max_acceleration)).into_pyarray(py).into_any()
+        Array1::from_iter(self.joints().iter().map(|j| j.max_acceleration)).into_pyarray(py).into_any()
     }
 
-    /// Range centres (rad), the preferred angles of ω1.
+    /// Range centres (rad, m), the preferred positions of ω1.
     #[getter]
     fn centres<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        Array1::from_iter(self.model.joints.iter().map(|j| j.centre)).into_pyarray(py).into_any()
+        Array1::from_iter(self.joints().iter().map(|j| j.centre)).into_pyarray(py).into_any()
     }
 
     /// Homogeneous transform (4, 4) of `frame` ("tool": the cabin point, or "flange") in the
@@ -335,35 +399,30 @@ impl PyModel {
     fn fk<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
-        let rows = joint_rows(&view, "q")?;
-        let single = rows.single;
-        let m = &*self.model;
-        let out = fill_rows(py, &rows, 16, |q, o| homogeneous(&placements(m, q), frame, o));
-        Ok(stacked(py, single, &[4, 4], out))
+        let rows = joint_rows(&view, "q", self.n())?;
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 16, |q, o| homogeneous(&placements(&**m, &JointsN::from_column_slice(q)), frame, o)));
+        Ok(stacked(py, rows.single, &[4, 4], out))
     }
 
     /// Cabin pose (6,) = (x, y, z m; r, p, h rad, ZYX Euler) at q; (N, 6) for (N, n).
     fn pose<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
         let view = q.as_array();
-        let rows = joint_rows(&view, "q")?;
-        let single = rows.single;
-        let m = &*self.model;
-        let out = fill_rows(py, &rows, 6, |q, o| o.copy_from_slice(tool_pose(&forward(m, q)).as_slice()));
-        Ok(stacked(py, single, &[6], out))
+        let rows = joint_rows(&view, "q", self.n())?;
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 6, |q, o| o.copy_from_slice(tool_pose(&forward(&**m, &JointsN::from_column_slice(q))).as_slice())));
+        Ok(stacked(py, rows.single, &[6], out))
     }
 
     /// Geometric Jacobian (6, n) of `frame`'s origin: rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) in
-    /// the base frame (m/s and rad/s per rad/s), Pinocchio's LOCAL_WORLD_ALIGNED; (N, 6, n)
-    /// for q of shape (N, n).
+    /// the base frame (m/s and rad/s per rad/s, or per m/s for a prismatic joint),
+    /// Pinocchio's LOCAL_WORLD_ALIGNED; (N, 6, n) for q of shape (N, n).
     #[pyo3(signature = (q, frame="tool"))]
     fn jacobian<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
-        let rows = joint_rows(&view, "q")?;
-        let single = rows.single;
-        let m = &*self.model;
-        let out = fill_rows(py, &rows, 6 * N_JOINTS, |q, o| frame_jacobian(&placements(m, q), frame, o));
-        Ok(stacked(py, single, &[6, N_JOINTS], out))
+        let n = self.n();
+        let rows = joint_rows(&view, "q", n)?;
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 6 * n, |q, o| frame_jacobian(&placements(&**m, &JointsN::from_column_slice(q)), frame, o)));
+        Ok(stacked(py, rows.single, &[6, n], out))
     }
 
     /// Both `fk` and `jacobian` of `frame` from one forward-kinematics pass: (T (4, 4),
@@ -377,15 +436,14 @@ impl PyModel {
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
-        let rows = joint_rows(&view, "q")?;
-        let single = rows.single;
-        let m = &*self.model;
-        let (t, j) = fill_rows2(py, &rows, (16, 6 * N_JOINTS), |q, t, j| {
-            let p = placements(m, q);
+        let n = self.n();
+        let rows = joint_rows(&view, "q", n)?;
+        let (t, j) = with_model!(&self.model, m => fill_rows2(py, &rows, (16, 6 * n), |q, t, j| {
+            let p = placements(&**m, &JointsN::from_column_slice(q));
             homogeneous(&p, frame, t);
             frame_jacobian(&p, frame, j);
-        });
-        Ok((stacked(py, single, &[4, 4], t), stacked(py, single, &[6, N_JOINTS], j)))
+        }));
+        Ok((stacked(py, rows.single, &[4, 4], t), stacked(py, rows.single, &[6, n], j)))
     }
 
     /// Value and exact gradient (rad⁻¹) of an objective at q for `task`: `name` is one of
@@ -404,10 +462,11 @@ impl PyModel {
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let which = objective_arg(name, k1, k2)?;
         let task = Task::parse(task).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let six = self.six()?;
         let view = q.as_array();
-        let rows = joint_rows(&view, "q")?;
+        let rows = joint_rows(&view, "q", N_JOINTS)?;
         let single = rows.single;
-        let m = &*self.model;
+        let m = &*six;
         let per = par_map(py, &rows, |q| {
             let tj = task.jacobian_with_derivatives(&forward(m, q));
             let t = Terms::new(m, q, &tj, task.dim());
@@ -426,10 +485,9 @@ impl PyModel {
     /// True where q (rad) lies inside every joint's operating range; bool or (N,) array.
     fn within_range<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
         let view = q.as_array();
-        let rows = joint_rows(&view, "q")?;
-        let single = rows.single;
-        let r: Vec<bool> = rows.iter().map(|q| self.model.within_range(&q)).collect();
-        Ok(if single { r[0].into_pyobject(py)?.to_owned().into_any() } else { Array1::from(r).into_pyarray(py).into_any() })
+        let rows = joint_rows(&view, "q", self.n())?;
+        let r: Vec<bool> = with_model!(&self.model, m => rows.flat.chunks_exact(rows.n).map(|q| m.within_range(&JointsN::from_column_slice(q))).collect());
+        Ok(if rows.single { r[0].into_pyobject(py)?.to_owned().into_any() } else { Array1::from(r).into_pyarray(py).into_any() })
     }
 }
 
@@ -498,8 +556,9 @@ fn split_options(
     Ok((c, s, rest))
 }
 
-fn model_or_default(model: Option<&PyModel>) -> Arc<Model> {
-    model.map_or_else(|| Arc::new(Model::kr500()), |m| m.model.clone())
+/// The given model (six joints: what the controller runs) or the KR 500.
+fn model_or_default(model: Option<&PyModel>) -> PyResult<Arc<Model>> {
+    model.map_or_else(|| Ok(Arc::new(Model::kr500())), PyModel::six)
 }
 
 // ------------------------------------------------------------------------------ controller
@@ -593,7 +652,7 @@ impl PyController {
     #[pyo3(signature = (model=None, **config))]
     fn new(model: Option<&PyModel>, config: Option<&Bound<'_, PyDict>>) -> PyResult<PyController> {
         let (options, _, _) = split_options(kwargs_json(config)?, false, &[])?;
-        let model = model_or_default(model);
+        let model = model_or_default(model)?;
         let cfg = options.config(50.0).map_err(err)?;
         let inner = Controller::new(model.clone(), cfg).map_err(err)?;
         Ok(PyController { inner, options })
@@ -686,7 +745,7 @@ fn columns<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> 
 fn simulate<'py>(py: Python<'py>, model: Option<&PyModel>, options: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
     let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
     let spec = s.spec(c.config(50.0).map_err(err)?).map_err(err)?;
-    let model = model_or_default(model);
+    let model = model_or_default(model)?;
     let r = py.detach(|| run_simulation(&model, &spec)).map_err(err)?;
     columns(py, &r)
 }
@@ -699,7 +758,7 @@ fn simulate<'py>(py: Python<'py>, model: Option<&PyModel>, options: Option<&Boun
 #[pyfunction]
 #[pyo3(signature = (model=None, start=None, max_iterations=20000))]
 fn startpose<'py>(py: Python<'py>, model: Option<&PyModel>, start: Option<&Bound<'py, PyAny>>, max_iterations: usize) -> PyResult<Bound<'py, PyDict>> {
-    let model = model_or_default(model);
+    let model = model_or_default(model)?;
     let from = match start {
         None => SingularStart::Wrist,
         Some(s) => match s.extract::<String>() {
@@ -758,7 +817,7 @@ fn amplitude_table<'py>(
         }
     }
     let o = AmplitudeOptions { frequency, periods, tol_position: tol_mm * 1e-3, tol_angle: tol_deg.to_radians(), ..Default::default() };
-    let model = model_or_default(model);
+    let model = model_or_default(model)?;
     let objectives =
         [Objective::None, Objective::Classic, Objective::NelsonKhosla { k1: c.k1 }, Objective::Modified { k1: c.k1, k2: c.k2 }];
     let cells = py.detach(|| {
@@ -794,7 +853,7 @@ fn sweep_cells<'py>(
     // Each cell as a one-cell grid: the core's sweep sets, validates and runs it.
     let grids: Vec<Grid> =
         a.outer_iter().map(|row| Grid { axes: names.iter().cloned().zip(row.iter().map(|&v| vec![v])).collect() }).collect();
-    let model = model_or_default(model);
+    let model = model_or_default(model)?;
     let results = py.detach(|| {
         grids.par_iter().map(|g| sweep::run(&model, &spec, g, &|| {}).map(|mut v| v.remove(0))).collect::<Result<Vec<_>, _>>()
     });

@@ -3,21 +3,27 @@
 //! All results live in fixed-size stack values; nothing here allocates.
 
 use crate::model::{JointKind, Model, N_JOINTS};
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 
-/// Joint vector (rad).
+/// Joint vector of the six-joint arms the controller runs (rad; m for a prismatic joint).
 pub type Joints = Vector6<f64>;
+
+/// Joint vector of an arm with `N` joints (rad; m for a prismatic joint).
+pub type JointsN<const N: usize> = SVector<f64, N>;
+
+/// Geometric Jacobian of an arm with `N` joints: rows (v, ω), one column per joint.
+pub type Jacobian<const N: usize = N_JOINTS> = SMatrix<f64, 6, N>;
 
 /// Where every joint, the flange and the tool are at one configuration (base frame): forward
 /// kinematics without the Euler angles (for FK and Jacobians of frames, e.g. batched calls).
 #[derive(Clone, Copy, Debug)]
-pub struct Placements {
+pub struct Placements<const N: usize = N_JOINTS> {
     /// World unit axis of each joint.
-    pub axis: [Vector3<f64>; N_JOINTS],
+    pub axis: [Vector3<f64>; N],
     /// World position of each joint origin (m); a prismatic joint's before its own travel.
-    pub origin: [Vector3<f64>; N_JOINTS],
+    pub origin: [Vector3<f64>; N],
     /// Which joints turn (the others slide).
-    pub revolute: [bool; N_JOINTS],
+    pub revolute: [bool; N],
     /// Flange position (m).
     pub flange_pos: Vector3<f64>,
     /// Flange orientation.
@@ -32,16 +38,16 @@ pub struct Placements {
 /// [`Placements`] (reached through `Deref`: `f.axis`, `f.tool_pos`, …) and the tool's Euler
 /// angles.
 #[derive(Clone, Copy, Debug)]
-pub struct Frames {
+pub struct Frames<const N: usize = N_JOINTS> {
     /// Joint, flange and tool placements.
-    pub at: Placements,
+    pub at: Placements<N>,
     /// Tool orientation as ZYX Euler angles (r, p, h), rad.
     pub tool_euler: Vector3<f64>,
 }
 
-impl std::ops::Deref for Frames {
-    type Target = Placements;
-    fn deref(&self) -> &Placements {
+impl<const N: usize> std::ops::Deref for Frames<N> {
+    type Target = Placements<N>;
+    fn deref(&self) -> &Placements<N> {
         &self.at
     }
 }
@@ -66,11 +72,11 @@ fn axis_rotation(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
 }
 
 /// Placements of all joints, the flange and the tool (forward kinematics without Euler angles).
-pub fn placements(model: &Model, q: &Joints) -> Placements {
+pub fn placements<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> Placements<N> {
     let mut rot = Matrix3::identity();
     let mut pos = Vector3::zeros();
-    let mut axis = [Vector3::zeros(); N_JOINTS];
-    let mut origin = [Vector3::zeros(); N_JOINTS];
+    let mut axis = [Vector3::zeros(); N];
+    let mut origin = [Vector3::zeros(); N];
     for (i, j) in model.joints.iter().enumerate() {
         pos += rot * j.origin;
         if j.rotation != nalgebra::UnitQuaternion::identity() {
@@ -94,22 +100,22 @@ pub fn placements(model: &Model, q: &Joints) -> Placements {
 }
 
 /// Forward kinematics of all joints, the flange and the tool, with the tool's Euler angles.
-pub fn forward(model: &Model, q: &Joints) -> Frames {
+pub fn forward<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> Frames<N> {
     let at = placements(model, q);
     Frames { tool_euler: crate::euler::from_matrix(&at.tool_rot), at }
 }
 
 /// Geometric Jacobian of the tool point: rows (v_x, v_y, v_z, ω_x, ω_y, ω_z) in the base
 /// frame, columns joints. `v = J_v q̇` (m/s), `ω = J_ω q̇` (rad/s).
-pub fn geometric_jacobian(f: &Frames) -> Matrix6<f64> {
+pub fn geometric_jacobian<const N: usize>(f: &Frames<N>) -> Jacobian<N> {
     point_jacobian(f, &f.tool_pos)
 }
 
 /// Geometric Jacobian of a point `p` (base frame, m) fixed to the last link, e.g. the flange
 /// origin: rows (v, ω) in the base frame, as Pinocchio's `LOCAL_WORLD_ALIGNED` frame Jacobian.
-pub fn point_jacobian(f: &Placements, p: &Vector3<f64>) -> Matrix6<f64> {
-    let mut j = Matrix6::zeros();
-    for i in 0..N_JOINTS {
+pub fn point_jacobian<const N: usize>(f: &Placements<N>, p: &Vector3<f64>) -> Jacobian<N> {
+    let mut j = Jacobian::<N>::zeros();
+    for i in 0..N {
         if f.revolute[i] {
             let v = f.axis[i].cross(&(p - f.origin[i]));
             j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
@@ -151,11 +157,11 @@ pub(crate) fn column_derivative(
 }
 
 /// Exact partial derivatives of the geometric Jacobian: `d[k] = ∂J/∂q_k` ([`column_derivative`]).
-pub fn geometric_jacobian_derivatives(f: &Frames, j: &Matrix6<f64>) -> [Matrix6<f64>; N_JOINTS] {
-    let mut d = [Matrix6::zeros(); N_JOINTS];
-    let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|c| j.fixed_view::<3, 1>(0, c).into_owned());
+pub fn geometric_jacobian_derivatives<const N: usize>(f: &Frames<N>, j: &Jacobian<N>) -> [Jacobian<N>; N] {
+    let mut d = [Jacobian::<N>::zeros(); N];
+    let jv: [Vector3<f64>; N] = std::array::from_fn(|c| j.fixed_view::<3, 1>(0, c).into_owned());
     for (k, dk) in d.iter_mut().enumerate() {
-        for i in 0..N_JOINTS {
+        for i in 0..N {
             let (dv, dw) = column_derivative(&f.axis, &jv, &f.revolute, k, i);
             dk.fixed_view_mut::<3, 1>(0, i).copy_from(&dv);
             dk.fixed_view_mut::<3, 1>(3, i).copy_from(&dw);
@@ -166,7 +172,7 @@ pub fn geometric_jacobian_derivatives(f: &Frames, j: &Matrix6<f64>) -> [Matrix6<
 
 /// Tool position and orientation as one 6-vector (x, y, z, r, p, h): m and ZYX Euler angles
 /// (rad), R = Rz(h)·Ry(p)·Rx(r), the order of KUKA's A, B, C (h = A, p = B, r = C).
-pub fn tool_pose(f: &Frames) -> Vector6<f64> {
+pub fn tool_pose<const N: usize>(f: &Frames<N>) -> Vector6<f64> {
     let e = f.tool_euler;
     Vector6::new(f.tool_pos.x, f.tool_pos.y, f.tool_pos.z, e.x, e.y, e.z)
 }

@@ -15,7 +15,8 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
 
-/// Number of joints of every model (6R arms only).
+/// Number of joints of the arms the controller runs (six); the model and its kinematics take
+/// any joint count `N` (`Model<N>`, default 6).
 pub const N_JOINTS: usize = 6;
 
 /// How a joint moves.
@@ -114,11 +115,11 @@ impl Default for CabinEnvelope {
 
 /// A 6R arm with flange and tool.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Model {
+pub struct Model<const N: usize = N_JOINTS> {
     /// Human-readable name.
     pub name: String,
     /// The six joints, base to wrist.
-    pub joints: [Joint; N_JOINTS],
+    pub joints: [Joint; N],
     /// Flange frame relative to the last joint frame (m, rotation).
     pub flange: Isometry3<f64>,
     /// Tool (cabin reference point) frame relative to the flange frame.
@@ -330,24 +331,40 @@ impl Model {
         crate::urdf::from_urdf_str(urdf, &file, &side_text, &side_file)
     }
 
-    /// Parse a model from TOML text; `file` is used in error messages.
+    /// Parse a six-joint model from TOML text; `file` is used in error messages
+    /// ([`Model::parse_toml`]).
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Model, ModelError> {
+        Model::parse_toml(text, file)
+    }
+}
+
+/// The number of `[[joint]]` tables of a TOML model (to choose `N` before parsing), or the
+/// parse error.
+pub fn toml_joint_count(text: &str, file: &str) -> Result<usize, ModelError> {
+    let raw: RawModel = toml::from_str(text)
+        .map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string().trim_end().replace('\n', "\n    ") })?;
+    Ok(raw.joints.get_ref().len())
+}
+
+impl<const N: usize> Model<N> {
+    /// Parse a model of `N` joints from TOML text; `file` is used in error messages.
     ///
     /// Units in the file: metres, degrees, deg/s, deg/s². Fields per `[[joint]]`: `name`,
     /// `axis`, `origin`, `range_deg` (omit for unlimited), `centre_deg` (default: mid-range or
     /// 0), `max_velocity_deg_s`, `max_acceleration_deg_s2`. Tables `[flange]` and `[tool]`
     /// have `origin` and optional `rpy_deg` (roll, pitch, yaw about fixed x, y, z).
-    pub fn from_toml_str(text: &str, file: &str) -> Result<Model, ModelError> {
+    pub fn parse_toml(text: &str, file: &str) -> Result<Model<N>, ModelError> {
         let raw: RawModel = toml::from_str(text)
             .map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string().trim_end().replace('\n', "\n    ") })?;
         let ck = Checker { file, text };
-        if raw.joints.get_ref().len() != N_JOINTS {
+        if raw.joints.get_ref().len() != N {
             return ck.fail(
                 raw.joints.span(),
                 "joint".into(),
-                format!("expected {N_JOINTS} [[joint]] tables, found {}", raw.joints.get_ref().len()),
+                format!("expected {N} [[joint]] tables, found {}", raw.joints.get_ref().len()),
             );
         }
-        let mut joints = Vec::with_capacity(N_JOINTS);
+        let mut joints = Vec::with_capacity(N);
         for (i, j) in raw.joints.get_ref().iter().enumerate() {
             let f = |s: &str| format!("joint[{}].{s}", i + 1);
             let axis = Vector3::from(ck.finite(&j.axis, f("axis"))?);
@@ -475,7 +492,7 @@ impl Model {
                 },
             });
         }
-        let joints: [Joint; N_JOINTS] = joints.try_into().expect("length checked");
+        let joints: [Joint; N] = joints.try_into().expect("length checked");
         Ok(Model {
             name: raw.name,
             joints,
@@ -486,9 +503,9 @@ impl Model {
     }
 
     /// Joint ranges as arrays (rad); unlimited joints give ±∞.
-    pub fn range_arrays(&self) -> ([f64; N_JOINTS], [f64; N_JOINTS]) {
-        let mut lo = [f64::NEG_INFINITY; N_JOINTS];
-        let mut hi = [f64::INFINITY; N_JOINTS];
+    pub fn range_arrays(&self) -> ([f64; N], [f64; N]) {
+        let mut lo = [f64::NEG_INFINITY; N];
+        let mut hi = [f64::INFINITY; N];
         for (i, j) in self.joints.iter().enumerate() {
             if let Some((a, b)) = j.range {
                 lo[i] = a;
@@ -499,12 +516,12 @@ impl Model {
     }
 
     /// Centre angles (rad).
-    pub fn centres(&self) -> nalgebra::Vector6<f64> {
-        nalgebra::Vector6::from_fn(|i, _| self.joints[i].centre)
+    pub fn centres(&self) -> nalgebra::SVector<f64, N> {
+        nalgebra::SVector::from_fn(|i, _| self.joints[i].centre)
     }
 
     /// True if every limited joint of `q` (rad) lies inside its range (inclusive).
-    pub fn within_range(&self, q: &nalgebra::Vector6<f64>) -> bool {
+    pub fn within_range(&self, q: &nalgebra::SVector<f64, N>) -> bool {
         self.joints.iter().enumerate().all(|(i, j)| match j.range {
             Some((lo, hi)) => q[i] >= lo && q[i] <= hi,
             None => q[i].is_finite(),

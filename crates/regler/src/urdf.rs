@@ -14,7 +14,7 @@
 //! whether the range enters the objectives, a barrier, or an operating range narrower than
 //! the URDF's.
 
-use crate::model::{CabinEnvelope, Joint, JointKind, Model, ModelError, N_JOINTS};
+use crate::model::{CabinEnvelope, Joint, JointKind, Model, ModelError};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
@@ -155,9 +155,41 @@ fn pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, pi, ya))
 }
 
-/// Build a model from URDF text and its side file's text (`file`, `side_file`: names for
-/// messages).
+/// Build a six-joint model from URDF text and its side file's text (`file`, `side_file`:
+/// names for messages).
 pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Model, ModelError> {
+    parse(urdf, file, side_text, side_file)
+}
+
+/// The number of movable joints on the chain to the side file's flange link (to choose `N`).
+pub fn joint_count(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<usize, ModelError> {
+    Ok(parts(urdf, file, side_text, side_file)?.joints.len())
+}
+
+/// A model of `N` joints from URDF text and its side file's text.
+pub fn parse<const N: usize>(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Model<N>, ModelError> {
+    let p = parts(urdf, file, side_text, side_file)?;
+    let n = p.joints.len();
+    let joints: [Joint; N] = p.joints.try_into().map_err(|_| ModelError::Invalid {
+        file: file.to_string(),
+        line: 0,
+        field: "joint".into(),
+        message: format!("the chain to `{}` has {n} movable joints, not {N}", p.flange_link),
+    })?;
+    Ok(Model { name: p.name, joints, flange: p.flange, tool: p.tool, cabin: p.cabin })
+}
+
+/// A model's parts from URDF, the joints in a list of any length.
+struct Parts {
+    name: String,
+    flange_link: String,
+    joints: Vec<Joint>,
+    flange: Isometry3<f64>,
+    tool: Isometry3<f64>,
+    cabin: CabinEnvelope,
+}
+
+fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Parts, ModelError> {
     let invalid = |line: usize, field: String, message: String| ModelError::Invalid { file: file.to_string(), line, field, message };
     let robot = urdf_rs::read_from_string(urdf).map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string() })?;
     let side: Side = toml::from_str(side_text)
@@ -195,7 +227,7 @@ pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -
     }
     chain.reverse();
     let mut acc = Isometry3::identity();
-    let mut joints = Vec::with_capacity(N_JOINTS);
+    let mut joints = Vec::new();
     for j in &chain {
         let line = line_of(urdf, &format!("name=\"{}\"", j.name));
         let field = |f: &str| format!("joint `{}`: {f}", j.name);
@@ -263,14 +295,6 @@ pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -
     if let Some(s) = side.joints.iter().find(|s| !joints.iter().any(|j| j.name == s.name)) {
         return Err(side_invalid("joint".into(), format!("`{}` is not a movable joint on the chain to `{}`", s.name, side.flange_link)));
     }
-    let n = joints.len();
-    let joints: [Joint; N_JOINTS] = joints.try_into().map_err(|_| {
-        invalid(
-            0,
-            "joint".into(),
-            format!("the chain to `{}` has {n} movable joints; regler handles {N_JOINTS} (N-axis models are pending)", side.flange_link),
-        )
-    })?;
     let t = &side.tool;
     let rpy = t.rpy_deg.unwrap_or([0.0; 3]);
     if t.origin.iter().chain(rpy.iter()).any(|x| !x.is_finite()) {
@@ -282,5 +306,5 @@ pub fn from_urdf_str(urdf: &str, file: &str, side_text: &str, side_file: &str) -
     );
     // The envelope's fields and checks are the TOML model's.
     let cabin: CabinEnvelope = crate::model::Checker { file: side_file, text: side_text }.cabin(&side.cabin)?;
-    Ok(Model { name: side.name.unwrap_or(robot.name), joints, flange: acc, tool, cabin })
+    Ok(Parts { name: side.name.unwrap_or(robot.name), flange_link: side.flange_link, joints, flange: acc, tool, cabin })
 }
