@@ -14,6 +14,7 @@
 //! * [`trajectory`], [`sim`] — desired motions, plants, closed and open loops
 
 pub mod controller;
+pub mod cueing;
 mod dense;
 pub mod envelope;
 pub mod euler;

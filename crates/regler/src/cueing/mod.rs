@@ -1,0 +1,22 @@
+//! Motion cueing: from a vehicle's motion to cabin poses the controller follows, and how a
+//! person would perceive either.
+//!
+//! * [`filters`] — transfer functions run at a fixed step (Tustin), and their exact response
+//! * [`vestibular`] — otolith and semicircular-canal models (perceived specific force and
+//!   angular velocity)
+//! * [`vehicle`] — vehicle motion (CSV, built-in scenarios)
+//! * [`washout`] — the classical washout with tilt coordination
+//! * [`score`] — perceived-motion error of a cabin motion against the vehicle's
+//!
+//! Frames: the vehicle frame is x forward, y left, z up; the cabin's is the tool frame of the
+//! model at the neutral pose (the KR 500's is aligned with the base: x forward, z up). Units
+//! m, s, rad; specific force f = a − g (m/s², (0, 0, 9.81) at rest).
+
+pub mod filters;
+pub mod score;
+pub mod vehicle;
+pub mod vestibular;
+pub mod washout;
+
+/// Standard gravity (m/s²).
+pub const G: f64 = 9.81;

@@ -1,0 +1,194 @@
+//! Vehicle motion: linear acceleration (gravity excluded) and angular velocity in the vehicle
+//! frame (x forward, y left, z up), sampled at a fixed step; from a CSV file or a built-in
+//! scenario.
+//!
+//! CSV: a header `t_s,ax_m_s2,ay_m_s2,az_m_s2,wx_rad_s,wy_rad_s,wz_rad_s` and one row per
+//! sample, equally spaced in time.
+
+use super::G;
+use std::f64::consts::PI;
+
+/// A vehicle's motion, sampled every `dt` s from t = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VehicleMotion {
+    /// Sample step (s).
+    pub dt: f64,
+    /// Linear acceleration, gravity excluded (m/s², vehicle frame).
+    pub acc: Vec<[f64; 3]>,
+    /// Angular velocity (rad/s, vehicle frame).
+    pub omega: Vec<[f64; 3]>,
+}
+
+/// A vehicle motion that cannot be used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum VehicleError {
+    /// A line is malformed (file, 1-based line, what).
+    #[error("{0}:{1}: {2}")]
+    Line(String, usize, String),
+    /// A scenario name nobody knows.
+    #[error("scenario `{0}` is not one of braking, lane-change, slalom, sweep, take-off")]
+    Scenario(String),
+}
+
+/// Names of the built-in scenarios.
+pub const SCENARIOS: [&str; 5] = ["braking", "lane-change", "slalom", "sweep", "take-off"];
+
+impl VehicleMotion {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.acc.len()
+    }
+    /// True without samples.
+    pub fn is_empty(&self) -> bool {
+        self.acc.is_empty()
+    }
+    /// Duration (s).
+    pub fn duration(&self) -> f64 {
+        self.len().saturating_sub(1) as f64 * self.dt
+    }
+    /// The specific force f = a − g in the vehicle frame (m/s²; (0, 0, 9.81) at rest).
+    pub fn specific_force(&self) -> Vec<[f64; 3]> {
+        self.acc.iter().map(|a| [a[0], a[1], a[2] + G]).collect()
+    }
+
+    /// From a CSV file's text (`file` for messages).
+    pub fn from_csv_str(text: &str, file: &str) -> Result<VehicleMotion, VehicleError> {
+        let err = |line: usize, m: String| VehicleError::Line(file.to_string(), line, m);
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let (_, header) = lines.next().ok_or_else(|| err(1, "empty file".into()))?;
+        let want = ["t_s", "ax_m_s2", "ay_m_s2", "az_m_s2", "wx_rad_s", "wy_rad_s", "wz_rad_s"];
+        let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+        let at: Vec<usize> = want
+            .iter()
+            .map(|w| cols.iter().position(|c| c == w).ok_or_else(|| err(1, format!("no column `{w}` (columns: {})", want.join(",")))))
+            .collect::<Result<_, _>>()?;
+        let mut t = Vec::new();
+        let (mut acc, mut omega) = (Vec::new(), Vec::new());
+        for (i, line) in lines {
+            let f: Vec<&str> = line.split(',').map(str::trim).collect();
+            let v: Vec<f64> = at
+                .iter()
+                .zip(want)
+                .map(|(&c, name)| {
+                    let s = f.get(c).ok_or_else(|| err(i + 1, format!("column `{name}` missing")))?;
+                    s.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| err(i + 1, format!("column `{name}`: `{s}` is not a finite number")))
+                })
+                .collect::<Result<_, _>>()?;
+            t.push((i + 1, v[0]));
+            acc.push([v[1], v[2], v[3]]);
+            omega.push([v[4], v[5], v[6]]);
+        }
+        if t.len() < 2 {
+            return Err(err(1, "needs at least two samples".into()));
+        }
+        let dt = t[1].1 - t[0].1;
+        if !(dt > 0.0) {
+            return Err(err(t[1].0, "times must increase".into()));
+        }
+        for (k, &(line, tk)) in t.iter().enumerate() {
+            if (tk - t[0].1 - k as f64 * dt).abs() > 1e-6 * dt.max(1.0) + 1e-9 {
+                return Err(err(line, format!("t_s = {tk}: samples must be equally spaced ({dt} s after the first two)")));
+            }
+        }
+        Ok(VehicleMotion { dt, acc, omega })
+    }
+
+    /// A built-in scenario at step `dt` (s).
+    pub fn scenario(name: &str, dt: f64) -> Result<VehicleMotion, VehicleError> {
+        let n = |secs: f64| (secs / dt).round() as usize + 1;
+        let time = |k: usize| k as f64 * dt;
+        // A smooth ramp 0 → 1 over [t0, t0 + T] (half cosine).
+        let ramp = |t: f64, t0: f64, len: f64| if t <= t0 { 0.0 } else if t >= t0 + len { 1.0 } else { 0.5 - 0.5 * (PI * (t - t0) / len).cos() };
+        let build = |secs: f64, f: &dyn Fn(f64) -> ([f64; 3], [f64; 3])| {
+            let (acc, omega) = (0..n(secs)).map(|k| f(time(k))).unzip();
+            VehicleMotion { dt, acc, omega }
+        };
+        match name {
+            // From 100 km/h at 6 m/s² to rest: the deceleration builds up in 0.5 s and ends
+            // in 0.3 s when the car stops (27.8 m/s at 6 m/s²: 4.6 s), then 3 s at rest.
+            "braking" => {
+                let (v0, a, t0) = (100.0 / 3.6, 6.0, 1.0);
+                // Ramps: half of the 0.5 s onset and of the 0.3 s release count as full braking.
+                let stop = t0 + 0.1 + v0 / a;
+                Ok(build(stop + 3.5, &|t| ([-a * (ramp(t, t0, 0.5) - ramp(t, stop, 0.3)), 0.0, 0.0], [0.0; 3])))
+            }
+            // ISO 3888-1 double lane change at 80 km/h: 3.5 m to the left and back, each a
+            // full sine of lateral acceleration over 2.5 s (peak 3.5 m/s²), yaw rate a_y / v.
+            "lane-change" => {
+                let (v, len) = (80.0 / 3.6, 2.5);
+                let peak = 3.5 * 2.0 * PI / (len * len);
+                Ok(build(10.0, &|t| {
+                    let pulse = |t0: f64| if t >= t0 && t <= t0 + len { (2.0 * PI * (t - t0) / len).sin() } else { 0.0 };
+                    let ay = peak * (pulse(1.0) - pulse(1.0 + len + 1.5));
+                    ([0.0, ay, 0.0], [0.0, 0.0, ay / v])
+                }))
+            }
+            // Slalom at 50 km/h through cones 18 m apart: 0.39 Hz, 4 m/s² peak, 15 s.
+            "slalom" => {
+                let v = 50.0 / 3.6;
+                let f = v / (2.0 * 18.0);
+                Ok(build(15.0, &|t| {
+                    let ay = 4.0 * ramp(t, 0.5, 1.0) * (2.0 * PI * f * t).sin();
+                    ([0.0, ay, 0.0], [0.0, 0.0, ay / v])
+                }))
+            }
+            // Sine sweep of f_x and f_y (1 m/s²) from 0.05 to 2 Hz, logarithmic, over 60 s.
+            "sweep" => {
+                let (f0, f1, len) = (0.05f64, 2.0f64, 60.0);
+                let k = (f1 / f0).ln() / len;
+                Ok(build(len, &|t| {
+                    let phase = 2.0 * PI * f0 * ((k * t).exp() - 1.0) / k;
+                    let s = ramp(t, 0.0, 2.0) * phase.sin();
+                    ([s, s, 0.0], [0.0; 3])
+                }))
+            }
+            // Take-off roll: 2.5 m/s² forward for 30 s after a 1 s start.
+            "take-off" => Ok(build(32.0, &|t| ([2.5 * ramp(t, 1.0, 1.0), 0.0, 0.0], [0.0; 3]))),
+            other => Err(VehicleError::Scenario(other.to_string())),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenarios_do_what_their_names_say() {
+        let dt = 0.004;
+        let b = VehicleMotion::scenario("braking", dt).unwrap();
+        // The speed lost is 100 km/h (within the ramps' rounding).
+        let dv: f64 = b.acc.iter().map(|a| a[0] * dt).sum();
+        assert!((dv + 100.0 / 3.6).abs() < 0.1, "{dv}");
+        let l = VehicleMotion::scenario("lane-change", dt).unwrap();
+        // Lateral displacement: 3.5 m after the first pulse, back to 0 at the end.
+        let (mut v, mut y, mut y_mid) = (0.0, 0.0, 0.0);
+        for (k, a) in l.acc.iter().enumerate() {
+            v += a[1] * dt;
+            y += v * dt;
+            if (k as f64 * dt - 4.0).abs() < dt / 2.0 {
+                y_mid = y;
+            }
+        }
+        assert!((y_mid - 3.5).abs() < 0.05 && y.abs() < 0.05, "{y_mid} {y}");
+        assert!(VehicleMotion::scenario("take-off", dt).unwrap().acc.last().unwrap()[0] == 2.5);
+        for s in SCENARIOS {
+            assert!(VehicleMotion::scenario(s, dt).unwrap().len() > 100);
+        }
+        assert!(matches!(VehicleMotion::scenario("drift", dt), Err(VehicleError::Scenario(_))));
+    }
+
+    #[test]
+    fn csv_round_trip_and_errors_name_line_and_column() {
+        let text = "t_s,ax_m_s2,ay_m_s2,az_m_s2,wx_rad_s,wy_rad_s,wz_rad_s\n0,1,0,0,0,0,0\n0.01,2,0,0,0,0,0.1\n0.02,3,0,0,0,0,0\n";
+        let v = VehicleMotion::from_csv_str(text, "car.csv").unwrap();
+        assert_eq!((v.dt, v.len(), v.acc[2][0], v.omega[1][2]), (0.01, 3, 3.0, 0.1));
+        assert_eq!(v.specific_force()[0], [1.0, 0.0, G]);
+        let e = VehicleMotion::from_csv_str(&text.replace("0.01,2", "0.01,x"), "car.csv").unwrap_err().to_string();
+        assert_eq!(e, "car.csv:3: column `ax_m_s2`: `x` is not a finite number");
+        let e = VehicleMotion::from_csv_str(&text.replace("0.02,3", "0.05,3"), "car.csv").unwrap_err().to_string();
+        assert!(e.starts_with("car.csv:4: t_s = 0.05: samples must be equally spaced"), "{e}");
+        let e = VehicleMotion::from_csv_str("t,ax\n", "car.csv").unwrap_err().to_string();
+        assert!(e.contains("car.csv:1: no column `t_s`"), "{e}");
+    }
+}

@@ -1,0 +1,110 @@
+//! The vestibular system as linear models: what a person perceives of a specific force
+//! (otoliths) and of an angular velocity (semicircular canals).
+//!
+//! Telban & Cardullo (2005), "Motion Cueing Algorithm Development: Human-Centered Linear and
+//! Nonlinear Approaches", NASA CR-2005-213747, sect. 2:
+//!
+//! * semicircular canals, with adaptation:
+//!   ω̂/ω = τ_L τ_a s² / ((τ_L s + 1)(τ_S s + 1)(τ_a s + 1)), τ_L = 5.73 s, τ_S = 0.005 s,
+//!   τ_a = 80 s;
+//! * otoliths (the form of Young & Meiry, 1968): f̂/f = K (τ_a s + 1) / ((τ_L s + 1)(τ_S s + 1)),
+//!   τ_a = 13.2 s, τ_L = 5.33 s, τ_S = 0.66 s. K = 1 here (unit static gain), so
+//!   that a sustained specific force is perceived at its size; the same model is applied to the
+//!   vehicle and to the cabin, so K scales both alike.
+//!
+//! Both act per axis of the head frame (here the cabin frame, x forward, y left, z up).
+
+use super::filters::{Filter, Section};
+
+/// Constants of the canal model (s).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Canals {
+    /// Long time constant τ_L.
+    pub tau_long: f64,
+    /// Short time constant τ_S.
+    pub tau_short: f64,
+    /// Adaptation τ_a.
+    pub tau_adapt: f64,
+}
+
+impl Default for Canals {
+    fn default() -> Self {
+        Canals { tau_long: 5.73, tau_short: 0.005, tau_adapt: 80.0 }
+    }
+}
+
+/// Constants of the otolith model.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Otoliths {
+    /// Lead τ_a (s).
+    pub tau_lead: f64,
+    /// Long lag τ_L (s).
+    pub tau_long: f64,
+    /// Short lag τ_S (s).
+    pub tau_short: f64,
+    /// Static gain K.
+    pub gain: f64,
+}
+
+impl Default for Otoliths {
+    fn default() -> Self {
+        Otoliths { tau_lead: 13.2, tau_long: 5.33, tau_short: 0.66, gain: 1.0 }
+    }
+}
+
+impl Canals {
+    /// The model's sections.
+    pub fn sections(&self) -> Vec<Section> {
+        let (l, s, a) = (self.tau_long, self.tau_short, self.tau_adapt);
+        vec![Section { b: [l * a, 0.0, 0.0], a: [l * a, l + a, 1.0] }, Section { b: [0.0, 0.0, 1.0], a: [0.0, s, 1.0] }]
+    }
+    /// A filter at step `dt` (s).
+    pub fn filter(&self, dt: f64) -> Filter {
+        Filter::new(&self.sections(), dt)
+    }
+}
+
+impl Otoliths {
+    /// The model's sections.
+    pub fn sections(&self) -> Vec<Section> {
+        vec![Section::lead_lag(self.tau_lead, self.tau_long, self.tau_short), Section::gain(self.gain)]
+    }
+    /// A filter at step `dt` (s).
+    pub fn filter(&self, dt: f64) -> Filter {
+        Filter::new(&self.sections(), dt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// |G(jω)| of the canal model by hand.
+    fn canal_gain(w: f64) -> f64 {
+        let (l, s, a) = (5.73, 0.005, 80.0);
+        l * a * w * w / ((1.0 + (l * w).powi(2)) * (1.0 + (s * w).powi(2)) * (1.0 + (a * w).powi(2))).sqrt()
+    }
+
+    #[test]
+    fn canal_and_otolith_responses_are_the_published_transfer_functions() {
+        let c = Canals::default().filter(0.004);
+        for w in [0.01, 0.1, 1.0, 10.0, 100.0] {
+            assert!((c.response(w).0 - canal_gain(w)).abs() < 1e-12, "canals at {w} rad/s");
+        }
+        // Flat (within 3 %) from 1 to 20 rad/s; below, the long time constant takes over
+        // (0.75 at 0.2 rad/s).
+        assert!((c.response(0.2).0 - 0.752).abs() < 1e-3);
+        for w in [1.0, 5.0, 20.0] {
+            assert!((c.response(w).0 - 1.0).abs() < 0.03, "canal gain {} at {w} rad/s", c.response(w).0);
+        }
+        // Adaptation: a constant rotation is not felt after a while (gain 0 at ω → 0).
+        assert!(c.response(1e-4).0 < 0.01);
+        let o = Otoliths::default().filter(0.004);
+        // Static gain 1; (τ_a/(τ_L τ_S))-shaped roll-off: at 1 rad/s, |G| = √(1 + 13.2²) / √((1 + 5.33²)(1 + 0.66²)).
+        let hand = (1.0f64 + 13.2 * 13.2).sqrt() / ((1.0f64 + 5.33 * 5.33) * (1.0 + 0.66 * 0.66)).sqrt();
+        assert!((o.response(1e-6).0 - 1.0).abs() < 1e-6 && (o.response(1.0).0 - hand).abs() < 1e-12);
+        // A step of specific force is perceived at once in part and fully after ~30 s.
+        let step = Otoliths::default().filter(0.004).run(&vec![1.0; 20000]);
+        assert!(step[50] > 0.1 && (step[19999] - 1.0).abs() < 0.01);
+    }
+}

@@ -1,0 +1,135 @@
+//! The classical washout (Reid & Nahon, 1985, "Flight simulation motion-base drive
+//! algorithms: part 1", UTIAS Report 296; Nahon & Reid, 1990, J. Guidance 13(2)): the vehicle's
+//! acceleration, scaled and high-passed, moves the cabin and is washed out back to the neutral
+//! pose; its sustained part is rendered by tilting the cabin (tilt coordination: gravity along
+//! the tilted cabin feels like the sustained acceleration), at a tilt rate below the
+//! perception threshold; the angular velocity, scaled and high-passed, turns the cabin.
+//!
+//! Every parameter is in [`WashoutParams`] (serde: a TOML file with any subset of its fields).
+//! The defaults are those of the classical algorithm's usual tuning for a serial-robot
+//! simulator with about ±0.5 m of travel: scale 0.5, second-order high-pass at 2.5 rad/s
+//! (ζ = 1) followed by a first-order one at 0.3 rad/s (third order: the cabin comes back),
+//! tilt low-pass at 3 rad/s (ζ = 1) with the tilt rate limited to 3°/s (the canal threshold,
+//! Groen & Bles 2004) and the tilt to 20°, rotational high-pass at 1 rad/s.
+
+use super::filters::{Filter, Section};
+use super::vehicle::VehicleMotion;
+use super::G;
+use nalgebra::Vector6;
+
+/// Parameters of the classical washout (s, rad/s, deg).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WashoutParams {
+    /// Scale of the vehicle's acceleration for the translational channel.
+    pub translation_scale: f64,
+    /// Natural frequency of the second-order translational high-pass (rad/s).
+    pub translation_hp_omega: f64,
+    /// Its damping.
+    pub translation_hp_zeta: f64,
+    /// Break frequency of the added first-order high-pass (rad/s; 0: second order only).
+    pub translation_hp_break: f64,
+    /// Scale of the acceleration rendered by tilt.
+    pub tilt_scale: f64,
+    /// Natural frequency of the tilt low-pass (rad/s).
+    pub tilt_lp_omega: f64,
+    /// Its damping.
+    pub tilt_lp_zeta: f64,
+    /// Largest tilt rate (deg/s).
+    pub tilt_rate_max_deg_s: f64,
+    /// Largest tilt (deg).
+    pub tilt_max_deg: f64,
+    /// Scale of the vehicle's angular velocity.
+    pub rotation_scale: f64,
+    /// Break frequency of the first-order rotational high-pass (rad/s).
+    pub rotation_hp_omega: f64,
+}
+
+impl Default for WashoutParams {
+    fn default() -> Self {
+        WashoutParams {
+            translation_scale: 0.5,
+            translation_hp_omega: 2.5,
+            translation_hp_zeta: 1.0,
+            translation_hp_break: 0.3,
+            tilt_scale: 0.5,
+            tilt_lp_omega: 3.0,
+            tilt_lp_zeta: 1.0,
+            tilt_rate_max_deg_s: 3.0,
+            tilt_max_deg: 20.0,
+            rotation_scale: 0.5,
+            rotation_hp_omega: 1.0,
+        }
+    }
+}
+
+/// Cabin poses (x, y, z m; r, p, h rad; base frame) around `neutral`, one per vehicle sample.
+pub fn classical(v: &VehicleMotion, p: &WashoutParams, neutral: &Vector6<f64>) -> Vec<Vector6<f64>> {
+    let dt = v.dt;
+    let mut hp_sections = vec![Section::high_pass2(p.translation_hp_omega, p.translation_hp_zeta)];
+    if p.translation_hp_break > 0.0 {
+        hp_sections.push(Section::high_pass1(p.translation_hp_break));
+    }
+    let mut hp: Vec<Filter> = (0..3).map(|_| Filter::new(&hp_sections, dt)).collect();
+    let mut lp: Vec<Filter> = (0..2).map(|_| Filter::new(&[Section::low_pass2(p.tilt_lp_omega, p.tilt_lp_zeta)], dt)).collect();
+    let mut rot: Vec<Filter> = (0..3).map(|_| Filter::new(&[Section::high_pass1(p.rotation_hp_omega)], dt)).collect();
+    let (rate, max_tilt) = (p.tilt_rate_max_deg_s.to_radians() * dt, p.tilt_max_deg.to_radians());
+    let (mut vel, mut pos) = ([0.0; 3], [0.0; 3]);
+    let (mut tilt, mut turn) = ([0.0; 2], [0.0; 3]);
+    let mut out = Vec::with_capacity(v.len());
+    for (a, w) in v.acc.iter().zip(&v.omega) {
+        for i in 0..3 {
+            let acc = hp[i].step(p.translation_scale * a[i]);
+            // Semi-implicit Euler: velocity first, then position.
+            vel[i] += acc * dt;
+            pos[i] += vel[i] * dt;
+            turn[i] += rot[i].step(p.rotation_scale * w[i]) * dt;
+        }
+        // Gravity along the tilted cabin: f_x = −g sin(pitch), f_y = g sin(roll) (ZYX angles).
+        let fx = lp[0].step(p.tilt_scale * a[0]);
+        let fy = lp[1].step(p.tilt_scale * a[1]);
+        let want = [(fy / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt), (-fx / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt)];
+        for k in 0..2 {
+            tilt[k] += (want[k] - tilt[k]).clamp(-rate, rate);
+        }
+        out.push(neutral + Vector6::new(pos[0], pos[1], pos[2], tilt[0] + turn[0], tilt[1] + turn[1], turn[2]));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cueing::score::cabin_motion;
+
+    #[test]
+    fn a_sustained_acceleration_is_rendered_by_tilt_at_the_rate_limit_and_washed_out_of_position() {
+        let v = VehicleMotion::scenario("take-off", 0.004).unwrap();
+        let p = WashoutParams { tilt_scale: 1.0, ..Default::default() };
+        let poses = classical(&v, &p, &Vector6::zeros());
+        // Tilt rate never above 3°/s.
+        let max_rate = poses.windows(2).map(|w| (w[1][4] - w[0][4]).abs() / v.dt).fold(0.0, f64::max);
+        assert!(max_rate <= 3f64.to_radians() * (1.0 + 1e-9), "{}°/s", max_rate.to_degrees());
+        // After settling, the cabin's specific force along x is the vehicle's 2.5 m/s² within 1 %,
+        // and the position has come back to the neutral pose.
+        let c = cabin_motion(&poses, v.dt);
+        let end = c.f.len() - 10;
+        assert!((c.f[end][0] - 2.5).abs() < 0.025, "f_x = {}", c.f[end][0]);
+        assert!(poses[end].fixed_rows::<3>(0).norm() < 0.01, "{:?}", poses[end]);
+        // Nose up for a forward acceleration: negative pitch.
+        assert!(poses[end][4] < 0.0);
+    }
+
+    #[test]
+    fn braking_moves_the_cabin_back_and_returns_it() {
+        let v = VehicleMotion::scenario("braking", 0.004).unwrap();
+        let poses = classical(&v, &WashoutParams::default(), &Vector6::zeros());
+        let min_x = poses.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min);
+        assert!(min_x < -0.05 && min_x > -1.0, "{min_x}");
+        // The release of the brake swings the cabin past neutral (the classical washout's
+        // overshoot); it stays within the travel and comes back.
+        let last = poses.last().unwrap()[0];
+        let max_x = poses.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
+        assert!(max_x < 0.5 && last.abs() < max_x, "{min_x} … {max_x} … {last}");
+    }
+}
