@@ -114,10 +114,10 @@ mod tests {
         let ys = f.run(&xs);
         let m = (10.0 * period / dt) as usize;
         let (mut s, mut c) = (0.0, 0.0);
-        for i in n - m..n {
+        for (i, y) in ys.iter().enumerate().skip(n - m) {
             let t = i as f64 * dt;
-            s += ys[i] * (w * t).sin();
-            c += ys[i] * (w * t).cos();
+            s += y * (w * t).sin();
+            c += y * (w * t).cos();
         }
         let (s, c) = (2.0 * s / m as f64, 2.0 * c / m as f64);
         ((s * s + c * c).sqrt(), c.atan2(s))

@@ -82,7 +82,7 @@ impl VehicleMotion {
             return Err(err(1, "needs at least two samples".into()));
         }
         let dt = t[1].1 - t[0].1;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return Err(err(t[1].0, "times must increase".into()));
         }
         for (k, &(line, tk)) in t.iter().enumerate() {
