@@ -1,6 +1,7 @@
 //! `regler`: run the controller offline, reproduce the paper's figures, inspect poses.
 
 mod config;
+mod cue;
 mod experiments;
 mod output;
 mod plot;
@@ -88,6 +89,9 @@ enum Cmd {
     Report(report::ReportArgs),
     /// A run in 3-D: a self-contained HTML page (three.js bundled) animating the arm and cabin.
     View(view::ViewArgs),
+    /// Motion cueing: a vehicle's motion through the classical washout into cabin poses, run
+    /// through the controller, the cabin's perceived motion scored against the vehicle's.
+    Cue(cue::CueArgs),
     /// The RSI control daemon: answers the robot's packets, one controller cycle per robot
     /// cycle, with RSI sessions, IPOC rules and plausibility checks.
     Serve(rsi::ServeArgs),
@@ -305,7 +309,7 @@ impl ControlArgs {
     fn config(&self) -> Result<ControllerConfig, String> {
         self.config_with_default_k(50.0)
     }
-    fn config_with_default_k(&self, default_k: f64) -> Result<ControllerConfig, String> {
+    pub(crate) fn config_with_default_k(&self, default_k: f64) -> Result<ControllerConfig, String> {
         // The flag names in messages: the options' field names with `-` for `_`.
         self.options().config(default_k).map_err(|e| flag_message(&e))
     }
@@ -370,7 +374,7 @@ fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
     Trajectory::parse(s).map_err(|e| e.to_string())
 }
 
-fn run_and_write(
+pub(crate) fn run_and_write(
     model: &Model,
     spec: &SimSpec,
     dir: &Path,
@@ -677,6 +681,7 @@ fn main() -> ExitCode {
         Cmd::Reach(a) => reach::cmd_reach(a),
         Cmd::Report(a) => report::cmd_report(a),
         Cmd::View(a) => view::cmd_view(a),
+        Cmd::Cue(a) => cue::cmd_cue(a),
         Cmd::Serve(a) => rsi::cmd_serve(a),
         Cmd::Emulate(a) => rsi::cmd_emulate(a),
         Cmd::SendPoses(a) => rsi::cmd_send_poses(a),

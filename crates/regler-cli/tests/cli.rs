@@ -466,3 +466,24 @@ fn simulate_warns_before_a_run_that_asks_beyond_the_limits() {
     let o = regler(&["simulate", "--trajectory", "eq12", "--duration", "5", "--out", tmp("feas12").to_str().unwrap()]);
     assert!(o.status.success() && !stderr(&o).contains("warning"), "{}", stderr(&o));
 }
+
+#[test]
+fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
+    let d = tmp("cue");
+    let o = regler(&["cue", "--scenario", "take-off", "--out", d.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("cue.json")).unwrap()).unwrap();
+    // No limit contact; the sustained 2.5 m/s² is felt through tilt: f_x correlates.
+    assert_eq!(json["limit_contact_cycles"], 0);
+    let fx = &json["score"]["channels"][0];
+    assert_eq!(fx["name"], "f_x");
+    assert!(fx["correlation"].as_f64().unwrap() > 0.5, "{fx}");
+    for f in ["cue.md", "cabin.csv", "perceived_f_x.png", "perceived_w_z.png"] {
+        assert!(d.join(f).exists(), "{f}");
+    }
+    // Unknown scenario and the pending MPC are clear errors.
+    let o = regler(&["cue", "--scenario", "drift", "--out", tmp("cue2").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("scenario `drift` is not one of braking"));
+    let o = regler(&["cue", "--algorithm", "mpc", "--out", tmp("cue3").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("not built yet"));
+}

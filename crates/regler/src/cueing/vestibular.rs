@@ -8,8 +8,9 @@
 //!   ω̂/ω = τ_L τ_a s² / ((τ_L s + 1)(τ_S s + 1)(τ_a s + 1)), τ_L = 5.73 s, τ_S = 0.005 s,
 //!   τ_a = 80 s;
 //! * otoliths (the form of Young & Meiry, 1968): f̂/f = K (τ_a s + 1) / ((τ_L s + 1)(τ_S s + 1)),
-//!   τ_a = 13.2 s, τ_L = 5.33 s, τ_S = 0.66 s. K = 1 here (unit static gain), so
-//!   that a sustained specific force is perceived at its size; the same model is applied to the
+//!   τ_a = 13.2 s, τ_L = 5.33 s, τ_S = 0.66 s, K = 0.4: a gain of 0.8–0.9 over the band of
+//!   vehicle manoeuvres (0.3–1 rad/s, where the lead–lag alone gives about τ_a/τ_L ≈ 2.5), a
+//!   sustained specific force perceived at 0.4 of its size once adapted. The same model is applied to the
 //!   vehicle and to the cabin, so K scales both alike.
 //!
 //! Both act per axis of the head frame (here the cabin frame, x forward, y left, z up).
@@ -48,7 +49,7 @@ pub struct Otoliths {
 
 impl Default for Otoliths {
     fn default() -> Self {
-        Otoliths { tau_lead: 13.2, tau_long: 5.33, tau_short: 0.66, gain: 1.0 }
+        Otoliths { tau_lead: 13.2, tau_long: 5.33, tau_short: 0.66, gain: 0.4 }
     }
 }
 
@@ -100,11 +101,16 @@ mod tests {
         // Adaptation: a constant rotation is not felt after a while (gain 0 at ω → 0).
         assert!(c.response(1e-4).0 < 0.01);
         let o = Otoliths::default().filter(0.004);
-        // Static gain 1; (τ_a/(τ_L τ_S))-shaped roll-off: at 1 rad/s, |G| = √(1 + 13.2²) / √((1 + 5.33²)(1 + 0.66²)).
-        let hand = (1.0f64 + 13.2 * 13.2).sqrt() / ((1.0f64 + 5.33 * 5.33) * (1.0 + 0.66 * 0.66)).sqrt();
-        assert!((o.response(1e-6).0 - 1.0).abs() < 1e-6 && (o.response(1.0).0 - hand).abs() < 1e-12);
-        // A step of specific force is perceived at once in part and fully after ~30 s.
-        let step = Otoliths::default().filter(0.004).run(&vec![1.0; 20000]);
-        assert!(step[50] > 0.1 && (step[19999] - 1.0).abs() < 0.01);
+        // Static gain 0.4; at 1 rad/s, |G| = 0.4 √(1 + 13.2²) / √((1 + 5.33²)(1 + 0.66²)) ≈ 0.815;
+        // 0.8–0.9 over 0.3–1 rad/s.
+        let hand = 0.4 * (1.0f64 + 13.2 * 13.2).sqrt() / ((1.0f64 + 5.33 * 5.33) * (1.0 + 0.66 * 0.66)).sqrt();
+        assert!((o.response(1e-6).0 - 0.4).abs() < 1e-6 && (o.response(1.0).0 - hand).abs() < 1e-12);
+        for w in [0.3, 0.5, 1.0] {
+            assert!((0.8..0.91).contains(&o.response(w).0), "otolith gain {} at {w} rad/s", o.response(w).0);
+        }
+        // A step of specific force is perceived at about its size first, then adapts to 0.4.
+        let step = Otoliths::default().filter(0.004).run(&vec![1.0; 40000]);
+        let peak = step.iter().fold(0.0f64, |m, v| m.max(*v));
+        assert!((0.8..1.1).contains(&peak) && (step[39999] - 0.4).abs() < 0.02, "peak {peak}, end {}", step[39999]);
     }
 }

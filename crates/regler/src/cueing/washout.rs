@@ -9,8 +9,9 @@
 //! The defaults are those of the classical algorithm's usual tuning for a serial-robot
 //! simulator with about ±0.5 m of travel: scale 0.5, second-order high-pass at 2.5 rad/s
 //! (ζ = 1) followed by a first-order one at 0.3 rad/s (third order: the cabin comes back),
-//! tilt low-pass at 3 rad/s (ζ = 1) with the tilt rate limited to 3°/s (the canal threshold,
-//! Groen & Bles 2004) and the tilt to 20°, rotational high-pass at 1 rad/s.
+//! tilt low-pass at 3 rad/s (ζ = 1) with the tilt rate limited to 2.5°/s, below the canals'
+//! threshold of about 3°/s (Groen & Bles 2004; the score's false-cue threshold), and the tilt
+//! to 20°, rotational high-pass at 1 rad/s.
 
 use super::filters::{Filter, Section};
 use super::vehicle::VehicleMotion;
@@ -55,7 +56,7 @@ impl Default for WashoutParams {
             tilt_scale: 0.5,
             tilt_lp_omega: 3.0,
             tilt_lp_zeta: 1.0,
-            tilt_rate_max_deg_s: 3.0,
+            tilt_rate_max_deg_s: 2.5,
             tilt_max_deg: 20.0,
             rotation_scale: 0.5,
             rotation_hp_omega: 1.0,
@@ -107,9 +108,9 @@ mod tests {
         let v = VehicleMotion::scenario("take-off", 0.004).unwrap();
         let p = WashoutParams { tilt_scale: 1.0, ..Default::default() };
         let poses = classical(&v, &p, &Vector6::zeros());
-        // Tilt rate never above 3°/s.
+        // Tilt rate never above the limit (2.5°/s).
         let max_rate = poses.windows(2).map(|w| (w[1][4] - w[0][4]).abs() / v.dt).fold(0.0, f64::max);
-        assert!(max_rate <= 3f64.to_radians() * (1.0 + 1e-9), "{}°/s", max_rate.to_degrees());
+        assert!(max_rate <= 2.5f64.to_radians() * (1.0 + 1e-9), "{}°/s", max_rate.to_degrees());
         // After settling, the cabin's specific force along x is the vehicle's 2.5 m/s² within 1 %,
         // and the position has come back to the neutral pose.
         let c = cabin_motion(&poses, v.dt);
@@ -131,5 +132,100 @@ mod tests {
         let last = poses.last().unwrap()[0];
         let max_x = poses.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max);
         assert!(max_x < 0.5 && last.abs() < max_x, "{min_x} … {max_x} … {last}");
+    }
+}
+
+/// The washout's parameter grid searched by [`tune`]: every combination of these values.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TuneGrid {
+    /// `translation_scale` values.
+    pub translation_scale: Vec<f64>,
+    /// `translation_hp_omega` values (rad/s).
+    pub translation_hp_omega: Vec<f64>,
+    /// `tilt_scale` values.
+    pub tilt_scale: Vec<f64>,
+    /// `tilt_lp_omega` values (rad/s).
+    pub tilt_lp_omega: Vec<f64>,
+    /// `rotation_scale` values.
+    pub rotation_scale: Vec<f64>,
+}
+
+impl Default for TuneGrid {
+    fn default() -> Self {
+        TuneGrid {
+            translation_scale: vec![0.3, 0.5, 0.7, 1.0],
+            translation_hp_omega: vec![1.0, 1.5, 2.5, 4.0],
+            tilt_scale: vec![0.3, 0.5, 0.8, 1.0],
+            tilt_lp_omega: vec![1.0, 3.0, 6.0],
+            rotation_scale: vec![0.5, 1.0],
+        }
+    }
+}
+
+/// The result of [`tune`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Tuned {
+    /// The best parameters found.
+    pub params: WashoutParams,
+    /// Their combined score on the desired cabin motion (lower is better).
+    pub score: f64,
+    /// The default parameters' score, for comparison.
+    pub default_score: f64,
+    /// Combinations tried, and those that stayed within the travel and tilt bounds.
+    pub tried: usize,
+    /// Combinations within the bounds.
+    pub feasible: usize,
+}
+
+/// The grid point with the best combined perceived-motion score of the desired cabin motion
+/// (the controller is not run: it follows these poses to within millimetres when they stay in
+/// the envelope), among those whose cabin stays within `max_travel` m of the neutral pose and
+/// within the tilt bound; parallel over the grid.
+pub fn tune(v: &VehicleMotion, base: &WashoutParams, grid: &TuneGrid, max_travel: f64) -> Tuned {
+    use rayon::prelude::*;
+    let mut points = Vec::new();
+    for &ts in &grid.translation_scale {
+        for &hp in &grid.translation_hp_omega {
+            for &tl in &grid.tilt_scale {
+                for &lp in &grid.tilt_lp_omega {
+                    for &rs in &grid.rotation_scale {
+                        points.push(WashoutParams { translation_scale: ts, translation_hp_omega: hp, tilt_scale: tl, tilt_lp_omega: lp, rotation_scale: rs, ..*base });
+                    }
+                }
+            }
+        }
+    }
+    let eval = |p: &WashoutParams| -> Option<f64> {
+        let poses = classical(v, p, &Vector6::zeros());
+        let travel = poses.iter().map(|x| x.fixed_rows::<3>(0).norm()).fold(0.0, f64::max);
+        if travel > max_travel {
+            return None;
+        }
+        let c = crate::cueing::score::cabin_motion(&poses, v.dt);
+        Some(crate::cueing::score::score(v, &c, &Default::default(), &Default::default()).combined)
+    };
+    let results: Vec<(WashoutParams, Option<f64>)> = points.par_iter().map(|p| (*p, eval(p))).collect();
+    let default_score = eval(base).unwrap_or(f64::INFINITY);
+    let feasible = results.iter().filter(|r| r.1.is_some()).count();
+    let (params, score) = results
+        .iter()
+        .filter_map(|(p, s)| s.map(|s| (*p, s)))
+        .fold((*base, default_score), |best, cand| if cand.1 < best.1 { cand } else { best });
+    Tuned { params, score, default_score, tried: points.len(), feasible }
+}
+
+#[cfg(test)]
+mod tune_tests {
+    use super::*;
+
+    #[test]
+    fn tuning_never_does_worse_than_the_defaults_and_keeps_the_travel() {
+        let v = VehicleMotion::scenario("braking", 0.012).unwrap();
+        let grid = TuneGrid { translation_scale: vec![0.5, 1.0], translation_hp_omega: vec![1.5, 2.5], tilt_scale: vec![0.5, 1.0], tilt_lp_omega: vec![3.0], rotation_scale: vec![0.5] };
+        let t = tune(&v, &WashoutParams::default(), &grid, 0.5);
+        assert_eq!(t.tried, 8);
+        assert!(t.score <= t.default_score && t.feasible >= 1, "{t:?}");
+        let poses = classical(&v, &t.params, &Vector6::zeros());
+        assert!(poses.iter().all(|p| p.fixed_rows::<3>(0).norm() <= 0.5));
     }
 }

@@ -1,0 +1,203 @@
+//! `regler cue`: vehicle motion → motion cueing → cabin trajectory → the controller (closed
+//! loop) → the cabin's actual motion → perceived-motion score against the vehicle's.
+
+use crate::plot::Figure;
+use crate::{load_model, output, ControlArgs};
+use clap::{Args, ValueEnum};
+use regler::cueing::score::{self, cabin_motion};
+use regler::cueing::vehicle::VehicleMotion;
+use regler::cueing::vestibular::{Canals, Otoliths};
+use regler::cueing::washout::{self, WashoutParams};
+use regler::sim::{LoopKind, PlantKind, SimSpec};
+use regler::trajectory::{Trajectory, PAPER_CENTRE};
+use regler::kinematics::Joints as Pose;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Algorithm {
+    /// Classical washout with tilt coordination (Reid & Nahon).
+    Washout,
+    /// Model-predictive cueing (not built yet).
+    Mpc,
+}
+
+#[derive(Args)]
+pub struct CueArgs {
+    #[command(flatten)]
+    pub control: ControlArgs,
+    /// Built-in vehicle motion: braking, lane-change, slalom, sweep, take-off.
+    #[arg(long, default_value = "braking")]
+    pub scenario: String,
+    /// Vehicle motion from a CSV file instead (t_s, ax/ay/az_m_s2 gravity excluded,
+    /// wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced).
+    #[arg(long)]
+    pub vehicle: Option<PathBuf>,
+    /// Cueing algorithm.
+    #[arg(long, value_enum, default_value = "washout")]
+    pub algorithm: Algorithm,
+    /// Washout parameters (TOML; any subset of the fields of regler::cueing::washout::WashoutParams).
+    #[arg(long)]
+    pub washout: Option<PathBuf>,
+    /// Plant: a lagging KUKA-like servo (3 cycles dead time, 12 ms lag) instead of an ideal one.
+    #[arg(long)]
+    pub lag: bool,
+    /// Tune the washout for this vehicle motion first: a grid over the scales, the
+    /// translational high-pass and the tilt low-pass (384 combinations, in parallel), the best
+    /// perceived-motion score with the cabin within `--max-travel` of the neutral pose; the
+    /// tuned parameters are written to washout_tuned.toml and run.
+    #[arg(long)]
+    pub tune: bool,
+    /// Largest cabin travel from the neutral pose allowed while tuning (m).
+    #[arg(long, default_value_t = 0.5)]
+    pub max_travel: f64,
+    /// Output folder.
+    #[arg(long, default_value = "out/cue")]
+    pub out: PathBuf,
+}
+
+/// `regler cue`.
+pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
+    if matches!(a.algorithm, Algorithm::Mpc) {
+        return Err("--algorithm mpc: model-predictive cueing is not built yet; use washout".into());
+    }
+    crate::fresh_dir(&a.out, "--out")?;
+    let model = load_model(&a.control.model)?;
+    // The heading is a cue channel (yaw): the cabin follows the full pose unless a task other
+    // than the default 5-D one is asked for.
+    let mut control = a.control.clone();
+    if control.task == "5d" {
+        control.task = "6d".into();
+    }
+    let cfg = control.config_with_default_k(if a.lag { 20.0 } else { 50.0 })?;
+    let dt = cfg.ts;
+    let (vehicle, what) = match &a.vehicle {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let v = VehicleMotion::from_csv_str(&text, &p.display().to_string()).map_err(|e| e.to_string())?;
+            (resampled(&v, dt), p.display().to_string())
+        }
+        None => (VehicleMotion::scenario(&a.scenario, dt).map_err(|e| e.to_string())?, a.scenario.clone()),
+    };
+    let params: WashoutParams = match &a.washout {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            toml::from_str(&text).map_err(|e| format!("{}: {}", p.display(), e.to_string().trim_end()))?
+        }
+        None => WashoutParams::default(),
+    };
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    let params = if a.tune {
+        let t = washout::tune(&vehicle, &params, &washout::TuneGrid::default(), a.max_travel);
+        println!(
+            "regler cue: tuned the washout on {what}: combined score {:.3} (defaults {:.3}), {} of {} combinations within {} m",
+            t.score, t.default_score, t.feasible, t.tried, a.max_travel
+        );
+        let text = toml::to_string(&t.params).map_err(|e| e.to_string())?;
+        crate::experiments::write(&a.out.join("washout_tuned.toml"), &format!("# regler cue --tune on {what}: score {:.3} (defaults {:.3})\n{text}", t.score, t.default_score))?;
+        t.params
+    } else {
+        params
+    };
+    let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
+    let poses = washout::classical(&vehicle, &params, &neutral);
+    let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * vehicle.dt).collect();
+    let spec = SimSpec {
+        controller: cfg,
+        trajectory: Trajectory::Table { t: t.clone(), x: poses.clone() },
+        plant: if a.lag { PlantKind::kuka_like() } else { PlantKind::Ideal },
+        loop_kind: LoopKind::Closed,
+        duration: vehicle.duration(),
+        start: None,
+        plant_model: None,
+    };
+    println!(
+        "regler cue: {what} ({:.1} s) through the classical washout into {} on {}, task {}",
+        vehicle.duration(),
+        a.out.display(),
+        model.name,
+        cfg.task.name()
+    );
+    let files = output::RunFiles { digits: output::Digits::Fixed, options: serde_json::json!({"washout": params, "vehicle": what}) };
+    let r = crate::run_and_write(&model, &spec, &a.out, "cabin", &files)?;
+    // The cabin's actual motion (the plant's poses, not the desired ones), scored.
+    let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();
+    let n = actual.len().min(vehicle.len());
+    let v = VehicleMotion { dt, acc: vehicle.acc[..n].to_vec(), omega: vehicle.omega[..n].to_vec() };
+    let cabin = cabin_motion(&actual[..n], dt);
+    let (oto, canals) = (Otoliths::default(), Canals::default());
+    let sc = score::score(&v, &cabin, &oto, &canals);
+    let mut table = String::from("| channel | vehicle RMS | error RMS | error max | correlation | false cues (s) |\n|---|---|---|---|---|---|\n");
+    for c in &sc.channels {
+        let _ = writeln!(
+            table,
+            "| {} | {:.3} | {:.3} | {:.3} | {} | {:.2} |",
+            c.name,
+            c.rms_vehicle,
+            c.rms_error,
+            c.max_error,
+            if c.correlation.is_finite() { format!("{:.3}", c.correlation) } else { "—".into() },
+            c.false_cue_s
+        );
+    }
+    let s = &r.summary;
+    let envelope = envelope_use(&poses, &neutral, &model);
+    let _ = writeln!(
+        table,
+        "\nCombined score {:.3} (mean RMS error over the vehicle's RMS, 0 perfect). Limit contacts {} cycles; cabin within {:.3} m of the desired after 1 s; envelope used: {envelope}.",
+        sc.combined,
+        s.contact_cycles,
+        s.max_pos_error_after_1s
+    );
+    print!("{table}");
+    crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, classical washout\n\nf in m/s², w in rad/s, perceived through the vestibular models (Telban & Cardullo 2005).\n\n{table}"))?;
+    let json = serde_json::json!({"vehicle": what, "algorithm": "washout", "washout": params, "score": sc, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
+    crate::experiments::write(&a.out.join("cue.json"), &(serde_json::to_string_pretty(&json).expect("json") + "\n"))?;
+    // Pictures: per channel, the vehicle's and the cabin's perceived signals.
+    let per = score::perceived(&v, &cabin, &oto, &canals);
+    let tt: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+    for (name, pv, pc) in per {
+        let unit = if name.starts_with('f') { "m/s²" } else { "rad/s" };
+        let title = format!("{what}: perceived {name} ({unit}), vehicle vs cabin");
+        let lines = vec![("vehicle".to_string(), pv), ("cabin".to_string(), pc)];
+        let base = a.out.join(format!("perceived_{name}"));
+        Figure::Series(&title, "t (s)", unit, &tt, &lines).save(&base, (1000, 450))?;
+    }
+    println!("wrote {}/cue.md, cue.json, perceived_*.png and the cabin run (cabin.csv, .json, pictures)", a.out.display());
+    Ok(())
+}
+
+/// The vehicle motion resampled at step `dt` (linear interpolation).
+fn resampled(v: &VehicleMotion, dt: f64) -> VehicleMotion {
+    if (v.dt - dt).abs() < 1e-12 {
+        return v.clone();
+    }
+    let n = (v.duration() / dt).floor() as usize + 1;
+    let at = |s: &[[f64; 3]], t: f64| -> [f64; 3] {
+        let x = t / v.dt;
+        let k = (x.floor() as usize).min(s.len() - 1);
+        let k1 = (k + 1).min(s.len() - 1);
+        let u = x - k as f64;
+        std::array::from_fn(|i| s[k][i] * (1.0 - u) + s[k1][i] * u)
+    };
+    VehicleMotion {
+        dt,
+        acc: (0..n).map(|k| at(&v.acc, k as f64 * dt)).collect(),
+        omega: (0..n).map(|k| at(&v.omega, k as f64 * dt)).collect(),
+    }
+}
+
+/// How much of the cabin envelope the desired poses use: largest roll and pitch against
+/// their bounds, and the largest travel from the neutral pose.
+fn envelope_use(poses: &[Pose], neutral: &Pose, model: &regler::Model) -> String {
+    let max = |i: usize| poses.iter().map(|p| (p[i] - neutral[i]).abs()).fold(0.0, f64::max);
+    let travel = poses.iter().map(|p| (p.fixed_rows::<3>(0) - neutral.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);
+    format!(
+        "roll {:.0} %, pitch {:.0} % of ±{:.0}°, travel {:.2} m",
+        100.0 * max(3) / model.cabin.max_roll,
+        100.0 * max(4) / model.cabin.max_pitch,
+        model.cabin.max_roll.to_degrees(),
+        travel
+    )
+}
+
