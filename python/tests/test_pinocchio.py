@@ -104,3 +104,14 @@ def test_seven_joint_models_say_what_they_cannot_do_yet(panda_urdf):
         m.pose(np.zeros(6))
     with pytest.raises(regler.ReglerError, match="this model has 7 joints: the kinematics .* take it, the controller"):
         regler.Controller(m)
+
+
+def test_the_shipped_eight_axis_rail_model_equals_pinocchio():
+    ours = regler.Model.from_urdf(MODELS / "kr500_rail.urdf")
+    assert ours.n_joints == 8 and ours.joint_kinds[0] == "prismatic" and ours.joint_names[-1] == "C"
+    worst = compare(ours, str(MODELS / "kr500_rail.urdf"), "cabin", np.array([0, 0, 0.984]), 7)
+    assert worst <= TOL, f"largest difference {worst:.3e}"
+    # At rail 0 and C 0 it is the KR 500.
+    kr = regler.Model.kr500()
+    q6 = np.radians([10, -70, 40, 5, 30, -20])
+    assert np.allclose(ours.fk(np.r_[0.0, q6, 0.0]), kr.fk(q6), atol=1e-12)
