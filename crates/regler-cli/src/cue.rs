@@ -54,12 +54,112 @@ pub struct CueArgs {
     /// Output folder.
     #[arg(long, default_value = "out/cue")]
     pub out: PathBuf,
+    /// Live: read vehicle samples from UDP, `udp:PORT` (JSON datagrams
+    /// {"seq", "t", "acc": [ax, ay, az], "omega": [wx, wy, wz]}, one per --dt), and send the
+    /// washout's cabin poses to `--to` as the daemon's pose stream.
+    #[arg(long)]
+    pub input: Option<String>,
+    /// Live: where the cabin poses go (the daemon's `--poses` address).
+    #[arg(long, default_value = "127.0.0.1:59153")]
+    pub to: std::net::SocketAddr,
+    /// Live: the vehicle samples' period (s).
+    #[arg(long, default_value_t = 0.004)]
+    pub dt: f64,
+    /// Live: stop after this much silence (s); 0: never.
+    #[arg(long, default_value_t = 0.0)]
+    pub idle_exit: f64,
+}
+
+/// `regler cue --input udp:PORT`: vehicle samples in, cabin poses out, one per sample.
+///
+/// A sample whose `seq` is not above the last accepted one is stale and dropped, a malformed
+/// or non-finite one is dropped; both are counted and reported (1st, 10th, 100th …). Without
+/// samples nothing is sent: the daemon's pose-stream timeout then holds the cabin.
+fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), String> {
+    use regler::cueing::vehicle::VehicleSample;
+    use regler_rsi::pose_stream::PoseMessage;
+    let port: u16 = spec
+        .strip_prefix("udp:")
+        .and_then(|p| p.parse().ok())
+        .ok_or_else(|| format!("--input `{spec}`: expected udp:PORT, e.g. udp:59160"))?;
+    if !(a.dt.is_finite() && a.dt > 0.0) {
+        return Err(format!("--dt must be a positive number of seconds, got {}", a.dt));
+    }
+    let sock = std::net::UdpSocket::bind(("0.0.0.0", port)).map_err(|e| format!("--input udp:{port}: {e}"))?;
+    sock.set_read_timeout(Some(std::time::Duration::from_millis(50))).map_err(|e| e.to_string())?;
+    let out = std::net::UdpSocket::bind("0.0.0.0:0").map_err(|e| e.to_string())?;
+    let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
+    let mut washout = washout::Washout::new(params, a.dt, &neutral);
+    let (mut last_seq, mut last_pose) = (None::<u64>, neutral);
+    let (mut accepted, mut stale, mut invalid) = (0u64, 0u64, 0u64);
+    let mut last_heard = std::time::Instant::now();
+    let report = |what: &str, n: u64, why: &str| {
+        if [1, 10, 100, 1000, 10000].contains(&n) || n % 100_000 == 0 {
+            eprintln!("regler cue: dropped {what} vehicle sample #{n}: {why}");
+        }
+    };
+    println!("regler cue: live, vehicle samples on udp:{port} every {} s, cabin poses to {}", a.dt, a.to);
+    let mut buf = [0u8; 2048];
+    loop {
+        let n = match sock.recv_from(&mut buf) {
+            Ok((n, _)) => n,
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+                if a.idle_exit > 0.0 && last_heard.elapsed().as_secs_f64() > a.idle_exit {
+                    break;
+                }
+                continue;
+            }
+            Err(e) => return Err(format!("--input udp:{port}: {e}")),
+        };
+        last_heard = std::time::Instant::now();
+        let sample = match serde_json::from_slice::<VehicleSample>(&buf[..n.min(1024)]) {
+            Ok(s) if n <= 1024 && s.is_finite() => s,
+            Ok(_) => {
+                invalid += 1;
+                report("invalid", invalid, "a NaN or infinite value, or over 1024 bytes");
+                continue;
+            }
+            Err(e) => {
+                invalid += 1;
+                report("invalid", invalid, &e.to_string());
+                continue;
+            }
+        };
+        if last_seq.is_some_and(|l| sample.seq <= l) {
+            stale += 1;
+            report("stale", stale, &format!("seq {} after {}", sample.seq, last_seq.unwrap_or(0)));
+            continue;
+        }
+        last_seq = Some(sample.seq);
+        accepted += 1;
+        let pose = washout.step(&sample.acc, &sample.omega);
+        let vel = (pose - last_pose) / a.dt;
+        last_pose = pose;
+        let msg = PoseMessage { seq: sample.seq, t: sample.t, pose: pose.into(), vel: vel.into() };
+        out.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to).map_err(|e| format!("sending to {}: {e}", a.to))?;
+    }
+    println!("regler cue: {accepted} vehicle samples accepted and sent as cabin poses, {stale} stale, {invalid} invalid");
+    Ok(())
+}
+
+/// The washout parameters: the defaults, or `--washout FILE.toml` (errors name the file and line).
+fn washout_params(a: &CueArgs) -> Result<WashoutParams, String> {
+    match &a.washout {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            toml::from_str(&text).map_err(|e| format!("{}: {}", p.display(), e.to_string().trim_end()))
+        }
+        None => Ok(WashoutParams::default()),
+    }
 }
 
 /// `regler cue`.
 pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
     if matches!(a.algorithm, Algorithm::Mpc) {
         return Err("--algorithm mpc: model-predictive cueing is not built yet; use washout".into());
+    }
+    if let Some(spec) = &a.input {
+        return cue_live(a, spec, &washout_params(a)?);
     }
     crate::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.control.model)?;
@@ -79,13 +179,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
         }
         None => (VehicleMotion::scenario(&a.scenario, dt).map_err(|e| e.to_string())?, a.scenario.clone()),
     };
-    let params: WashoutParams = match &a.washout {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-            toml::from_str(&text).map_err(|e| format!("{}: {}", p.display(), e.to_string().trim_end()))?
-        }
-        None => WashoutParams::default(),
-    };
+    let params = washout_params(a)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let params = if a.tune {
         let t = washout::tune(&vehicle, &params, &washout::TuneGrid::default(), a.max_travel);

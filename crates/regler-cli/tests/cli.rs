@@ -487,3 +487,42 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     let o = regler(&["cue", "--algorithm", "mpc", "--out", tmp("cue3").to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("not built yet"));
 }
+
+#[test]
+fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() {
+    use std::net::UdpSocket;
+    let free = || UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let inp = free();
+    let poses = UdpSocket::bind("127.0.0.1:0").unwrap();
+    poses.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+    let to = poses.local_addr().unwrap().to_string();
+    let child = Command::new(env!("CARGO_BIN_EXE_regler"))
+        .args(["cue", "--input", &format!("udp:{inp}"), "--to", &to, "--idle-exit", "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let send = |s: &str| tx.send_to(s.as_bytes(), ("127.0.0.1", inp)).unwrap();
+    for seq in 1..=50u64 {
+        send(&format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [-6.0, 0.0, 0.0], \"omega\": [0.0, 0.0, 0.0]}}", seq as f64 * 0.004));
+        if seq == 20 {
+            send("{\"seq\": 5, \"acc\": [1.0, 0.0, 0.0]}"); // stale
+            send("{\"seq\": 99, \"acc\": [1.0, 0.0]}"); // malformed
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let mut buf = [0u8; 2048];
+    let mut got = Vec::new();
+    while got.len() < 50 {
+        let (n, _) = poses.recv_from(&mut buf).expect("a pose for every accepted sample");
+        got.push(regler_rsi::pose_stream::parse_pose(&buf[..n]).unwrap());
+    }
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("50 vehicle samples accepted and sent as cabin poses, 1 stale, 1 invalid"), "{text}");
+    assert!(got.windows(2).all(|w| w[1].seq > w[0].seq));
+    // Braking: the cabin starts backwards from the paper's centre.
+    assert!(got[49].pose[0] < got[0].pose[0] && (got[0].pose[0] - 1.74).abs() < 0.01, "{:?} {:?}", got[0], got[49]);
+}

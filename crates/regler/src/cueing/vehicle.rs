@@ -30,6 +30,33 @@ pub enum VehicleError {
     Scenario(String),
 }
 
+/// One live vehicle sample, as a UDP datagram carries it (UTF-8 JSON, at most 1024 bytes):
+/// `{"seq": 17, "t": 0.068, "acc": [ax, ay, az], "omega": [wx, wy, wz]}` — `seq` strictly
+/// increasing (a smaller or equal one is stale and dropped), `t` the sender's time (s, logged),
+/// `acc` the linear acceleration without gravity (m/s²), `omega` the angular velocity
+/// (rad/s), both in the vehicle frame.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSample {
+    /// Sequence number.
+    pub seq: u64,
+    /// Sender time stamp (s).
+    #[serde(default)]
+    pub t: f64,
+    /// Linear acceleration, gravity excluded (m/s²).
+    pub acc: [f64; 3],
+    /// Angular velocity (rad/s).
+    #[serde(default)]
+    pub omega: [f64; 3],
+}
+
+impl VehicleSample {
+    /// True if every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.acc.iter().chain(&self.omega).chain([&self.t]).all(|v| v.is_finite())
+    }
+}
+
 /// Names of the built-in scenarios.
 pub const SCENARIOS: [&str; 5] = ["braking", "lane-change", "slalom", "sweep", "take-off"];
 

@@ -64,38 +64,72 @@ impl Default for WashoutParams {
     }
 }
 
-/// Cabin poses (x, y, z m; r, p, h rad; base frame) around `neutral`, one per vehicle sample.
-pub fn classical(v: &VehicleMotion, p: &WashoutParams, neutral: &Vector6<f64>) -> Vec<Vector6<f64>> {
-    let dt = v.dt;
-    let mut hp_sections = vec![Section::high_pass2(p.translation_hp_omega, p.translation_hp_zeta)];
-    if p.translation_hp_break > 0.0 {
-        hp_sections.push(Section::high_pass1(p.translation_hp_break));
+/// The classical washout as a running filter: one vehicle sample in, one cabin pose out.
+#[derive(Clone, Debug)]
+pub struct Washout {
+    params: WashoutParams,
+    dt: f64,
+    neutral: Vector6<f64>,
+    hp: [Filter; 3],
+    lp: [Filter; 2],
+    rot: [Filter; 3],
+    vel: [f64; 3],
+    pos: [f64; 3],
+    tilt: [f64; 2],
+    turn: [f64; 3],
+}
+
+impl Washout {
+    /// A washout at step `dt` (s) around the cabin pose `neutral` (base frame), at rest.
+    pub fn new(p: &WashoutParams, dt: f64, neutral: &Vector6<f64>) -> Washout {
+        let mut hp_sections = vec![Section::high_pass2(p.translation_hp_omega, p.translation_hp_zeta)];
+        if p.translation_hp_break > 0.0 {
+            hp_sections.push(Section::high_pass1(p.translation_hp_break));
+        }
+        let lp = Section::low_pass2(p.tilt_lp_omega, p.tilt_lp_zeta);
+        let rot = Section::high_pass1(p.rotation_hp_omega);
+        Washout {
+            params: *p,
+            dt,
+            neutral: *neutral,
+            hp: std::array::from_fn(|_| Filter::new(&hp_sections, dt)),
+            lp: std::array::from_fn(|_| Filter::new(&[lp], dt)),
+            rot: std::array::from_fn(|_| Filter::new(&[rot], dt)),
+            vel: [0.0; 3],
+            pos: [0.0; 3],
+            tilt: [0.0; 2],
+            turn: [0.0; 3],
+        }
     }
-    let mut hp: Vec<Filter> = (0..3).map(|_| Filter::new(&hp_sections, dt)).collect();
-    let mut lp: Vec<Filter> = (0..2).map(|_| Filter::new(&[Section::low_pass2(p.tilt_lp_omega, p.tilt_lp_zeta)], dt)).collect();
-    let mut rot: Vec<Filter> = (0..3).map(|_| Filter::new(&[Section::high_pass1(p.rotation_hp_omega)], dt)).collect();
-    let (rate, max_tilt) = (p.tilt_rate_max_deg_s.to_radians() * dt, p.tilt_max_deg.to_radians());
-    let (mut vel, mut pos) = ([0.0; 3], [0.0; 3]);
-    let (mut tilt, mut turn) = ([0.0; 2], [0.0; 3]);
-    let mut out = Vec::with_capacity(v.len());
-    for (a, w) in v.acc.iter().zip(&v.omega) {
+
+    /// The cabin pose (x, y, z m; r, p, h rad; base frame) for the vehicle's acceleration `a`
+    /// (m/s², gravity excluded) and angular velocity `w` (rad/s), vehicle frame.
+    pub fn step(&mut self, a: &[f64; 3], w: &[f64; 3]) -> Vector6<f64> {
+        let (p, dt) = (&self.params, self.dt);
         for i in 0..3 {
-            let acc = hp[i].step(p.translation_scale * a[i]);
+            let acc = self.hp[i].step(p.translation_scale * a[i]);
             // Semi-implicit Euler: velocity first, then position.
-            vel[i] += acc * dt;
-            pos[i] += vel[i] * dt;
-            turn[i] += rot[i].step(p.rotation_scale * w[i]) * dt;
+            self.vel[i] += acc * dt;
+            self.pos[i] += self.vel[i] * dt;
+            self.turn[i] += self.rot[i].step(p.rotation_scale * w[i]) * dt;
         }
         // Gravity along the tilted cabin: f_x = −g sin(pitch), f_y = g sin(roll) (ZYX angles).
-        let fx = lp[0].step(p.tilt_scale * a[0]);
-        let fy = lp[1].step(p.tilt_scale * a[1]);
+        let (rate, max_tilt) = (p.tilt_rate_max_deg_s.to_radians() * dt, p.tilt_max_deg.to_radians());
+        let fx = self.lp[0].step(p.tilt_scale * a[0]);
+        let fy = self.lp[1].step(p.tilt_scale * a[1]);
         let want = [(fy / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt), (-fx / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt)];
-        for k in 0..2 {
-            tilt[k] += (want[k] - tilt[k]).clamp(-rate, rate);
+        for (t, w) in self.tilt.iter_mut().zip(want) {
+            *t += (w - *t).clamp(-rate, rate);
         }
-        out.push(neutral + Vector6::new(pos[0], pos[1], pos[2], tilt[0] + turn[0], tilt[1] + turn[1], turn[2]));
+        let (pos, tilt, turn) = (self.pos, self.tilt, self.turn);
+        self.neutral + Vector6::new(pos[0], pos[1], pos[2], tilt[0] + turn[0], tilt[1] + turn[1], turn[2])
     }
-    out
+}
+
+/// Cabin poses (x, y, z m; r, p, h rad; base frame) around `neutral`, one per vehicle sample.
+pub fn classical(v: &VehicleMotion, p: &WashoutParams, neutral: &Vector6<f64>) -> Vec<Vector6<f64>> {
+    let mut w = Washout::new(p, v.dt, neutral);
+    v.acc.iter().zip(&v.omega).map(|(a, om)| w.step(a, om)).collect()
 }
 
 #[cfg(test)]
