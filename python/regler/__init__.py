@@ -35,6 +35,9 @@ from ._regler import (  # noqa: F401  (re-exported)
     sweep_cells as _sweep_cells,
     sweep_parameters as _sweep_parameters,
     trajectory,
+    vehicle_scenario,
+    washout,
+    cue_score,
 )
 
 __all__ = [
@@ -48,6 +51,10 @@ __all__ = [
     "sweep",
     "sweep_parameters",
     "trajectory",
+    "vehicle_scenario",
+    "washout",
+    "cue_score",
+    "tune_washout",
 ]
 
 
@@ -113,3 +120,52 @@ def sweep(
         if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in column):
             out[key] = np.array(column)
     return out
+
+
+def _washout_cell(point: dict, scenarios: list, dt: float) -> float:
+    """Mean combined score of one washout parameter set over the built-in scenarios (made
+    again where this runs: deterministic, and nothing large to ship to a worker)."""
+    total = 0.0
+    vehicles = {s: vehicle_scenario(s, dt) for s in scenarios}
+    for v in vehicles.values():
+        poses = washout(v["acc"], v["omega"], dt, **point)
+        total += cue_score(v["acc"], v["omega"], poses, dt)["combined"]
+    return total / len(vehicles)
+
+
+def tune_washout(
+    grid: Mapping[str, Iterable[float]],
+    scenarios: Iterable[str] = ("braking", "lane-change", "slalom", "sweep", "take-off"),
+    dt: float = 0.004,
+    max_travel: float = 0.5,
+    client: Any = None,
+) -> Dict[str, Any]:
+    """Search washout parameters (``grid``: WashoutParams field → values, every combination)
+    for the best mean perceived-motion score over ``scenarios``, with the cabin within
+    ``max_travel`` m of the neutral pose in every scenario. Locally, or on a Dask cluster with
+    ``client`` (one task per parameter set; the same numbers either way).
+
+    Returns ``best`` (the parameters), ``score``, and ``scores`` per tried point (NaN: out of
+    the travel bound)."""
+    names = list(grid)
+    points = [dict(zip(names, vals)) for vals in itertools.product(*[list(map(float, grid[n])) for n in names])]
+    scenarios = list(scenarios)
+    vehicles = {s: vehicle_scenario(s, dt) for s in scenarios}
+    centre = np.array([1.74, -0.01, 3.95])
+
+    def feasible(point: dict) -> bool:
+        return all(np.linalg.norm(washout(v["acc"], v["omega"], dt, **point)[:, :3] - centre, axis=1).max() <= max_travel for v in vehicles.values())
+
+    ok = [feasible(p) for p in points]
+    todo = [p for p, f in zip(points, ok) if f]
+    if client is None:
+        scores_ok = [_washout_cell(p, scenarios, dt) for p in todo]
+    else:
+        import functools
+
+        futures = client.map(functools.partial(_washout_cell, scenarios=scenarios, dt=dt), todo, pure=False)
+        scores_ok = client.gather(futures)
+    it = iter(scores_ok)
+    scores = [next(it) if f else float("nan") for f in ok]
+    best = int(np.nanargmin(scores)) if any(ok) else None
+    return {"best": points[best] if best is not None else None, "score": scores[best] if best is not None else float("nan"), "points": points, "scores": np.array(scores)}

@@ -147,3 +147,24 @@ def sweep(
     **options: Any,
 ) -> Dict[str, Array]:
     """Simulate every grid cell, locally or on a dask.distributed Client."""
+
+def vehicle_scenario(name: str, dt: float = 0.004) -> Dict[str, Array]:
+    """A built-in vehicle motion (braking, lane-change, slalom, sweep, take-off): t (N,),
+    acc (N, 3) m/s² without gravity, omega (N, 3) rad/s; vehicle frame x forward, y left, z up."""
+
+def washout(acc: ArrayLike, omega: ArrayLike, dt: float = 0.004, **params: float) -> Array:
+    """The classical washout: cabin poses (N, 6) around the paper's centre (WashoutParams
+    fields as keyword arguments)."""
+
+def cue_score(acc: ArrayLike, omega: ArrayLike, poses: ArrayLike, dt: float = 0.004) -> Dict[str, Any]:
+    """The perceived-motion score of cabin poses against the vehicle motion: combined and per
+    channel (f_x, f_y, w_x, w_y, w_z)."""
+
+def tune_washout(
+    grid: Mapping[str, Iterable[float]],
+    scenarios: Iterable[str] = ...,
+    dt: float = 0.004,
+    max_travel: float = 0.5,
+    client: Any = None,
+) -> Dict[str, Any]:
+    """The washout parameters with the best mean score over the scenarios, locally or on Dask."""

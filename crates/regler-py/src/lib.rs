@@ -883,6 +883,87 @@ fn trajectory<'py>(
     Ok((stacked(py, false, &[6], x), stacked(py, false, &[6], xd)))
 }
 
+// ------------------------------------------------------------------------------ cueing
+
+/// (N, 3) rows of a Python array-like, `what` naming it in errors.
+fn rows3(a: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Vec<[f64; 3]>> {
+    if a.ndim() != 2 || a.shape()[1] != 3 {
+        return Err(PyValueError::new_err(format!("{what} must have shape (N, 3), got {:?}", a.shape())));
+    }
+    Ok(a.outer_iter().map(|r| [r[0], r[1], r[2]]).collect())
+}
+
+fn vehicle_of(acc: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, omega: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, dt: f64) -> PyResult<regler::cueing::vehicle::VehicleMotion> {
+    let (acc, omega) = (rows3(&acc.as_array(), "acc")?, rows3(&omega.as_array(), "omega")?);
+    if acc.len() != omega.len() || !(dt.is_finite() && dt > 0.0) {
+        return Err(PyValueError::new_err(format!("acc ({}) and omega ({}) need as many rows, and dt > 0 (got {dt})", acc.len(), omega.len())));
+    }
+    Ok(regler::cueing::vehicle::VehicleMotion { dt, acc, omega })
+}
+
+fn washout_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<regler::cueing::washout::WashoutParams> {
+    serde_json::from_value(serde_json::Value::Object(kwargs_json(params)?)).map_err(|e| PyTypeError::new_err(format!("washout parameters: {e}")))
+}
+
+/// A built-in vehicle scenario (braking, lane-change, slalom, sweep, take-off) at step `dt`
+/// (s): a dict with t (N,), acc (N, 3) m/s² without gravity, omega (N, 3) rad/s, vehicle
+/// frame x forward, y left, z up.
+#[pyfunction]
+#[pyo3(signature = (name, dt=0.004))]
+fn vehicle_scenario<'py>(py: Python<'py>, name: &str, dt: f64) -> PyResult<Bound<'py, PyDict>> {
+    let v = regler::cueing::vehicle::VehicleMotion::scenario(name, dt).map_err(err)?;
+    let d = PyDict::new(py);
+    d.set_item("t", Array1::from_iter((0..v.len()).map(|k| k as f64 * dt)).into_pyarray(py))?;
+    d.set_item("acc", stacked(py, false, &[3], v.acc.iter().flatten().copied().collect()))?;
+    d.set_item("omega", stacked(py, false, &[3], v.omega.iter().flatten().copied().collect()))?;
+    Ok(d)
+}
+
+/// The classical washout: cabin poses (N, 6) around the paper's centre for the vehicle's
+/// acceleration `acc` (N, 3) and angular velocity `omega` (N, 3) every `dt` s; keyword
+/// arguments are WashoutParams fields (translation_scale, translation_hp_omega, tilt_scale,
+/// tilt_lp_omega, tilt_rate_max_deg_s, rotation_scale, …).
+#[pyfunction]
+#[pyo3(signature = (acc, omega, dt=0.004, **params))]
+fn washout<'py>(
+    py: Python<'py>,
+    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    dt: f64,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let v = vehicle_of(&acc, &omega, dt)?;
+    let p = washout_params(params)?;
+    let c = regler::trajectory::PAPER_CENTRE;
+    let poses = regler::cueing::washout::classical(&v, &p, &nalgebra::Vector6::new(c[0], c[1], c[2], 0.0, 0.0, 0.0));
+    Ok(stacked(py, false, &[6], poses.iter().flat_map(|p| p.iter().copied()).collect()))
+}
+
+/// The perceived-motion score of cabin poses (N, 6) against the vehicle's motion (both every
+/// `dt` s): a dict with `combined` and per channel (f_x, f_y, w_x, w_y, w_z) rms_vehicle,
+/// rms_error, max_error, correlation, false_cue_s.
+#[pyfunction]
+#[pyo3(signature = (acc, omega, poses, dt=0.004))]
+fn cue_score<'py>(
+    py: Python<'py>,
+    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    poses: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    dt: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let v = vehicle_of(&acc, &omega, dt)?;
+    let pa = poses.as_array();
+    if pa.ndim() != 2 || pa.shape()[1] != 6 || pa.shape()[0] != v.len() {
+        return Err(PyValueError::new_err(format!("poses must have shape ({}, 6), got {:?}", v.len(), pa.shape())));
+    }
+    let poses: Vec<nalgebra::Vector6<f64>> = pa.outer_iter().map(|r| nalgebra::Vector6::from_iterator(r.iter().copied())).collect();
+    let s = py.detach(|| {
+        let c = regler::cueing::score::cabin_motion(&poses, dt);
+        regler::cueing::score::score(&v, &c, &Default::default(), &Default::default())
+    });
+    json_to_py(py, &serde_json::to_value(&s).map_err(err)?)
+}
+
 /// The names a sweep can vary.
 #[pyfunction]
 fn sweep_parameters() -> Vec<&'static str> {
@@ -900,6 +981,9 @@ fn _regler(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep_cells, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(trajectory, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(washout, m)?)?;
+    m.add_function(wrap_pyfunction!(cue_score, m)?)?;
     m.add("ReglerError", m.py().get_type::<ReglerError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
