@@ -84,7 +84,8 @@ pub fn expand(args: Vec<OsString>) -> Result<Vec<OsString>, String> {
         None => (args.get(at + 1).ok_or("--config needs a file (run.toml, or a run's JSON summary)")?.to_string_lossy().into_owned(), 2),
     };
     // The subcommand: the first argument after the program that is not an option.
-    let sub_at = args.iter().skip(1).position(|a| !a.to_string_lossy().starts_with('-')).map(|i| i + 1).ok_or("--config needs a command")?;
+    let sub_at =
+        args.iter().skip(1).position(|a| !a.to_string_lossy().starts_with('-')).map(|i| i + 1).ok_or("--config needs a command")?;
     if sub_at > at {
         return Err("--config goes after the command, e.g. `regler simulate --config run.toml`".into());
     }

@@ -8,9 +8,9 @@ use regler::cueing::score::{self, cabin_motion};
 use regler::cueing::vehicle::VehicleMotion;
 use regler::cueing::vestibular::{Canals, Otoliths};
 use regler::cueing::washout::{self, WashoutParams};
+use regler::kinematics::Joints as Pose;
 use regler::sim::{LoopKind, PlantKind, SimSpec};
 use regler::trajectory::{Trajectory, PAPER_CENTRE};
-use regler::kinematics::Joints as Pose;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -188,7 +188,10 @@ pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
             t.score, t.default_score, t.feasible, t.tried, a.max_travel
         );
         let text = toml::to_string(&t.params).map_err(|e| e.to_string())?;
-        crate::experiments::write(&a.out.join("washout_tuned.toml"), &format!("# regler cue --tune on {what}: score {:.3} (defaults {:.3})\n{text}", t.score, t.default_score))?;
+        crate::experiments::write(
+            &a.out.join("washout_tuned.toml"),
+            &format!("# regler cue --tune on {what}: score {:.3} (defaults {:.3})\n{text}", t.score, t.default_score),
+        )?;
         t.params
     } else {
         params
@@ -221,7 +224,8 @@ pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
     let cabin = cabin_motion(&actual[..n], dt);
     let (oto, canals) = (Otoliths::default(), Canals::default());
     let sc = score::score(&v, &cabin, &oto, &canals);
-    let mut table = String::from("| channel | vehicle RMS | error RMS | error max | correlation | false cues (s) |\n|---|---|---|---|---|---|\n");
+    let mut table =
+        String::from("| channel | vehicle RMS | error RMS | error max | correlation | false cues (s) |\n|---|---|---|---|---|---|\n");
     for c in &sc.channels {
         let _ = writeln!(
             table,
@@ -294,4 +298,3 @@ fn envelope_use(poses: &[Pose], neutral: &Pose, model: &regler::Model) -> String
         travel
     )
 }
-

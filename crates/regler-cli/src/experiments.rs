@@ -301,7 +301,9 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
             GainChoice::NoGradient => "no gradient".to_string(),
             GainChoice::Fixed => "fixed by --kg".to_string(),
             GainChoice::Calibrated { runs } => format!("smallest gain keeping eq. 10 off every range limit ({runs} runs)"),
-            GainChoice::NotFound { runs } => format!("no gain up to {CALIBRATION_MAX_GAIN} keeps eq. 10 off the limits ({runs} runs); --kg used"),
+            GainChoice::NotFound { runs } => {
+                format!("no gain up to {CALIBRATION_MAX_GAIN} keeps eq. 10 off the limits ({runs} runs); --kg used")
+            }
         };
         println!("  {:<12} k_g = {g:.4}  ({how})", obj.name());
         let _ = writeln!(md, "| {} | {g:.4} | {how} |", obj.name());
@@ -363,7 +365,6 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
     println!("wrote {}/amplitude.csv, .md, .json, amplitude_bars.png/.svg", a.out.display());
     Ok(AmplitudeOutcome { markdown: md, pictures: vec![crate::plot::with_ext(&base_pic, "png")] })
 }
-
 
 // ---------------------------------------------------------------- loops
 

@@ -12,11 +12,11 @@ mod view;
 
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use regler::controller::ControllerConfig;
-use regler::options::{ControlOptions, SimOptions};
+use regler::controller::Solver;
 use regler::kinematics::{forward, tool_pose, Joints};
+use regler::options::{ControlOptions, SimOptions};
 use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
 use regler::trajectory::Trajectory;
-use regler::controller::Solver;
 use regler::{Model, Objective};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -490,7 +490,8 @@ fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
         .enumerate()
         .filter_map(|(i, j)| {
             let (lo, hi) = j.objective_range()?;
-            (q[i] < lo || q[i] > hi).then(|| format!("{} = {:.1}° beyond [{:.1}, {:.1}]", j.name, a.angles[i], lo.to_degrees(), hi.to_degrees()))
+            (q[i] < lo || q[i] > hi)
+                .then(|| format!("{} = {:.1}° beyond [{:.1}, {:.1}]", j.name, a.angles[i], lo.to_degrees(), hi.to_degrees()))
         })
         .collect();
     if outside.is_empty() {
@@ -562,11 +563,7 @@ pub(crate) fn run_paper(
                     plant_model: None,
                 };
                 let name = format!("{tname}_{oname}{suffix}");
-                let options = ControlOptions {
-                    objective: oname.replace('_', "-"),
-                    solver: solver.name().to_string(),
-                    ..control.clone()
-                };
+                let options = ControlOptions { objective: oname.replace('_', "-"), solver: solver.name().to_string(), ..control.clone() };
                 let sim = SimOptions { trajectory: tname.to_string(), duration, ..Default::default() };
                 let files = output::RunFiles {
                     digits: output::Digits::Fixed,

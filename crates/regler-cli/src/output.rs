@@ -136,7 +136,14 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, String
 }
 
 /// JSON summary of a run.
-pub fn summary_json(name: &str, spec: &SimSpec, r: &SimResult, model: &Model, wall_s: f64, options: &serde_json::Value) -> serde_json::Value {
+pub fn summary_json(
+    name: &str,
+    spec: &SimSpec,
+    r: &SimResult,
+    model: &Model,
+    wall_s: f64,
+    options: &serde_json::Value,
+) -> serde_json::Value {
     let s = &r.summary;
     serde_json::json!({
         "name": name,

@@ -148,7 +148,9 @@ fn panel_x<DB: DrawingBackend>(
         (Some(k), true) => {
             // With the desired curve and one other line, "solid" says enough.
             let k: Vec<String> = if lines.len() == 2 && lines.iter().any(|l| l.0 == "desired") {
-                k.iter().map(|s| if s.starts_with("dashed") { s.clone() } else { format!("solid: {}", s.split(": ").nth(1).unwrap_or("")) }).collect()
+                k.iter()
+                    .map(|s| if s.starts_with("dashed") { s.clone() } else { format!("solid: {}", s.split(": ").nth(1).unwrap_or("")) })
+                    .collect()
             } else {
                 k.clone()
             };
@@ -301,8 +303,11 @@ fn best_view(pts: &[(f64, f64, f64)]) -> (f64, f64) {
     };
     let (sx, sy, sz) = (span(&|p| p.0), span(&|p| p.1), span(&|p| p.2));
     let step = (pts.len() / 400).max(1);
-    let cube: Vec<(f64, f64, f64)> =
-        pts.iter().step_by(step).map(|p| (1000.0 * (p.0 - sx.0) / sx.1, 1000.0 * (p.1 - sy.0) / sy.1, 1000.0 * (p.2 - sz.0) / sz.1)).collect();
+    let cube: Vec<(f64, f64, f64)> = pts
+        .iter()
+        .step_by(step)
+        .map(|p| (1000.0 * (p.0 - sx.0) / sx.1, 1000.0 * (p.1 - sy.0) / sy.1, 1000.0 * (p.2 - sz.0) / sz.1))
+        .collect();
     let area = |yaw: f64, pitch: f64| {
         let mut b = plotters::coord::ranged3d::ProjectionMatrixBuilder::new();
         b.yaw = yaw;
@@ -421,12 +426,7 @@ pub fn joints<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s:
 /// Bar chart of labelled values.
 /// Bars grouped by name, one colour per series with the key in the caption, one panel per
 /// unit; a zero bar is marked with a 0 so that it does not read as missing.
-pub fn grouped_bars<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    title: &str,
-    names: &[String],
-    panels: &BarPanels,
-) -> DrawResult {
+pub fn grouped_bars<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, names: &[String], panels: &BarPanels) -> DrawResult {
     let key: Vec<String> = names.iter().enumerate().map(|(i, n)| format!("{}: {n}", PALETTE_NAMES[i % PALETTE.len()])).collect();
     let area = area.titled(&format!("{title}   ({})", key.join(", ")), ("sans-serif", 16)).map_err(err)?;
     let widths: Vec<usize> = panels.iter().map(|p| p.1.len().max(1)).collect();

@@ -118,8 +118,10 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     for r in &runs {
         let _ = writeln!(h, "<li><a href=\"#{0}\">{0}</a></li>", escape(&r.name));
     }
-    h.push_str("</ul></li><li><a href=\"#startpose\">Best start pose</a></li><li><a href=\"#amplitude\">Reachable amplitude</a></li>\
-<li><a href=\"#loops\">Closed vs open loop</a></li></ol></nav>\n");
+    h.push_str(
+        "</ul></li><li><a href=\"#startpose\">Best start pose</a></li><li><a href=\"#amplitude\">Reachable amplitude</a></li>\
+<li><a href=\"#loops\">Closed vs open loop</a></li></ol></nav>\n",
+    );
     // Parameters as a table: one row per controller field (nested values as JSON).
     let _ = writeln!(
         h,
@@ -147,7 +149,14 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
             .join("\n"),
     ));
     for r in &runs {
-        let _ = writeln!(h, "<h3 id=\"{0}\">{0} ({1} with objective {2}, {3} solver)</h3>", escape(&r.name), r.trajectory, r.objective, r.solver);
+        let _ = writeln!(
+            h,
+            "<h3 id=\"{0}\">{0} ({1} with objective {2}, {3} solver)</h3>",
+            escape(&r.name),
+            r.trajectory,
+            r.objective,
+            r.solver
+        );
         let _ = writeln!(h, "<p><a href=\"paper/{0}_view.html\">3-D view of the arm and cabin</a></p>", escape(&r.name));
         for kind in ["path3d", "tracking", "objectives", "joints"] {
             h.push_str(&embed(&a.out.join(format!("paper/{}_{kind}.png", r.name)))?);

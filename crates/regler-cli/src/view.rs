@@ -373,7 +373,11 @@ fn answer(mut stream: std::net::TcpStream, page: &str, f: &Followed, model: &Mod
     } else {
         ("404 Not Found", "text/plain", "not here: / (the page) and /frames?from=N (new frames)\n".to_string())
     };
-    write!(stream, "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n", body.len())?;
+    write!(
+        stream,
+        "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n",
+        body.len()
+    )?;
     stream.write_all(body.as_bytes())
 }
 
@@ -381,7 +385,8 @@ fn answer(mut stream: std::net::TcpStream, page: &str, f: &Followed, model: &Mod
 fn follow(a: &ViewArgs, model: &Model) -> Result<(), String> {
     let name = a.run.display().to_string();
     let file = std::fs::File::open(&a.run).map_err(|e| format!("{name}: cannot open the log to follow: {e}"))?;
-    let mut f = Followed { file, name: name.clone(), offset: 0, lines: 0, header: None, data: ViewData::default(), frames: vec![], every: None };
+    let mut f =
+        Followed { file, name: name.clone(), offset: 0, lines: 0, header: None, data: ViewData::default(), frames: vec![], every: None };
     f.poll(model)?;
     let listener = std::net::TcpListener::bind(("127.0.0.1", a.port)).map_err(|e| format!("--port {}: {e}", a.port))?;
     listener.set_nonblocking(true).map_err(|e| e.to_string())?;

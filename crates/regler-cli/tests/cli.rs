@@ -236,7 +236,18 @@ fn reach_judges_a_run_against_the_bound() {
     assert!(at[3] >= at[1] - 1e-4, "run {} m beats the bound {} m", at[3], at[1]);
     // A broken run file is named with its line.
     std::fs::write(d.join("bad.csv"), "t_s,pos_error_m,ang_error_deg\n0.0,0.1,0\n0.004,abc,0\n").unwrap();
-    let o = regler(&["reach", "--trajectory", "eq10", "--duration", "1", "--compare", d.join("bad.csv").to_str().unwrap(), "--out", ds, "--force"]);
+    let o = regler(&[
+        "reach",
+        "--trajectory",
+        "eq10",
+        "--duration",
+        "1",
+        "--compare",
+        d.join("bad.csv").to_str().unwrap(),
+        "--out",
+        ds,
+        "--force",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("bad.csv:3: column `pos_error_m`: `abc` is not a number"), "{}", stderr(&o));
 }
@@ -245,7 +256,8 @@ fn reach_judges_a_run_against_the_bound() {
 fn robot_config_writes_the_robot_side_files_and_never_overwrites_silently() {
     let d = tmp("robot-config");
     let out = d.join("c4");
-    let o = regler(&["robot-config", "--controller", "kr-c4", "--pc-address", "10.1.2.3", "--port", "6000", "--out", out.to_str().unwrap()]);
+    let o =
+        regler(&["robot-config", "--controller", "kr-c4", "--pc-address", "10.1.2.3", "--port", "6000", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let eth = std::fs::read_to_string(out.join("regler_rsi_ethernet.xml")).unwrap();
     assert!(eth.contains("<IP_NUMBER>10.1.2.3</IP_NUMBER>") && eth.contains("<PORT>6000</PORT>"), "{eth}");
@@ -295,7 +307,9 @@ fn a_urdf_model_works_like_the_toml_one() {
     let b = run(&toml, &["simulate", "--trajectory", "eq12", "--duration", "2", "--out", d2.to_str().unwrap()]);
     // Same summary figures (the lines name the output files and the run time, which differ).
     let figures = |s: &str| {
-        s.lines().find(|l| l.contains("max err")).map(|l| l.split("max err").nth(1).unwrap_or("").split(", sim ").next().unwrap_or("").to_string())
+        s.lines()
+            .find(|l| l.contains("max err"))
+            .map(|l| l.split("max err").nth(1).unwrap_or("").split(", sim ").next().unwrap_or("").to_string())
     };
     assert!(figures(&a).is_some(), "{a}");
     assert_eq!(figures(&a), figures(&b));

@@ -25,7 +25,12 @@ use regler::Model;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-pyo3::create_exception!(_regler, ReglerError, PyValueError, "An error of regler's (bad model file, option, trajectory, …); the message is the Rust error's.");
+pyo3::create_exception!(
+    _regler,
+    ReglerError,
+    PyValueError,
+    "An error of regler's (bad model file, option, trajectory, …); the message is the Rust error's."
+);
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     ReglerError::new_err(e.to_string())
@@ -213,7 +218,11 @@ fn fill_rows2(
         oa.chunks_mut(a).zip(ob.chunks_mut(b)).zip(rows.flat.chunks_exact(rows.n)).for_each(work);
     } else {
         py.detach(|| {
-            oa.par_chunks_mut(a).zip(ob.par_chunks_mut(b)).zip(rows.flat.par_chunks_exact(rows.n)).with_min_len(PARALLEL_ROWS).for_each(work)
+            oa.par_chunks_mut(a)
+                .zip(ob.par_chunks_mut(b))
+                .zip(rows.flat.par_chunks_exact(rows.n))
+                .with_min_len(PARALLEL_ROWS)
+                .for_each(work)
         });
     }
     (oa, ob)
@@ -486,7 +495,8 @@ impl PyModel {
     fn within_range<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
         let view = q.as_array();
         let rows = joint_rows(&view, "q", self.n())?;
-        let r: Vec<bool> = with_model!(&self.model, m => rows.flat.chunks_exact(rows.n).map(|q| m.within_range(&JointsN::from_column_slice(q))).collect());
+        let r: Vec<bool> =
+            with_model!(&self.model, m => rows.flat.chunks_exact(rows.n).map(|q| m.within_range(&JointsN::from_column_slice(q))).collect());
         Ok(if rows.single { r[0].into_pyobject(py)?.to_owned().into_any() } else { Array1::from(r).into_pyarray(py).into_any() })
     }
 }
@@ -757,7 +767,12 @@ fn simulate<'py>(py: Python<'py>, model: Option<&PyModel>, options: Option<&Boun
 /// converged, history (the objective per iteration).
 #[pyfunction]
 #[pyo3(signature = (model=None, start=None, max_iterations=20000))]
-fn startpose<'py>(py: Python<'py>, model: Option<&PyModel>, start: Option<&Bound<'py, PyAny>>, max_iterations: usize) -> PyResult<Bound<'py, PyDict>> {
+fn startpose<'py>(
+    py: Python<'py>,
+    model: Option<&PyModel>,
+    start: Option<&Bound<'py, PyAny>>,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let model = model_or_default(model)?;
     let from = match start {
         None => SingularStart::Wrist,
@@ -809,7 +824,12 @@ fn amplitude_table<'py>(
     let base = c.config(50.0).map_err(err)?;
     let axes: Vec<usize> = axes
         .split(',')
-        .map(|s| AXIS_NAMES.iter().position(|n| *n == s.trim()).ok_or_else(|| PyValueError::new_err(format!("axes: `{s}` is not one of x,y,z,r,p,h"))))
+        .map(|s| {
+            AXIS_NAMES
+                .iter()
+                .position(|n| *n == s.trim())
+                .ok_or_else(|| PyValueError::new_err(format!("axes: `{s}` is not one of x,y,z,r,p,h")))
+        })
         .collect::<PyResult<_>>()?;
     for (n, v) in [("frequency", frequency), ("periods", periods), ("tol_mm", tol_mm), ("tol_deg", tol_deg)] {
         if !(v.is_finite() && v > 0.0) {
@@ -848,15 +868,18 @@ fn sweep_cells<'py>(
     let spec = s.spec(c.config(50.0).map_err(err)?).map_err(err)?;
     let a = cells.as_array();
     if a.ndim() != 2 || a.shape()[1] != names.len() {
-        return Err(PyValueError::new_err(format!("cells must have shape (M, {}) for parameters {names:?}, got {:?}", names.len(), a.shape())));
+        return Err(PyValueError::new_err(format!(
+            "cells must have shape (M, {}) for parameters {names:?}, got {:?}",
+            names.len(),
+            a.shape()
+        )));
     }
     // Each cell as a one-cell grid: the core's sweep sets, validates and runs it.
     let grids: Vec<Grid> =
         a.outer_iter().map(|row| Grid { axes: names.iter().cloned().zip(row.iter().map(|&v| vec![v])).collect() }).collect();
     let model = model_or_default(model)?;
-    let results = py.detach(|| {
-        grids.par_iter().map(|g| sweep::run(&model, &spec, g, &|| {}).map(|mut v| v.remove(0))).collect::<Result<Vec<_>, _>>()
-    });
+    let results = py
+        .detach(|| grids.par_iter().map(|g| sweep::run(&model, &spec, g, &|| {}).map(|mut v| v.remove(0))).collect::<Result<Vec<_>, _>>());
     let list = PyList::empty(py);
     for cell in results.map_err(err)? {
         list.append(json_to_py(py, &serde_json::to_value(&cell.summary).map_err(err)?)?)?;
@@ -893,16 +916,25 @@ fn rows3(a: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Vec<[f64; 3]>> {
     Ok(a.outer_iter().map(|r| [r[0], r[1], r[2]]).collect())
 }
 
-fn vehicle_of(acc: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, omega: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, dt: f64) -> PyResult<regler::cueing::vehicle::VehicleMotion> {
+fn vehicle_of(
+    acc: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    omega: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
+    dt: f64,
+) -> PyResult<regler::cueing::vehicle::VehicleMotion> {
     let (acc, omega) = (rows3(&acc.as_array(), "acc")?, rows3(&omega.as_array(), "omega")?);
     if acc.len() != omega.len() || !(dt.is_finite() && dt > 0.0) {
-        return Err(PyValueError::new_err(format!("acc ({}) and omega ({}) need as many rows, and dt > 0 (got {dt})", acc.len(), omega.len())));
+        return Err(PyValueError::new_err(format!(
+            "acc ({}) and omega ({}) need as many rows, and dt > 0 (got {dt})",
+            acc.len(),
+            omega.len()
+        )));
     }
     Ok(regler::cueing::vehicle::VehicleMotion { dt, acc, omega })
 }
 
 fn washout_params(params: Option<&Bound<'_, PyDict>>) -> PyResult<regler::cueing::washout::WashoutParams> {
-    serde_json::from_value(serde_json::Value::Object(kwargs_json(params)?)).map_err(|e| PyTypeError::new_err(format!("washout parameters: {e}")))
+    serde_json::from_value(serde_json::Value::Object(kwargs_json(params)?))
+        .map_err(|e| PyTypeError::new_err(format!("washout parameters: {e}")))
 }
 
 /// A built-in vehicle scenario (braking, lane-change, slalom, sweep, take-off) at step `dt`

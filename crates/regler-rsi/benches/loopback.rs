@@ -29,8 +29,8 @@ fn pin(cpu: usize) -> bool {
 }
 
 fn main() {
-    let pinned = std::env::var("REGLER_BENCH_PIN").as_deref() != Ok("0")
-        && std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2;
+    let pinned =
+        std::env::var("REGLER_BENCH_PIN").as_deref() != Ok("0") && std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2;
     let seconds: f64 = std::env::var("REGLER_BENCH_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(60.0);
     // REGLER_BENCH_RT=0 runs both threads without SCHED_FIFO.
     let rt = if std::env::var("REGLER_BENCH_RT").as_deref() == Ok("0") { None } else { Some(80) };
@@ -69,10 +69,7 @@ fn main() {
         er.cycles, dr.replies, er.late, er.late_sent_late, er.stopped
     );
     let sd = er.send_delay;
-    println!(
-        "emulator send delay after its tick: p50 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs",
-        sd.p50_us, sd.p999_us, sd.max_us
-    );
+    println!("emulator send delay after its tick: p50 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs", sd.p50_us, sd.p999_us, sd.max_us);
     println!(
         "daemon receive→reply: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs (with per-cycle CSV logging)",
         l.p50_us, l.p99_us, l.p999_us, l.max_us

@@ -150,7 +150,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
     let sock = UdpSocket::bind(cfg.bind)?;
     let mut plant = Plant::new(cfg.plant, cfg.start);
     let mut correction = [0.0f64; 6]; // deg, absolute
-    // The daemon's stop flag: the robot program leaves RSI (as the shipped KRL does).
+                                      // The daemon's stop flag: the robot program leaves RSI (as the shipped KRL does).
     let mut stop_flag = false;
     let mut setpoint = cfg.start;
     let mut out = ReplyBuffer::default();

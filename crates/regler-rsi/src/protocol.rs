@@ -328,30 +328,36 @@ pub fn parse(bytes: &[u8], cfg: &ProtocolConfig) -> Result<Parsed, ParseError> {
     }
     let mut p = RobotPacket::default();
     let mut session = None;
-    let ipoc = walk(bytes, &cfg.robot_root, cfg.session_tag.as_deref(), |name, e| {
-        if name == cfg.measured_tag {
-            p.aipos = Some(six(e, &AXES)?);
-            return Ok(());
-        }
-        match name {
-            "RIst" => p.rist = Some(six(e, &CART)?),
-            "RSol" => p.rsol = Some(six(e, &CART)?),
-            "ASPos" => p.aspos = Some(six(e, &AXES)?),
-            "Delay" => {
-                for a in e.attributes() {
-                    let a = a.map_err(|_| ParseError::Malformed)?;
-                    if a.key.as_ref() == "D" {
-                        p.delay = Some(a.value.trim().parse().map_err(|_| ParseError::BadNumber)?);
+    let ipoc = walk(
+        bytes,
+        &cfg.robot_root,
+        cfg.session_tag.as_deref(),
+        |name, e| {
+            if name == cfg.measured_tag {
+                p.aipos = Some(six(e, &AXES)?);
+                return Ok(());
+            }
+            match name {
+                "RIst" => p.rist = Some(six(e, &CART)?),
+                "RSol" => p.rsol = Some(six(e, &CART)?),
+                "ASPos" => p.aspos = Some(six(e, &AXES)?),
+                "Delay" => {
+                    for a in e.attributes() {
+                        let a = a.map_err(|_| ParseError::Malformed)?;
+                        if a.key.as_ref() == "D" {
+                            p.delay = Some(a.value.trim().parse().map_err(|_| ParseError::BadNumber)?);
+                        }
                     }
                 }
+                _ => {} // other tags (digital I/O, tech values, messages) are ignored
             }
-            _ => {} // other tags (digital I/O, tech values, messages) are ignored
-        }
-        Ok(())
-    }, |text| {
-        session = Some(text.parse::<i64>().map_err(|_| ParseError::BadFlag)?);
-        Ok(())
-    })?;
+            Ok(())
+        },
+        |text| {
+            session = Some(text.parse::<i64>().map_err(|_| ParseError::BadFlag)?);
+            Ok(())
+        },
+    )?;
     p.session = session;
     p.ipoc = ipoc.ok_or(ParseError::MissingIpoc)?;
     if p.aipos.is_none() {

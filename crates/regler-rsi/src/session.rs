@@ -521,7 +521,11 @@ impl Session {
             }
         }
         if !self.active() && new_session.is_none() {
-            new_session = Some(if self.counters.sessions == 0 { Reason::FirstPacket } else { Reason::Silence { ms: self.silence(now).map_or(0, |s| s.as_millis() as u64) } });
+            new_session = Some(if self.counters.sessions == 0 {
+                Reason::FirstPacket
+            } else {
+                Reason::Silence { ms: self.silence(now).map_or(0, |s| s.as_millis() as u64) }
+            });
         }
         let jump = self.cfg.jump_cycles.saturating_mul(self.step);
         if new_session.is_none() {
@@ -640,7 +644,9 @@ impl Session {
         log(&self.go(State::Starting, p.ipoc, reason));
         let tol = self.cfg.start_tolerance_deg;
         let mismatch = p.aspos.and_then(|a| {
-            (0..6).find(|&i| (a[i] - p.aipos[i]).abs() > tol).map(|i| Implausible::StartMismatch { axis: i, diff_deg: (a[i] - p.aipos[i]).abs() })
+            (0..6)
+                .find(|&i| (a[i] - p.aipos[i]).abs() > tol)
+                .map(|i| Implausible::StartMismatch { axis: i, diff_deg: (a[i] - p.aipos[i]).abs() })
         });
         let why = self.plausibility(&p.aipos, p.ipoc).or_else(|| self.outside_range(&reference)).or(mismatch);
         match why {

@@ -265,7 +265,10 @@ fn assert_within_limits(m: &Model, steps: &[Step], start: &[f64; 6], ts: f64) {
                 a.abs() <= l.a_max[i].to_degrees() + round_a,
                 "cycle {k}: acceleration of A{} {a:.1}°/s²; steps around: {:?}",
                 i + 1,
-                &steps[k.saturating_sub(3)..(k + 2).min(steps.len())].iter().map(|s| (s.set[i], s.missed, s.session_start)).collect::<Vec<_>>()
+                &steps[k.saturating_sub(3)..(k + 2).min(steps.len())]
+                    .iter()
+                    .map(|s| (s.set[i], s.missed, s.session_start))
+                    .collect::<Vec<_>>()
             );
             let (lo, hi) = (l.q_min[i].to_degrees(), l.q_max[i].to_degrees());
             let out = |q: f64| (lo - q).max(q - hi).max(0.0);
@@ -613,7 +616,6 @@ fn a_foreign_kr_c2_client_with_resends_is_served() {
     let err = (x.fixed_rows::<3>(0) - Trajectory::eq12().sample(2.988).0.fixed_rows::<3>(0)).norm();
     assert!(err < 0.05, "{err:.3} m");
 }
-
 
 #[test]
 fn idle_exit_fires_when_no_robot_ever_connects() {

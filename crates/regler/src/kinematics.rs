@@ -280,10 +280,7 @@ mod tests {
                 let j = geometric_jacobian(&f);
                 let h = 1e-6;
                 for k in 0..6 {
-                    let mut qp = q;
-                    let mut qm = q;
-                    qp[k] += h;
-                    qm[k] -= h;
+                    let (qp, qm) = crate::testutil::nudged(&q, k, h);
                     let (fp, fm) = (forward(&m, &qp), forward(&m, &qm));
                     let dv = (fp.tool_pos - fm.tool_pos) / (2.0 * h);
                     // ω from dR·Rᵀ (skew part).
@@ -316,10 +313,7 @@ mod tests {
                 let d = geometric_jacobian_derivatives(&f, &geometric_jacobian(&f));
                 let h = 1e-6;
                 for k in 0..6 {
-                    let mut qp = q;
-                    let mut qm = q;
-                    qp[k] += h;
-                    qm[k] -= h;
+                    let (qp, qm) = crate::testutil::nudged(&q, k, h);
                     let fd = (geometric_jacobian(&forward(&m, &qp)) - geometric_jacobian(&forward(&m, &qm))) / (2.0 * h);
                     assert_close(&d[k], &fd, 1e-7);
                 }

@@ -462,9 +462,7 @@ mod tests {
                         let (_, g) = evaluate(&obj, &terms);
                         let h = 1e-6;
                         for k in 0..6 {
-                            let (mut qp, mut qm) = (q, q);
-                            qp[k] += h;
-                            qm[k] -= h;
+                            let (qp, qm) = crate::testutil::nudged(&q, k, h);
                             let fd = (value(&m, &task, &obj, &qp) - value(&m, &task, &obj, &qm)) / (2.0 * h);
                             let tol = 1e-6 * (1.0 + g.amax());
                             assert!(

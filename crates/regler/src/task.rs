@@ -387,9 +387,7 @@ mod tests {
             let j = task.jacobian(&forward(&m, &q));
             let h = 1e-6;
             for k in 0..6 {
-                let (mut qp, mut qm) = (q, q);
-                qp[k] += h;
-                qm[k] -= h;
+                let (qp, qm) = crate::testutil::nudged(&q, k, h);
                 let xp = tool_pose(&forward(&m, &qp));
                 let xm = tool_pose(&forward(&m, &qm));
                 let mut fd = (xp - xm) / (2.0 * h);
@@ -414,9 +412,7 @@ mod tests {
                     let tj = task.jacobian_with_derivatives(&forward(&m, &q));
                     let h = 1e-6;
                     for k in 0..6 {
-                        let (mut qp, mut qm) = (q, q);
-                        qp[k] += h;
-                        qm[k] -= h;
+                        let (qp, qm) = crate::testutil::nudged(&q, k, h);
                         let fd = (task.jacobian(&forward(&m, &qp)) - task.jacobian(&forward(&m, &qm))) / (2.0 * h);
                         let scale = 1.0 + tj.d[k].abs().max();
                         assert_close(&(tj.d[k] / scale), &(fd / scale), 1e-6);

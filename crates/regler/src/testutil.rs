@@ -49,6 +49,14 @@ pub fn models_with_rails() -> Vec<Model> {
     vec![kr, rail, tele]
 }
 
+/// `q` with joint `k` moved by +h and by −h (for central differences).
+pub fn nudged(q: &Vector6<f64>, k: usize, h: f64) -> (Vector6<f64>, Vector6<f64>) {
+    let (mut qp, mut qm) = (*q, *q);
+    qp[k] += h;
+    qm[k] -= h;
+    (qp, qm)
+}
+
 /// Assert two matrices agree entry-wise within `tol`.
 pub fn assert_close<R: nalgebra::Dim, C: nalgebra::Dim, S1, S2>(a: &Matrix<f64, R, C, S1>, b: &Matrix<f64, R, C, S2>, tol: f64)
 where

@@ -17,7 +17,8 @@ pub fn serial() -> std::sync::MutexGuard<'static, ()> {
 
 /// A KR C4 daemon (IPOC in ms) on a free loopback port, K = 20/s, serving 127.0.0.1 only.
 pub fn daemon_config(m: &Model, poses: PoseSource) -> DaemonConfig {
-    let mut cfg = DaemonConfig::new("127.0.0.1:0".parse().unwrap(), m.clone(), ControllerConfig { k: 20.0, ..Default::default() }, poses, 4);
+    let mut cfg =
+        DaemonConfig::new("127.0.0.1:0".parse().unwrap(), m.clone(), ControllerConfig { k: 20.0, ..Default::default() }, poses, 4);
     cfg.session.robot = Some("127.0.0.1".parse().unwrap());
     cfg
 }

@@ -98,7 +98,10 @@ impl VehicleMotion {
                 .zip(want)
                 .map(|(&c, name)| {
                     let s = f.get(c).ok_or_else(|| err(i + 1, format!("column `{name}` missing")))?;
-                    s.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| err(i + 1, format!("column `{name}`: `{s}` is not a finite number")))
+                    s.parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| err(i + 1, format!("column `{name}`: `{s}` is not a finite number")))
                 })
                 .collect::<Result<_, _>>()?;
             t.push((i + 1, v[0]));
@@ -125,7 +128,15 @@ impl VehicleMotion {
         let n = |secs: f64| (secs / dt).round() as usize + 1;
         let time = |k: usize| k as f64 * dt;
         // A smooth ramp 0 → 1 over [t0, t0 + T] (half cosine).
-        let ramp = |t: f64, t0: f64, len: f64| if t <= t0 { 0.0 } else if t >= t0 + len { 1.0 } else { 0.5 - 0.5 * (PI * (t - t0) / len).cos() };
+        let ramp = |t: f64, t0: f64, len: f64| {
+            if t <= t0 {
+                0.0
+            } else if t >= t0 + len {
+                1.0
+            } else {
+                0.5 - 0.5 * (PI * (t - t0) / len).cos()
+            }
+        };
         let build = |secs: f64, f: &dyn Fn(f64) -> ([f64; 3], [f64; 3])| {
             let (acc, omega) = (0..n(secs)).map(|k| f(time(k))).unzip();
             VehicleMotion { dt, acc, omega }

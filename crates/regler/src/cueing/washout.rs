@@ -117,7 +117,8 @@ impl Washout {
         let (rate, max_tilt) = (p.tilt_rate_max_deg_s.to_radians() * dt, p.tilt_max_deg.to_radians());
         let fx = self.lp[0].step(p.tilt_scale * a[0]);
         let fy = self.lp[1].step(p.tilt_scale * a[1]);
-        let want = [(fy / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt), (-fx / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt)];
+        let want =
+            [(fy / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt), (-fx / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt)];
         for (t, w) in self.tilt.iter_mut().zip(want) {
             *t += (w - *t).clamp(-rate, rate);
         }
@@ -223,7 +224,14 @@ pub fn tune(v: &VehicleMotion, base: &WashoutParams, grid: &TuneGrid, max_travel
             for &tl in &grid.tilt_scale {
                 for &lp in &grid.tilt_lp_omega {
                     for &rs in &grid.rotation_scale {
-                        points.push(WashoutParams { translation_scale: ts, translation_hp_omega: hp, tilt_scale: tl, tilt_lp_omega: lp, rotation_scale: rs, ..*base });
+                        points.push(WashoutParams {
+                            translation_scale: ts,
+                            translation_hp_omega: hp,
+                            tilt_scale: tl,
+                            tilt_lp_omega: lp,
+                            rotation_scale: rs,
+                            ..*base
+                        });
                     }
                 }
             }
@@ -241,10 +249,11 @@ pub fn tune(v: &VehicleMotion, base: &WashoutParams, grid: &TuneGrid, max_travel
     let results: Vec<(WashoutParams, Option<f64>)> = points.par_iter().map(|p| (*p, eval(p))).collect();
     let default_score = eval(base).unwrap_or(f64::INFINITY);
     let feasible = results.iter().filter(|r| r.1.is_some()).count();
-    let (params, score) = results
-        .iter()
-        .filter_map(|(p, s)| s.map(|s| (*p, s)))
-        .fold((*base, default_score), |best, cand| if cand.1 < best.1 { cand } else { best });
+    let (params, score) =
+        results
+            .iter()
+            .filter_map(|(p, s)| s.map(|s| (*p, s)))
+            .fold((*base, default_score), |best, cand| if cand.1 < best.1 { cand } else { best });
     Tuned { params, score, default_score, tried: points.len(), feasible }
 }
 
@@ -255,7 +264,13 @@ mod tune_tests {
     #[test]
     fn tuning_never_does_worse_than_the_defaults_and_keeps_the_travel() {
         let v = VehicleMotion::scenario("braking", 0.012).unwrap();
-        let grid = TuneGrid { translation_scale: vec![0.5, 1.0], translation_hp_omega: vec![1.5, 2.5], tilt_scale: vec![0.5, 1.0], tilt_lp_omega: vec![3.0], rotation_scale: vec![0.5] };
+        let grid = TuneGrid {
+            translation_scale: vec![0.5, 1.0],
+            translation_hp_omega: vec![1.5, 2.5],
+            tilt_scale: vec![0.5, 1.0],
+            tilt_lp_omega: vec![3.0],
+            rotation_scale: vec![0.5],
+        };
         let t = tune(&v, &WashoutParams::default(), &grid, 0.5);
         assert_eq!(t.tried, 8);
         assert!(t.score <= t.default_score && t.feasible >= 1, "{t:?}");
