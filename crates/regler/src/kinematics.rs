@@ -312,10 +312,10 @@ mod tests {
                 let f = forward(&m, &q);
                 let d = geometric_jacobian_derivatives(&f, &geometric_jacobian(&f));
                 let h = 1e-6;
-                for k in 0..6 {
+                for (k, dk) in d.iter().enumerate() {
                     let (qp, qm) = crate::testutil::nudged(&q, k, h);
                     let fd = (geometric_jacobian(&forward(&m, &qp)) - geometric_jacobian(&forward(&m, &qm))) / (2.0 * h);
-                    assert_close(&d[k], &fd, 1e-7);
+                    assert_close(dk, &fd, 1e-7);
                 }
             }
         }
