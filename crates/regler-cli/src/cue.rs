@@ -153,13 +153,45 @@ fn washout_params(a: &CueArgs) -> Result<WashoutParams, String> {
     }
 }
 
+/// What a cue run wrote, for the report.
+pub struct CueOutcome {
+    /// The score table (markdown).
+    pub markdown: String,
+    /// The combined score.
+    pub combined: f64,
+    /// The perceived-motion pictures, one per channel.
+    pub pictures: Vec<PathBuf>,
+}
+
+impl CueArgs {
+    /// The command's defaults for `scenario`, writing into `out` (for the report).
+    pub fn for_scenario(control: ControlArgs, scenario: &str, out: PathBuf) -> CueArgs {
+        CueArgs {
+            control,
+            scenario: scenario.to_string(),
+            vehicle: None,
+            algorithm: Algorithm::Washout,
+            washout: None,
+            lag: false,
+            tune: false,
+            max_travel: 0.5,
+            out,
+            input: None,
+            to: "127.0.0.1:59153".parse().expect("address"),
+            dt: 0.004,
+            idle_exit: 0.0,
+        }
+    }
+}
+
 /// `regler cue`.
-pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
+pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     if matches!(a.algorithm, Algorithm::Mpc) {
         return Err("--algorithm mpc: model-predictive cueing is not built yet; use washout".into());
     }
     if let Some(spec) = &a.input {
-        return cue_live(a, spec, &washout_params(a)?);
+        cue_live(a, spec, &washout_params(a)?)?;
+        return Ok(CueOutcome { markdown: String::new(), combined: f64::NAN, pictures: vec![] });
     }
     crate::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.control.model)?;
@@ -254,15 +286,17 @@ pub fn cmd_cue(a: &CueArgs) -> Result<(), String> {
     // Pictures: per channel, the vehicle's and the cabin's perceived signals.
     let per = score::perceived(&v, &cabin, &oto, &canals);
     let tt: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+    let mut pictures = Vec::new();
     for (name, pv, pc) in per {
         let unit = if name.starts_with('f') { "m/s²" } else { "rad/s" };
         let title = format!("{what}: perceived {name} ({unit}), vehicle vs cabin");
         let lines = vec![("vehicle".to_string(), pv), ("cabin".to_string(), pc)];
         let base = a.out.join(format!("perceived_{name}"));
         Figure::Series(&title, "t (s)", unit, &tt, &lines).save(&base, (1000, 450))?;
+        pictures.push(crate::plot::with_ext(&base, "png"));
     }
     println!("wrote {}/cue.md, cue.json, perceived_*.png and the cabin run (cabin.csv, .json, pictures)", a.out.display());
-    Ok(())
+    Ok(CueOutcome { markdown: table, combined: sc.combined, pictures })
 }
 
 /// The vehicle motion resampled at step `dt` (linear interpolation).

@@ -678,7 +678,7 @@ fn main() -> ExitCode {
         Cmd::Reach(a) => reach::cmd_reach(a),
         Cmd::Report(a) => report::cmd_report(a),
         Cmd::View(a) => view::cmd_view(a),
-        Cmd::Cue(a) => cue::cmd_cue(a),
+        Cmd::Cue(a) => cue::cmd_cue(a).map(drop),
         Cmd::Serve(a) => rsi::cmd_serve(a),
         Cmd::Emulate(a) => rsi::cmd_emulate(a),
         Cmd::SendPoses(a) => rsi::cmd_send_poses(a),

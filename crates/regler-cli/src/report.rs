@@ -77,11 +77,11 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     let model = load_model(&a.control.model)?;
     let base = a.control.config()?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
-    println!("regler report into {}: 1/4 paper figure set", a.out.display());
+    println!("regler report into {}: 1/5 paper figure set", a.out.display());
     let runs = run_paper(&model, &base, &a.control.options(), &a.out.join("paper"), a.duration)?;
-    println!("2/4 start pose");
+    println!("2/5 start pose");
     let sp = experiments::cmd_startpose(&StartposeArgs::defaults(a.out.join("startpose")).with_model(a.control.model.clone()))?;
-    println!("3/4 amplitude table");
+    println!("3/5 amplitude table");
     let amp = experiments::cmd_amplitude(&AmplitudeArgs {
         control: a.control.clone(),
         frequency: 0.1,
@@ -92,7 +92,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         fixed_gains: false,
         out: a.out.join("amplitude"),
     })?;
-    println!("4/4 closed vs open loop");
+    println!("4/5 closed vs open loop");
     let lp = experiments::cmd_loops(&LoopsArgs {
         control: a.control.clone(),
         trajectory: "eq12".into(),
@@ -100,6 +100,12 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         out: a.out.join("loops"),
     })?;
 
+    println!("5/5 motion cueing");
+    let mut cues = Vec::new();
+    for sc in ["braking", "lane-change", "slalom", "sweep", "take-off"] {
+        let args = crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.join("cue").join(sc));
+        cues.push((sc, crate::cue::cmd_cue(&args)?));
+    }
     let mut h = String::from(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>regler report</title><style>\
          body{font-family:sans-serif;max-width:1150px;margin:auto;padding:0 1em}img{max-width:100%}\
@@ -120,7 +126,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     }
     h.push_str(
         "</ul></li><li><a href=\"#startpose\">Best start pose</a></li><li><a href=\"#amplitude\">Reachable amplitude</a></li>\
-<li><a href=\"#loops\">Closed vs open loop</a></li></ol></nav>\n",
+<li><a href=\"#loops\">Closed vs open loop</a></li>\n<li><a href=\"#cueing\">Motion cueing (classical washout)</a></li></ol></nav>\n",
     );
     // Parameters as a table: one row per controller field (nested values as JSON).
     let _ = writeln!(
@@ -178,7 +184,21 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     for p in &lp.pictures {
         h.push_str(&embed(p)?);
     }
-    h.push_str("<p>Data of every run (CSV, JSON) are in the sub-folders paper/, startpose/, amplitude/ and loops/ next to this page.</p></body></html>\n");
+    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout)</h2>\n<p>Each scenario through the classical washout, the controller (closed loop, full pose) and the vestibular models; the combined score is the mean RMS perceived error over the vehicle's RMS (0 perfect). The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>combined score</th></tr>\n");
+    for (sc, c) in &cues {
+        let _ = writeln!(h, "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td></tr>", c.combined);
+    }
+    h.push_str("</table>\n");
+    for (sc, c) in &cues {
+        let _ = writeln!(h, "<h3 id=\"cue-{sc}\">{sc}</h3>");
+        h.push_str(&md_to_html(&c.markdown));
+        // The main channel: f_x for braking, the sweep and the take-off, f_y for the lateral ones.
+        let main = if ["lane-change", "slalom"].contains(sc) { "perceived_f_y" } else { "perceived_f_x" };
+        if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(main)) {
+            h.push_str(&embed(p)?);
+        }
+    }
+    h.push_str("<p>Data of every run (CSV, JSON) are in the sub-folders paper/, startpose/, amplitude/, loops/ and cue/ next to this page.</p></body></html>\n");
     let h = h.replacen("generated in 0.0 s", &format!("generated in {:.1} s", t0.elapsed().as_secs_f64()), 1);
     let page = a.out.join("report.html");
     std::fs::write(&page, h).map_err(|e| format!("{}: {e}", page.display()))?;

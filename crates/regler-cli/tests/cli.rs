@@ -150,9 +150,11 @@ fn report_is_one_self_contained_page() {
     let o = regler(&["report", "--duration", "3", "--out", d.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
-    // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures, all embedded.
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 53);
-    assert_eq!(html.matches("<img").count(), 53);
+    // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures and
+    // the main perceived channel of the 5 cueing scenarios, all embedded.
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 58);
+    assert_eq!(html.matches("<img").count(), 58);
+    assert!(html.contains("Motion cueing (classical washout)") && html.contains("id=\"cue-slalom\""));
     assert!(html.contains(concat!("regler ", env!("CARGO_PKG_VERSION"))));
     assert!(html.contains("Reachable amplitude") && html.contains("Closed vs open loop") && html.contains("Best start pose"));
     // Parameters as a table, a table of contents whose links all have targets.
