@@ -4,7 +4,8 @@
 //! Method: damped Newton iterations on the task error, Δq = J⁺_λ·e + (I − J⁺_λ·J)·∇ω1, with
 //! the redundant directions (e.g. the free heading of the 5-D task) used to stay near the
 //! centre of the ranges (ω1), steps limited to 0.2 rad and clamped to the ranges. Seeds: the
-//! given one, then the centre pose, then KUKA's home pose; the first that converges wins.
+//! given one, then the centre pose, then the model's home pose (`home_deg`); the first that
+//! converges wins.
 
 use crate::kinematics::{forward, tool_pose, Joints};
 use crate::model::Model;
@@ -86,8 +87,8 @@ pub fn start_configuration(model: &Model, task: &Task, target: &Vector6<f64>, se
     if target.iter().any(|x| !x.is_finite()) {
         return Err(IkError::NotFinite((*target).into()));
     }
-    let home = Joints::new(0.0, -90f64.to_radians(), 90f64.to_radians(), 0.0, 0.0, 0.0);
-    let mut seeds = vec![model.centres(), home];
+    let mut seeds = vec![model.centres()];
+    seeds.extend(model.home);
     if let Some(s) = seed {
         seeds.insert(0, *s);
     }

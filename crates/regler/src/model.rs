@@ -126,6 +126,10 @@ pub struct Model<const N: usize = N_JOINTS> {
     pub tool: Isometry3<f64>,
     /// Where the cabin may be asked to go.
     pub cabin: CabinEnvelope,
+    /// The arm's home configuration (rad), a seed of the start-configuration IK and the reach
+    /// bound besides the range centres (the KR 500: KUKA's home, A2 = −90°, A3 = 90°).
+    /// `home_deg` in the model file; none: the centres only.
+    pub home: Option<nalgebra::SVector<f64, N>>,
 }
 
 /// The KR 500 model file embedded in the library.
@@ -168,6 +172,7 @@ pub enum ModelError {
 #[serde(deny_unknown_fields)]
 struct RawModel {
     name: String,
+    home_deg: Option<toml::Spanned<Vec<f64>>>,
     #[serde(rename = "joint")]
     joints: toml::Spanned<Vec<RawJoint>>,
     flange: RawFrame,
@@ -493,8 +498,25 @@ impl<const N: usize> Model<N> {
             });
         }
         let joints: [Joint; N] = joints.try_into().expect("length checked");
+        let home = match &raw.home_deg {
+            None => None,
+            Some(h) => {
+                let v = h.get_ref();
+                if v.len() != N || v.iter().any(|x| !x.is_finite()) {
+                    return ck.fail(
+                        h.span(),
+                        "home_deg".into(),
+                        format!("expected {N} finite angles (deg, m for a prismatic joint), got {v:?}"),
+                    );
+                }
+                Some(nalgebra::SVector::<f64, N>::from_fn(
+                    |i, _| if joints[i].kind == JointKind::Prismatic { v[i] } else { v[i].to_radians() },
+                ))
+            }
+        };
         Ok(Model {
             name: raw.name,
+            home,
             joints,
             flange: ck.frame(&raw.flange, "flange")?,
             tool: ck.frame(&raw.tool, "tool")?,

@@ -22,6 +22,8 @@ use serde::Deserialize;
 #[serde(deny_unknown_fields)]
 struct Side {
     name: Option<String>,
+    /// Home configuration (deg; m for a prismatic joint), one entry per movable joint.
+    home_deg: Option<Vec<f64>>,
     base_link: Option<String>,
     flange_link: String,
     #[serde(rename = "joint", default)]
@@ -176,12 +178,27 @@ pub fn parse<const N: usize>(urdf: &str, file: &str, side_text: &str, side_file:
         field: "joint".into(),
         message: format!("the chain to `{}` has {n} movable joints, not {N}", p.flange_link),
     })?;
-    Ok(Model { name: p.name, joints, flange: p.flange, tool: p.tool, cabin: p.cabin })
+    let home = match &p.home_deg {
+        None => None,
+        Some(v) if v.len() == N && v.iter().all(|x| x.is_finite()) => {
+            Some(nalgebra::SVector::<f64, N>::from_fn(|i, _| if joints[i].kind == JointKind::Prismatic { v[i] } else { v[i].to_radians() }))
+        }
+        Some(v) => {
+            return Err(ModelError::Invalid {
+                file: side_file.to_string(),
+                line: line_of(side_text, "home_deg"),
+                field: "home_deg".into(),
+                message: format!("expected {N} finite values (deg, m for a prismatic joint), got {v:?}"),
+            })
+        }
+    };
+    Ok(Model { name: p.name, home, joints, flange: p.flange, tool: p.tool, cabin: p.cabin })
 }
 
 /// A model's parts from URDF, the joints in a list of any length.
 struct Parts {
     name: String,
+    home_deg: Option<Vec<f64>>,
     flange_link: String,
     joints: Vec<Joint>,
     flange: Isometry3<f64>,
@@ -306,5 +323,13 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
     );
     // The envelope's fields and checks are the TOML model's.
     let cabin: CabinEnvelope = crate::model::Checker { file: side_file, text: side_text }.cabin(&side.cabin)?;
-    Ok(Parts { name: side.name.unwrap_or(robot.name), flange_link: side.flange_link, joints, flange: acc, tool, cabin })
+    Ok(Parts {
+        name: side.name.unwrap_or(robot.name),
+        home_deg: side.home_deg,
+        flange_link: side.flange_link,
+        joints,
+        flange: acc,
+        tool,
+        cabin,
+    })
 }

@@ -217,3 +217,19 @@ fn a_rail_in_toml_takes_metres_and_refuses_degrees() {
     let e = regler::Model::from_toml_str(&text.replacen(a1, &degrees, 1), "rail.toml").unwrap_err().to_string();
     assert!(e.contains("rail.toml:") && e.contains("joint[1].range_deg") && e.contains("use range_m"), "{e}");
 }
+
+#[test]
+fn the_home_pose_is_model_data() {
+    let kr = regler::Model::kr500();
+    let want = regler::kinematics::Joints::new(0.0, -90f64.to_radians(), 90f64.to_radians(), 0.0, 0.0, 0.0);
+    assert_eq!(kr.home, Some(want));
+    let urdf = regler::Model::from_file(&models_dir().join("kr500.urdf")).unwrap();
+    assert_eq!(urdf.home, Some(want));
+    let text = std::fs::read_to_string(models_dir().join("kr500.toml")).unwrap();
+    let none = regler::Model::from_toml_str(&text.replace("home_deg = [0, -90, 90, 0, 0, 0]\n", ""), "a.toml").unwrap();
+    assert_eq!(none.home, None);
+    let e = regler::Model::from_toml_str(&text.replace("home_deg = [0, -90, 90, 0, 0, 0]", "home_deg = [0, -90]"), "a.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("a.toml:") && e.contains("home_deg") && e.contains("expected 6"), "{e}");
+}

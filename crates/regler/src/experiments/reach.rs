@@ -8,7 +8,7 @@
 //! take over, so each iteration is a least-squares step of the constrained problem, shortened
 //! until it improves the error in priority order (backtracking). Each
 //! sample starts from the previous sample's optimum (warm start) and, every
-//! [`ReachOptions::restart_every`] samples, also from the range centres, KUKA's home pose and
+//! [`ReachOptions::restart_every`] samples, also from the range centres, the model's home pose and
 //! random configurations (multi-start); the best result counts. Velocity and acceleration
 //! limits play no part: the bound is geometric.
 
@@ -124,7 +124,6 @@ pub fn closest_from(model: &Model, cfg: &ControllerConfig, target: &Vector6<f64>
 /// The bound along `trajectory` for `duration` seconds, with the task and priorities of `cfg`.
 pub fn bound(model: &Model, cfg: &ControllerConfig, trajectory: &Trajectory, duration: f64, o: &ReachOptions) -> Vec<ReachSample> {
     let n = (duration / o.stride).floor() as usize + 1;
-    let home = Joints::new(0.0, -90f64.to_radians(), 90f64.to_radians(), 0.0, 0.0, 0.0);
     let mut rng = crate::rng::XorShift::new(11);
     let (q_min, q_max) = model.range_arrays();
     let mut prev: Option<Joints> = None;
@@ -135,7 +134,7 @@ pub fn bound(model: &Model, cfg: &ControllerConfig, trajectory: &Trajectory, dur
         let mut seeds: Vec<Joints> = prev.into_iter().collect();
         if prev.is_none() || k % o.restart_every.max(1) == 0 {
             seeds.push(model.centres());
-            seeds.push(home);
+            seeds.extend(model.home);
             for _ in 0..o.random_starts {
                 seeds.push(Joints::from_fn(|i, _| {
                     let (lo, hi) = model.joints[i]
