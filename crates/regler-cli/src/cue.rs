@@ -18,7 +18,8 @@ use std::path::PathBuf;
 pub enum Algorithm {
     /// Classical washout with tilt coordination (Reid & Nahon).
     Washout,
-    /// Model-predictive cueing (not built yet).
+    /// Model-predictive cueing: a QP per axis over a horizon (Clarabel), perceived error
+    /// through the otolith model, within travel, tilt, tilt-rate and acceleration bounds.
     Mpc,
 }
 
@@ -186,10 +187,10 @@ impl CueArgs {
 
 /// `regler cue`.
 pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
-    if matches!(a.algorithm, Algorithm::Mpc) {
-        return Err("--algorithm mpc: model-predictive cueing is not built yet; use washout".into());
-    }
     if let Some(spec) = &a.input {
+        if matches!(a.algorithm, Algorithm::Mpc) {
+            return Err("--input with --algorithm mpc: live cueing runs the washout so far (the MPC needs the vehicle's future)".into());
+        }
         cue_live(a, spec, &washout_params(a)?)?;
         return Ok(CueOutcome { markdown: String::new(), combined: f64::NAN, pictures: vec![] });
     }
@@ -229,7 +230,25 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         params
     };
     let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
-    let poses = washout::classical(&vehicle, &params, &neutral);
+    let (poses, algorithm) = match a.algorithm {
+        Algorithm::Washout => (washout::classical(&vehicle, &params, &neutral), "classical washout".to_string()),
+        Algorithm::Mpc => {
+            let mp = regler::cueing::mpc::MpcParams::default();
+            let run = regler::cueing::mpc::cue(&vehicle, &mp, &neutral);
+            let mut t = run.solve_times.clone();
+            t.sort_by(f64::total_cmp);
+            let at = |q: f64| t[((t.len() - 1) as f64 * q) as usize] * 1e3;
+            println!(
+                "regler cue: MPC, horizon {} × {} s, {} solves (both axes): median {:.2} ms, max {:.2} ms",
+                mp.horizon,
+                mp.step,
+                t.len(),
+                at(0.5),
+                at(1.0)
+            );
+            (run.poses, format!("MPC (horizon {:.1} s)", mp.horizon as f64 * mp.step))
+        }
+    };
     let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * vehicle.dt).collect();
     let spec = SimSpec {
         controller: cfg,
@@ -241,7 +260,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         plant_model: None,
     };
     println!(
-        "regler cue: {what} ({:.1} s) through the classical washout into {} on {}, task {}",
+        "regler cue: {what} ({:.1} s) through the {algorithm} into {} on {}, task {}",
         vehicle.duration(),
         a.out.display(),
         model.name,
@@ -280,8 +299,8 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         s.max_pos_error_after_1s
     );
     print!("{table}");
-    crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, classical washout\n\nf in m/s², w in rad/s, perceived through the vestibular models (Telban & Cardullo 2005).\n\n{table}"))?;
-    let json = serde_json::json!({"vehicle": what, "algorithm": "washout", "washout": params, "score": sc, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
+    crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, {algorithm}\n\nf in m/s², w in rad/s, perceived through the vestibular models (Telban & Cardullo 2005).\n\n{table}"))?;
+    let json = serde_json::json!({"vehicle": what, "algorithm": algorithm, "washout": params, "score": sc, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
     crate::experiments::write(&a.out.join("cue.json"), &(serde_json::to_string_pretty(&json).expect("json") + "\n"))?;
     // Pictures: per channel, the vehicle's and the cabin's perceived signals.
     let per = score::perceived(&v, &cabin, &oto, &canals);

@@ -500,8 +500,13 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     // Unknown scenario and the pending MPC are clear errors.
     let o = regler(&["cue", "--scenario", "drift", "--out", tmp("cue2").to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("scenario `drift` is not one of braking"));
-    let o = regler(&["cue", "--algorithm", "mpc", "--out", tmp("cue3").to_str().unwrap()]);
-    assert!(!o.status.success() && stderr(&o).contains("not built yet"));
+    // MPC cueing: bounded, no limit contact, its solve times reported.
+    let d3 = tmp("cue3");
+    let o = regler(&["cue", "--algorithm", "mpc", "--scenario", "take-off", "--out", d3.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("solves (both axes): median"));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d3.join("cue.json")).unwrap()).unwrap();
+    assert_eq!(json["limit_contact_cycles"], 0);
 }
 
 #[test]

@@ -13,6 +13,7 @@
 //! m, s, rad; specific force f = a − g (m/s², (0, 0, 9.81) at rest).
 
 pub mod filters;
+pub mod mpc;
 pub mod score;
 pub mod vehicle;
 pub mod vestibular;
