@@ -38,6 +38,7 @@ from ._regler import (  # noqa: F401  (re-exported)
     vehicle_scenario,
     washout,
     cue_score,
+    mpc_cue,
 )
 
 __all__ = [
@@ -54,6 +55,7 @@ __all__ = [
     "vehicle_scenario",
     "washout",
     "cue_score",
+    "mpc_cue",
     "tune_washout",
 ]
 

@@ -156,6 +156,9 @@ def washout(acc: ArrayLike, omega: ArrayLike, dt: float = 0.004, **params: float
     """The classical washout: cabin poses (N, 6) around the paper's centre (WashoutParams
     fields as keyword arguments)."""
 
+def mpc_cue(acc: ArrayLike, omega: ArrayLike, dt: float = 0.004, **params: float) -> Tuple[Array, Array]:
+    """Model-predictive cueing: cabin poses (N, 6) and the solve time (s) of each QP step."""
+
 def cue_score(acc: ArrayLike, omega: ArrayLike, poses: ArrayLike, dt: float = 0.004) -> Dict[str, Any]:
     """The perceived-motion score of cabin poses against the vehicle motion: combined and per
     channel (f_x, f_y, w_x, w_y, w_z)."""

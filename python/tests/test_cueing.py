@@ -36,3 +36,15 @@ def test_tuning_locally_and_on_dask_gives_the_same_best():
         remote = regler.tune_washout(GRID, scenarios=["braking", "take-off"], dt=0.012, client=client)
     assert remote["best"] == local["best"]
     assert np.array_equal(np.nan_to_num(remote["scores"], nan=-1), np.nan_to_num(local["scores"], nan=-1))
+
+
+def test_mpc_from_python_stays_in_its_bounds_and_beats_the_default_washout_on_take_off():
+    v = regler.vehicle_scenario("take-off", 0.012)
+    poses, times = regler.mpc_cue(v["acc"], v["omega"], 0.012)
+    assert poses.shape == (len(v["t"]), 6) and len(times) > 10
+    assert np.abs(poses[:, :2] - [1.74, -0.01]).max() <= 0.3 + 0.02
+    mpc = regler.cue_score(v["acc"], v["omega"], poses, 0.012)["combined"]
+    wash = regler.cue_score(v["acc"], v["omega"], regler.washout(v["acc"], v["omega"], 0.012), 0.012)["combined"]
+    assert mpc < wash, (mpc, wash)
+    with pytest.raises(TypeError, match="unknown field `weights`"):
+        regler.mpc_cue(v["acc"], v["omega"], 0.012, weights=1.0)

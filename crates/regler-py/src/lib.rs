@@ -971,6 +971,30 @@ fn washout<'py>(
     Ok(stacked(py, false, &[6], poses.iter().flat_map(|p| p.iter().copied()).collect()))
 }
 
+/// Model-predictive cueing: cabin poses (N, 6) around the paper's centre for the vehicle's
+/// acceleration and angular velocity every `dt` s (its future taken as known); keyword
+/// arguments are MpcParams fields (step, horizon, w_force, w_position, …, max_travel).
+/// Returns (poses, solve times (s) of each QP step).
+#[pyfunction]
+#[pyo3(signature = (acc, omega, dt=0.004, **params))]
+fn mpc_cue<'py>(
+    py: Python<'py>,
+    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    dt: f64,
+    params: Option<&Bound<'py, PyDict>>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let v = vehicle_of(&acc, &omega, dt)?;
+    let p: regler::cueing::mpc::MpcParams = serde_json::from_value(serde_json::Value::Object(kwargs_json(params)?))
+        .map_err(|e| PyTypeError::new_err(format!("MPC parameters: {e}")))?;
+    let c = regler::trajectory::PAPER_CENTRE;
+    let run = py.detach(|| regler::cueing::mpc::cue(&v, &p, &nalgebra::Vector6::new(c[0], c[1], c[2], 0.0, 0.0, 0.0)));
+    Ok((
+        stacked(py, false, &[6], run.poses.iter().flat_map(|p| p.iter().copied()).collect()),
+        Array1::from(run.solve_times).into_pyarray(py).into_any(),
+    ))
+}
+
 /// The perceived-motion score of cabin poses (N, 6) against the vehicle's motion (both every
 /// `dt` s): a dict with `combined` and per channel (f_x, f_y, w_x, w_y, w_z) rms_vehicle,
 /// rms_error, max_error, correlation, false_cue_s.
@@ -1016,6 +1040,7 @@ fn _regler(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicle_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(washout, m)?)?;
     m.add_function(wrap_pyfunction!(cue_score, m)?)?;
+    m.add_function(wrap_pyfunction!(mpc_cue, m)?)?;
     m.add("ReglerError", m.py().get_type::<ReglerError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
