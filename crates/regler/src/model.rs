@@ -31,6 +31,23 @@ pub enum JointKind {
     Prismatic,
 }
 
+impl JointKind {
+    /// A value in the model files' unit for this kind of joint (deg, or m for a prismatic
+    /// one) in SI (rad, or m).
+    pub fn to_si(self, v: f64) -> f64 {
+        match self {
+            JointKind::Revolute => v.to_radians(),
+            JointKind::Prismatic => v,
+        }
+    }
+}
+
+/// A home configuration given in file units (deg; m for a prismatic joint), in SI; None if it
+/// does not have one finite value per joint.
+pub(crate) fn home_si<const N: usize>(joints: &[Joint; N], v: &[f64]) -> Option<nalgebra::SVector<f64, N>> {
+    (v.len() == N && v.iter().all(|x| x.is_finite())).then(|| nalgebra::SVector::from_fn(|i, _| joints[i].kind.to_si(v[i])))
+}
+
 /// One joint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
@@ -417,7 +434,7 @@ impl<const N: usize> Model<N> {
                     ),
                 );
             }
-            let to_si = |v: f64| if prismatic { v } else { v.to_radians() };
+            let to_si = |v: f64| kind.to_si(v);
             let raw_range = if prismatic { &j.range_m } else { &j.range_deg };
             let range = match raw_range {
                 None => None,
@@ -500,19 +517,16 @@ impl<const N: usize> Model<N> {
         let joints: [Joint; N] = joints.try_into().expect("length checked");
         let home = match &raw.home_deg {
             None => None,
-            Some(h) => {
-                let v = h.get_ref();
-                if v.len() != N || v.iter().any(|x| !x.is_finite()) {
+            Some(h) => match home_si(&joints, h.get_ref()) {
+                Some(home) => Some(home),
+                None => {
                     return ck.fail(
                         h.span(),
                         "home_deg".into(),
-                        format!("expected {N} finite angles (deg, m for a prismatic joint), got {v:?}"),
-                    );
+                        format!("expected {N} finite angles (deg, m for a prismatic joint), got {:?}", h.get_ref()),
+                    )
                 }
-                Some(nalgebra::SVector::<f64, N>::from_fn(
-                    |i, _| if joints[i].kind == JointKind::Prismatic { v[i] } else { v[i].to_radians() },
-                ))
-            }
+            },
         };
         Ok(Model {
             name: raw.name,

@@ -60,15 +60,12 @@ struct SideFrame {
 impl SideJoint {
     /// Acceleration, velocity, range and centre in SI units (rad or m) for a joint of `kind`.
     fn si(&self, kind: JointKind) -> (Option<f64>, Option<f64>, Option<[f64; 2]>, Option<f64>) {
-        match kind {
+        let (acc, vel, range, centre) = match kind {
             JointKind::Prismatic => (self.max_acceleration_m_s2, self.max_velocity_m_s, self.range_m, self.centre_m),
-            JointKind::Revolute => (
-                self.max_acceleration_deg_s2.map(f64::to_radians),
-                self.max_velocity_deg_s.map(f64::to_radians),
-                self.range_deg.map(|r| r.map(f64::to_radians)),
-                self.centre_deg.map(f64::to_radians),
-            ),
-        }
+            JointKind::Revolute => (self.max_acceleration_deg_s2, self.max_velocity_deg_s, self.range_deg, self.centre_deg),
+        };
+        let si = |v: f64| kind.to_si(v);
+        (acc.map(si), vel.map(si), range.map(|r| r.map(si)), centre.map(si))
     }
 }
 
@@ -77,8 +74,9 @@ fn line_of(text: &str, needle: &str) -> usize {
     text.find(needle).map_or(0, |at| text[..at].bytes().filter(|&b| b == b'\n').count() + 1)
 }
 
-/// The range of a revolute joint's limit (rad), or its bounds if they do not make one.
-fn revolute_range(l: &urdf_rs::JointLimit) -> Result<(f64, f64), (f64, f64)> {
+/// The range of a revolute or prismatic joint's limit (rad or m), or its bounds if they do not
+/// make one.
+fn limit_range(l: &urdf_rs::JointLimit) -> Result<(f64, f64), (f64, f64)> {
     let (lo, hi) = (l.lower, l.upper);
     if lo.is_finite() && hi.is_finite() && lo < hi {
         Ok((lo, hi))
@@ -93,8 +91,10 @@ fn revolute_range(l: &urdf_rs::JointLimit) -> Result<(f64, f64), (f64, f64)> {
 /// returned every revolute joint's upper limit as 0 (correct in a debug build, and whenever a
 /// value was printed on the way). `the_kr500_urdf_is_the_toml_model` checks the ranges.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 fn movable_joint(
     j: &urdf_rs::Joint,
+    kind: JointKind,
     extra: Option<&SideJoint>,
     urdf_range: Option<(f64, f64)>,
     axis: Vector3<f64>,
@@ -102,7 +102,6 @@ fn movable_joint(
     max_velocity: f64,
     max_acceleration: f64,
 ) -> Result<Joint, (&'static str, &'static str)> {
-    let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
     let (range_field, centre_field) = if kind == JointKind::Prismatic { ("range_m", "centre_m") } else { ("range_deg", "centre_deg") };
     let side = extra.map(|e| e.si(kind));
     let range = narrowed(urdf_range, side.and_then(|s| s.2)).map_err(|why| (range_field, why))?;
@@ -180,17 +179,12 @@ pub fn parse<const N: usize>(urdf: &str, file: &str, side_text: &str, side_file:
     })?;
     let home = match &p.home_deg {
         None => None,
-        Some(v) if v.len() == N && v.iter().all(|x| x.is_finite()) => {
-            Some(nalgebra::SVector::<f64, N>::from_fn(|i, _| if joints[i].kind == JointKind::Prismatic { v[i] } else { v[i].to_radians() }))
-        }
-        Some(v) => {
-            return Err(ModelError::Invalid {
-                file: side_file.to_string(),
-                line: line_of(side_text, "home_deg"),
-                field: "home_deg".into(),
-                message: format!("expected {N} finite values (deg, m for a prismatic joint), got {v:?}"),
-            })
-        }
+        Some(v) => Some(crate::model::home_si(&joints, v).ok_or_else(|| ModelError::Invalid {
+            file: side_file.to_string(),
+            line: line_of(side_text, "home_deg"),
+            field: "home_deg".into(),
+            message: format!("expected {N} finite values (deg, m for a prismatic joint), got {v:?}"),
+        })?),
     };
     Ok(Model { name: p.name, home, joints, flange: p.flange, tool: p.tool, cabin: p.cabin })
 }
@@ -253,29 +247,21 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
             return Err(invalid(line, field("origin"), "not a finite number".into()));
         }
         acc *= origin;
+        let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
         let range = match j.joint_type {
             urdf_rs::JointType::Fixed => continue,
-            urdf_rs::JointType::Revolute => match revolute_range(&j.limit) {
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic => match limit_range(&j.limit) {
                 Ok(r) => Some(r),
                 Err((lo, hi)) => {
+                    let (what, unit) = if kind == JointKind::Prismatic { ("prismatic", "m") } else { ("revolute", "rad") };
                     return Err(invalid(
                         line,
                         field("limit lower/upper"),
-                        format!("a revolute joint needs lower < upper (rad), got {lo} and {hi}"),
-                    ))
+                        format!("a {what} joint needs lower < upper ({unit}), got {lo} and {hi}"),
+                    ));
                 }
             },
             urdf_rs::JointType::Continuous => None,
-            urdf_rs::JointType::Prismatic => match revolute_range(&j.limit) {
-                Ok(r) => Some(r),
-                Err((lo, hi)) => {
-                    return Err(invalid(
-                        line,
-                        field("limit lower/upper"),
-                        format!("a prismatic joint needs lower < upper (m), got {lo} and {hi}"),
-                    ))
-                }
-            },
             ref other => {
                 return Err(invalid(
                     line,
@@ -289,7 +275,6 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
             return Err(invalid(line, field("axis xyz"), "must be a finite, non-zero vector".into()));
         }
         let extra = side.joints.iter().find(|s| s.name == j.name);
-        let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
         let side_si = extra.map(|e| e.si(kind));
         let velocity = side_si.and_then(|s| s.1).unwrap_or(j.limit.velocity);
         if !(velocity.is_finite() && velocity > 0.0) {
@@ -305,7 +290,7 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
         }
         let (origin, rotation) = (acc.translation.vector, acc.rotation);
         acc = Isometry3::identity();
-        let joint = movable_joint(j, extra, range, axis, (origin, rotation), velocity, acceleration)
+        let joint = movable_joint(j, kind, extra, range, axis, (origin, rotation), velocity, acceleration)
             .map_err(|(field, why)| side_invalid(format!("joint.{}.{field}", j.name), why.into()))?;
         joints.push(joint);
     }
