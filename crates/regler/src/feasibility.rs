@@ -119,7 +119,7 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
     for (range, what, limit) in rate_limits {
         let Some(limit) = limit else { continue };
         for c in range {
-            if let Some((t, asked)) = first_over(&times, samples.iter().map(|s| s.1[c].abs()), limit) {
+            if let Some((t, asked)) = first_over(times.iter().zip(&samples).map(|(t, s)| (*t, s.1[c].abs())), limit) {
                 out.push(Finding::Rate { axis: AXIS_NAMES[c], what, asked, limit, t });
             }
         }
@@ -128,8 +128,8 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
     for (range, limit) in acc_limits {
         let Some(limit) = limit else { continue };
         for c in range {
-            let acc = samples.windows(2).map(|w| ((w[1].1[c] - w[0].1[c]) / step).abs());
-            if let Some((t, asked)) = first_over(&times, acc, limit) {
+            let acc = times.iter().zip(samples.windows(2)).map(|(t, w)| (*t, ((w[1].1[c] - w[0].1[c]) / step).abs()));
+            if let Some((t, asked)) = first_over(acc, limit) {
                 out.push(Finding::Rate { axis: AXIS_NAMES[c], what: "acceleration", asked, limit, t });
             }
         }
@@ -164,27 +164,26 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
         let joint = &model.joints[j];
         // Rates between consecutive reachable samples only.
         let v: Vec<(f64, f64)> = (1..n).filter_map(|k| Some((times[k], (qs[k]?[j] - qs[k - 1]?[j]) / step))).collect();
-        if let Some((t, asked)) = first_over(&v.iter().map(|p| p.0).collect::<Vec<_>>(), v.iter().map(|p| p.1.abs()), joint.max_velocity) {
+        if let Some((t, asked)) = first_over(v.iter().map(|&(t, x)| (t, x.abs())), joint.max_velocity) {
             out.push(Finding::Joint { joint: joint.name.clone(), what: "velocity", asked, limit: joint.max_velocity, t });
         }
         let a: Vec<(f64, f64)> =
             v.windows(2).filter(|w| (w[1].0 - w[0].0 - step).abs() < 1e-9).map(|w| (w[1].0, (w[1].1 - w[0].1) / step)).collect();
-        if let Some((t, asked)) =
-            first_over(&a.iter().map(|p| p.0).collect::<Vec<_>>(), a.iter().map(|p| p.1.abs()), joint.max_acceleration)
-        {
+        if let Some((t, asked)) = first_over(a.iter().map(|&(t, x)| (t, x.abs())), joint.max_acceleration) {
             out.push(Finding::Joint { joint: joint.name.clone(), what: "acceleration", asked, limit: joint.max_acceleration, t });
         }
     }
     out
 }
 
-/// The first time a value exceeds `limit` and the largest value (None if none does).
-fn first_over(times: &[f64], values: impl Iterator<Item = f64>, limit: f64) -> Option<(f64, f64)> {
+/// Over (time, value) pairs: the first time a value exceeds `limit` and the largest value
+/// (None if none does).
+fn first_over(values: impl Iterator<Item = (f64, f64)>, limit: f64) -> Option<(f64, f64)> {
     let mut first = None;
     let mut max: f64 = 0.0;
-    for (t, v) in times.iter().zip(values) {
+    for (t, v) in values {
         if v > limit * (1.0 + 1e-9) {
-            first.get_or_insert(*t);
+            first.get_or_insert(t);
             max = max.max(v);
         }
     }

@@ -13,9 +13,9 @@
 // Index loops read like the prediction formulas they build.
 #![allow(clippy::needless_range_loop)]
 
-use super::filters::{Filter, Section};
 use super::vehicle::VehicleMotion;
 use super::vestibular::Otoliths;
+use super::washout::RotationalChannel;
 use super::G;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
@@ -284,8 +284,8 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
     let fv = v.specific_force();
     let per_step = (p.step / v.dt).round().max(1.0) as usize;
     let mut axes = [0usize, 1].map(|_| AxisMpc { m: AxisModel::new(p.step, &oto), p: *p, x: [0.0; 5] });
-    let mut rot: [Filter; 3] = std::array::from_fn(|_| Filter::new(&[Section::high_pass1(p.rotation_hp_omega)], v.dt));
-    let mut turn = [0.0; 3];
+    let mut rot = RotationalChannel::new(p.rotation_scale, p.rotation_hp_omega, v.dt);
+    let (_, [a1, a0]) = otolith_continuous(&oto);
     let (mut pos, mut vel, mut tilt) = ([0.0; 2], [0.0; 2], [0.0; 2]);
     let mut u = [[0.0; 2]; 2];
     let mut poses = Vec::with_capacity(v.len());
@@ -307,7 +307,6 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
         for ax in 0..2 {
             // The otolith states advance with the true error (for the next solve).
             let e = u[ax][0] + G * tilt[ax] - fv[k][ax];
-            let (_, [a1, a0]) = otolith_continuous(&oto);
             let x = &mut axes[ax].x;
             let (o1, o2) = (x[3], x[4]);
             x[3] = o1 + v.dt * o2;
@@ -316,9 +315,7 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
             pos[ax] += vel[ax] * v.dt;
             tilt[ax] += u[ax][1] * v.dt;
         }
-        for i in 0..3 {
-            turn[i] += rot[i].step(p.rotation_scale * v.omega[k][i]) * v.dt;
-        }
+        let turn = rot.step(&v.omega[k]);
         // θ_x stands for −pitch (f_x = −g sin pitch), θ_y for roll (f_y = g sin roll).
         poses.push(neutral + Vector6::new(pos[0], pos[1], 0.0, tilt[1] + turn[0], -tilt[0] + turn[1], turn[2]));
     }

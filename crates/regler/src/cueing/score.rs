@@ -55,6 +55,15 @@ pub fn cabin_motion(poses: &[Vector6<f64>], dt: f64) -> CabinMotion {
 /// 3°/s (Reid & Nahon, 1985; Benson, 1986).
 pub const THRESHOLDS: (f64, f64) = (0.17, 0.052_359_877_559_829_9);
 
+/// The false-cue threshold of a channel by its name (f_…: specific force, w_…: angular velocity).
+fn threshold(name: &str) -> f64 {
+    if name.starts_with('f') {
+        THRESHOLDS.0
+    } else {
+        THRESHOLDS.1
+    }
+}
+
 /// The score of one channel.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Channel {
@@ -109,10 +118,10 @@ pub fn score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canal
     let channels: Vec<Channel> = perceived(vehicle, cabin, oto, canals)
         .into_iter()
         .map(|(name, v, c)| {
-            let thr = if name.starts_with('f') { THRESHOLDS.0 } else { THRESHOLDS.1 };
+            let thr = threshold(name);
             let err: Vec<f64> = c.iter().zip(&v).map(|(c, v)| c - v).collect();
-            let false_cues = c.iter().zip(&v).filter(|(c, v)| c.abs() > thr && c.signum() != v.signum() && v.abs() > 1e-9).count()
-                + c.iter().zip(&v).filter(|(c, v)| c.abs() > thr && v.abs() <= 1e-9).count();
+            // Above threshold against a still vehicle, or with the opposite sign.
+            let false_cues = c.iter().zip(&v).filter(|(c, v)| c.abs() > thr && (v.abs() <= 1e-9 || c.signum() != v.signum())).count();
             Channel {
                 name,
                 rms_vehicle: rms(&v),
@@ -123,14 +132,7 @@ pub fn score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canal
             }
         })
         .collect();
-    let combined = channels
-        .iter()
-        .map(|c| {
-            let thr = if c.name.starts_with('f') { THRESHOLDS.0 } else { THRESHOLDS.1 };
-            c.rms_error / c.rms_vehicle.max(thr)
-        })
-        .sum::<f64>()
-        / channels.len() as f64;
+    let combined = channels.iter().map(|c| c.rms_error / c.rms_vehicle.max(threshold(c.name))).sum::<f64>() / channels.len() as f64;
     Score { channels, combined }
 }
 

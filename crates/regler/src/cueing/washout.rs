@@ -64,6 +64,32 @@ impl Default for WashoutParams {
     }
 }
 
+/// The classical rotational channel: the vehicle's angular velocity scaled, high-passed (first
+/// order) and integrated into cabin angles (small angles: r, p, h about x, y, z). The washout
+/// and the MPC cueing share it.
+#[derive(Clone, Debug)]
+pub struct RotationalChannel {
+    scale: f64,
+    dt: f64,
+    hp: [Filter; 3],
+    angles: [f64; 3],
+}
+
+impl RotationalChannel {
+    /// At step `dt` (s), with the scale and the high-pass break frequency (rad/s).
+    pub fn new(scale: f64, hp_omega: f64, dt: f64) -> RotationalChannel {
+        let hp = Section::high_pass1(hp_omega);
+        RotationalChannel { scale, dt, hp: std::array::from_fn(|_| Filter::new(&[hp], dt)), angles: [0.0; 3] }
+    }
+    /// The cabin angles (rad) after the vehicle's angular velocity `w` (rad/s).
+    pub fn step(&mut self, w: &[f64; 3]) -> [f64; 3] {
+        for i in 0..3 {
+            self.angles[i] += self.hp[i].step(self.scale * w[i]) * self.dt;
+        }
+        self.angles
+    }
+}
+
 /// The classical washout as a running filter: one vehicle sample in, one cabin pose out.
 #[derive(Clone, Debug)]
 pub struct Washout {
@@ -72,11 +98,10 @@ pub struct Washout {
     neutral: Vector6<f64>,
     hp: [Filter; 3],
     lp: [Filter; 2],
-    rot: [Filter; 3],
+    rot: RotationalChannel,
     vel: [f64; 3],
     pos: [f64; 3],
     tilt: [f64; 2],
-    turn: [f64; 3],
 }
 
 impl Washout {
@@ -87,18 +112,16 @@ impl Washout {
             hp_sections.push(Section::high_pass1(p.translation_hp_break));
         }
         let lp = Section::low_pass2(p.tilt_lp_omega, p.tilt_lp_zeta);
-        let rot = Section::high_pass1(p.rotation_hp_omega);
         Washout {
             params: *p,
             dt,
             neutral: *neutral,
             hp: std::array::from_fn(|_| Filter::new(&hp_sections, dt)),
             lp: std::array::from_fn(|_| Filter::new(&[lp], dt)),
-            rot: std::array::from_fn(|_| Filter::new(&[rot], dt)),
+            rot: RotationalChannel::new(p.rotation_scale, p.rotation_hp_omega, dt),
             vel: [0.0; 3],
             pos: [0.0; 3],
             tilt: [0.0; 2],
-            turn: [0.0; 3],
         }
     }
 
@@ -111,8 +134,8 @@ impl Washout {
             // Semi-implicit Euler: velocity first, then position.
             self.vel[i] += acc * dt;
             self.pos[i] += self.vel[i] * dt;
-            self.turn[i] += self.rot[i].step(p.rotation_scale * w[i]) * dt;
         }
+        let turn = self.rot.step(w);
         // Gravity along the tilted cabin: f_x = −g sin(pitch), f_y = g sin(roll) (ZYX angles).
         let (rate, max_tilt) = (p.tilt_rate_max_deg_s.to_radians() * dt, p.tilt_max_deg.to_radians());
         let fx = self.lp[0].step(p.tilt_scale * a[0]);
@@ -122,7 +145,7 @@ impl Washout {
         for (t, w) in self.tilt.iter_mut().zip(want) {
             *t += (w - *t).clamp(-rate, rate);
         }
-        let (pos, tilt, turn) = (self.pos, self.tilt, self.turn);
+        let (pos, tilt) = (self.pos, self.tilt);
         self.neutral + Vector6::new(pos[0], pos[1], pos[2], tilt[0] + turn[0], tilt[1] + turn[1], turn[2])
     }
 }
