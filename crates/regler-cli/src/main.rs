@@ -547,6 +547,7 @@ pub(crate) fn run_paper(
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create output folder: {e}", out.display()))?;
     println!("regler paper: eq. 10 and eq. 12 on {}, {duration} s each, Ts = {} s, into {}", model.name, base.ts, out.display());
     let (model, base, a_out) = (model, *base, out);
+    view::write_script(a_out)?;
     let mut runs = Vec::new();
     // Both solvers side by side: the default SNS and the paper's own (suffix `_paper_solver`).
     for (solver, suffix) in [(Solver::Sns, ""), (Solver::Paper, "_paper_solver")] {

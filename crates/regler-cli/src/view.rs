@@ -279,6 +279,11 @@ html, body {{ overflow-x: hidden; }}
     )
 }
 
+/// The file name of `path` without its extension (`default` if it has none).
+fn stem(path: &Path, default: &str) -> String {
+    path.file_stem().map_or(default.to_string(), |s| s.to_string_lossy().into_owned())
+}
+
 /// `regler view`.
 pub fn cmd_view(a: &ViewArgs) -> Result<(), String> {
     let model = load_model(&a.model)?;
@@ -286,7 +291,7 @@ pub fn cmd_view(a: &ViewArgs) -> Result<(), String> {
         return follow(a, &model);
     }
     let d = read_run(&a.run)?;
-    let name = a.run.file_stem().map_or("run".to_string(), |s| s.to_string_lossy().into_owned());
+    let name = stem(&a.run, "run");
     let out = a.out.clone().unwrap_or_else(|| a.run.with_file_name(format!("{name}_view.html")));
     crate::fresh_file(&out, "--out")?;
     std::fs::write(&out, page(&name, &model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -390,7 +395,7 @@ fn follow(a: &ViewArgs, model: &Model) -> Result<(), String> {
     f.poll(model)?;
     let listener = std::net::TcpListener::bind(("127.0.0.1", a.port)).map_err(|e| format!("--port {}: {e}", a.port))?;
     listener.set_nonblocking(true).map_err(|e| e.to_string())?;
-    let stem = a.run.file_stem().map_or("log".to_string(), |s| s.to_string_lossy().into_owned());
+    let stem = stem(&a.run, "log");
     // The page starts empty and asks for every frame itself.
     let page = page(&stem, model, &ViewData::default(), Script::Inline, true);
     println!("regler view: following {name} on http://127.0.0.1:{}/ (Ctrl-C to stop)", a.port);
@@ -413,15 +418,17 @@ fn follow(a: &ViewArgs, model: &Model) -> Result<(), String> {
     }
 }
 
-/// Write the view page of a run next to its CSV, with the shared script `viewer.js` in the
-/// same folder (for `paper` and `report`); the page's file name.
-pub fn write_beside(csv: &Path, model: &Model) -> Result<String, String> {
+/// Write the view page of a run next to its CSV; it loads the shared script `viewer.js` from
+/// the same folder ([`write_script`]). For `paper` and `report`.
+pub fn write_beside(csv: &Path, model: &Model) -> Result<(), String> {
     let d = read_run(csv)?;
-    let name = csv.file_stem().map_or("run".to_string(), |s| s.to_string_lossy().into_owned());
-    let file = format!("{name}_view.html");
-    let out = csv.with_file_name(&file);
-    std::fs::write(&out, page(&name, model, &d, Script::Beside, false)).map_err(|e| format!("{}: {e}", out.display()))?;
-    let js = csv.with_file_name(SCRIPT_FILE);
-    std::fs::write(&js, VIEWER_JS).map_err(|e| format!("{}: {e}", js.display()))?;
-    Ok(file)
+    let name = stem(csv, "run");
+    let out = csv.with_file_name(format!("{name}_view.html"));
+    std::fs::write(&out, page(&name, model, &d, Script::Beside, false)).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+/// Write the shared script `viewer.js` into `dir`, once for all the pages of [`write_beside`].
+pub fn write_script(dir: &Path) -> Result<(), String> {
+    let js = dir.join(SCRIPT_FILE);
+    std::fs::write(&js, VIEWER_JS).map_err(|e| format!("{}: {e}", js.display()))
 }
