@@ -83,8 +83,8 @@ impl RotationalChannel {
     }
     /// The cabin angles (rad) after the vehicle's angular velocity `w` (rad/s).
     pub fn step(&mut self, w: &[f64; 3]) -> [f64; 3] {
-        for i in 0..3 {
-            self.angles[i] += self.hp[i].step(self.scale * w[i]) * self.dt;
+        for ((angle, hp), w) in self.angles.iter_mut().zip(&mut self.hp).zip(w) {
+            *angle += hp.step(self.scale * w) * self.dt;
         }
         self.angles
     }
