@@ -129,6 +129,8 @@ impl Washout {
     /// (m/s², gravity excluded) and angular velocity `w` (rad/s), vehicle frame.
     pub fn step(&mut self, a: &[f64; 3], w: &[f64; 3]) -> Vector6<f64> {
         let (p, dt) = (&self.params, self.dt);
+        // One index over the axis's filter, velocity and position.
+        #[allow(clippy::needless_range_loop)]
         for i in 0..3 {
             let acc = self.hp[i].step(p.translation_scale * a[i]);
             // Semi-implicit Euler: velocity first, then position.
