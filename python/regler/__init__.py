@@ -124,15 +124,19 @@ def sweep(
     return out
 
 
-def _washout_cell(point: dict, scenarios: list, dt: float) -> float:
+def _washout_cell(point: dict, scenarios: list, dt: float, max_travel: float) -> float:
     """Mean combined score of one washout parameter set over the built-in scenarios (made
-    again where this runs: deterministic, and nothing large to ship to a worker)."""
+    again where this runs: deterministic, and nothing large to ship to a worker); NaN if the
+    cabin leaves ``max_travel`` of the neutral pose in any of them."""
+    centre = np.array([1.74, -0.01, 3.95])
     total = 0.0
-    vehicles = {s: vehicle_scenario(s, dt) for s in scenarios}
-    for v in vehicles.values():
+    for s in scenarios:
+        v = vehicle_scenario(s, dt)
         poses = washout(v["acc"], v["omega"], dt, **point)
+        if np.linalg.norm(poses[:, :3] - centre, axis=1).max() > max_travel:
+            return float("nan")
         total += cue_score(v["acc"], v["omega"], poses, dt)["combined"]
-    return total / len(vehicles)
+    return total / len(scenarios)
 
 
 def tune_washout(
@@ -152,22 +156,13 @@ def tune_washout(
     names = list(grid)
     points = [dict(zip(names, vals)) for vals in itertools.product(*[list(map(float, grid[n])) for n in names])]
     scenarios = list(scenarios)
-    vehicles = {s: vehicle_scenario(s, dt) for s in scenarios}
-    centre = np.array([1.74, -0.01, 3.95])
-
-    def feasible(point: dict) -> bool:
-        return all(np.linalg.norm(washout(v["acc"], v["omega"], dt, **point)[:, :3] - centre, axis=1).max() <= max_travel for v in vehicles.values())
-
-    ok = [feasible(p) for p in points]
-    todo = [p for p, f in zip(points, ok) if f]
     if client is None:
-        scores_ok = [_washout_cell(p, scenarios, dt) for p in todo]
+        scores = [_washout_cell(p, scenarios, dt, max_travel) for p in points]
     else:
         import functools
 
-        futures = client.map(functools.partial(_washout_cell, scenarios=scenarios, dt=dt), todo, pure=False)
-        scores_ok = client.gather(futures)
-    it = iter(scores_ok)
-    scores = [next(it) if f else float("nan") for f in ok]
-    best = int(np.nanargmin(scores)) if any(ok) else None
-    return {"best": points[best] if best is not None else None, "score": scores[best] if best is not None else float("nan"), "points": points, "scores": np.array(scores)}
+        cell = functools.partial(_washout_cell, scenarios=scenarios, dt=dt, max_travel=max_travel)
+        scores = client.gather(client.map(cell, points, pure=False))
+    scores = np.array(scores, dtype=float)
+    best = int(np.nanargmin(scores)) if np.isfinite(scores).any() else None
+    return {"best": points[best] if best is not None else None, "score": scores[best] if best is not None else float("nan"), "points": points, "scores": scores}
