@@ -201,7 +201,8 @@ struct ControlArgs {
     #[arg(long, value_enum, default_value = "setpoint")]
     integrate_from: IntegrationArg,
     /// Solver: sns (task priorities with the joint bounds inside the solve) or paper (the
-    /// paper's unconstrained step, then clamped).
+    /// paper's unconstrained step, then clamped, under a tilt guard that hands a cycle to the
+    /// sns step or brakes where the cabin would reach its ±roll/pitch bound).
     #[arg(long, value_enum, default_value = "sns")]
     solver: SolverArg,
     /// Priority levels of the task rows for the sns solver, highest first: levels separated by
@@ -387,7 +388,7 @@ pub(crate) fn run_and_write(
     output::write_run(dir, name, spec, &r, model, wall, files)?;
     let s = &r.summary;
     println!(
-        "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5} cycles{}, rate-shaped {:5}, slowed {:5}, out of reach {:5}, last-line {}, sim {:.1} ms",
+        "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5} cycles{}, rate-shaped {:5}, slowed {:5}, out of reach {:5}, last-line {}{}, sim {:.1} ms",
         s.max_pos_error_after_1s * 1e3,
         s.rms_pos_error_after_1s * 1e3,
         s.max_ang_error_after_1s.to_degrees(),
@@ -402,6 +403,10 @@ pub(crate) fn run_and_write(
         s.scaled_cycles,
         s.out_of_reach_cycles,
         s.last_line_interventions,
+        match s.tilt_guard_cycles {
+            0 => String::new(),
+            n => format!(", tilt guard {n} (largest roll/pitch {:.1}°)", s.max_abs_roll_pitch.to_degrees()),
+        },
         wall * 1e3
     );
     // A reduced task leaves pose components free: say what the whole pose did.
@@ -585,7 +590,7 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
     md.push_str(&format!("# regler: the paper's trajectory experiments\n\nModel: {}. Task {} (heading free), closed loop, ideal plant, Ts = {} s, K = {} 1/s, k_g = {}, λ_max = {}, w₀ = {}, ω′ with k1 = {}, k2 = {}. Software: regler {}.\n\n",
         model.name, cfg.task.name(), cfg.ts, cfg.k, cfg.k_g, cfg.damping.lambda_max, cfg.damping.w_threshold,
         regler::sim::monitor_gains(&cfg.objective).0, regler::sim::monitor_gains(&cfg.objective).1, env!("CARGO_PKG_VERSION")));
-    const HEADERS: [&str; 10] = [
+    const HEADERS: [&str; 12] = [
         "run",
         "solver",
         "max pos. error after 1 s (mm)",
@@ -595,9 +600,11 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
         "min ω′",
         "limit-contact cycles",
         "closest to a limit (°)",
+        "largest roll/pitch (°)",
         "last-line shaper cycles",
+        "tilt-guard cycles",
     ];
-    let cells = |r: &PaperRun| -> [String; 10] {
+    let cells = |r: &PaperRun| -> [String; 12] {
         let s = &r.summary;
         [
             r.name.clone(),
@@ -609,14 +616,16 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
             format!("{:.4}", s.min_omega_prime),
             s.contact_cycles.to_string(),
             format!("{:.2}", s.min_limit_distance.to_degrees()),
+            format!("{:.1}", s.max_abs_roll_pitch.to_degrees()),
             s.last_line_interventions.to_string(),
+            s.tilt_guard_cycles.to_string(),
         ]
     };
     md.push_str(&format!("| {} |\n|{}\n", HEADERS.join(" | "), "---|".repeat(HEADERS.len())));
     for r in runs {
         md.push_str(&format!("| {} |\n", cells(r).join(" | ")));
     }
-    md.push_str("\nRuns without a suffix use the default SNS solver (task priorities, joint bounds inside the solve); `_paper_solver` runs use the paper's own (unconstrained step, then clamped).\n");
+    md.push_str("\nRuns without a suffix use the default SNS solver (task priorities, joint bounds inside the solve); `_paper_solver` runs use the paper's own (unconstrained step, then clamped), under the tilt guard: where its step would tilt the cabin to the ±40° bound, the SNS step or braking replaces it (tilt-guard cycles).\n");
     md.push_str("\nEq. 10 passes through poses the joint ranges forbid: with ω′ the arm leaves the path there and keeps every joint off its range; without an objective it runs into the limits. Eq. 12 stays clear of them: ω′ is flat there and leaves the motion untouched, while ω is small.\n");
     let mut html = String::from("<!doctype html><html><head><meta charset=\"utf-8\"><title>regler: paper experiments</title><style>body{font-family:sans-serif;max-width:1200px;margin:auto}img{max-width:100%}table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 8px}</style></head><body>\n");
     html.push_str(&format!("<h1>regler: the paper's trajectory experiments</h1><p>{}</p>\n", md.lines().nth(2).unwrap_or("")));

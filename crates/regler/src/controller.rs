@@ -16,6 +16,13 @@
 //! ([`crate::envelope`]). The shaper still runs after the SNS solve as a last line of
 //! defence; [`CycleOutput::last_line`] says when it changed anything (it should not).
 //!
+//! The paper solver's step knows nothing of the cabin's tilt, and on paths through forbidden
+//! poses it would turn the cabin upside down. It runs under a tilt guard: a cycle whose
+//! set-point, braked to rest at the acceleration limits, would tilt the cabin to within
+//! [`TILT_GUARD_MARGIN`] of the envelope's roll or pitch bound takes the SNS step instead (until
+//! the paper's step keeps [`TILT_GUARD_RELEASE`] inside), or brakes where even that would pass
+//! the bound ([`CycleOutput::tilt_guard`]).
+//!
 //! `q` is the joint vector fed back to the controller: the robot's measured angles in closed
 //! loop; e and J are evaluated there. `q_base` is chosen by [`Integration`]: the last
 //! set-point (default) or the fed-back q (the paper's literal form). The shaper works on the
@@ -39,7 +46,7 @@ pub enum Solver {
     #[default]
     Sns,
     /// The paper's: the unconstrained step J⁺_λ·(ẋ_d + K·e) (+ gradient), then clamped by the
-    /// limit shaper. Kept to rerun the paper as it ran.
+    /// limit shaper. Kept to rerun the paper as it ran, under the tilt guard (module docs).
     Paper,
 }
 
@@ -259,6 +266,10 @@ pub struct CycleOutput {
     pub out_of_reach: bool,
     /// The last-line shaper changed the solver's output (never expected with SNS).
     pub last_line: bool,
+    /// Paper solver only: its step would have tilted the cabin to the envelope's bound (set-point
+    /// braked to rest), and the SNS step or braking replaced it ([`TILT_GUARD_MARGIN`],
+    /// [`TILT_GUARD_RELEASE`]).
+    pub tilt_guard: bool,
     /// What the envelope changed in the desired pose ([`crate::envelope::flags`]).
     pub envelope: u8,
     /// The desired pose after the envelope (what the controller followed).
@@ -271,6 +282,8 @@ struct State {
     v: Joints,
     /// The envelope's rate-limiter state, set at the first cycle.
     reference: Option<Reference>,
+    /// The tilt guard replaced the paper solver's step last cycle.
+    tilt_guard: bool,
 }
 
 /// Tolerance (rad/s) within which the last-line shaper counts as not having changed a step.
@@ -331,7 +344,7 @@ impl Controller {
 
     /// Restart at rest at `q` (rad).
     pub fn reset(&mut self, q: Joints) {
-        self.state = Some(State { q, v: Joints::zeros(), reference: None });
+        self.state = Some(State { q, v: Joints::zeros(), reference: None, tilt_guard: false });
     }
 
     /// The robot held the last set-point for a cycle the controller did not run (a lost
@@ -362,10 +375,10 @@ impl Controller {
 
     /// Brake: one cycle toward rest within the acceleration limits (no kinematics).
     pub fn brake(&mut self, fallback_q: &Joints) -> Shaped {
-        let st = *self.state.get_or_insert(State { q: *fallback_q, v: Joints::zeros(), reference: None });
+        let st = *self.state.get_or_insert(State { q: *fallback_q, v: Joints::zeros(), reference: None, tilt_guard: false });
         let s = limits::shape(&self.limits, &st.q, &st.v, &Joints::zeros(), self.config.ts);
         // The desired motion restarts from rest where the cabin is when the cycles resume.
-        self.state = Some(State { q: s.q, v: s.v, reference: None });
+        self.state = Some(State { q: s.q, v: s.v, reference: None, tilt_guard: false });
         s
     }
 
@@ -375,8 +388,8 @@ impl Controller {
         let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
-            None if q_ok => State { q: input.q, v: Joints::zeros(), reference: None },
-            None => State { q: model.centres(), v: Joints::zeros(), reference: None },
+            None if q_ok => State { q: input.q, v: Joints::zeros(), reference: None, tilt_guard: false },
+            None => State { q: model.centres(), v: Joints::zeros(), reference: None, tilt_guard: false },
         };
         self.state = Some(st);
         let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());
@@ -438,6 +451,9 @@ impl Controller {
             Integration::Measured => (q - st.q) / cfg.ts,
         };
         let bounds = Bounds::new(&self.limits, &st.q, &st.v, cfg.ts);
+        // Wished rate of every pose component for the SNS solve (only task rows are used); the
+        // feedback part is capped by the envelope's rate limits.
+        let y_sns = xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
         let mut task_scale = 1.0;
         let mut out_of_reach = false;
         let wish = match fault {
@@ -449,36 +465,39 @@ impl Controller {
                     .paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad)
                     .map_or(Joints::zeros(), |qdot| qdot + offset),
                 Solver::Sns => {
-                    // Wished rate of every pose component (only task rows are used); the
-                    // feedback part is capped by the envelope's rate limits.
-                    let y_full = xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
-                    let (masks, n) = cfg.priorities.levels(task);
-                    let levels = solver::levels_of(&masks[..n], &full_j, &y_full);
-                    let mut b = bounds;
-                    for i in 0..N_JOINTS {
-                        b.lo[i] -= offset[i];
-                        b.hi[i] -= offset[i];
-                    }
-                    let gradient = match cfg.mode {
-                        _ if obj.is_none() => GradientUse::None,
-                        Mode::Paper => GradientUse::Unprojected(grad * cfg.k_g),
-                        Mode::NullSpace => GradientUse::NullSpace(grad * cfg.k_n),
-                    };
-                    let damping = LevelDamping { lambda_max: cfg.damping.lambda_max, sigma_threshold: cfg.damping.sigma_threshold };
-                    let sol = solver::solve(&levels[..n], &b, &damping, gradient);
-                    task_scale = sol.min_scale();
-                    out_of_reach = sol.out_of_reach();
-                    // The solve is inside the bounds up to rounding (limits::ROUNDING_TOLERANCE):
-                    // remove that rounding here, so that the shaper sees a step it need not change.
-                    Joints::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]))
+                    let (v, scale, oor) = self.sns_step(&full_j, &y_sns, &bounds, &offset, &grad, obj.is_none());
+                    task_scale = scale;
+                    out_of_reach = oor;
+                    v
                 }
             },
         };
-        let s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &wish, cfg.ts);
+        let mut s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &wish, cfg.ts);
+        // The paper's step knows nothing of the cabin's tilt. Where its set-point, braked to rest
+        // from there, would tilt the cabin to within TILT_GUARD_MARGIN of the envelope's bound,
+        // the SNS step (orientation first) replaces it, until the paper's step would again stay
+        // TILT_GUARD_RELEASE inside the bound. Where the SNS step, braked to rest, would tilt the
+        // cabin beyond the bound (or, outside it, further than it is), the cycle brakes: every
+        // set-point taken has a braking motion that keeps the cabin within its bound.
+        let mut tilt_guard = false;
+        let allowed = if st.tilt_guard { -TILT_GUARD_RELEASE } else { -TILT_GUARD_MARGIN };
+        if cfg.solver == Solver::Paper && fault.is_none() && stop_tilt_excess(model, &self.limits, &s.q, &s.v) > allowed {
+            tilt_guard = true;
+            let (v, scale, oor) = self.sns_step(&full_j, &y_sns, &bounds, &offset, &grad, obj.is_none());
+            let sns = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &v, cfg.ts);
+            if stop_tilt_excess(model, &self.limits, &sns.q, &sns.v) <= tilt_excess(&model.cabin, &pose).max(0.0) {
+                s = sns;
+                task_scale = scale;
+                out_of_reach = oor;
+            } else {
+                s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &bounds.brake(), cfg.ts);
+                task_scale = 0.0;
+            }
+        }
         let last_line = cfg.solver == Solver::Sns && (s.v - wish).amax() > LAST_LINE_TOLERANCE;
 
         let active = if cfg.solver == Solver::Sns { bound_flags(&bounds, &s.v) } else { s.active };
-        self.state = Some(State { q: s.q, v: s.v, reference: if desired_ok { reference } else { None } });
+        self.state = Some(State { q: s.q, v: s.v, reference: if desired_ok { reference } else { None }, tilt_guard });
         CycleOutput {
             q_setpoint: s.q,
             v_setpoint: s.v,
@@ -494,9 +513,43 @@ impl Controller {
             task_scale,
             out_of_reach,
             last_line,
+            tilt_guard,
             envelope: env_flags,
             x_followed,
         }
+    }
+
+    /// The SNS step for the wished pose rate `y_full` (all six components; the task's rows are
+    /// used) inside `bounds`, the set-point offset of [`Integration::Measured`] included.
+    /// Returns the joint velocity, the smallest level scale and whether a level was out of reach.
+    fn sns_step(
+        &self,
+        full_j: &Matrix6<f64>,
+        y_full: &Vector6<f64>,
+        bounds: &Bounds,
+        offset: &Joints,
+        grad: &Joints,
+        no_objective: bool,
+    ) -> (Joints, f64, bool) {
+        let cfg = &self.config;
+        let (masks, n) = cfg.priorities.levels(&cfg.task);
+        let levels = solver::levels_of(&masks[..n], full_j, y_full);
+        let mut b = *bounds;
+        for i in 0..N_JOINTS {
+            b.lo[i] -= offset[i];
+            b.hi[i] -= offset[i];
+        }
+        let gradient = match cfg.mode {
+            _ if no_objective => GradientUse::None,
+            Mode::Paper => GradientUse::Unprojected(grad * cfg.k_g),
+            Mode::NullSpace => GradientUse::NullSpace(grad * cfg.k_n),
+        };
+        let damping = LevelDamping { lambda_max: cfg.damping.lambda_max, sigma_threshold: cfg.damping.sigma_threshold };
+        let sol = solver::solve(&levels[..n], &b, &damping, gradient);
+        // The solve is inside the bounds up to rounding (limits::ROUNDING_TOLERANCE): remove
+        // that rounding here, so that the shaper sees a step it need not change.
+        let v = Joints::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]));
+        (v, sol.min_scale(), sol.out_of_reach())
     }
 
     /// The paper's unconstrained step J⁺_λ·y + gradient term (None if J·Jᵀ + λ²I has no
@@ -525,6 +578,37 @@ impl Controller {
         }
         Some(qdot)
     }
+}
+
+/// Distance (rad) inside the envelope's roll and pitch bounds at which the paper solver's step
+/// is replaced by the SNS step ([`CycleOutput::tilt_guard`]).
+pub const TILT_GUARD_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// Distance (rad) inside the bounds the paper solver's step must keep to take over again.
+pub const TILT_GUARD_RELEASE: f64 = 5.0 * std::f64::consts::PI / 180.0;
+
+/// How far (rad) the cabin would tilt beyond the envelope's roll or pitch bound if every joint
+/// braked from `v` to rest at its acceleration limit, starting at `q` (≤ 0: inside). The tilt is
+/// checked at `q` and at four instants of the braking motion, the last one at rest.
+fn stop_tilt_excess(model: &Model, l: &JointLimits, q: &Joints, v: &Joints) -> f64 {
+    let t_stop = (0..N_JOINTS).map(|i| v[i].abs() / l.a_max[i]).fold(0.0, f64::max);
+    let mut worst = f64::NEG_INFINITY;
+    for k in 0..5 {
+        let t = t_stop * k as f64 / 4.0;
+        let qt = Joints::from_fn(|i, _| {
+            let ti = t.min(v[i].abs() / l.a_max[i]);
+            (q[i] + v[i] * ti - 0.5 * v[i].signum() * l.a_max[i] * ti * ti).clamp(l.q_min[i], l.q_max[i])
+        });
+        worst = worst.max(tilt_excess(&model.cabin, &kinematics::tool_pose(&kinematics::forward(model, &qt))));
+        if t_stop == 0.0 {
+            break;
+        }
+    }
+    worst
+}
+
+/// How far (rad) a pose's roll or pitch lies beyond the envelope's bound (≤ 0: inside).
+fn tilt_excess(env: &crate::model::CabinEnvelope, pose: &Vector6<f64>) -> f64 {
+    (crate::euler::wrap(pose[3]).abs() - env.max_roll).max(pose[4].abs() - env.max_pitch)
 }
 
 /// K·e, with the position part and the angle part each capped in norm at what the envelope's

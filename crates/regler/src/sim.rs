@@ -127,6 +127,8 @@ pub struct Sample {
     pub out_of_reach: bool,
     /// The last-line shaper changed the solver's output.
     pub last_line: bool,
+    /// Paper solver: the tilt guard replaced its step by the SNS step.
+    pub tilt_guard: bool,
     /// Envelope flags ([`crate::envelope::flags`]).
     pub envelope: u8,
 }
@@ -209,6 +211,8 @@ pub struct Summary {
     pub faults: usize,
     /// Cycles in which the last-line shaper changed the solver's output (SNS: expected 0).
     pub last_line_interventions: usize,
+    /// Paper solver: cycles in which the tilt guard replaced its step by the SNS step.
+    pub tilt_guard_cycles: usize,
     /// Cycles in which some SNS level was scaled below 1 (the cabin slowed down).
     pub scaled_cycles: usize,
     /// Cycles in which some SNS level was out of reach (least squares).
@@ -324,6 +328,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
             task_scale: out.task_scale,
             out_of_reach: out.out_of_reach,
             last_line: out.last_line,
+            tilt_guard: out.tilt_guard,
             envelope: out.envelope,
         });
         plant.step(&out.q_setpoint, cfg.ts);
@@ -352,6 +357,7 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
         min_limit_distance: f64::INFINITY,
         faults: 0,
         last_line_interventions: 0,
+        tilt_guard_cycles: 0,
         scaled_cycles: 0,
         out_of_reach_cycles: 0,
         envelope_clamped: 0,
@@ -396,6 +402,7 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
             s.faults += 1;
         }
         s.last_line_interventions += x.last_line as usize;
+        s.tilt_guard_cycles += x.tilt_guard as usize;
         s.scaled_cycles += (x.task_scale < 1.0) as usize;
         s.out_of_reach_cycles += x.out_of_reach as usize;
         s.envelope_clamped += (x.envelope & (crate::envelope::flags::ORIENTATION | crate::envelope::flags::POSITION) != 0) as usize;

@@ -49,7 +49,7 @@ fn step() -> Trajectory {
     Trajectory::Table { t: vec![0.0, 0.004, 20.0], x: vec![c, far, far] }
 }
 
-/// Where the paths leave the reachable set the paper's solver tilts the cabin by 60–180°.
+/// Where the paths leave the reachable set the paper's solver leaves them by metres.
 /// The SNS solver keeps, for every objective, the cabin within 3° of the desired orientation
 /// and within 3 × the reach bound + 50 mm of the desired position from `t0` on (1.25 × + 20 mm
 /// on the slow paths with no objective, `slow`), and never hands the shaper a step it must
@@ -106,8 +106,41 @@ fn one_metre_step_stays_near_the_reach_bound() {
 }
 
 #[test]
+fn the_paper_solver_leaves_the_path_but_not_the_envelope() {
+    // Without the tilt guard its step turned the cabin by 80–180° on these paths.
+    let cases = [
+        ("eq10", Trajectory::eq10()),
+        ("sin:x:0.8:0.1", Trajectory::sinusoid(0, 0.8, 0.1)),
+        ("sin:z:0.6:0.1", Trajectory::sinusoid(2, 0.6, 0.1)),
+        ("sin:p:40:0.2", Trajectory::sinusoid(4, 40f64.to_radians(), 0.2)),
+    ];
+    let env = Model::kr500().cabin;
+    for (name, traj) in cases {
+        for obj in objectives() {
+            let cfg = ControllerConfig { objective: obj, solver: regler::controller::Solver::Paper, ..Default::default() };
+            let r = simulate(&Model::kr500(), &SimSpec::new(cfg, traj.clone())).unwrap();
+            let beyond = r.summary.max_abs_roll_pitch - env.max_roll.max(env.max_pitch);
+            eprintln!(
+                "{name:<14} {:<12} tilt {:6.2}°  guard {:5} cycles",
+                obj.name(),
+                r.summary.max_abs_roll_pitch.to_degrees(),
+                r.summary.tilt_guard_cycles
+            );
+            assert!(
+                beyond <= PAPER_TILT_TOLERANCE,
+                "{name} {}: the cabin tilted {}°",
+                obj.name(),
+                r.summary.max_abs_roll_pitch.to_degrees()
+            );
+            assert_limits(&r, 0.004);
+        }
+    }
+}
+
+#[test]
 fn paper_solver_stays_selectable_and_differs() {
-    // The paper's own solve on eq. 10 without objective: the cabin tilts far; SNS holds it.
+    // The paper's own solve on eq. 10 without objective: it runs into the ranges and leaves the
+    // path by metres (the tilt guard keeps the cabin inside the envelope); SNS holds the path.
     let paper = ControllerConfig { objective: Objective::None, solver: regler::controller::Solver::Paper, ..Default::default() };
     let p = simulate(&Model::kr500(), &SimSpec::new(paper, Trajectory::eq10())).unwrap();
     let s = run(Trajectory::eq10(), Objective::None);
@@ -163,6 +196,10 @@ fn start_at_kuka_home_outside_the_ranges_eases_in() {
 /// How far the actual roll or pitch may exceed the envelope (rad): the README's stated 5°.
 const ENVELOPE_TOLERANCE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
+/// The same for the paper's solver under its tilt guard, which brakes where even the SNS step
+/// would leave the envelope (rad).
+const PAPER_TILT_TOLERANCE: f64 = 1.0 * std::f64::consts::PI / 180.0;
+
 /// Deterministic random numbers in [0, 1).
 struct Rng(u64);
 impl Rng {
@@ -174,8 +211,19 @@ impl Rng {
 
 #[test]
 fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
-    // Poses anywhere in a 6 m cube, roll and pitch up to ±90°, 1 m jumps, NaN bursts; every
-    // objective in paper and null-space mode.
+    random_infeasible_streams(regler::controller::Solver::Sns);
+}
+
+#[test]
+fn the_paper_solver_keeps_every_limit_and_the_envelope_on_random_streams() {
+    // Its step knows nothing of the tilt; the tilt guard hands the cycle to the SNS step.
+    random_infeasible_streams(regler::controller::Solver::Paper);
+}
+
+/// Poses anywhere in a 6 m cube, roll and pitch up to ±90°, 1 m jumps, NaN bursts; every
+/// objective in paper and null-space mode.
+fn random_infeasible_streams(solver: regler::controller::Solver) {
+    let sns = solver == regler::controller::Solver::Sns;
     let m = Model::kr500();
     let l = JointLimits::of(&m);
     let env = m.cabin;
@@ -184,7 +232,7 @@ fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
     for case in 0..40 {
         // Every objective, in both modes.
         let mode = if (case / 4) % 2 == 0 { regler::controller::Mode::Paper } else { regler::controller::Mode::NullSpace };
-        let cfg = ControllerConfig { objective: objectives()[case % 4], mode, ..Default::default() };
+        let cfg = ControllerConfig { objective: objectives()[case % 4], mode, solver, ..Default::default() };
         let start = regler::ik::start_configuration(&m, &cfg.task, &Trajectory::paper_centre().sample(0.0).0, None).unwrap();
         let mut ctl = Controller::new(m.clone(), cfg).unwrap();
         ctl.reset(start);
@@ -212,7 +260,7 @@ fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
             let xd = if nan { Vector6::repeat(f64::NAN) } else { x };
             let out = ctl.cycle(&CycleInput { q, x_desired: xd, xd_desired: Vector6::zeros() });
             assert_eq!(out.fault == Some(Fault::DesiredNotFinite), nan);
-            assert!(!out.last_line, "case {case} cycle {k}: the last-line shaper had to change the step");
+            assert!(!(sns && out.last_line), "case {case} cycle {k}: the last-line shaper had to change the step");
             let vn = (out.q_setpoint - q) / 0.004;
             for i in 0..6 {
                 assert!(out.q_setpoint[i] >= l.q_min[i] && out.q_setpoint[i] <= l.q_max[i]);
@@ -229,8 +277,9 @@ fn random_infeasible_streams_keep_every_limit_and_the_envelope() {
     // The desired orientation is clamped to ±40°; the actual cabin leaves that only where the
     // joint ranges forbid the clamped orientation at the pose the cabin is in, by at most the
     // stated tolerance.
-    eprintln!("largest excursion beyond the ±40° envelope: {:.3}°", worst_tilt.to_degrees());
-    assert!(worst_tilt <= ENVELOPE_TOLERANCE, "cabin left the envelope by {}°", worst_tilt.to_degrees());
+    eprintln!("{}: largest excursion beyond the ±40° envelope: {:.3}°", solver.name(), worst_tilt.to_degrees());
+    let tolerance = if sns { ENVELOPE_TOLERANCE } else { PAPER_TILT_TOLERANCE };
+    assert!(worst_tilt <= tolerance, "cabin left the envelope by {}°", worst_tilt.to_degrees());
 }
 
 #[test]
