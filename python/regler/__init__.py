@@ -57,6 +57,7 @@ __all__ = [
     "cue_score",
     "mpc_cue",
     "tune_washout",
+    "tune_mpc",
 ]
 
 
@@ -124,19 +125,39 @@ def sweep(
     return out
 
 
-def _washout_cell(point: dict, scenarios: list, dt: float, max_travel: float) -> float:
-    """Mean combined score of one washout parameter set over the built-in scenarios (made
-    again where this runs: deterministic, and nothing large to ship to a worker); NaN if the
-    cabin leaves ``max_travel`` of the neutral pose in any of them."""
+def _cue_cell(point: dict, algorithm: str, scenarios: list, dt: float, max_travel: float) -> float:
+    """Mean combined score of one parameter set of the cueing ``algorithm`` ("washout" or
+    "mpc") over the built-in scenarios (made again where this runs: deterministic, and nothing
+    large to ship to a worker); NaN if the cabin leaves ``max_travel`` of the neutral pose in
+    any of them."""
     centre = np.array([1.74, -0.01, 3.95])
     total = 0.0
     for s in scenarios:
         v = vehicle_scenario(s, dt)
-        poses = washout(v["acc"], v["omega"], dt, **point)
+        if algorithm == "mpc":
+            poses = mpc_cue(v["acc"], v["omega"], dt, **point)[0]
+        else:
+            poses = washout(v["acc"], v["omega"], dt, **point)
         if np.linalg.norm(poses[:, :3] - centre, axis=1).max() > max_travel:
             return float("nan")
         total += cue_score(v["acc"], v["omega"], poses, dt)["combined"]
     return total / len(scenarios)
+
+
+def _tune(algorithm: str, grid: Mapping[str, Iterable[float]], scenarios: Iterable[str], dt: float, max_travel: float, client: Any) -> Dict[str, Any]:
+    """Every combination of ``grid`` through :func:`_cue_cell`, locally or on Dask."""
+    import functools
+
+    names = list(grid)
+    points = [dict(zip(names, vals)) for vals in itertools.product(*[list(map(float, grid[n])) for n in names])]
+    cell = functools.partial(_cue_cell, algorithm=algorithm, scenarios=list(scenarios), dt=dt, max_travel=max_travel)
+    if client is None:
+        scores = [cell(p) for p in points]
+    else:
+        scores = client.gather(client.map(cell, points, pure=False))
+    scores = np.array(scores, dtype=float)
+    best = int(np.nanargmin(scores)) if np.isfinite(scores).any() else None
+    return {"best": points[best] if best is not None else None, "score": scores[best] if best is not None else float("nan"), "points": points, "scores": scores}
 
 
 def tune_washout(
@@ -153,16 +174,17 @@ def tune_washout(
 
     Returns ``best`` (the parameters), ``score``, and ``scores`` per tried point (NaN: out of
     the travel bound)."""
-    names = list(grid)
-    points = [dict(zip(names, vals)) for vals in itertools.product(*[list(map(float, grid[n])) for n in names])]
-    scenarios = list(scenarios)
-    if client is None:
-        scores = [_washout_cell(p, scenarios, dt, max_travel) for p in points]
-    else:
-        import functools
+    return _tune("washout", grid, scenarios, dt, max_travel, client)
 
-        cell = functools.partial(_washout_cell, scenarios=scenarios, dt=dt, max_travel=max_travel)
-        scores = client.gather(client.map(cell, points, pure=False))
-    scores = np.array(scores, dtype=float)
-    best = int(np.nanargmin(scores)) if np.isfinite(scores).any() else None
-    return {"best": points[best] if best is not None else None, "score": scores[best] if best is not None else float("nan"), "points": points, "scores": scores}
+
+def tune_mpc(
+    grid: Mapping[str, Iterable[float]],
+    scenarios: Iterable[str] = ("braking", "lane-change", "slalom", "sweep", "take-off"),
+    dt: float = 0.004,
+    max_travel: float = 0.5,
+    client: Any = None,
+) -> Dict[str, Any]:
+    """The same search for the MPC cueing (``grid``: MpcParams field → values, e.g.
+    ``{"w_rotation": [200, 2000], "w_position": [1, 2]}``); each point is one MPC run per
+    scenario, so a cluster pays off here."""
+    return _tune("mpc", grid, scenarios, dt, max_travel, client)

@@ -171,3 +171,12 @@ def tune_washout(
     client: Any = None,
 ) -> Dict[str, Any]:
     """The washout parameters with the best mean score over the scenarios, locally or on Dask."""
+
+def tune_mpc(
+    grid: Mapping[str, Iterable[float]],
+    scenarios: Iterable[str] = ...,
+    dt: float = 0.004,
+    max_travel: float = 0.5,
+    client: Any = None,
+) -> Dict[str, Any]:
+    """The MPC weights with the best mean score over the scenarios, locally or on Dask."""

@@ -29,13 +29,22 @@ def test_washout_and_score_from_python_agree_with_the_expected_physics():
 GRID = {"translation_hp_omega": [1.5, 2.5], "tilt_scale": [0.5, 1.0]}
 
 
+MPC_GRID = {"w_rotation": [200.0, 2000.0]}
+
+
 def test_tuning_locally_and_on_dask_gives_the_same_best():
     local = regler.tune_washout(GRID, scenarios=["braking", "take-off"], dt=0.012)
     assert local["best"] is not None and np.nanmin(local["scores"]) == local["score"]
+    local_mpc = regler.tune_mpc(MPC_GRID, scenarios=["braking"], dt=0.012)
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, Client(cluster) as client:
         remote = regler.tune_washout(GRID, scenarios=["braking", "take-off"], dt=0.012, client=client)
+        remote_mpc = regler.tune_mpc(MPC_GRID, scenarios=["braking"], dt=0.012, client=client)
     assert remote["best"] == local["best"]
     assert np.array_equal(np.nan_to_num(remote["scores"], nan=-1), np.nan_to_num(local["scores"], nan=-1))
+    assert remote_mpc["best"] == local_mpc["best"] and np.array_equal(remote_mpc["scores"], local_mpc["scores"])
+    # On the braking, the better MPC weights beat the washout tuned on the same grid.
+    washout_braking = regler.tune_washout(GRID, scenarios=["braking"], dt=0.012)["score"]
+    assert local_mpc["score"] < washout_braking, (local_mpc["score"], washout_braking)
 
 
 def test_mpc_from_python_stays_in_its_bounds_and_beats_the_default_washout_on_take_off():

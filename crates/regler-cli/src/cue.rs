@@ -4,6 +4,7 @@
 use crate::plot::Figure;
 use crate::{load_model, output, ControlArgs};
 use clap::{Args, ValueEnum};
+use regler::cueing::mpc::{self, MpcParams};
 use regler::cueing::score::{self, cabin_motion};
 use regler::cueing::vehicle::VehicleMotion;
 use regler::cueing::vestibular::{Canals, Otoliths};
@@ -19,7 +20,8 @@ pub enum Algorithm {
     /// Classical washout with tilt coordination (Reid & Nahon).
     Washout,
     /// Model-predictive cueing: a QP per axis over a horizon (Clarabel), perceived error
-    /// through the otolith model, within travel, tilt, tilt-rate and acceleration bounds.
+    /// through the otolith model and the tilt's felt rotation through the canal model, within
+    /// travel, tilt, tilt-rate and acceleration bounds.
     Mpc,
 }
 
@@ -40,13 +42,17 @@ pub struct CueArgs {
     /// Washout parameters (TOML; any subset of the fields of regler::cueing::washout::WashoutParams).
     #[arg(long)]
     pub washout: Option<PathBuf>,
+    /// MPC parameters (TOML; any subset of the fields of regler::cueing::mpc::MpcParams).
+    #[arg(long)]
+    pub mpc: Option<PathBuf>,
     /// Plant: a lagging KUKA-like servo (3 cycles dead time, 12 ms lag) instead of an ideal one.
     #[arg(long)]
     pub lag: bool,
-    /// Tune the washout for this vehicle motion first: a grid over the scales, the
-    /// translational high-pass and the tilt low-pass (384 combinations, in parallel), the best
-    /// perceived-motion score with the cabin within `--max-travel` of the neutral pose; the
-    /// tuned parameters are written to washout_tuned.toml and run.
+    /// Tune the algorithm for this vehicle motion first, for the best perceived-motion score
+    /// with the cabin within `--max-travel` of the neutral pose, in parallel. Washout: a grid
+    /// over the scales, the translational high-pass and the tilt low-pass (384 combinations),
+    /// written to washout_tuned.toml. MPC: the weights of the tilt's perceived rotation and of
+    /// the travel (8 combinations), written to mpc_tuned.toml. The tuned parameters are run.
     #[arg(long)]
     pub tune: bool,
     /// Largest cabin travel from the neutral pose allowed while tuning (m).
@@ -143,15 +149,26 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
     Ok(())
 }
 
-/// The washout parameters: the defaults, or `--washout FILE.toml` (errors name the file and line).
-fn washout_params(a: &CueArgs) -> Result<WashoutParams, String> {
-    match &a.washout {
+/// Parameters from `file` (TOML; errors name the file and line), or the defaults.
+fn params_from<P: serde::de::DeserializeOwned + Default>(file: &Option<PathBuf>) -> Result<P, String> {
+    match file {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
             toml::from_str(&text).map_err(|e| format!("{}: {}", p.display(), e.to_string().trim_end()))
         }
-        None => Ok(WashoutParams::default()),
+        None => Ok(P::default()),
     }
+}
+
+/// The washout parameters: the defaults, or `--washout FILE.toml`.
+fn washout_params(a: &CueArgs) -> Result<WashoutParams, String> {
+    params_from(&a.washout)
+}
+
+/// Write tuned parameters with a header line saying what they were tuned on.
+fn write_tuned<P: serde::Serialize>(path: &std::path::Path, what: &str, score: f64, default_score: f64, p: &P) -> Result<(), String> {
+    let text = toml::to_string(p).map_err(|e| e.to_string())?;
+    crate::experiments::write(path, &format!("# regler cue --tune on {what}: score {score:.3} (defaults {default_score:.3})\n{text}"))
 }
 
 /// What a cue run wrote, for the report.
@@ -173,6 +190,7 @@ impl CueArgs {
             vehicle: None,
             algorithm: Algorithm::Washout,
             washout: None,
+            mpc: None,
             lag: false,
             tune: false,
             max_travel: 0.5,
@@ -213,28 +231,37 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         None => (VehicleMotion::scenario(&a.scenario, dt).map_err(|e| e.to_string())?, a.scenario.clone()),
     };
     let params = washout_params(a)?;
+    let mpc_params: MpcParams = params_from(&a.mpc)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let params = if a.tune {
-        let t = washout::tune(&vehicle, &params, &washout::TuneGrid::default(), a.max_travel);
+    let tuning = |tried: usize, feasible: usize, score: f64, default_score: f64, name: &str| {
         println!(
-            "regler cue: tuned the washout on {what}: combined score {:.3} (defaults {:.3}), {} of {} combinations within {} m",
-            t.score, t.default_score, t.feasible, t.tried, a.max_travel
-        );
-        let text = toml::to_string(&t.params).map_err(|e| e.to_string())?;
-        crate::experiments::write(
-            &a.out.join("washout_tuned.toml"),
-            &format!("# regler cue --tune on {what}: score {:.3} (defaults {:.3})\n{text}", t.score, t.default_score),
-        )?;
-        t.params
-    } else {
-        params
+            "regler cue: tuned the {name} on {what}: combined score {score:.3} (defaults {default_score:.3}), {feasible} of {tried} combinations within {} m",
+            a.max_travel
+        )
     };
     let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
-    let (poses, algorithm) = match a.algorithm {
-        Algorithm::Washout => (washout::classical(&vehicle, &params, &neutral), "classical washout".to_string()),
+    let (poses, algorithm, used) = match a.algorithm {
+        Algorithm::Washout => {
+            let params = if a.tune {
+                let t = washout::tune(&vehicle, &params, &washout::TuneGrid::default(), a.max_travel);
+                tuning(t.tried, t.feasible, t.score, t.default_score, "washout");
+                write_tuned(&a.out.join("washout_tuned.toml"), &what, t.score, t.default_score, &t.params)?;
+                t.params
+            } else {
+                params
+            };
+            (washout::classical(&vehicle, &params, &neutral), "classical washout".to_string(), serde_json::json!({"washout": params}))
+        }
         Algorithm::Mpc => {
-            let mp = regler::cueing::mpc::MpcParams::default();
-            let run = regler::cueing::mpc::cue(&vehicle, &mp, &neutral);
+            let mp = if a.tune {
+                let t = mpc::tune(&vehicle, &mpc_params, &mpc::TuneGrid::default(), a.max_travel);
+                tuning(t.tried, t.feasible, t.score, t.default_score, "MPC weights");
+                write_tuned(&a.out.join("mpc_tuned.toml"), &what, t.score, t.default_score, &t.params)?;
+                t.params
+            } else {
+                mpc_params
+            };
+            let run = mpc::cue(&vehicle, &mp, &neutral);
             let mut t = run.solve_times.clone();
             t.sort_by(f64::total_cmp);
             let at = |q: f64| t[((t.len() - 1) as f64 * q) as usize] * 1e3;
@@ -246,7 +273,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
                 at(0.5),
                 at(1.0)
             );
-            (run.poses, format!("MPC (horizon {:.1} s)", mp.horizon as f64 * mp.step))
+            (run.poses, format!("MPC (horizon {:.1} s)", mp.horizon as f64 * mp.step), serde_json::json!({"mpc": mp}))
         }
     };
     let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * vehicle.dt).collect();
@@ -266,7 +293,9 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         model.name,
         cfg.task.name()
     );
-    let files = output::RunFiles { digits: output::Digits::Fixed, options: serde_json::json!({"washout": params, "vehicle": what}) };
+    let mut options = used.clone();
+    options["vehicle"] = serde_json::json!(what);
+    let files = output::RunFiles { digits: output::Digits::Fixed, options };
     let r = crate::run_and_write(&model, &spec, &a.out, "cabin", &files)?;
     // The cabin's actual motion (the plant's poses, not the desired ones), scored.
     let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();
@@ -300,7 +329,10 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     );
     print!("{table}");
     crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, {algorithm}\n\nf in m/s², w in rad/s, perceived through the vestibular models (Telban & Cardullo 2005).\n\n{table}"))?;
-    let json = serde_json::json!({"vehicle": what, "algorithm": algorithm, "washout": params, "score": sc, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
+    let mut json = serde_json::json!({"vehicle": what, "algorithm": algorithm, "score": sc, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
+    for (k, v) in used.as_object().into_iter().flatten() {
+        json[k] = v.clone();
+    }
     crate::experiments::write(&a.out.join("cue.json"), &(serde_json::to_string_pretty(&json).expect("json") + "\n"))?;
     // Pictures: per channel, the vehicle's and the cabin's perceived signals.
     let per = score::perceived(&v, &cabin, &oto, &canals);

@@ -104,7 +104,14 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     let mut cues = Vec::new();
     for sc in ["braking", "lane-change", "slalom", "sweep", "take-off"] {
         let args = crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.join("cue").join(sc));
-        cues.push((sc, crate::cue::cmd_cue(&args)?));
+        let washout = crate::cue::cmd_cue(&args)?;
+        let mpc_args = crate::cue::CueArgs {
+            algorithm: crate::cue::Algorithm::Mpc,
+            out: a.out.join("cue").join(format!("{sc}_mpc")),
+            ..crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.clone())
+        };
+        let mpc = crate::cue::cmd_cue(&mpc_args)?;
+        cues.push((sc, washout, mpc));
     }
     let mut h = String::from(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>regler report</title><style>\
@@ -126,7 +133,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     }
     h.push_str(
         "</ul></li><li><a href=\"#startpose\">Best start pose</a></li><li><a href=\"#amplitude\">Reachable amplitude</a></li>\
-<li><a href=\"#loops\">Closed vs open loop</a></li>\n<li><a href=\"#cueing\">Motion cueing (classical washout)</a></li></ol></nav>\n",
+<li><a href=\"#loops\">Closed vs open loop</a></li>\n<li><a href=\"#cueing\">Motion cueing (classical washout, MPC)</a></li></ol></nav>\n",
     );
     // Parameters as a table: one row per controller field (nested values as JSON).
     let _ = writeln!(
@@ -184,18 +191,20 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     for p in &lp.pictures {
         h.push_str(&embed(p)?);
     }
-    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout)</h2>\n<p>Each scenario through the classical washout, the controller (closed loop, full pose) and the vestibular models; the combined score is the mean RMS perceived error over the vehicle's RMS (0 perfect). The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>combined score</th></tr>\n");
-    for (sc, c) in &cues {
-        let _ = writeln!(h, "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td></tr>", c.combined);
+    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, MPC)</h2>\n<p>Each scenario through the classical washout and through the MPC cueing (default parameters), the controller (closed loop, full pose) and the vestibular models; the combined score is the mean RMS perceived error over the vehicle's RMS (0 perfect). The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>washout</th><th>MPC</th></tr>\n");
+    for (sc, w, m) in &cues {
+        let _ = writeln!(h, "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td></tr>", w.combined, m.combined);
     }
     h.push_str("</table>\n");
-    for (sc, c) in &cues {
-        let _ = writeln!(h, "<h3 id=\"cue-{sc}\">{sc}</h3>");
-        h.push_str(&md_to_html(&c.markdown));
+    for (sc, w, m) in &cues {
         // The main channel: f_x for braking, the sweep and the take-off, f_y for the lateral ones.
         let main = if ["lane-change", "slalom"].contains(sc) { "perceived_f_y" } else { "perceived_f_x" };
-        if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(main)) {
-            h.push_str(&embed(p)?);
+        for (c, name) in [(w, "washout"), (m, "MPC")] {
+            let _ = writeln!(h, "<h3 id=\"cue-{sc}{}\">{sc}, {name}</h3>", if name == "MPC" { "-mpc" } else { "" });
+            h.push_str(&md_to_html(&c.markdown));
+            if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(main)) {
+                h.push_str(&embed(p)?);
+            }
         }
     }
     h.push_str("<p>Data of every run (CSV, JSON) are in the sub-folders paper/, startpose/, amplitude/, loops/ and cue/ next to this page.</p></body></html>\n");

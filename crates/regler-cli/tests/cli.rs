@@ -151,10 +151,14 @@ fn report_is_one_self_contained_page() {
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
     // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures and
-    // the main perceived channel of the 5 cueing scenarios, all embedded.
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 58);
-    assert_eq!(html.matches("<img").count(), 58);
-    assert!(html.contains("Motion cueing (classical washout)") && html.contains("id=\"cue-slalom\""));
+    // the main perceived channel of the 5 cueing scenarios by washout and by MPC, all embedded.
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 63);
+    assert_eq!(html.matches("<img").count(), 63);
+    assert!(
+        html.contains("Motion cueing (classical washout, MPC)")
+            && html.contains("id=\"cue-slalom-mpc\"")
+            && html.contains("id=\"cue-slalom\"")
+    );
     assert!(html.contains(concat!("regler ", env!("CARGO_PKG_VERSION"))));
     assert!(html.contains("Reachable amplitude") && html.contains("Closed vs open loop") && html.contains("Best start pose"));
     // Parameters as a table, a table of contents whose links all have targets.
@@ -507,6 +511,39 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("solves (both axes): median"));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d3.join("cue.json")).unwrap()).unwrap();
     assert_eq!(json["limit_contact_cycles"], 0);
+    assert_eq!(json["mpc"]["horizon"], 30);
+    // Tuned MPC weights are written and run; they score at least as well as the defaults.
+    let d4 = tmp("cue4");
+    let o = regler(&["cue", "--algorithm", "mpc", "--tune", "--scenario", "braking", "--out", d4.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let tuned = std::fs::read_to_string(d4.join("mpc_tuned.toml")).unwrap();
+    let tuned_json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d4.join("cue.json")).unwrap()).unwrap();
+    let default_json: serde_json::Value = {
+        let d5 = tmp("cue5");
+        assert!(regler(&["cue", "--algorithm", "mpc", "--scenario", "braking", "--out", d5.to_str().unwrap()]).status.success());
+        serde_json::from_str(&std::fs::read_to_string(d5.join("cue.json")).unwrap()).unwrap()
+    };
+    assert!(tuned_json["score"]["combined"].as_f64().unwrap() <= default_json["score"]["combined"].as_f64().unwrap() + 0.01, "{tuned}");
+    // The tuned file runs again with --mpc; a wrong field names the file.
+    let again = tmp("cue6");
+    let f = d4.join("mpc_tuned.toml");
+    assert!(regler(&[
+        "cue",
+        "--algorithm",
+        "mpc",
+        "--scenario",
+        "braking",
+        "--mpc",
+        f.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let bad = tmp("bad_mpc").with_extension("toml");
+    std::fs::write(&bad, "w_force = 1.0\nweights = 2\n").unwrap();
+    let o = regler(&["cue", "--algorithm", "mpc", "--mpc", bad.to_str().unwrap(), "--out", tmp("cue7").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("bad_mpc.toml") && stderr(&o).contains("weights"), "{}", stderr(&o));
 }
 
 #[test]

@@ -14,7 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::vehicle::VehicleMotion;
-use super::vestibular::Otoliths;
+use super::vestibular::{Canals, Otoliths};
 use super::washout::RotationalChannel;
 use super::G;
 use clarabel::algebra::CscMatrix;
@@ -41,6 +41,9 @@ pub struct MpcParams {
     pub w_acceleration: f64,
     /// Weight of the input tilt rate.
     pub w_tilt_rate: f64,
+    /// Weight of the perceived angular-velocity error of the tilt (canal model): the tilt rate
+    /// is felt as a rotation the vehicle does not make.
+    pub w_rotation: f64,
     /// Largest travel from neutral per axis (m).
     pub max_travel: f64,
     /// Largest cabin acceleration per axis (m/s²).
@@ -66,24 +69,40 @@ impl Default for MpcParams {
             w_tilt: 0.1,
             w_acceleration: 0.01,
             w_tilt_rate: 0.1,
+            w_rotation: 500.0,
             max_travel: 0.3,
             max_acceleration: 2.0,
             max_tilt_deg: 20.0,
             max_tilt_rate_deg_s: 2.5,
-            rotation_scale: 0.5,
+            rotation_scale: 1.0,
             rotation_hp_omega: 1.0,
         }
     }
 }
 
-/// Discrete per-axis model over one MPC step: state [p, v, θ, o1, o2] (o: the otolith model's
-/// states driven by the force error), inputs [a, ω], disturbance f_vehicle.
+/// Number of states of the per-axis model.
+const NX: usize = 6;
+
+/// Discrete per-axis model over one MPC step: state [p, v, θ, o1, o2, z] (o: the otolith
+/// model's states driven by the force error; z: the canal model's adaptation state driven by
+/// the tilt-rate error), inputs [a, ω], disturbances f_vehicle and the vehicle's angular
+/// velocity about the tilt axis, r.
 struct AxisModel {
-    a: [[f64; 5]; 5],
-    b: [[f64; 2]; 5],
-    d: [f64; 5],
-    /// Perceived error = c·x (the otolith model's output).
-    c: [f64; 5],
+    a: [[f64; NX]; NX],
+    b: [[f64; 2]; NX],
+    /// Response to f_vehicle.
+    d: [f64; NX],
+    /// Response to r.
+    d_rot: [f64; NX],
+    /// Perceived force error = c·x (the otolith model's output).
+    c: [f64; NX],
+}
+
+/// The canal model over the band of cueing (0.1–10 rad/s) as one time constant: perceived
+/// ω̂ = τ_L s/(τ_L s + 1)·ω, i.e. ω̂ = ω − z with ż = (ω − z)/τ_L (τ_S = 5 ms and the 80 s
+/// adaptation are left out).
+fn canal_tau(c: &Canals) -> f64 {
+    c.tau_long
 }
 
 /// The otolith model in controllable canonical form: y = (b1 s + b0)/(s² + a1 s + a0) e.
@@ -95,47 +114,49 @@ fn otolith_continuous(o: &Otoliths) -> ([f64; 2], [f64; 2]) {
 
 impl AxisModel {
     /// Discretisation over one MPC step `h` by 50 midpoint sub-steps.
-    fn new(h: f64, oto: &Otoliths) -> AxisModel {
+    fn new(h: f64, oto: &Otoliths, canals: &Canals) -> AxisModel {
         let ([b1, b0], [a1, a0]) = otolith_continuous(oto);
+        let tau_c = canal_tau(canals);
         // Continuous: ṗ = v, v̇ = a, θ̇ = ω, e = a + gθ − f_v;
-        // ȯ1 = o2, ȯ2 = −a0 o1 − a1 o2 + e; perceived = b0 o1 + b1 o2.
-        let ac = |x: &[f64; 5], u: &[f64; 2], fv: f64| -> [f64; 5] {
+        // ȯ1 = o2, ȯ2 = −a0 o1 − a1 o2 + e; perceived = b0 o1 + b1 o2; ż = (ω − r − z)/τ_c.
+        let ac = |x: &[f64; NX], u: &[f64; 2], fv: f64, r: f64| -> [f64; NX] {
             let e = u[0] + G * x[2] - fv;
-            [x[1], u[0], u[1], x[4], -a0 * x[3] - a1 * x[4] + e]
+            [x[1], u[0], u[1], x[4], -a0 * x[3] - a1 * x[4] + e, (u[1] - r - x[5]) / tau_c]
         };
-        let step = |x: [f64; 5], u: [f64; 2], fv: f64| -> [f64; 5] {
+        let step = |x: [f64; NX], u: [f64; 2], fv: f64, r: f64| -> [f64; NX] {
             let n = 50;
             let dt = h / n as f64;
             let mut x = x;
             for _ in 0..n {
                 // Midpoint rule.
-                let k1 = ac(&x, &u, fv);
-                let xm: [f64; 5] = std::array::from_fn(|i| x[i] + 0.5 * dt * k1[i]);
-                let k2 = ac(&xm, &u, fv);
+                let k1 = ac(&x, &u, fv, r);
+                let xm: [f64; NX] = std::array::from_fn(|i| x[i] + 0.5 * dt * k1[i]);
+                let k2 = ac(&xm, &u, fv, r);
                 x = std::array::from_fn(|i| x[i] + dt * k2[i]);
             }
             x
         };
-        let mut a = [[0.0; 5]; 5];
-        for j in 0..5 {
-            let mut e = [0.0; 5];
+        let mut a = [[0.0; NX]; NX];
+        for j in 0..NX {
+            let mut e = [0.0; NX];
             e[j] = 1.0;
-            let col = step(e, [0.0; 2], 0.0);
-            for i in 0..5 {
+            let col = step(e, [0.0; 2], 0.0, 0.0);
+            for i in 0..NX {
                 a[i][j] = col[i];
             }
         }
-        let mut b = [[0.0; 2]; 5];
+        let mut b = [[0.0; 2]; NX];
         for j in 0..2 {
             let mut u = [0.0; 2];
             u[j] = 1.0;
-            let col = step([0.0; 5], u, 0.0);
-            for i in 0..5 {
+            let col = step([0.0; NX], u, 0.0, 0.0);
+            for i in 0..NX {
                 b[i][j] = col[i];
             }
         }
-        let d = step([0.0; 5], [0.0; 2], 1.0);
-        AxisModel { a, b, d, c: [0.0, 0.0, 0.0, b0, b1] }
+        let d = step([0.0; NX], [0.0; 2], 1.0, 0.0);
+        let d_rot = step([0.0; NX], [0.0; 2], 0.0, 1.0);
+        AxisModel { a, b, d, d_rot, c: [0.0, 0.0, 0.0, b0, b1, 0.0] }
     }
 }
 
@@ -143,29 +164,163 @@ impl AxisModel {
 struct AxisMpc {
     m: AxisModel,
     p: MpcParams,
-    /// The current state [p, v, θ, o1, o2] (θ is −pitch for x, roll for y).
-    x: [f64; 5],
+    /// The current state [p, v, θ, o1, o2, z] (θ is −pitch for x, roll for y).
+    x: [f64; NX],
 }
 
 impl AxisMpc {
-    /// The inputs for the next step given the vehicle's specific force over the horizon.
-    fn solve(&self, fv: &[f64]) -> [f64; 2] {
-        let (h, n) = (self.p.step, self.p.horizon);
-        let nu = 2 * n;
+    /// The inputs for the next step given the vehicle's specific force `fv` and angular
+    /// velocity about the tilt axis `rv` over the horizon.
+    ///
+    /// The QP in its sparse form: the states x_1…x_n and the inputs u_0…u_{n−1} are the
+    /// variables, the dynamics equality constraints; every constraint row and the cost couple
+    /// neighbouring steps only, so the KKT system is banded and its factorisation cheap.
+    fn solve(&self, fv: &[f64], rv: &[f64]) -> [f64; 2] {
+        let n = self.p.horizon;
+        let (xi, ui) = (|k: usize, i: usize| (k - 1) * NX + i, |k: usize, j: usize| NX * n + 2 * k + j);
+        let nz = (NX + 2) * n;
+        let m = &self.m;
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        let mut q = vec![0.0; nz];
+        let mut pp = |a: usize, b: usize, v: f64| {
+            if v != 0.0 {
+                pi.push(a.min(b));
+                pj.push(a.max(b));
+                pv.push(v);
+            }
+        };
+        // Cost /2: Σ_k w_f (c·x_k)² + w_p p_k² + w_v v_k² + w_θ θ_k² (k = 1…n)
+        //        + Σ_k w_rot (ω_k − r_k − z_k)² + w_a a_k² + w_ω ω_k² (k = 0…n−1).
+        let (c3, c4, w) = (m.c[3], m.c[4], &self.p);
+        for k in 1..=n {
+            pp(xi(k, 3), xi(k, 3), w.w_force * c3 * c3);
+            pp(xi(k, 3), xi(k, 4), w.w_force * c3 * c4);
+            pp(xi(k, 4), xi(k, 4), w.w_force * c4 * c4);
+            pp(xi(k, 0), xi(k, 0), w.w_position);
+            pp(xi(k, 1), xi(k, 1), w.w_velocity);
+            pp(xi(k, 2), xi(k, 2), w.w_tilt);
+        }
+        for k in 0..n {
+            let r = rv[k.min(rv.len() - 1)];
+            pp(ui(k, 0), ui(k, 0), w.w_acceleration);
+            pp(ui(k, 1), ui(k, 1), w.w_tilt_rate + w.w_rotation);
+            if k == 0 {
+                q[ui(0, 1)] -= w.w_rotation * (r + self.x[5]);
+            } else {
+                pp(xi(k, 5), xi(k, 5), w.w_rotation);
+                pp(xi(k, 5), ui(k, 1), -w.w_rotation);
+                q[ui(k, 1)] -= w.w_rotation * r;
+                q[xi(k, 5)] += w.w_rotation * r;
+            }
+        }
+        // Constraints A z + s = b: s = 0 for the dynamics, s ≥ 0 for the bounds.
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        let mut b = Vec::with_capacity(NX * n + 8 * n);
+        let mut row = 0;
+        for k in 0..n {
+            let f = fv[k.min(fv.len() - 1)];
+            let r = rv[k.min(rv.len() - 1)];
+            for i in 0..NX {
+                // x_{k+1} − A x_k − B u_k = d f_k + d_rot r_k (+ A x_0 for k = 0).
+                ai.push(row);
+                aj.push(xi(k + 1, i));
+                av.push(1.0);
+                let mut rhs = m.d[i] * f + m.d_rot[i] * r;
+                for j in 0..NX {
+                    if m.a[i][j] != 0.0 {
+                        if k == 0 {
+                            rhs += m.a[i][j] * self.x[j];
+                        } else {
+                            ai.push(row);
+                            aj.push(xi(k, j));
+                            av.push(-m.a[i][j]);
+                        }
+                    }
+                }
+                for j in 0..2 {
+                    if m.b[i][j] != 0.0 {
+                        ai.push(row);
+                        aj.push(ui(k, j));
+                        av.push(-m.b[i][j]);
+                    }
+                }
+                b.push(rhs);
+                row += 1;
+            }
+        }
+        let (travel, tilt, amax, rate) =
+            (w.max_travel, w.max_tilt_deg.to_radians(), w.max_acceleration, w.max_tilt_rate_deg_s.to_radians());
+        let mut bound = |col: usize, lim: f64| {
+            for sign in [1.0, -1.0] {
+                ai.push(row);
+                aj.push(col);
+                av.push(sign);
+                b.push(lim);
+                row += 1;
+            }
+        };
+        for k in 1..=n {
+            bound(xi(k, 0), travel);
+            bound(xi(k, 2), tilt);
+        }
+        for k in 0..n {
+            bound(ui(k, 0), amax);
+            bound(ui(k, 1), rate);
+        }
+        let pcsc = CscMatrix::new_from_triplets(nz, nz, pi, pj, pv);
+        let acsc = CscMatrix::new_from_triplets(row, nz, ai, aj, av);
+        let cones = [SupportedConeT::ZeroConeT(NX * n), SupportedConeT::NonnegativeConeT(row - NX * n)];
+        let brake = [(-self.x[1] / w.step).clamp(-amax, amax), (-self.x[2] / w.step).clamp(-rate, rate)];
+        // Tolerances 1e-6 (Clarabel's defaults are 1e-8): the inputs are needed to about 1e-5 m/s²
+        // and rad/s, and each solve takes about a third fewer iterations.
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(50)
+            .tol_gap_abs(1e-6)
+            .tol_gap_rel(1e-6)
+            .tol_feas(1e-6)
+            .build()
+            .expect("settings");
+        match DefaultSolver::new(&pcsc, &q, &acsc, &b, &cones, settings) {
+            Ok(mut s) => {
+                s.solve();
+                let z = &s.solution.x;
+                if z.len() == nz && z.iter().all(|v| v.is_finite()) {
+                    [z[ui(0, 0)].clamp(-amax, amax), z[ui(0, 1)].clamp(-rate, rate)]
+                } else {
+                    // No usable solution: brake the cabin and level it.
+                    brake
+                }
+            }
+            Err(_) => brake,
+        }
+    }
+
+    /// The same QP condensed (the inputs the only variables, states as affine functions of
+    /// them): an independent build of it, to check the sparse one against.
+    #[cfg(test)]
+    fn solve_condensed(&self, fv: &[f64], rv: &[f64]) -> [f64; 2] {
+        let (n, nu) = (self.p.horizon, 2 * self.p.horizon);
         // Predicted quantities as affine functions of U: value = base + row · U.
         // Track p, v, θ and perceived error at every step k = 1..n.
         let mut base_x = self.x;
-        let mut rows_x: Vec<[Vec<f64>; 5]> = Vec::with_capacity(n);
-        let mut cur: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; nu]);
+        let mut rows_x: Vec<[Vec<f64>; NX]> = Vec::with_capacity(n);
+        let mut cur: [Vec<f64>; NX] = std::array::from_fn(|_| vec![0.0; nu]);
         let mut out = Vec::with_capacity(n);
+        // The perceived tilt-rate error during step k, ω_k − r_k − z_k (z before the step).
+        let mut rot_rows: Vec<(Vec<f64>, f64)> = Vec::with_capacity(n);
         for k in 0..n {
             let f = fv[k.min(fv.len() - 1)];
-            // x_{k+1} = A x_k + B u_k + d f.
-            let mut next_base = [0.0; 5];
-            let mut next: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; nu]);
-            for i in 0..5 {
-                next_base[i] = (0..5).map(|j| self.m.a[i][j] * base_x[j]).sum::<f64>() + self.m.d[i] * f;
-                for j in 0..5 {
+            let r = rv[k.min(rv.len() - 1)];
+            let mut rot: Vec<f64> = cur[5].iter().map(|v| -v).collect();
+            rot[2 * k + 1] += 1.0;
+            rot_rows.push((rot, -r - base_x[5]));
+            // x_{k+1} = A x_k + B u_k + d f + d_rot r.
+            let mut next_base = [0.0; NX];
+            let mut next: [Vec<f64>; NX] = std::array::from_fn(|_| vec![0.0; nu]);
+            for i in 0..NX {
+                next_base[i] = (0..NX).map(|j| self.m.a[i][j] * base_x[j]).sum::<f64>() + self.m.d[i] * f + self.m.d_rot[i] * r;
+                for j in 0..NX {
                     if self.m.a[i][j] != 0.0 {
                         for c in 0..nu {
                             next[i][c] += self.m.a[i][j] * cur[j][c];
@@ -180,10 +335,13 @@ impl AxisMpc {
             rows_x.push(cur.clone());
             out.push(base_x);
         }
-        // Cost: Σ w_f (c·x)² + w_p p² + w_v v² + w_θ θ² + Σ w_a a² + w_ω ω².
+        // Cost: Σ w_f (c·x)² + w_p p² + w_v v² + w_θ θ² + w_rot (ω − r − z)² + Σ w_a a² + w_ω ω².
         let mut pm = vec![vec![0.0; nu]; nu];
         let mut q = vec![0.0; nu];
         let mut add = |w: f64, row: &[f64], b: f64| {
+            if w == 0.0 {
+                return;
+            }
             for i in 0..nu {
                 if row[i] == 0.0 {
                     continue;
@@ -201,6 +359,7 @@ impl AxisMpc {
             add(self.p.w_position, &rx[0], bx[0]);
             add(self.p.w_velocity, &rx[1], bx[1]);
             add(self.p.w_tilt, &rx[2], bx[2]);
+            add(self.p.w_rotation, &rot_rows[k].0, rot_rows[k].1);
         }
         for k in 0..n {
             pm[2 * k][2 * k] += self.p.w_acceleration;
@@ -241,14 +400,15 @@ impl AxisMpc {
                     [x[0].clamp(-amax, amax), x[1].clamp(-rate, rate)]
                 } else {
                     // No usable solution: brake the cabin and level it.
-                    [(-self.x[1] / h).clamp(-amax, amax), (-self.x[2] / h).clamp(-rate, rate)]
+                    [(-self.x[1] / self.p.step).clamp(-amax, amax), (-self.x[2] / self.p.step).clamp(-rate, rate)]
                 }
             }
-            Err(_) => [(-self.x[1] / h).clamp(-amax, amax), (-self.x[2] / h).clamp(-rate, rate)],
+            Err(_) => [(-self.x[1] / self.p.step).clamp(-amax, amax), (-self.x[2] / self.p.step).clamp(-rate, rate)],
         }
     }
 }
 
+#[cfg(test)]
 /// A dense matrix (rows) as CSC; `upper`: only the upper triangle (for P).
 fn csc(rows: &[Vec<f64>], upper: bool) -> CscMatrix<f64> {
     let m = rows.len();
@@ -269,6 +429,12 @@ fn csc(rows: &[Vec<f64>], upper: bool) -> CscMatrix<f64> {
     CscMatrix::new(m, n, colptr, rowval, nzval)
 }
 
+/// The vehicle's angular velocity about axis `ax`'s tilt axis (x: −pitch rate, y: roll rate)
+/// left after the rotational channel's share (scale `s`; its high-pass is left out).
+fn tilt_axis_rate(ax: usize, w: &[f64; 3], s: f64) -> f64 {
+    (1.0 - s) * if ax == 0 { -w[1] } else { w[0] }
+}
+
 /// What an MPC run gives: the cabin poses, and the QP solve times (s).
 pub struct MpcRun {
     /// Cabin poses around `neutral`, one per vehicle sample.
@@ -280,10 +446,11 @@ pub struct MpcRun {
 /// Cabin poses (x, y, z m; r, p, h rad; base frame) around `neutral` for the vehicle motion,
 /// by model-predictive cueing; the QPs are solved every `p.step` s.
 pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
-    let oto = Otoliths::default();
+    let (oto, canals) = (Otoliths::default(), Canals::default());
     let fv = v.specific_force();
     let per_step = (p.step / v.dt).round().max(1.0) as usize;
-    let mut axes = [0usize, 1].map(|_| AxisMpc { m: AxisModel::new(p.step, &oto), p: *p, x: [0.0; 5] });
+    let mut axes = [0usize, 1].map(|_| AxisMpc { m: AxisModel::new(p.step, &oto, &canals), p: *p, x: [0.0; NX] });
+    let tau_c = canal_tau(&canals);
     let mut rot = RotationalChannel::new(p.rotation_scale, p.rotation_hp_omega, v.dt);
     let (_, [a1, a0]) = otolith_continuous(&oto);
     let (mut pos, mut vel, mut tilt) = ([0.0; 2], [0.0; 2], [0.0; 2]);
@@ -296,11 +463,15 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
             for (ax, mpc) in axes.iter_mut().enumerate() {
                 // The vehicle's specific force at the MPC steps ahead (the tilt's sign: x is
                 // reproduced by −pitch, which the model's +gθ stands for).
-                let future: Vec<f64> = (0..p.horizon).map(|s| fv[(k + (s + 1) * per_step).min(v.len() - 1)][ax]).collect();
+                let at = |s: usize| (k + (s + 1) * per_step).min(v.len() - 1);
+                let future: Vec<f64> = (0..p.horizon).map(|s| fv[at(s)][ax]).collect();
+                // The vehicle's rotation about the tilt axis that the rotational channel leaves
+                // to the tilt, in the axis's θ (x: −pitch rate, y: roll rate).
+                let rot: Vec<f64> = (0..p.horizon).map(|s| tilt_axis_rate(ax, &v.omega[at(s)], p.rotation_scale)).collect();
                 mpc.x[0] = pos[ax];
                 mpc.x[1] = vel[ax];
                 mpc.x[2] = tilt[ax];
-                u[ax] = mpc.solve(&future);
+                u[ax] = mpc.solve(&future, &rot);
             }
             solve_times.push(t0.elapsed().as_secs_f64());
         }
@@ -311,6 +482,7 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
             let (o1, o2) = (x[3], x[4]);
             x[3] = o1 + v.dt * o2;
             x[4] = o2 + v.dt * (-a0 * o1 - a1 * o2 + e);
+            x[5] += v.dt * (u[ax][1] - tilt_axis_rate(ax, &v.omega[k], p.rotation_scale) - x[5]) / tau_c;
             vel[ax] += u[ax][0] * v.dt;
             pos[ax] += vel[ax] * v.dt;
             tilt[ax] += u[ax][1] * v.dt;
@@ -320,6 +492,59 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
         poses.push(neutral + Vector6::new(pos[0], pos[1], 0.0, tilt[1] + turn[0], -tilt[0] + turn[1], turn[2]));
     }
     MpcRun { poses, solve_times }
+}
+
+/// The MPC weights searched by [`tune`]: every combination of these values.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TuneGrid {
+    /// `w_rotation` values.
+    pub w_rotation: Vec<f64>,
+    /// `w_position` values.
+    pub w_position: Vec<f64>,
+    /// `w_tilt_rate` values.
+    pub w_tilt_rate: Vec<f64>,
+}
+
+impl Default for TuneGrid {
+    fn default() -> Self {
+        TuneGrid { w_rotation: vec![200.0, 500.0, 2000.0, 5000.0], w_position: vec![1.0, 2.0], w_tilt_rate: vec![0.1] }
+    }
+}
+
+/// The result of [`tune`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Tuned {
+    /// The best weights found (with the other parameters of the base).
+    pub params: MpcParams,
+    /// Their combined score on the desired cabin motion (lower is better).
+    pub score: f64,
+    /// The base parameters' score.
+    pub default_score: f64,
+    /// Combinations tried.
+    pub tried: usize,
+    /// Combinations whose cabin stayed within the travel bound.
+    pub feasible: usize,
+}
+
+/// The grid point with the best combined perceived-motion score of the desired cabin motion,
+/// among those whose cabin stays within `max_travel` m of the neutral pose (the QP's own
+/// bound is per axis); parallel over the grid, each point one MPC run.
+pub fn tune(v: &VehicleMotion, base: &MpcParams, grid: &TuneGrid, max_travel: f64) -> Tuned {
+    let mut points = Vec::new();
+    for &wr in &grid.w_rotation {
+        for &wp in &grid.w_position {
+            for &wt in &grid.w_tilt_rate {
+                points.push(MpcParams { w_rotation: wr, w_position: wp, w_tilt_rate: wt, ..*base });
+            }
+        }
+    }
+    let eval = |p: &MpcParams| -> Option<f64> {
+        let poses = cue(v, p, &Vector6::zeros()).poses;
+        let travel = poses.iter().map(|x| x.fixed_rows::<3>(0).norm()).fold(0.0, f64::max);
+        (travel <= max_travel).then(|| super::score::desired_score(v, &poses))
+    };
+    let s = super::score::search(&points, base, eval);
+    Tuned { params: s.best, score: s.score, default_score: s.default_score, tried: points.len(), feasible: s.feasible }
 }
 
 #[cfg(test)]
@@ -341,5 +566,62 @@ mod tests {
         let wash = classical(&v, &WashoutParams::default(), &Vector6::zeros());
         let s_wash = score(&v, &cabin_motion(&wash, v.dt), &Default::default(), &Default::default());
         assert!(s_mpc.combined < s_wash.combined, "mpc {} vs washout {}", s_mpc.combined, s_wash.combined);
+    }
+
+    #[test]
+    fn the_qps_canal_model_is_the_full_one_over_the_cueing_band() {
+        // τ_L s/(τ_L s + 1) against Telban & Cardullo's canals with τ_S and adaptation.
+        let c = Canals::default();
+        let full = c.filter(0.004);
+        let tau = canal_tau(&c);
+        for w in [0.2, 0.5, 1.0, 2.0, 5.0, 10.0] {
+            let one = tau * w / (1.0 + (tau * w).powi(2)).sqrt();
+            let g = full.response(w).0;
+            assert!((one - g).abs() < 0.02 * g, "at {w} rad/s: {one} against {g}");
+        }
+    }
+
+    #[test]
+    fn the_rotation_weight_takes_the_felt_rotation_out_of_the_tilt() {
+        // Braking: the tilt that renders the sustained deceleration is felt by the canals as a
+        // pitch rotation the car does not make. Weighting it lowers that error and the score.
+        let v = VehicleMotion::scenario("braking", 0.012).unwrap();
+        let run = |w_rotation| {
+            let p = MpcParams { w_rotation, ..MpcParams::default() };
+            let poses = cue(&v, &p, &Vector6::zeros()).poses;
+            score(&v, &cabin_motion(&poses, v.dt), &Default::default(), &Default::default())
+        };
+        let (without, with) = (run(0.0), run(MpcParams::default().w_rotation));
+        let w_y = |s: &crate::cueing::score::Score| s.channels.iter().find(|c| c.name == "w_y").unwrap().rms_error;
+        assert!(w_y(&with) < 0.8 * w_y(&without), "w_y error {} against {}", w_y(&with), w_y(&without));
+        assert!(with.combined < without.combined, "{} against {}", with.combined, without.combined);
+    }
+
+    #[test]
+    fn tuning_never_does_worse_than_the_defaults_and_keeps_the_travel() {
+        let v = VehicleMotion::scenario("braking", 0.012).unwrap();
+        let grid = TuneGrid { w_rotation: vec![200.0, 2000.0], w_position: vec![2.0], w_tilt_rate: vec![0.1] };
+        let t = tune(&v, &MpcParams::default(), &grid, 0.5);
+        assert_eq!(t.tried, 2);
+        assert!(t.score <= t.default_score && t.feasible >= 1, "{t:?}");
+        let poses = cue(&v, &t.params, &Vector6::zeros()).poses;
+        assert!(poses.iter().all(|p| p.fixed_rows::<3>(0).norm() <= 0.5));
+        assert!((super::super::score::desired_score(&v, &poses) - t.score).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_sparse_qp_gives_the_condensed_qps_inputs() {
+        // Two builds of the same QP (states as variables with the dynamics as constraints, or
+        // eliminated): the same first inputs, from states at rest and in motion, with bounds
+        // active (a 6 m/s² braking asks for more than the travel and the tilt rate allow).
+        let p = MpcParams::default();
+        let mut mpc = AxisMpc { m: AxisModel::new(p.step, &Otoliths::default(), &Canals::default()), p, x: [0.0; NX] };
+        let fv: Vec<f64> = (0..p.horizon).map(|k| if k > 3 { -6.0 } else { 0.0 }).collect();
+        let rv: Vec<f64> = (0..p.horizon).map(|k| 0.02 * (k as f64 * 0.3).sin()).collect();
+        for x in [[0.0; NX], [0.1, -0.2, 0.05, 0.3, -0.1, 0.01], [-0.28, 0.4, -0.3, -1.0, 0.5, -0.02]] {
+            mpc.x = x;
+            let (a, b) = (mpc.solve(&fv, &rv), mpc.solve_condensed(&fv, &rv));
+            assert!((a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-6, "from {x:?}: {a:?} against {b:?}");
+        }
     }
 }

@@ -242,7 +242,6 @@ pub struct Tuned {
 /// the envelope), among those whose cabin stays within `max_travel` m of the neutral pose and
 /// within the tilt bound; parallel over the grid.
 pub fn tune(v: &VehicleMotion, base: &WashoutParams, grid: &TuneGrid, max_travel: f64) -> Tuned {
-    use rayon::prelude::*;
     let mut points = Vec::new();
     for &ts in &grid.translation_scale {
         for &hp in &grid.translation_hp_omega {
@@ -265,21 +264,10 @@ pub fn tune(v: &VehicleMotion, base: &WashoutParams, grid: &TuneGrid, max_travel
     let eval = |p: &WashoutParams| -> Option<f64> {
         let poses = classical(v, p, &Vector6::zeros());
         let travel = poses.iter().map(|x| x.fixed_rows::<3>(0).norm()).fold(0.0, f64::max);
-        if travel > max_travel {
-            return None;
-        }
-        let c = crate::cueing::score::cabin_motion(&poses, v.dt);
-        Some(crate::cueing::score::score(v, &c, &Default::default(), &Default::default()).combined)
+        (travel <= max_travel).then(|| crate::cueing::score::desired_score(v, &poses))
     };
-    let results: Vec<(WashoutParams, Option<f64>)> = points.par_iter().map(|p| (*p, eval(p))).collect();
-    let default_score = eval(base).unwrap_or(f64::INFINITY);
-    let feasible = results.iter().filter(|r| r.1.is_some()).count();
-    let (params, score) =
-        results
-            .iter()
-            .filter_map(|(p, s)| s.map(|s| (*p, s)))
-            .fold((*base, default_score), |best, cand| if cand.1 < best.1 { cand } else { best });
-    Tuned { params, score, default_score, tried: points.len(), feasible }
+    let s = crate::cueing::score::search(&points, base, eval);
+    Tuned { params: s.best, score: s.score, default_score: s.default_score, tried: points.len(), feasible: s.feasible }
 }
 
 #[cfg(test)]
