@@ -7,8 +7,11 @@
 //! (θ̇ = ω, the second input), specific force f = a + g·θ (small angles; θ is −pitch for x,
 //! roll for y), and the otolith model of [`super::vestibular`] on the error f − f_vehicle. The
 //! vehicle's future specific force over the horizon is taken as known (an offline run of a
-//! recorded or scripted motion; live, the last sample held). The rotational channel is the
-//! classical one (scaled, high-passed).
+//! recorded or scripted motion). The tilt rate is also felt by the canals as a rotation the
+//! vehicle does not make: a sixth state per axis carries the canal model of it (τ_L s/(τ_L s+1))
+//! and its error is weighted by `w_rotation`. The rotational channel is the classical one
+//! (scaled, high-passed). The QP is built in sparse form (states and inputs as variables, the
+//! dynamics as equality constraints); Clarabel (interior point) solves it cold each step.
 
 // Index loops read like the prediction formulas they build.
 #![allow(clippy::needless_range_loop)]
