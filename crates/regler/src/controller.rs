@@ -30,13 +30,13 @@
 //! acceleration holds for that sequence whatever `q` says.
 
 use crate::envelope::{self, Reference};
-use crate::kinematics::{self, Joints};
+use crate::kinematics::{self, Jacobian, JointsN};
 use crate::limits::{self, Bounds, JointLimits, Shaped};
 use crate::model::{Model, N_JOINTS};
 use crate::objective::{self, Gram, Objective, Terms};
 use crate::solver::{self, GradientUse, LevelDamping};
 use crate::task::{self, Priorities, Task};
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{SMatrix, Vector6};
 
 /// How the joint step is computed from the task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -216,9 +216,9 @@ impl ControllerConfig {
 
 /// What the controller is given each cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CycleInput {
+pub struct CycleInput<const N: usize = N_JOINTS> {
     /// Fed-back joint angles (rad): measured in closed loop.
-    pub q: Joints,
+    pub q: JointsN<N>,
     /// Desired pose (x, y, z m; r, p, h rad).
     pub x_desired: Vector6<f64>,
     /// Desired pose rate (m/s, rad/s of the Euler angles); zeros if unknown.
@@ -237,11 +237,11 @@ pub enum Fault {
 
 /// What one cycle returns.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CycleOutput {
+pub struct CycleOutput<const N: usize = N_JOINTS> {
     /// Next joint set-point (rad), inside every limit.
-    pub q_setpoint: Joints,
+    pub q_setpoint: JointsN<N>,
     /// Set-point velocity (rad/s).
-    pub v_setpoint: Joints,
+    pub v_setpoint: JointsN<N>,
     /// Tool pose at the fed-back q.
     pub pose: Vector6<f64>,
     /// Task error e (first m entries).
@@ -255,7 +255,7 @@ pub struct CycleOutput {
     /// Damping λ used.
     pub lambda: f64,
     /// Limit shaping result flags per joint ([`crate::limits::active`]).
-    pub active: [u8; N_JOINTS],
+    pub active: [u8; N],
     /// Uniform scale applied by limit shaping.
     pub scale: f64,
     /// Fault, if any.
@@ -277,9 +277,9 @@ pub struct CycleOutput {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct State {
-    q: Joints,
-    v: Joints,
+struct State<const N: usize> {
+    q: JointsN<N>,
+    v: JointsN<N>,
     /// The envelope's rate-limiter state, set at the first cycle.
     reference: Option<Reference>,
     /// The tilt guard replaced the paper solver's step last cycle.
@@ -291,32 +291,32 @@ pub const LAST_LINE_TOLERANCE: f64 = 1e-9;
 
 /// A CLIK controller: its model, configuration and the last set-point (its only state).
 #[derive(Clone, Debug)]
-pub struct Controller {
-    model: std::sync::Arc<Model>,
+pub struct Controller<const N: usize = N_JOINTS> {
+    model: std::sync::Arc<Model<N>>,
     config: ControllerConfig,
     /// An objective of the user's, climbed instead of `config.objective`.
-    custom: Option<std::sync::Arc<dyn objective::ObjectiveFn>>,
-    limits: JointLimits,
-    state: Option<State>,
+    custom: Option<std::sync::Arc<dyn objective::ObjectiveFn<N>>>,
+    limits: JointLimits<N>,
+    state: Option<State<N>>,
 }
 
-impl Controller {
+impl<const N: usize> Controller<N> {
     /// A controller for `model`; the first cycle starts at rest at the fed-back q.
     ///
     /// The paper solver runs with the paper's limits: ranges, velocity and acceleration, but no
     /// joint barrier (the stretched-elbow barrier of the KR 500 is not in the paper).
-    pub fn new(model: impl Into<std::sync::Arc<Model>>, config: ControllerConfig) -> Result<Controller, ConfigError> {
+    pub fn new(model: impl Into<std::sync::Arc<Model<N>>>, config: ControllerConfig) -> Result<Controller<N>, ConfigError> {
         config.validate()?;
         let model = model.into();
         let mut limits = JointLimits::of(&model);
         if config.solver == Solver::Paper {
-            limits.barrier = [None; N_JOINTS];
+            limits.barrier = [None; N];
         }
         Ok(Controller { model, config, custom: None, limits, state: None })
     }
 
     /// Climb `f` instead of the configuration's objective (gains and mode as configured).
-    pub fn set_objective(&mut self, f: std::sync::Arc<dyn objective::ObjectiveFn>) {
+    pub fn set_objective(&mut self, f: std::sync::Arc<dyn objective::ObjectiveFn<N>>) {
         self.custom = Some(f);
     }
 
@@ -328,7 +328,7 @@ impl Controller {
     }
 
     /// The model the controller runs.
-    pub fn model(&self) -> &Model {
+    pub fn model(&self) -> &Model<N> {
         &self.model
     }
 
@@ -338,13 +338,13 @@ impl Controller {
     }
 
     /// The limits the shaper enforces.
-    pub fn limits(&self) -> &JointLimits {
+    pub fn limits(&self) -> &JointLimits<N> {
         &self.limits
     }
 
     /// Restart at rest at `q` (rad).
-    pub fn reset(&mut self, q: Joints) {
-        self.state = Some(State { q, v: Joints::zeros(), reference: None, tilt_guard: false });
+    pub fn reset(&mut self, q: JointsN<N>) {
+        self.state = Some(State { q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false });
     }
 
     /// The robot held the last set-point for a cycle the controller did not run (a lost
@@ -352,44 +352,44 @@ impl Controller {
     /// steps accelerate within the limits from zero velocity.
     pub fn hold(&mut self) {
         if let Some(st) = self.state.as_mut() {
-            st.v = Joints::zeros();
+            st.v = JointsN::<N>::zeros();
         }
     }
 
     /// The robot holds `q` (its actual set-point, e.g. ASPos after a cycle it did not apply):
     /// continue from `q` at rest, keeping the desired-pose reference.
-    pub fn hold_at(&mut self, q: Joints) {
+    pub fn hold_at(&mut self, q: JointsN<N>) {
         match self.state.as_mut() {
             Some(st) => {
                 st.q = q;
-                st.v = Joints::zeros();
+                st.v = JointsN::<N>::zeros();
             }
             None => self.reset(q),
         }
     }
 
     /// Last set-point and its velocity, if any cycle ran.
-    pub fn last_setpoint(&self) -> Option<(Joints, Joints)> {
+    pub fn last_setpoint(&self) -> Option<(JointsN<N>, JointsN<N>)> {
         self.state.map(|s| (s.q, s.v))
     }
 
     /// Brake: one cycle toward rest within the acceleration limits (no kinematics).
-    pub fn brake(&mut self, fallback_q: &Joints) -> Shaped {
-        let st = *self.state.get_or_insert(State { q: *fallback_q, v: Joints::zeros(), reference: None, tilt_guard: false });
-        let s = limits::shape(&self.limits, &st.q, &st.v, &Joints::zeros(), self.config.ts);
+    pub fn brake(&mut self, fallback_q: &JointsN<N>) -> Shaped<N> {
+        let st = *self.state.get_or_insert(State { q: *fallback_q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false });
+        let s = limits::shape(&self.limits, &st.q, &st.v, &JointsN::<N>::zeros(), self.config.ts);
         // The desired motion restarts from rest where the cabin is when the cycles resume.
         self.state = Some(State { q: s.q, v: s.v, reference: None, tilt_guard: false });
         s
     }
 
     /// Run one control cycle.
-    pub fn cycle(&mut self, input: &CycleInput) -> CycleOutput {
-        let model: &Model = &self.model;
+    pub fn cycle(&mut self, input: &CycleInput<N>) -> CycleOutput<N> {
+        let model: &Model<N> = &self.model;
         let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
-            None if q_ok => State { q: input.q, v: Joints::zeros(), reference: None, tilt_guard: false },
-            None => State { q: model.centres(), v: Joints::zeros(), reference: None, tilt_guard: false },
+            None if q_ok => State { q: input.q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false },
+            None => State { q: model.centres(), v: JointsN::<N>::zeros(), reference: None, tilt_guard: false },
         };
         self.state = Some(st);
         let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());
@@ -424,7 +424,7 @@ impl Controller {
             (pose, Vector6::zeros(), 0)
         };
 
-        let obj: &dyn objective::ObjectiveFn = match &self.custom {
+        let obj: &dyn objective::ObjectiveFn<N> = match &self.custom {
             Some(f) => &**f,
             None => &cfg.objective,
         };
@@ -437,7 +437,7 @@ impl Controller {
         };
         let det = gram.det;
         let p = terms.map_or_else(|| objective::limit_product(model, &q).0, |t| t.p);
-        let (obj_value, grad) = terms.map_or((0.0, Joints::zeros()), |t| obj.evaluate(model, &q, &t));
+        let (obj_value, grad) = terms.map_or((0.0, JointsN::<N>::zeros()), |t| obj.evaluate(model, &q, &t));
 
         let w = det.sqrt();
         let w0 = cfg.damping.w_threshold;
@@ -447,7 +447,7 @@ impl Controller {
         let error = task.select(&e6);
         // Set-point velocity offset of the literal closed loop (q_next = q_measured + Ts·q̇).
         let offset = match cfg.integration {
-            Integration::Setpoint => Joints::zeros(),
+            Integration::Setpoint => JointsN::<N>::zeros(),
             Integration::Measured => (q - st.q) / cfg.ts,
         };
         let bounds = Bounds::new(&self.limits, &st.q, &st.v, cfg.ts);
@@ -459,11 +459,11 @@ impl Controller {
         let wish = match fault {
             // Brake as hard as the limits allow (the paper solver: the shaper does it).
             Some(_) if cfg.solver == Solver::Sns => bounds.brake(),
-            Some(_) => Joints::zeros(),
+            Some(_) => JointsN::<N>::zeros(),
             None => match cfg.solver {
                 Solver::Paper => self
                     .paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad)
-                    .map_or(Joints::zeros(), |qdot| qdot + offset),
+                    .map_or(JointsN::<N>::zeros(), |qdot| qdot + offset),
                 Solver::Sns => {
                     let (v, scale, oor) = self.sns_step(&full_j, &y_sns, &bounds, &offset, &grad, obj.is_none());
                     task_scale = scale;
@@ -524,18 +524,18 @@ impl Controller {
     /// Returns the joint velocity, the smallest level scale and whether a level was out of reach.
     fn sns_step(
         &self,
-        full_j: &Matrix6<f64>,
+        full_j: &Jacobian<N>,
         y_full: &Vector6<f64>,
-        bounds: &Bounds,
-        offset: &Joints,
-        grad: &Joints,
+        bounds: &Bounds<N>,
+        offset: &JointsN<N>,
+        grad: &JointsN<N>,
         no_objective: bool,
-    ) -> (Joints, f64, bool) {
+    ) -> (JointsN<N>, f64, bool) {
         let cfg = &self.config;
         let (masks, n) = cfg.priorities.levels(&cfg.task);
         let levels = solver::levels_of(&masks[..n], full_j, y_full);
         let mut b = *bounds;
-        for i in 0..N_JOINTS {
+        for i in 0..N {
             b.lo[i] -= offset[i];
             b.hi[i] -= offset[i];
         }
@@ -548,13 +548,13 @@ impl Controller {
         let sol = solver::solve(&levels[..n], &b, &damping, gradient);
         // The solve is inside the bounds up to rounding (limits::ROUNDING_TOLERANCE): remove
         // that rounding here, so that the shaper sees a step it need not change.
-        let v = Joints::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]));
+        let v = JointsN::<N>::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]));
         (v, sol.min_scale(), sol.out_of_reach())
     }
 
     /// The paper's unconstrained step J⁺_λ·y + gradient term (None if J·Jᵀ + λ²I has no
     /// Cholesky factor).
-    fn paper_step(&self, j: &Matrix6<f64>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &Joints) -> Option<Joints> {
+    fn paper_step(&self, j: &Jacobian<N>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &JointsN<N>) -> Option<JointsN<N>> {
         let cfg = &self.config;
         let m = cfg.task.dim();
         // Factor of J·Jᵀ + λ²I on the task block (identity on the unused rows).
@@ -572,8 +572,8 @@ impl Controller {
         match cfg.mode {
             Mode::Paper => qdot += grad * cfg.k_g,
             Mode::NullSpace => {
-                let jpj: Matrix6<f64> = j.transpose() * ch.solve(j);
-                qdot += (Matrix6::identity() - jpj) * grad * cfg.k_n;
+                let jpj: SMatrix<f64, N, N> = j.transpose() * ch.solve(j);
+                qdot += (SMatrix::<f64, N, N>::identity() - jpj) * grad * cfg.k_n;
             }
         }
         Some(qdot)
@@ -589,12 +589,12 @@ pub const TILT_GUARD_RELEASE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 /// How far (rad) the cabin would tilt beyond the envelope's roll or pitch bound if every joint
 /// braked from `v` to rest at its acceleration limit, starting at `q` (≤ 0: inside). The tilt is
 /// checked at `q` and at four instants of the braking motion, the last one at rest.
-fn stop_tilt_excess(model: &Model, l: &JointLimits, q: &Joints, v: &Joints) -> f64 {
-    let t_stop = (0..N_JOINTS).map(|i| v[i].abs() / l.a_max[i]).fold(0.0, f64::max);
+fn stop_tilt_excess<const N: usize>(model: &Model<N>, l: &JointLimits<N>, q: &JointsN<N>, v: &JointsN<N>) -> f64 {
+    let t_stop = (0..N).map(|i| v[i].abs() / l.a_max[i]).fold(0.0, f64::max);
     let mut worst = f64::NEG_INFINITY;
     for k in 0..5 {
         let t = t_stop * k as f64 / 4.0;
-        let qt = Joints::from_fn(|i, _| {
+        let qt = JointsN::<N>::from_fn(|i, _| {
             let ti = t.min(v[i].abs() / l.a_max[i]);
             (q[i] + v[i] * ti - 0.5 * v[i].signum() * l.a_max[i] * ti * ti).clamp(l.q_min[i], l.q_max[i])
         });
@@ -630,7 +630,7 @@ fn capped_feedback(env: &crate::model::CabinEnvelope, e: &Vector6<f64>, k: f64, 
 }
 
 /// Per joint, the limit a set-point velocity `v` sits on ([`crate::limits::active`] flags).
-fn bound_flags(b: &Bounds, v: &Joints) -> [u8; N_JOINTS] {
+fn bound_flags<const N: usize>(b: &Bounds<N>, v: &JointsN<N>) -> [u8; N] {
     std::array::from_fn(|i| {
         let tol = 1e-9 * (1.0 + v[i].abs());
         let mut f = 0;

@@ -6,16 +6,13 @@
 // Index loops read like the formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{SMatrix, SVector};
 
-/// Size of the matrices (joints).
-pub const N: usize = 6;
+/// Rows of a matrix with N columns (the joints), the first `n` used (n ≤ N).
+pub type Rows<const N: usize = 6> = [[f64; N]; N];
 
-/// Rows of a matrix with six columns, the first `n` used.
-pub type Rows = [[f64; N]; N];
-
-/// The first `n` rows of `a`.
-pub fn rows_of(a: &Matrix6<f64>, n: usize) -> Rows {
+/// The first `n` rows of `a` (n ≤ R, N).
+pub fn rows_of<const R: usize, const N: usize>(a: &SMatrix<f64, R, N>, n: usize) -> Rows<N> {
     let mut r = [[0.0; N]; N];
     for (i, row) in r.iter_mut().enumerate().take(n) {
         for (c, x) in row.iter_mut().enumerate() {
@@ -26,7 +23,7 @@ pub fn rows_of(a: &Matrix6<f64>, n: usize) -> Rows {
 }
 
 /// Gram matrix G = A·Aᵀ of the first `n` rows (lower triangle and diagonal filled).
-pub fn gram(a: &Rows, n: usize) -> Rows {
+pub fn gram<const N: usize>(a: &Rows<N>, n: usize) -> Rows<N> {
     let n = n.min(N);
     let mut g = [[0.0; N]; N];
     for r in 0..n {
@@ -39,24 +36,24 @@ pub fn gram(a: &Rows, n: usize) -> Rows {
 
 /// Lower Cholesky factor L of the leading n×n block of a symmetric matrix (L·Lᵀ = G).
 #[derive(Clone, Copy, Debug)]
-pub struct Cholesky {
+pub struct Cholesky<const N: usize = 6> {
     /// Lower triangle of L (first `n` rows).
-    pub l: Rows,
+    pub l: Rows<N>,
     /// Size of the factored block.
     pub n: usize,
 }
 
-impl Cholesky {
+impl<const N: usize> Cholesky<N> {
     /// Factor G + diag(0, …, 0, `add`, …, `add`) (the shift on the rows from `shift_from`);
     /// None if a pivot is not positive (G is not positive definite) or not finite. Only the
     /// lower triangle of `g` is read.
-    pub fn new(g: &Rows, n: usize, shift_from: usize, add: f64) -> Option<Cholesky> {
+    pub fn new(g: &Rows<N>, n: usize, shift_from: usize, add: f64) -> Option<Cholesky<N>> {
         let mut ch = Cholesky { l: [[0.0; N]; N], n: 0 };
         ch.factor(g, n, shift_from, add).then_some(ch)
     }
 
     /// [`Cholesky::new`] in place; false (and `self` unusable) if G is not positive definite.
-    pub fn factor(&mut self, g: &Rows, n: usize, shift_from: usize, add: f64) -> bool {
+    pub fn factor(&mut self, g: &Rows<N>, n: usize, shift_from: usize, add: f64) -> bool {
         let n = n.min(N);
         self.n = n;
         let l = &mut self.l;
@@ -86,7 +83,7 @@ impl Cholesky {
     }
 
     /// (G⁻¹·y, G⁻¹·z) in one pass.
-    pub fn solve2(&self, y: &Vector6<f64>, z: &Vector6<f64>) -> (Vector6<f64>, Vector6<f64>) {
+    pub fn solve2(&self, y: &SVector<f64, N>, z: &SVector<f64, N>) -> (SVector<f64, N>, SVector<f64, N>) {
         let n = self.n.min(N);
         let l = &self.l;
         let mut x = [[0.0; 2]; N];
@@ -106,11 +103,11 @@ impl Cholesky {
             }
             x[r] = [s / l[r][r], t / l[r][r]];
         }
-        (Vector6::from_fn(|r, _| x[r][0]), Vector6::from_fn(|r, _| x[r][1]))
+        (SVector::<f64, N>::from_fn(|r, _| x[r][0]), SVector::<f64, N>::from_fn(|r, _| x[r][1]))
     }
 
     /// x = G⁻¹·y on the first `n` entries (the others zero).
-    pub fn solve(&self, y: &Vector6<f64>) -> Vector6<f64> {
+    pub fn solve(&self, y: &SVector<f64, N>) -> SVector<f64, N> {
         let n = self.n.min(N);
         let mut x = [0.0; N];
         for r in 0..n {
@@ -127,7 +124,7 @@ impl Cholesky {
             }
             x[r] = s / self.l[r][r];
         }
-        Vector6::from_column_slice(&x)
+        SVector::<f64, N>::from_column_slice(&x)
     }
 
     /// Lower bound of the smallest eigenvalue of L_bb·L_bbᵀ for the diagonal block
@@ -175,7 +172,7 @@ pub fn min_eigenvalue_bound(det: f64, tr: f64, m: usize) -> f64 {
 /// Smallest eigenvalue of the symmetric leading m×m block of `s` (lower triangle read), by
 /// cyclic Jacobi rotations until the off-diagonal part is below 10⁻¹⁴ of the matrix (at most
 /// 30 sweeps; a 6×6 block needs fewer than 10). +∞ for m = 0.
-pub fn min_eigenvalue(s: &Rows, m: usize) -> f64 {
+pub fn min_eigenvalue<const N: usize>(s: &Rows<N>, m: usize) -> f64 {
     let m = m.min(N);
     if m == 0 {
         return f64::INFINITY;
@@ -221,9 +218,9 @@ pub fn min_eigenvalue(s: &Rows, m: usize) -> f64 {
 }
 
 /// Aᵀ·u for the first `n` rows of `a`.
-pub fn transpose_times(a: &Rows, n: usize, u: &Vector6<f64>) -> Vector6<f64> {
+pub fn transpose_times<const N: usize>(a: &Rows<N>, n: usize, u: &SVector<f64, N>) -> SVector<f64, N> {
     let n = n.min(N);
-    let mut x = Vector6::zeros();
+    let mut x = SVector::<f64, N>::zeros();
     for r in 0..n {
         for c in 0..N {
             x[c] += a[r][c] * u[r];
@@ -235,6 +232,9 @@ pub fn transpose_times(a: &Rows, n: usize, u: &Vector6<f64>) -> Vector6<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Matrix6, Vector6};
+
+    const N: usize = 6;
     use crate::rng::XorShift;
 
     fn random(rng: &mut XorShift) -> Matrix6<f64> {

@@ -7,11 +7,11 @@
 //! given one, then the centre pose, then the model's home pose (`home_deg`); the first that
 //! converges wins.
 
-use crate::kinematics::{forward, tool_pose, Joints};
+use crate::kinematics::{forward, tool_pose, Jacobian, JointsN};
 use crate::model::Model;
 use crate::objective::centre_term;
 use crate::task::Task;
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{SMatrix, Vector6};
 
 /// Why no start configuration was found.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -33,7 +33,7 @@ pub enum IkError {
 pub const IK_TOLERANCE: f64 = 1e-10;
 
 /// Clamp the limited joints of `q` (rad) to their ranges.
-pub(crate) fn clamp_to_ranges(model: &Model, q: &mut Joints) {
+pub(crate) fn clamp_to_ranges<const N: usize>(model: &Model<N>, q: &mut JointsN<N>) {
     for (i, j) in model.joints.iter().enumerate() {
         if let Some((lo, hi)) = j.range {
             q[i] = q[i].clamp(lo, hi);
@@ -44,16 +44,16 @@ pub(crate) fn clamp_to_ranges(model: &Model, q: &mut Joints) {
 /// Damped least-squares step J⁺·e and null-space projector I − J⁺·J for the first `m` rows
 /// of `j`, with J⁺ = Jᵀ(J·Jᵀ + εI)⁻¹ (the unused rows padded with the identity); None if
 /// the Gram matrix cannot be factored.
-pub(crate) fn dls_step(j: &Matrix6<f64>, m: usize, e: &Vector6<f64>, eps: f64) -> Option<(Vector6<f64>, Matrix6<f64>)> {
+pub(crate) fn dls_step<const N: usize>(j: &Jacobian<N>, m: usize, e: &Vector6<f64>, eps: f64) -> Option<(JointsN<N>, SMatrix<f64, N, N>)> {
     let mut a = j * j.transpose();
     for k in 0..6 {
         a[(k, k)] += if k < m { eps } else { 1.0 };
     }
     let ch = a.cholesky()?;
-    Some((j.transpose() * ch.solve(e), Matrix6::identity() - j.transpose() * ch.solve(j)))
+    Some((j.transpose() * ch.solve(e), SMatrix::<f64, N, N>::identity() - j.transpose() * ch.solve(j)))
 }
 
-fn newton(model: &Model, task: &Task, target: &Vector6<f64>, seed: &Joints) -> (Joints, f64) {
+fn newton<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, seed: &JointsN<N>) -> (JointsN<N>, f64) {
     let mut q = *seed;
     clamp_to_ranges(model, &mut q);
     let m = task.dim();
@@ -83,7 +83,12 @@ fn newton(model: &Model, task: &Task, target: &Vector6<f64>, seed: &Joints) -> (
 }
 
 /// A configuration inside the ranges with the tool on `target` (components of `task`).
-pub fn start_configuration(model: &Model, task: &Task, target: &Vector6<f64>, seed: Option<&Joints>) -> Result<Joints, IkError> {
+pub fn start_configuration<const N: usize>(
+    model: &Model<N>,
+    task: &Task,
+    target: &Vector6<f64>,
+    seed: Option<&JointsN<N>>,
+) -> Result<JointsN<N>, IkError> {
     if target.iter().any(|x| !x.is_finite()) {
         return Err(IkError::NotFinite((*target).into()));
     }

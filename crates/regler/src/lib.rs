@@ -40,3 +40,9 @@ pub use controller::{Controller, ControllerConfig, CycleInput, CycleOutput, Mode
 pub use model::Model;
 pub use objective::Objective;
 pub use task::Task;
+
+/// Serialize a fixed-size array of any length as a sequence (serde's own impls stop at 32 and
+/// are not generic over the length).
+pub(crate) fn serde_array<S: serde::Serializer, T: serde::Serialize, const N: usize>(a: &[T; N], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(a.iter())
+}

@@ -15,23 +15,23 @@
 //! direction of the velocity change is kept), with the largest s ∈ [0, 1] that fits. Only if
 //! neither fits (an inconsistent start state) is each joint clamped on its own.
 
+use crate::kinematics::JointsN;
 use crate::model::{Model, N_JOINTS};
-use nalgebra::Vector6;
 
 /// Per-joint limits in the form the shaper uses (rad, rad/s, rad/s²).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct JointLimits {
+pub struct JointLimits<const N: usize = N_JOINTS> {
     /// Lower range limit (−∞ if unlimited).
-    pub q_min: [f64; N_JOINTS],
+    pub q_min: [f64; N],
     /// Upper range limit (+∞ if unlimited).
-    pub q_max: [f64; N_JOINTS],
+    pub q_max: [f64; N],
     /// Velocity limit (> 0).
-    pub v_max: [f64; N_JOINTS],
+    pub v_max: [f64; N],
     /// Acceleration limit (> 0).
-    pub a_max: [f64; N_JOINTS],
+    pub a_max: [f64; N],
     /// Angle the joint never crosses and the distance kept from it (rad), e.g. the KR 500's
     /// stretched elbow on A3: the joint stays on the side of it where it is.
-    pub barrier: [Option<(f64, f64)>; N_JOINTS],
+    pub barrier: [Option<(f64, f64)>; N],
 }
 
 /// A joint limit of the user's, added to the model's: a narrower range, a lower velocity or
@@ -69,10 +69,12 @@ pub enum Limit {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LimitError {
     /// The joint does not exist.
-    #[error("joint {joint} does not exist (the model has {N_JOINTS} joints, 0-based)")]
+    #[error("joint {joint} does not exist (the model has {joints} joints, 0-based)")]
     NoJoint {
         /// The index given.
         joint: usize,
+        /// Joints of the model.
+        joints: usize,
     },
     /// A bound that is NaN, or a velocity/acceleration limit ≤ 0.
     #[error("{0:?}: limits must be finite (velocity and acceleration limits > 0)")]
@@ -89,14 +91,14 @@ pub enum LimitError {
     },
 }
 
-impl JointLimits {
+impl<const N: usize> JointLimits<N> {
     /// These limits with `limit` added (the intersection: never wider than before).
-    pub fn with(mut self, limit: Limit) -> Result<JointLimits, LimitError> {
+    pub fn with(mut self, limit: Limit) -> Result<JointLimits<N>, LimitError> {
         let joint = match limit {
             Limit::Range { joint, .. } | Limit::Velocity { joint, .. } | Limit::Acceleration { joint, .. } => joint,
         };
-        if joint >= N_JOINTS {
-            return Err(LimitError::NoJoint { joint });
+        if joint >= N {
+            return Err(LimitError::NoJoint { joint, joints: N });
         }
         match limit {
             Limit::Range { min, max, .. } => {
@@ -135,9 +137,9 @@ impl JointLimits {
     }
 }
 
-impl JointLimits {
+impl<const N: usize> JointLimits<N> {
     /// Limits of a model.
-    pub fn of(model: &Model) -> JointLimits {
+    pub fn of(model: &Model<N>) -> JointLimits<N> {
         let (q_min, q_max) = model.range_arrays();
         JointLimits {
             q_min,
@@ -161,15 +163,15 @@ pub mod active {
 
 /// Result of one shaping step.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Shaped {
+pub struct Shaped<const N: usize = N_JOINTS> {
     /// Next set-point q₁ (rad).
-    pub q: Vector6<f64>,
+    pub q: JointsN<N>,
     /// Set-point velocity v = (q₁ − q₀)/Ts (rad/s).
-    pub v: Vector6<f64>,
+    pub v: JointsN<N>,
     /// Uniform scale applied to the wish (1 = unchanged).
     pub scale: f64,
     /// Per-joint flags from [`active`].
-    pub active: [u8; N_JOINTS],
+    pub active: [u8; N],
 }
 
 /// Largest v with Ts·v + v²/(2a) ≤ d (d ≥ 0), i.e. the braking bound toward a limit d away.
@@ -194,47 +196,47 @@ pub const ROUNDING_TOLERANCE: f64 = 1e-10;
 
 /// Per-joint admissible set-point velocities of one cycle (rad/s) and which limit set each side.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Bounds {
+pub struct Bounds<const N: usize = N_JOINTS> {
     /// Lower bound per joint.
-    pub lo: [f64; N_JOINTS],
+    pub lo: [f64; N],
     /// Upper bound per joint (≥ `lo`).
-    pub hi: [f64; N_JOINTS],
+    pub hi: [f64; N],
     /// Which limit ([`active`]) sets `lo`.
-    pub flo: [u8; N_JOINTS],
+    pub flo: [u8; N],
     /// Which limit sets `hi`.
-    pub fhi: [u8; N_JOINTS],
+    pub fhi: [u8; N],
 }
 
-impl Bounds {
+impl<const N: usize> Bounds<N> {
     /// The bounds from state (q0, v0) with period `ts`.
     ///
     /// A joint outside its range (a start state outside it) is driven back: it accelerates
     /// toward the range within a_max up to [`RECOVERY_FRACTION`]·v_max and may not move
     /// further out; the bounds never ask for a jump. Where the state is inconsistent (faster
     /// than the limits allow), `lo = hi` at the value the range side asks for.
-    pub fn new(l: &JointLimits, q0: &Vector6<f64>, v0: &Vector6<f64>, ts: f64) -> Bounds {
-        let mut b = Bounds { lo: [0.0; N_JOINTS], hi: [0.0; N_JOINTS], flo: [0; N_JOINTS], fhi: [0; N_JOINTS] };
-        for i in 0..N_JOINTS {
+    pub fn new(l: &JointLimits<N>, q0: &JointsN<N>, v0: &JointsN<N>, ts: f64) -> Bounds<N> {
+        let mut b = Bounds { lo: [0.0; N], hi: [0.0; N], flo: [0; N], fhi: [0; N] };
+        for i in 0..N {
             (b.lo[i], b.hi[i], b.flo[i], b.fhi[i]) = interval(l, i, q0[i], v0[i], ts);
         }
         b
     }
     /// True if `v` lies inside every interval (with a rounding tolerance of
     /// [`ROUNDING_TOLERANCE`]).
-    pub fn contains(&self, v: &Vector6<f64>) -> bool {
-        (0..N_JOINTS).all(|i| {
+    pub fn contains(&self, v: &JointsN<N>) -> bool {
+        (0..N).all(|i| {
             let tol = ROUNDING_TOLERANCE * (1.0 + v[i].abs());
             v[i] >= self.lo[i] - tol && v[i] <= self.hi[i] + tol
         })
     }
     /// Largest s ∈ [0, 1] with `base + s·dir` inside (None if `base` is outside).
-    pub fn max_scale(&self, base: &Vector6<f64>, dir: &Vector6<f64>) -> Option<(f64, Option<usize>)> {
+    pub fn max_scale(&self, base: &JointsN<N>, dir: &JointsN<N>) -> Option<(f64, Option<usize>)> {
         if !self.contains(base) {
             return None;
         }
         let mut s: f64 = 1.0;
         let mut arg = None;
-        for i in 0..N_JOINTS {
+        for i in 0..N {
             let si = if dir[i] > 0.0 {
                 (self.hi[i] - base[i]) / dir[i]
             } else if dir[i] < 0.0 {
@@ -250,13 +252,13 @@ impl Bounds {
         Some((s, arg))
     }
     /// The velocity closest to zero in each interval (the hardest braking allowed).
-    pub fn brake(&self) -> Vector6<f64> {
-        Vector6::from_fn(|i, _| 0.0f64.clamp(self.lo[i], self.hi[i]))
+    pub fn brake(&self) -> JointsN<N> {
+        JointsN::<N>::from_fn(|i, _| 0.0f64.clamp(self.lo[i], self.hi[i]))
     }
 }
 
 /// Per-joint admissible velocity interval and which bound set each side.
-fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, u8, u8) {
+fn interval<const N: usize>(l: &JointLimits<N>, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, u8, u8) {
     let (vm, am) = (l.v_max[i], l.a_max[i]);
     let mut lo = -vm;
     let mut hi = vm;
@@ -306,23 +308,23 @@ fn interval(l: &JointLimits, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, 
 /// binding bound is its range (braking) bound is saturated on its own at that bound and the
 /// others are scaled again, so that one joint at its limit does not freeze the others.
 /// None if `base` itself is outside the intervals.
-fn fit(base: &Vector6<f64>, w: &Vector6<f64>, b: &Bounds) -> Option<(Vector6<f64>, f64, [u8; N_JOINTS])> {
+fn fit<const N: usize>(base: &JointsN<N>, w: &JointsN<N>, b: &Bounds<N>) -> Option<(JointsN<N>, f64, [u8; N])> {
     let (lo, hi, flo, fhi) = (&b.lo, &b.hi, &b.flo, &b.fhi);
-    for i in 0..N_JOINTS {
+    for i in 0..N {
         // Small tolerance for rounding of a state exactly on its bound.
         let tol = 1e-12 * (1.0 + base[i].abs());
         if base[i] < lo[i] - tol || base[i] > hi[i] + tol {
             return None;
         }
     }
-    let mut act = [0u8; N_JOINTS];
-    let mut fixed = [false; N_JOINTS];
+    let mut act = [0u8; N];
+    let mut fixed = [false; N];
     let mut v = *w;
     let dir = w - base;
     loop {
         let mut s: f64 = 1.0;
         let mut arg: Option<(usize, bool)> = None;
-        for i in (0..N_JOINTS).filter(|&i| !fixed[i]) {
+        for i in (0..N).filter(|&i| !fixed[i]) {
             if w[i] > hi[i] && dir[i] > 0.0 {
                 let si = ((hi[i] - base[i]) / dir[i]).max(0.0);
                 if si < s {
@@ -344,7 +346,7 @@ fn fit(base: &Vector6<f64>, w: &Vector6<f64>, b: &Bounds) -> Option<(Vector6<f64
                 act[i] |= active::RANGE;
             }
             _ => {
-                for i in (0..N_JOINTS).filter(|&i| !fixed[i]) {
+                for i in (0..N).filter(|&i| !fixed[i]) {
                     v[i] = (base[i] + s * dir[i]).clamp(lo[i], hi[i]);
                     if s < 1.0 {
                         let tol = 1e-9 * (1.0 + v[i].abs());
@@ -366,21 +368,28 @@ fn fit(base: &Vector6<f64>, w: &Vector6<f64>, b: &Bounds) -> Option<(Vector6<f64
 ///
 /// Non-finite entries of `wish` are treated as 0 (brake). The returned set-point satisfies
 /// every bound whenever (q0, v0) came from this function or from rest inside the range.
-pub fn shape(l: &JointLimits, q0: &Vector6<f64>, v0: &Vector6<f64>, wish: &Vector6<f64>, ts: f64) -> Shaped {
+pub fn shape<const N: usize>(l: &JointLimits<N>, q0: &JointsN<N>, v0: &JointsN<N>, wish: &JointsN<N>, ts: f64) -> Shaped<N> {
     shape_within(l, &Bounds::new(l, q0, v0, ts), q0, v0, wish, ts)
 }
 
 /// [`shape`] with bounds already computed from (q0, v0) by [`Bounds::new`].
-pub fn shape_within(l: &JointLimits, b: &Bounds, q0: &Vector6<f64>, v0: &Vector6<f64>, wish: &Vector6<f64>, ts: f64) -> Shaped {
+pub fn shape_within<const N: usize>(
+    l: &JointLimits<N>,
+    b: &Bounds<N>,
+    q0: &JointsN<N>,
+    v0: &JointsN<N>,
+    wish: &JointsN<N>,
+    ts: f64,
+) -> Shaped<N> {
     let (lo, hi, flo, fhi) = (&b.lo, &b.hi, &b.flo, &b.fhi);
     let w = wish.map(|x| if x.is_finite() { x } else { 0.0 });
-    let zero = Vector6::zeros();
+    let zero = JointsN::<N>::zeros();
     let fitted = fit(&zero, &w, b).filter(|r| r.1 > 0.0 || w == zero).or_else(|| fit(v0, &w, b));
     let (v, scale, act) = fitted.unwrap_or_else(|| {
         // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint clamp.
         let mut v = w;
-        let mut act = [0u8; N_JOINTS];
-        for i in 0..N_JOINTS {
+        let mut act = [0u8; N];
+        for i in 0..N {
             v[i] = v[i].clamp(lo[i], hi[i]);
             act[i] = flo[i] | fhi[i];
         }
@@ -389,7 +398,7 @@ pub fn shape_within(l: &JointLimits, b: &Bounds, q0: &Vector6<f64>, v0: &Vector6
     let mut q = q0 + v * ts;
     // Guard against rounding past a range bound; a joint outside its range (a start state
     // outside it) is only kept from moving further out, never pulled in by a jump.
-    for i in 0..N_JOINTS {
+    for i in 0..N {
         let (lo, hi) = l.range_at(i, q0[i]);
         q[i] = q[i].clamp(lo.min(q0[i]), hi.max(q0[i]));
     }
@@ -400,6 +409,7 @@ pub fn shape_within(l: &JointLimits, b: &Bounds, q0: &Vector6<f64>, v0: &Vector6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector6;
 
     fn limits() -> JointLimits {
         JointLimits::of(&Model::kr500())

@@ -8,9 +8,10 @@
 //!
 //! The objectives built from them are listed in [`Objective`].
 
+use crate::kinematics::{Jacobian, JointsN};
 use crate::model::{Model, N_JOINTS};
 use crate::task::TaskJacobian;
-use nalgebra::{Cholesky, Matrix6, Vector6, U6};
+use nalgebra::{Cholesky, Matrix6, U6};
 
 /// k2·D above which ω′ needs no ∇D (e^(−40) ≈ 4·10⁻¹⁸).
 pub const DET_GRADIENT_CUTOFF: f64 = 40.0;
@@ -75,12 +76,12 @@ impl Objective {
 ///
 /// The paper's objectives are the [`Objective`] values, which implement it; an objective of
 /// one's own implements it too and goes to [`crate::Controller::set_objective`].
-pub trait ObjectiveFn: Send + Sync + std::fmt::Debug {
+pub trait ObjectiveFn<const N: usize = N_JOINTS>: Send + Sync + std::fmt::Debug {
     /// Short name for output.
     fn name(&self) -> &str;
     /// Value and gradient at `q` (rad). `terms.grad_d` is zero unless
     /// [`ObjectiveFn::needs_det_gradient`] asked for it at this D.
-    fn evaluate(&self, model: &Model, q: &Vector6<f64>, terms: &Terms) -> (f64, Vector6<f64>);
+    fn evaluate(&self, model: &Model<N>, q: &JointsN<N>, terms: &Terms<N>) -> (f64, JointsN<N>);
     /// Whether `evaluate` needs ∇D at determinant `det` (the Jacobian derivatives, about 0.8 µs
     /// of a cycle). Default: always.
     fn needs_det_gradient(&self, _det: f64) -> bool {
@@ -92,11 +93,11 @@ pub trait ObjectiveFn: Send + Sync + std::fmt::Debug {
     }
 }
 
-impl ObjectiveFn for Objective {
+impl<const N: usize> ObjectiveFn<N> for Objective {
     fn name(&self) -> &str {
         Objective::name(self)
     }
-    fn evaluate(&self, _model: &Model, _q: &Vector6<f64>, terms: &Terms) -> (f64, Vector6<f64>) {
+    fn evaluate(&self, _model: &Model<N>, _q: &JointsN<N>, terms: &Terms<N>) -> (f64, JointsN<N>) {
         evaluate(self, terms)
     }
     fn needs_det_gradient(&self, det: f64) -> bool {
@@ -109,19 +110,19 @@ impl ObjectiveFn for Objective {
 
 /// D, P, ω1 and their gradients at one configuration.
 #[derive(Clone, Copy, Debug)]
-pub struct Terms {
+pub struct Terms<const N: usize = N_JOINTS> {
     /// det(J·Jᵀ) of the task Jacobian.
     pub d: f64,
     /// ∇D.
-    pub grad_d: Vector6<f64>,
+    pub grad_d: JointsN<N>,
     /// Joint-limit product P (1 for a model without ranges).
     pub p: f64,
     /// ∇P.
-    pub grad_p: Vector6<f64>,
+    pub grad_p: JointsN<N>,
     /// ω1 (≤ 0).
     pub w1: f64,
     /// ∇ω1.
-    pub grad_w1: Vector6<f64>,
+    pub grad_w1: JointsN<N>,
 }
 
 /// Determinant of the leading n×n block of `a` (Gaussian elimination, partial pivoting).
@@ -191,7 +192,7 @@ fn adjugate_sym(a: &Matrix6<f64>, m: usize) -> Matrix6<f64> {
 }
 
 /// det(J·Jᵀ) of the first m rows of `j`.
-pub fn gram_det(j: &Matrix6<f64>, m: usize) -> f64 {
+pub fn gram_det<const N: usize>(j: &Jacobian<N>, m: usize) -> f64 {
     Gram::new(j, m).det
 }
 
@@ -218,7 +219,7 @@ pub struct Gram {
 
 impl Gram {
     /// Gram matrix of the first m rows of `j` (rows ≥ m must be zero).
-    pub fn new(j: &Matrix6<f64>, m: usize) -> Gram {
+    pub fn new<const N: usize>(j: &Jacobian<N>, m: usize) -> Gram {
         let mut a = j * j.transpose();
         let mut scale: f64 = 0.0;
         for r in 0..6 {
@@ -249,7 +250,7 @@ impl Gram {
 
     /// adj(A)·J for the task block: det·A⁻¹·J when well conditioned, cofactors otherwise
     /// (exact at det = 0 as well).
-    pub fn adjugate_times(&self, j: &Matrix6<f64>) -> Matrix6<f64> {
+    pub fn adjugate_times<const N: usize>(&self, j: &Jacobian<N>) -> Jacobian<N> {
         match (&self.chol, self.well_conditioned) {
             (Some(ch), true) => ch.solve(j) * self.det,
             _ => adjugate_sym(&self.a, self.m) * j,
@@ -267,20 +268,20 @@ fn to_array(a: &Matrix6<f64>, m: usize) -> [[f64; 6]; 6] {
     arr
 }
 
-impl Terms {
+impl<const N: usize> Terms<N> {
     /// The terms from D and ∇D, adding P, ω1 and their gradients at `q`.
-    fn assemble(model: &Model, q: &Vector6<f64>, d: f64, grad_d: Vector6<f64>) -> Terms {
+    fn assemble(model: &Model<N>, q: &JointsN<N>, d: f64, grad_d: JointsN<N>) -> Terms<N> {
         let (p, grad_p) = limit_product(model, q);
         let (w1, grad_w1) = centre_term(model, q);
         Terms { d, grad_d, p, grad_p, w1, grad_w1 }
     }
 
     /// Compute all terms for configuration `q` with task Jacobian `tj` of dimension `m`.
-    pub fn new(model: &Model, q: &Vector6<f64>, tj: &TaskJacobian, m: usize) -> Terms {
+    pub fn new(model: &Model<N>, q: &JointsN<N>, tj: &TaskJacobian<N>, m: usize) -> Terms<N> {
         let gram = Gram::new(&tj.j, m);
         let mj = gram.adjugate_times(&tj.j);
-        let mut grad_d = Vector6::zeros();
-        for k in 0..N_JOINTS {
+        let mut grad_d = JointsN::<N>::zeros();
+        for k in 0..N {
             grad_d[k] = 2.0 * mj.dot(&tj.d[k]);
         }
         Terms::assemble(model, q, gram.det, grad_d)
@@ -288,30 +289,30 @@ impl Terms {
 
     /// Terms without ∇D (set to zero), for ω′ where k2·D > [`DET_GRADIENT_CUTOFF`]: its factor
     /// k2·e^(−k2·D) is then below 4·10⁻¹⁸·k2, far under the rounding of the other term.
-    pub fn without_det_gradient(model: &Model, q: &Vector6<f64>, det: f64) -> Terms {
-        Terms::assemble(model, q, det, Vector6::zeros())
+    pub fn without_det_gradient(model: &Model<N>, q: &JointsN<N>, det: f64) -> Terms<N> {
+        Terms::assemble(model, q, det, JointsN::<N>::zeros())
     }
 
     /// Terms at `q` straight from the frames: ∇D from [`Task::derivative_dots`] without
     /// storing the Jacobian derivatives (the control cycle's path). `gram` is for `task`'s
     /// Jacobian `j` at `frames`.
     pub fn from_frames(
-        model: &Model,
-        q: &Vector6<f64>,
+        model: &Model<N>,
+        q: &JointsN<N>,
         task: &crate::task::Task,
-        frames: &crate::kinematics::Frames,
-        j: &Matrix6<f64>,
+        frames: &crate::kinematics::Frames<N>,
+        j: &Jacobian<N>,
         gram: &Gram,
-    ) -> Terms {
+    ) -> Terms<N> {
         let w = gram.adjugate_times(j) * 2.0;
         Terms::assemble(model, q, gram.det, task.derivative_dots(frames, &w))
     }
 }
 
 /// P and ∇P (products without division, so exact at a limit too).
-pub fn limit_product(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
-    let mut f = [1.0; N_JOINTS];
-    let mut df = [0.0; N_JOINTS];
+pub fn limit_product<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> (f64, JointsN<N>) {
+    let mut f = [1.0; N];
+    let mut df = [0.0; N];
     for (i, j) in model.joints.iter().enumerate() {
         if let Some((lo, hi)) = j.objective_range() {
             let r2 = (hi - lo) * (hi - lo);
@@ -320,19 +321,19 @@ pub fn limit_product(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
         }
     }
     let p: f64 = f.iter().product();
-    let mut g = Vector6::zeros();
-    for i in 0..N_JOINTS {
-        let others: f64 = (0..N_JOINTS).filter(|&k| k != i).map(|k| f[k]).product();
+    let mut g = JointsN::<N>::zeros();
+    for i in 0..N {
+        let others: f64 = (0..N).filter(|&k| k != i).map(|k| f[k]).product();
         g[i] = df[i] * others;
     }
     (p, g)
 }
 
 /// ω1 and ∇ω1.
-pub fn centre_term(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
+pub fn centre_term<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> (f64, JointsN<N>) {
     let n = model.joints.iter().filter(|j| j.objective_range().is_some()).count().max(1) as f64;
     let mut w = 0.0;
-    let mut g = Vector6::zeros();
+    let mut g = JointsN::<N>::zeros();
     for (i, j) in model.joints.iter().enumerate() {
         if let Some((lo, hi)) = j.objective_range() {
             let r = hi - lo;
@@ -345,11 +346,11 @@ pub fn centre_term(model: &Model, q: &Vector6<f64>) -> (f64, Vector6<f64>) {
 }
 
 /// Value and gradient of an objective from precomputed terms.
-pub fn evaluate(obj: &Objective, t: &Terms) -> (f64, Vector6<f64>) {
+pub fn evaluate<const N: usize>(obj: &Objective, t: &Terms<N>) -> (f64, JointsN<N>) {
     let sd = t.d.sqrt();
     let grad_sd = t.grad_d / (2.0 * sd.max(SQRT_D_FLOOR));
     match *obj {
-        Objective::None => (0.0, Vector6::zeros()),
+        Objective::None => (0.0, JointsN::<N>::zeros()),
         Objective::Centre => (t.w1, t.grad_w1),
         Objective::Yoshikawa => (sd, grad_sd),
         Objective::Classic => (t.p * sd, t.grad_p * sd + grad_sd * t.p),
@@ -373,6 +374,7 @@ mod tests {
     use crate::kinematics::forward;
     use crate::task::{JacobianKind, Task};
     use crate::testutil::random_joints;
+    use nalgebra::Vector6;
 
     fn value(model: &Model, task: &Task, obj: &Objective, q: &Vector6<f64>) -> f64 {
         let tj = task.jacobian_with_derivatives(&forward(model, q));

@@ -2,7 +2,7 @@
 //! open loop.
 
 use crate::controller::{Controller, ControllerConfig, CycleInput, Fault};
-use crate::kinematics::{forward, tool_pose, Joints};
+use crate::kinematics::{forward, tool_pose, JointsN};
 use crate::model::{Model, N_JOINTS};
 use crate::objective::Objective;
 use crate::trajectory::Trajectory;
@@ -12,7 +12,7 @@ use std::collections::VecDeque;
 /// The joint servo model.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
-pub enum PlantKind {
+pub enum PlantKind<const N: usize = N_JOINTS> {
     /// Measured = commanded, at once.
     Ideal,
     /// First-order lag with time constant `tau` (s) behind a dead time of `dead_cycles`
@@ -23,31 +23,32 @@ pub enum PlantKind {
         /// Dead time in cycles.
         dead_cycles: usize,
         /// Joint offset added to the actual angles (rad).
-        disturbance: [f64; N_JOINTS],
+        #[serde(serialize_with = "crate::serde_array")]
+        disturbance: [f64; N],
         /// Time the disturbance starts (s).
         disturbance_start: f64,
     },
 }
 
-impl PlantKind {
+impl<const N: usize> PlantKind<N> {
     /// A KUKA-like servo: 3 cycles dead time, 12 ms lag, no disturbance.
-    pub fn kuka_like() -> PlantKind {
-        PlantKind::Lag { tau: 0.012, dead_cycles: 3, disturbance: [0.0; N_JOINTS], disturbance_start: 0.0 }
+    pub fn kuka_like() -> PlantKind<N> {
+        PlantKind::Lag { tau: 0.012, dead_cycles: 3, disturbance: [0.0; N], disturbance_start: 0.0 }
     }
 }
 
 /// A simulated robot.
 #[derive(Clone, Debug)]
-pub struct Plant {
-    kind: PlantKind,
-    servo: Joints,
-    queue: VecDeque<Joints>,
+pub struct Plant<const N: usize = N_JOINTS> {
+    kind: PlantKind<N>,
+    servo: JointsN<N>,
+    queue: VecDeque<JointsN<N>>,
     t: f64,
 }
 
-impl Plant {
+impl<const N: usize> Plant<N> {
     /// A plant at rest at `q`.
-    pub fn new(kind: PlantKind, q: Joints) -> Plant {
+    pub fn new(kind: PlantKind<N>, q: JointsN<N>) -> Plant<N> {
         let n = match kind {
             PlantKind::Ideal => 0,
             PlantKind::Lag { dead_cycles, .. } => dead_cycles,
@@ -55,12 +56,12 @@ impl Plant {
         Plant { kind, servo: q, queue: std::iter::repeat_n(q, n).collect(), t: 0.0 }
     }
     /// Actual (= measured) joint angles (rad).
-    pub fn measured(&self) -> Joints {
+    pub fn measured(&self) -> JointsN<N> {
         match self.kind {
             PlantKind::Ideal => self.servo,
             PlantKind::Lag { disturbance, disturbance_start, .. } => {
                 if self.t >= disturbance_start {
-                    self.servo + Joints::from(disturbance)
+                    self.servo + JointsN::<N>::from(disturbance)
                 } else {
                     self.servo
                 }
@@ -68,7 +69,7 @@ impl Plant {
         }
     }
     /// Apply a set-point for one cycle of `ts` seconds.
-    pub fn step(&mut self, setpoint: &Joints, ts: f64) {
+    pub fn step(&mut self, setpoint: &JointsN<N>, ts: f64) {
         self.t += ts;
         match self.kind {
             PlantKind::Ideal => self.servo = *setpoint,
@@ -94,7 +95,7 @@ pub enum LoopKind {
 
 /// One recorded cycle.
 #[derive(Clone, Copy, Debug)]
-pub struct Sample {
+pub struct Sample<const N: usize = N_JOINTS> {
     /// Time (s).
     pub t: f64,
     /// Desired pose.
@@ -102,11 +103,11 @@ pub struct Sample {
     /// Actual tool pose of the plant.
     pub actual: Vector6<f64>,
     /// Actual joints of the plant (rad).
-    pub q: Joints,
+    pub q: JointsN<N>,
     /// Set-point sent (rad).
-    pub q_cmd: Joints,
+    pub q_cmd: JointsN<N>,
     /// Set-point velocity (rad/s).
-    pub v_cmd: Joints,
+    pub v_cmd: JointsN<N>,
     /// Position error |p_d − p| of the plant (m).
     pub pos_error: f64,
     /// Largest orientation error over the task's angle rows (rad).
@@ -118,7 +119,7 @@ pub struct Sample {
     /// det(J·Jᵀ) of the task Jacobian.
     pub det: f64,
     /// Limit flags per joint.
-    pub active: [u8; N_JOINTS],
+    pub active: [u8; N],
     /// Fault flag of the cycle.
     pub fault: Option<Fault>,
     /// Smallest SNS task scale of the cycle (1: every level met).
@@ -135,27 +136,27 @@ pub struct Sample {
 
 /// What to simulate.
 #[derive(Clone, Debug)]
-pub struct SimSpec {
+pub struct SimSpec<const N: usize = N_JOINTS> {
     /// Controller configuration.
     pub controller: ControllerConfig,
     /// Desired trajectory.
     pub trajectory: Trajectory,
     /// Plant.
-    pub plant: PlantKind,
+    pub plant: PlantKind<N>,
     /// Loop kind.
     pub loop_kind: LoopKind,
     /// Duration (s).
     pub duration: f64,
     /// Start joints (rad); `None`: IK on the trajectory's first point.
-    pub start: Option<Joints>,
+    pub start: Option<JointsN<N>>,
     /// The robot's true kinematics, if it differs from the controller's model (a wrong link
     /// length or joint offset); the actual cabin pose is computed with it.
-    pub plant_model: Option<Model>,
+    pub plant_model: Option<Model<N>>,
 }
 
-impl SimSpec {
+impl<const N: usize> SimSpec<N> {
     /// Closed loop on an ideal plant, start by IK, 20 s.
-    pub fn new(controller: ControllerConfig, trajectory: Trajectory) -> SimSpec {
+    pub fn new(controller: ControllerConfig, trajectory: Trajectory) -> SimSpec<N> {
         SimSpec {
             controller,
             trajectory,
@@ -173,7 +174,7 @@ pub const CONTACT_MARGIN: f64 = 0.1 * std::f64::consts::PI / 180.0;
 
 /// Aggregates of a run.
 #[derive(Clone, Debug, serde::Serialize)]
-pub struct Summary {
+pub struct Summary<const N: usize = N_JOINTS> {
     /// Number of cycles.
     pub cycles: usize,
     /// Largest position error over the whole run (m).
@@ -196,15 +197,18 @@ pub struct Summary {
     /// Smallest ω′ (eq. 9).
     pub min_omega_prime: f64,
     /// Cycles in which some set-point was within [`CONTACT_MARGIN`] of its range limit, per joint.
-    pub limit_contacts: [usize; N_JOINTS],
+    #[serde(serialize_with = "crate::serde_array")]
+    pub limit_contacts: [usize; N],
     /// Cycles in which any joint was in contact (as `limit_contacts`, counted once a cycle).
     pub contact_cycles: usize,
     /// Cycles in which the velocity or acceleration bound shaped any joint.
     pub rate_shaped_cycles: usize,
     /// Cycles in which the range/braking bound shaped a joint, per joint.
-    pub range_shaping: [usize; N_JOINTS],
+    #[serde(serialize_with = "crate::serde_array")]
+    pub range_shaping: [usize; N],
     /// Cycles in which the velocity or acceleration bound shaped a joint, per joint.
-    pub rate_shaping: [usize; N_JOINTS],
+    #[serde(serialize_with = "crate::serde_array")]
+    pub rate_shaping: [usize; N],
     /// Smallest distance of any limited joint set-point to its range limit (rad).
     pub min_limit_distance: f64,
     /// Cycles with a fault flag.
@@ -227,13 +231,13 @@ pub struct Summary {
 
 /// A finished run.
 #[derive(Clone, Debug)]
-pub struct SimResult {
+pub struct SimResult<const N: usize = N_JOINTS> {
     /// Start joints used (rad).
-    pub start: Joints,
+    pub start: JointsN<N>,
     /// Every cycle.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<Sample<N>>,
     /// Aggregates.
-    pub summary: Summary,
+    pub summary: Summary<N>,
 }
 
 /// Why a simulation did not run.
@@ -274,7 +278,7 @@ pub fn monitor_gains(obj: &Objective) -> (f64, f64) {
 }
 
 /// Run a simulation.
-pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
+pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<SimResult<N>, SimError> {
     if !(spec.duration.is_finite() && spec.duration > 0.0) {
         return Err(SimError::Duration(spec.duration));
     }
@@ -283,7 +287,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
     if cycles.is_finite() && cycles > MAX_CYCLES as f64 {
         return Err(SimError::TooLong { duration: spec.duration, cycles, ts: cfg.ts });
     }
-    let mut ctl = Controller::new(model.clone(), cfg)?;
+    let mut ctl = Controller::<N>::new(model.clone(), cfg)?;
     let start = match spec.start {
         Some(q) => q,
         None => crate::ik::start_configuration(model, &cfg.task, &spec.trajectory.sample(0.0).0, None)?,
@@ -337,7 +341,7 @@ pub fn simulate(model: &Model, spec: &SimSpec) -> Result<SimResult, SimError> {
     Ok(SimResult { start, samples, summary })
 }
 
-fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
+fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N]) -> Summary<N> {
     let mut s = Summary {
         cycles: samples.len(),
         max_pos_error: 0.0,
@@ -349,11 +353,11 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
         max_full_ang_error_after_1s: 0.0,
         min_omega: f64::INFINITY,
         min_omega_prime: f64::INFINITY,
-        limit_contacts: [0; N_JOINTS],
+        limit_contacts: [0; N],
         contact_cycles: 0,
         rate_shaped_cycles: 0,
-        range_shaping: [0; N_JOINTS],
-        rate_shaping: [0; N_JOINTS],
+        range_shaping: [0; N],
+        rate_shaping: [0; N],
         min_limit_distance: f64::INFINITY,
         faults: 0,
         last_line_interventions: 0,
@@ -381,7 +385,7 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
         s.min_omega = s.min_omega.min(x.omega);
         s.min_omega_prime = s.min_omega_prime.min(x.omega_prime);
         let (mut contact, mut rate) = (false, false);
-        for i in 0..N_JOINTS {
+        for i in 0..N {
             let d = (x.q_cmd[i] - lo[i]).min(hi[i] - x.q_cmd[i]);
             s.min_limit_distance = s.min_limit_distance.min(d);
             if d < CONTACT_MARGIN {
@@ -416,10 +420,10 @@ fn summarize(samples: &[Sample], lo: &[f64; 6], hi: &[f64; 6]) -> Summary {
     s
 }
 
-impl Summary {
-    /// Joints in contact and their cycles, e.g. "A2 120, A3 7" (empty if none).
-    pub fn contacts_per_joint(&self, model: &Model) -> String {
-        let parts: Vec<String> = (0..N_JOINTS)
+impl<const N: usize> Summary<N> {
+    /// JointsN<N> in contact and their cycles, e.g. "A2 120, A3 7" (empty if none).
+    pub fn contacts_per_joint(&self, model: &Model<N>) -> String {
+        let parts: Vec<String> = (0..N)
             .filter(|&i| self.limit_contacts[i] > 0)
             .map(|i| format!("{} {}", model.joints[i].name, self.limit_contacts[i]))
             .collect();
@@ -431,9 +435,9 @@ impl Summary {
 /// (per task row, with the set-point integration q_next = q_setpoint + Ts·K·e): found by
 /// bisection on the scalar loop u ← u + Ts·K·(1 − y), y = the plant's response to u. The ideal
 /// plant gives 2/Ts.
-pub fn stable_gain_limit(plant: &PlantKind, ts: f64) -> f64 {
+pub fn stable_gain_limit<const N: usize>(plant: &PlantKind<N>, ts: f64) -> f64 {
     let decays = |k: f64| {
-        let mut p = Plant::new(*plant, Joints::zeros());
+        let mut p = Plant::new(*plant, JointsN::<N>::zeros());
         let mut u = 0.0;
         let n = 6000;
         let mut late: f64 = 0.0;
@@ -443,7 +447,7 @@ pub fn stable_gain_limit(plant: &PlantKind, ts: f64) -> f64 {
             if !u.is_finite() || u.abs() > 1e6 {
                 return false;
             }
-            p.step(&Joints::repeat(u), ts);
+            p.step(&JointsN::<N>::repeat(u), ts);
             if i > n - 500 {
                 late = late.max((1.0 - y).abs());
             }
@@ -482,10 +486,10 @@ mod stability_tests {
     #[test]
     fn lag_plant_gain_limit() {
         // Ideal plant: the discrete integrator is stable for K·Ts < 2.
-        assert!((stable_gain_limit(&PlantKind::Ideal, 0.004) - 500.0).abs() < 1.0);
+        assert!((stable_gain_limit(&PlantKind::<6>::Ideal, 0.004) - 500.0).abs() < 1.0);
         // 12 ms lag + 3 cycles dead time at 4 ms: the limit lies between 2·20 and 2·50, so the
         // gain margin of 2 holds at K = 20 and fails at K = 50.
-        let k = stable_gain_limit(&PlantKind::kuka_like(), 0.004);
+        let k = stable_gain_limit(&PlantKind::<6>::kuka_like(), 0.004);
         assert!(k > 40.0 && k < 100.0, "{k}");
         // A longer dead time lowers it.
         let slow = PlantKind::Lag { tau: 0.012, dead_cycles: 6, disturbance: [0.0; 6], disturbance_start: 0.0 };

@@ -54,18 +54,24 @@
 //! taken without the loop ([`solve`]).
 
 use crate::dense;
+use crate::kinematics::JointsN;
 use crate::limits::{active, Bounds};
 use crate::model::N_JOINTS;
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Const, SMatrix, Vector6};
+
+/// N×N: stacked rows over the joints.
+type Square<const N: usize> = SMatrix<f64, N, N>;
+/// Task rows (at most six, the rest zero) over the joints.
+type TaskRows<const N: usize> = SMatrix<f64, 6, N>;
 
 /// Most priority levels.
 pub const MAX_LEVELS: usize = 6;
 
 /// One priority level: the first `m` rows of `j` and of `xdot` are used.
 #[derive(Clone, Copy, Debug)]
-pub struct Level {
+pub struct Level<const N: usize = N_JOINTS> {
     /// Level Jacobian (rows m..6 zero).
-    pub j: Matrix6<f64>,
+    pub j: TaskRows<N>,
     /// Rows.
     pub m: usize,
     /// Wished level velocity ẋ_k (m/s, rad/s).
@@ -75,8 +81,8 @@ pub struct Level {
 /// The levels for component masks `masks` (bit c = pose component c, highest priority first):
 /// each level takes the rows of `full_j` (rows x, y, z, r, p, h) and the entries of `xdot`
 /// of its components.
-pub fn levels_of(masks: &[u8], full_j: &Matrix6<f64>, xdot: &Vector6<f64>) -> [Level; MAX_LEVELS] {
-    let mut levels = [Level { j: Matrix6::zeros(), m: 0, xdot: Vector6::zeros() }; MAX_LEVELS];
+pub fn levels_of<const N: usize>(masks: &[u8], full_j: &TaskRows<N>, xdot: &Vector6<f64>) -> [Level<N>; MAX_LEVELS] {
+    let mut levels = [Level { j: TaskRows::<N>::zeros(), m: 0, xdot: Vector6::zeros() }; MAX_LEVELS];
     for (lv, &mask) in levels.iter_mut().zip(masks.iter().take(MAX_LEVELS)) {
         for c in (0..6).filter(|c| mask & (1 << c) != 0) {
             lv.j.set_row(lv.m, &full_j.row(c));
@@ -97,7 +103,7 @@ pub struct LevelReport {
     /// (see the module doc) is not counted here.
     pub out_of_reach: bool,
     /// Joints saturated at this level (bit i = joint i).
-    pub saturated: u8,
+    pub saturated: u32,
 }
 
 /// Damping of each level's least-squares inverse: λ² = λ_max²·(1 − (σ/σ₀)²) for the
@@ -115,7 +121,7 @@ pub struct LevelDamping {
 /// already at least `threshold` (all damping needs): the cheap bound
 /// λ_min ≥ det / (tr/(m−1))^(m−1) of the Gram matrix (determinant `det`) first, its smallest
 /// eigenvalue ([`dense::min_eigenvalue`]) only below it.
-fn smallest_singular_value(x: &Matrix6<f64>, m: usize, det: f64, threshold: f64) -> f64 {
+fn smallest_singular_value<const N: usize>(x: &TaskRows<N>, m: usize, det: f64, threshold: f64) -> f64 {
     if m == 0 {
         return f64::INFINITY;
     }
@@ -129,9 +135,9 @@ fn smallest_singular_value(x: &Matrix6<f64>, m: usize, det: f64, threshold: f64)
 
 /// Result of one solve.
 #[derive(Clone, Copy, Debug)]
-pub struct Solution {
+pub struct Solution<const N: usize = N_JOINTS> {
     /// Joint velocities (rad/s), inside the bounds.
-    pub qdot: Vector6<f64>,
+    pub qdot: JointsN<N>,
     /// Per level, in priority order (first `levels` entries).
     pub report: [LevelReport; MAX_LEVELS],
     /// Number of levels.
@@ -140,7 +146,7 @@ pub struct Solution {
     pub gradient_scale: f64,
 }
 
-impl Solution {
+impl<const N: usize> Solution<N> {
     /// Smallest scale over the levels.
     pub fn min_scale(&self) -> f64 {
         self.report[..self.levels].iter().map(|r| r.scale).fold(1.0, f64::min)
@@ -164,10 +170,14 @@ const RANK_DEFICIENT_REG: f64 = 1e-9;
 /// Cholesky of the first `n` rows' Gram matrix G = A·Aᵀ (identity on the other rows) plus
 /// `reg` on the used diagonal; returns the factor, whether the rows are of full rank, and
 /// det(G) without `reg`. A rank-deficient G is regularised by [`RANK_DEFICIENT_REG`].
-fn gram_factor(a: &Matrix6<f64>, n: usize, reg: f64) -> Option<(nalgebra::Cholesky<f64, nalgebra::U6>, bool, f64)> {
+fn gram_factor<const R: usize, const N: usize>(
+    a: &SMatrix<f64, R, N>,
+    n: usize,
+    reg: f64,
+) -> Option<(nalgebra::Cholesky<f64, Const<R>>, bool, f64)> {
     let mut g = a * a.transpose();
     let mut scale: f64 = 0.0;
-    for r in 0..N_JOINTS {
+    for r in 0..R {
         if r < n {
             scale = scale.max(g[(r, r)]);
         } else {
@@ -207,12 +217,12 @@ fn gram_factor(a: &Matrix6<f64>, n: usize, reg: f64) -> Option<(nalgebra::Choles
 /// Block k's rows, projected into the null space of the rows before it, have the Gram matrix
 /// L_kk·L_kkᵀ (the diagonal block of the factor), whose smallest eigenvalue is σ_min² of the
 /// projected block; a lower bound of it below σ₀² sends the caller to the exact path.
-fn stacked_factor(
-    a: &Matrix6<f64>,
+fn stacked_factor<const N: usize>(
+    a: &Square<N>,
     n: usize,
     damping: &LevelDamping,
     blocks: impl Iterator<Item = (usize, usize)>,
-) -> Option<(dense::Cholesky, dense::Rows)> {
+) -> Option<(dense::Cholesky<N>, dense::Rows<N>)> {
     let rows = dense::rows_of(a, n);
     let g = dense::gram(&rows, n);
     let ch = dense::Cholesky::new(&g, n, n, 0.0)?;
@@ -241,23 +251,23 @@ fn stacked_factor(
 /// of the same equations). So no projector N is formed. Returns (base, a, full_rank): the step
 /// for s = 0, the part proportional to s, and whether X has full rank; None if A does not
 /// (the saturations conflict with a higher level), for the general path.
-fn stacked_step(
-    lv: &Level,
-    stack: &Matrix6<f64>,
+fn stacked_step<const N: usize>(
+    lv: &Level<N>,
+    stack: &Square<N>,
     nh: usize,
-    sat: &[bool; N_JOINTS],
-    value: &[f64; N_JOINTS],
-    from: &LevelStart,
+    sat: &[bool; N],
+    value: &[f64; N],
+    from: &LevelStart<N>,
     damping: &LevelDamping,
-) -> Option<(Vector6<f64>, Vector6<f64>, bool)> {
+) -> Option<(JointsN<N>, JointsN<N>, bool)> {
     let m = lv.m;
     let n = nh + m;
-    if n > N_JOINTS {
+    if n > N {
         return None;
     }
     // Fixed part of the step: the saturated joints move to their values; their columns leave
     // the stack.
-    let d_sat = Vector6::from_fn(|i, _| if sat[i] { value[i] - from.q[i] } else { 0.0 });
+    let d_sat = JointsN::<N>::from_fn(|i, _| if sat[i] { value[i] - from.q[i] } else { 0.0 });
     let mut rows = dense::rows_of(stack, n);
     for row in rows.iter_mut().take(n) {
         for (i, x) in row.iter_mut().enumerate() {
@@ -269,7 +279,7 @@ fn stacked_step(
     // y: higher levels keep their velocity, the level's rows get its wish (s = 0 | s = 1 part).
     let mut y0 = -(stack * d_sat);
     let target = lv.j * (from.keep - from.q);
-    let mut y1 = Vector6::zeros();
+    let mut y1 = JointsN::<N>::zeros();
     for r in 0..m {
         y0[nh + r] += target[r];
         y1[nh + r] = lv.xdot[r];
@@ -281,7 +291,7 @@ fn stacked_step(
     let scale = (0..n).map(|r| g[r][r]).fold(0.0, f64::max);
     let tol = RANK_TOL * (1.0 + scale);
     let sigma0_2 = damping.sigma_threshold * damping.sigma_threshold;
-    let mut ch = dense::Cholesky { l: [[0.0; N_JOINTS]; N_JOINTS], n };
+    let mut ch = dense::Cholesky { l: [[0.0; N]; N], n };
     // The factor's leading block is A's alone; a failure or a small pivot on B's block is B's
     // rank: X = 0 in the rank-deficient directions, σ = 0.
     let undamped = ch.factor(&g, n, nh, 0.0);
@@ -317,33 +327,33 @@ fn stacked_step(
 
 /// Particular solution δ₀ = C⁺·d and projector N = I − C⁺·C for the first `nc` rows of `c`;
 /// the flag is false if the rows are dependent (a saturation conflicts with higher levels).
-fn constrained(c: &Matrix6<f64>, nc: usize, d: &Vector6<f64>) -> (Vector6<f64>, Matrix6<f64>, bool) {
+fn constrained<const N: usize>(c: &Square<N>, nc: usize, d: &JointsN<N>) -> (JointsN<N>, Square<N>, bool) {
     if nc == 0 {
-        return (Vector6::zeros(), Matrix6::identity(), true);
+        return (JointsN::<N>::zeros(), Square::<N>::identity(), true);
     }
     match gram_factor(c, nc, 0.0) {
         Some((ch, full, _)) => {
             let ct = c.transpose();
-            (ct * ch.solve(d), Matrix6::identity() - ct * ch.solve(c), full)
+            (ct * ch.solve(d), Square::<N>::identity() - ct * ch.solve(c), full)
         }
-        None => (Vector6::zeros(), Matrix6::identity(), false),
+        None => (JointsN::<N>::zeros(), Square::<N>::identity(), false),
     }
 }
 
 /// The joint whose bound limits a move from `base` along `dir` most, or (if `base` is outside)
 /// the joint of `full` furthest outside; saturated joints excluded. Returns the joint and
 /// whether its upper bound is the violated one.
-fn critical_joint(
-    b: &Bounds,
-    base: &Vector6<f64>,
-    dir: &Vector6<f64>,
-    full: &Vector6<f64>,
-    sat: &[bool; N_JOINTS],
+fn critical_joint<const N: usize>(
+    b: &Bounds<N>,
+    base: &JointsN<N>,
+    dir: &JointsN<N>,
+    full: &JointsN<N>,
+    sat: &[bool; N],
 ) -> Option<(usize, bool)> {
     let mut best: Option<(usize, bool)> = None;
     let mut key = f64::INFINITY;
     let base_ok = b.contains(base);
-    for i in (0..N_JOINTS).filter(|&i| !sat[i]) {
+    for i in (0..N).filter(|&i| !sat[i]) {
         let up = full[i] > b.hi[i];
         let down = full[i] < b.lo[i];
         if !(up || down) {
@@ -372,33 +382,33 @@ fn critical_joint(
 /// Where a level starts: the higher levels' result `q`, a point `safe` inside the bounds to fall
 /// back on, and the joint velocity `keep` whose task-space effect the level does not cancel
 /// (the paper-mode gradient step).
-struct LevelStart {
-    q: Vector6<f64>,
-    safe: Vector6<f64>,
-    keep: Vector6<f64>,
+struct LevelStart<const N: usize> {
+    q: JointsN<N>,
+    safe: JointsN<N>,
+    keep: JointsN<N>,
 }
 
 /// One step of the SNS loop of a level in the projector form (module doc): δ₀ = C⁺·d and
 /// X = J_k·(I − C⁺C) with C the higher rows and the saturated joints' unit rows. Used where
 /// the higher rows lose rank under the saturations; None if the last saturation conflicts
 /// with a higher level. Returns (base, a, full_rank) as [`stacked_step`].
-fn projected_step(
-    lv: &Level,
-    higher: &Matrix6<f64>,
+fn projected_step<const N: usize>(
+    lv: &Level<N>,
+    higher: &Square<N>,
     nh: usize,
-    sat: &[bool; N_JOINTS],
-    value: &[f64; N_JOINTS],
-    from: &LevelStart,
+    sat: &[bool; N],
+    value: &[f64; N],
+    from: &LevelStart<N>,
     damping: &LevelDamping,
-) -> Option<(Vector6<f64>, Vector6<f64>, bool)> {
-    let mut c = Matrix6::zeros();
-    let mut d = Vector6::zeros();
+) -> Option<(JointsN<N>, JointsN<N>, bool)> {
+    let mut c = Square::<N>::zeros();
+    let mut d = JointsN::<N>::zeros();
     for r in 0..nh {
         c.set_row(r, &higher.row(r));
     }
     let mut nc = nh;
-    for i in (0..N_JOINTS).filter(|&i| sat[i]) {
-        if nc == N_JOINTS {
+    for i in (0..N).filter(|&i| sat[i]) {
+        if nc == N {
             return None;
         }
         c[(nc, i)] = 1.0;
@@ -426,30 +436,30 @@ fn projected_step(
 }
 
 /// Solve one level from the higher levels' result.
-fn solve_level(
-    lv: &Level,
-    higher: &Matrix6<f64>,
+fn solve_level<const N: usize>(
+    lv: &Level<N>,
+    higher: &Square<N>,
     nh: usize,
-    from: &LevelStart,
-    b: &Bounds,
+    from: &LevelStart<N>,
+    b: &Bounds<N>,
     damping: &LevelDamping,
-) -> (Vector6<f64>, LevelReport) {
+) -> (JointsN<N>, LevelReport) {
     let LevelStart { q: q_prev, safe, .. } = from;
-    let mut sat = [false; N_JOINTS];
-    let mut value = [0.0; N_JOINTS];
+    let mut sat = [false; N];
+    let mut value = [0.0; N];
     let mut any_range = false;
     let mut least_squares = false;
     let mut out_of_reach = false;
-    let mut best: Option<(f64, Vector6<f64>)> = None;
+    let mut best: Option<(f64, JointsN<N>)> = None;
     let mut last_full = *q_prev;
-    let sat_mask = |sat: &[bool; N_JOINTS]| (0..N_JOINTS).filter(|&i| sat[i]).fold(0u8, |m, i| m | (1 << i));
+    let sat_mask = |sat: &[bool; N]| (0..N).filter(|&i| sat[i]).fold(0u32, |m, i| m | (1 << i));
     let mut stack = *higher;
-    for r in 0..lv.m.min(N_JOINTS.saturating_sub(nh)) {
+    for r in 0..lv.m.min(N.saturating_sub(nh)) {
         stack.set_row(nh + r, &lv.j.row(r));
     }
-    for nsat in 0..=N_JOINTS {
+    for nsat in 0..=N {
         let nc = nh + nsat;
-        if nc > N_JOINTS {
+        if nc > N {
             break;
         }
         let (mut base, mut a, full_rank) = match stacked_step(lv, &stack, nh, &sat, &value, from, damping) {
@@ -470,7 +480,7 @@ fn solve_level(
         }
         // Saturated joints sit on their value (to rounding; a conflict stays visible), and a
         // base off its bounds by rounding only is put back on them.
-        for i in 0..N_JOINTS {
+        for i in 0..N {
             if sat[i] && (base[i] - value[i]).abs() < SNAP * (1.0 + value[i].abs()) && a[i].abs() < SNAP {
                 base[i] = value[i];
                 a[i] = 0.0;
@@ -513,13 +523,13 @@ fn solve_level(
 
 /// What the objective's gradient does after the task levels.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum GradientUse {
+pub enum GradientUse<const N: usize = N_JOINTS> {
     /// No gradient.
     None,
     /// Added unprojected (the paper's mode): may disturb the tasks, never a bound.
-    Unprojected(Vector6<f64>),
+    Unprojected(JointsN<N>),
     /// Projected into the null space of every task row.
-    NullSpace(Vector6<f64>),
+    NullSpace(JointsN<N>),
 }
 
 /// The fast path: when no level needs damping and the stacked rows have full rank, the exact
@@ -529,22 +539,22 @@ pub enum GradientUse {
 /// and the damping test; if the result fits the bounds it is the optimum the SNS loop would
 /// approach, so the loop is skipped. `q0` is the start (the fitted paper-mode gradient step,
 /// `keep`, which every level but the first leaves alone). None: take the SNS loop.
-fn unconstrained(
-    levels: &[Level],
-    b: &Bounds,
+fn unconstrained<const N: usize>(
+    levels: &[Level<N>],
+    b: &Bounds<N>,
     damping: &LevelDamping,
-    q0: &Vector6<f64>,
-    keep: &Vector6<f64>,
-    gradient: GradientUse,
+    q0: &JointsN<N>,
+    keep: &JointsN<N>,
+    gradient: GradientUse<N>,
     gradient_scale: f64,
-) -> Option<Solution> {
-    let mut js = Matrix6::zeros();
-    let mut y = Vector6::zeros();
+) -> Option<Solution<N>> {
+    let mut js = Square::<N>::zeros();
+    let mut y = JointsN::<N>::zeros();
     let mut n = 0;
     for (k, lv) in levels.iter().enumerate() {
         let cancel = if k == 0 { lv.j * keep } else { Vector6::zeros() };
         for r in 0..lv.m {
-            if n == N_JOINTS {
+            if n == N {
                 return None;
             }
             js.set_row(n, &lv.j.row(r));
@@ -583,17 +593,17 @@ fn unconstrained(
 }
 
 /// Solve the hierarchy `levels` (highest priority first) within `b`, then add the gradient.
-pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: GradientUse) -> Solution {
+pub fn solve<const N: usize>(levels: &[Level<N>], b: &Bounds<N>, damping: &LevelDamping, gradient: GradientUse<N>) -> Solution<N> {
     // The levels' minimum-norm solutions are taken from zero; `safe` is a feasible point to
     // fall back on, the hardest braking allowed. (Starting the solves from the braking
     // velocity instead would carry each fast joint's velocity into the redundant directions,
     // where no level removes it: the arm would drift along its self-motion.)
     let mut safe = b.brake();
-    let mut q = Vector6::zeros();
+    let mut q = JointsN::<N>::zeros();
     // Paper mode: the gradient step comes first (the part of it that fits on top of the
     // braking) and the levels add their wish on top without fighting it, as in
     // q̇ = J⁺·ẋ + k_g·∇w.
-    let mut keep = Vector6::zeros();
+    let mut keep = JointsN::<N>::zeros();
     let mut gradient_scale = 1.0;
     if let GradientUse::Unprojected(g) = gradient {
         if g.iter().all(|x| x.is_finite()) {
@@ -612,27 +622,27 @@ pub fn solve(levels: &[Level], b: &Bounds, damping: &LevelDamping, gradient: Gra
 }
 
 /// The SNS loop over the levels from start `q` (feasible fallback `safe`, gradient step `keep`).
-fn sns_loop(
-    levels: &[Level],
-    b: &Bounds,
+fn sns_loop<const N: usize>(
+    levels: &[Level<N>],
+    b: &Bounds<N>,
     damping: &LevelDamping,
-    (mut q, mut safe, keep): (Vector6<f64>, Vector6<f64>, Vector6<f64>),
-    gradient: GradientUse,
+    (mut q, mut safe, keep): (JointsN<N>, JointsN<N>, JointsN<N>),
+    gradient: GradientUse<N>,
     mut gradient_scale: f64,
-) -> Solution {
+) -> Solution<N> {
     let n_levels = levels.len();
     let mut report = [LevelReport::default(); MAX_LEVELS];
-    let mut stack = Matrix6::zeros();
+    let mut stack = Square::<N>::zeros();
     let mut nh = 0;
     for (k, lv) in levels.iter().enumerate() {
         // The first level (the cabin orientation by default) is not disturbed by the gradient.
-        let level_keep = if k == 0 { Vector6::zeros() } else { keep };
+        let level_keep = if k == 0 { JointsN::<N>::zeros() } else { keep };
         let (qk, rep) = solve_level(lv, &stack, nh, &LevelStart { q, safe, keep: level_keep }, b, damping);
         q = qk;
         safe = qk;
         report[k] = rep;
         for r in 0..lv.m {
-            if nh < N_JOINTS {
+            if nh < N {
                 stack.set_row(nh, &lv.j.row(r));
                 nh += 1;
             }
@@ -642,7 +652,7 @@ fn sns_loop(
         q = safe;
     }
     if let GradientUse::NullSpace(g) = gradient {
-        let g = constrained(&stack, nh, &Vector6::zeros()).1 * g;
+        let g = constrained(&stack, nh, &JointsN::<N>::zeros()).1 * g;
         if g.iter().all(|x| x.is_finite()) {
             let (s, _) = b.max_scale(&q, &g).unwrap_or((0.0, None));
             q += g * s;
@@ -657,6 +667,7 @@ mod tests {
     use super::*;
     use crate::limits::JointLimits;
     use crate::model::Model;
+    use nalgebra::Matrix6;
 
     fn level(rows: &[[f64; 6]], xdot: &[f64]) -> Level {
         let mut j = Matrix6::zeros();

@@ -4,9 +4,9 @@
 //! whose remaining rows are zero, so every task size uses the same fixed-size code.
 
 use crate::euler;
-use crate::kinematics::{self, Frames};
+use crate::kinematics::{self, Frames, Jacobian, JointsN};
 use crate::model::N_JOINTS;
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 
 /// Pose components, in the order of the pose vector.
 pub const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "r", "p", "h"];
@@ -268,26 +268,26 @@ impl Priorities {
 
 /// The task Jacobian (first m rows used) and its exact partial derivatives ∂J/∂q_k.
 #[derive(Clone, Copy, Debug)]
-pub struct TaskJacobian {
+pub struct TaskJacobian<const N: usize = N_JOINTS> {
     /// Task Jacobian.
-    pub j: Matrix6<f64>,
+    pub j: Jacobian<N>,
     /// `d[k] = ∂J/∂q_k`.
-    pub d: [Matrix6<f64>; N_JOINTS],
+    pub d: [Jacobian<N>; N],
 }
 
 /// Full 6×6 Jacobian of the given kind (rows x, y, z, r, p, h or v, ω).
-pub fn full_jacobian(f: &Frames, kind: JacobianKind) -> Matrix6<f64> {
+pub fn full_jacobian<const N: usize>(f: &Frames<N>, kind: JacobianKind) -> Jacobian<N> {
     let mut j = kinematics::geometric_jacobian(f);
     if kind == JacobianKind::Analytic {
         let (e, _, _) = euler::rate_map(&f.tool_euler);
-        let ew = e * j.fixed_view::<3, 6>(3, 0);
-        j.fixed_view_mut::<3, 6>(3, 0).copy_from(&ew);
+        let ew = e * j.fixed_view::<3, N>(3, 0);
+        j.fixed_view_mut::<3, N>(3, 0).copy_from(&ew);
     }
     j
 }
 
-fn compact(task: &Task, full: &Matrix6<f64>) -> Matrix6<f64> {
-    let mut out = Matrix6::zeros();
+fn compact<const N: usize>(task: &Task, full: &Jacobian<N>) -> Jacobian<N> {
+    let mut out = Jacobian::<N>::zeros();
     for (r, &c) in task.components().iter().enumerate() {
         out.set_row(r, &full.row(c));
     }
@@ -296,11 +296,11 @@ fn compact(task: &Task, full: &Matrix6<f64>) -> Matrix6<f64> {
 
 impl Task {
     /// Task Jacobian at `f` (no derivatives).
-    pub fn jacobian(&self, f: &Frames) -> Matrix6<f64> {
+    pub fn jacobian<const N: usize>(&self, f: &Frames<N>) -> Jacobian<N> {
         compact(self, &full_jacobian(f, self.kind))
     }
     /// The task rows of a full Jacobian from [`full_jacobian`].
-    pub fn rows_of(&self, full: &Matrix6<f64>) -> Matrix6<f64> {
+    pub fn rows_of<const N: usize>(&self, full: &Jacobian<N>) -> Jacobian<N> {
         compact(self, full)
     }
     /// Visit every derivative column: `visit(k, i, col)` gets ∂(column i of the full 6-row
@@ -309,19 +309,19 @@ impl Task {
     /// Column i of the geometric Jacobian is (J_v,i, z_i); its derivatives follow
     /// [`kinematics::geometric_jacobian_derivatives`]; the analytic rotation rows are E·z_i with
     /// ∂(E·z_i)/∂q_k = (∂E/∂p·ṗ_k + ∂E/∂h·ḣ_k)·z_i + E·∂z_i/∂q_k, where (ṙ, ṗ, ḣ)_k = E·z_k.
-    fn derivative_columns(&self, f: &Frames, mut visit: impl FnMut(usize, usize, &[f64; 6])) -> Matrix6<f64> {
+    fn derivative_columns<const N: usize>(&self, f: &Frames<N>, mut visit: impl FnMut(usize, usize, &[f64; 6])) -> Jacobian<N> {
         let z = &f.axis;
         let rev = &f.revolute;
         // Linear and angular columns of the geometric Jacobian (a prismatic joint: (z, 0)).
-        let jv: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if rev[i] { z[i].cross(&(f.tool_pos - f.origin[i])) } else { z[i] });
-        let w: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if rev[i] { z[i] } else { Vector3::zeros() });
+        let jv: [Vector3<f64>; N] = std::array::from_fn(|i| if rev[i] { z[i].cross(&(f.tool_pos - f.origin[i])) } else { z[i] });
+        let w: [Vector3<f64>; N] = std::array::from_fn(|i| if rev[i] { z[i] } else { Vector3::zeros() });
         let analytic = self.kind == JacobianKind::Analytic;
         let (e, de_dp, de_dh) =
             if analytic { euler::rate_map(&f.tool_euler) } else { (Matrix3::identity(), Matrix3::zeros(), Matrix3::zeros()) };
-        let ez: [Vector3<f64>; N_JOINTS] = std::array::from_fn(|i| if analytic { e * w[i] } else { w[i] });
+        let ez: [Vector3<f64>; N] = std::array::from_fn(|i| if analytic { e * w[i] } else { w[i] });
         let comps = self.components();
-        let mut j = Matrix6::zeros();
-        for i in 0..N_JOINTS {
+        let mut j = Jacobian::<N>::zeros();
+        for i in 0..N {
             for (r, &c) in comps.iter().enumerate() {
                 j[(r, i)] = if c < 3 { jv[i][c] } else { ez[i][c - 3] };
             }
@@ -345,8 +345,8 @@ impl Task {
     }
 
     /// Task Jacobian and its exact derivatives with respect to every joint.
-    pub fn jacobian_with_derivatives(&self, f: &Frames) -> TaskJacobian {
-        let mut d = [Matrix6::zeros(); N_JOINTS];
+    pub fn jacobian_with_derivatives<const N: usize>(&self, f: &Frames<N>) -> TaskJacobian<N> {
+        let mut d = [Jacobian::<N>::zeros(); N];
         let comps = self.components();
         let j = self.derivative_columns(f, |k, i, col| {
             for (r, &c) in comps.iter().enumerate() {
@@ -358,9 +358,9 @@ impl Task {
 
     /// ⟨W, ∂J/∂q_k⟩ for every k (J the compact task Jacobian), without storing ∂J/∂q_k:
     /// with W = 2·adj(J·Jᵀ)·J this is ∇det(J·Jᵀ).
-    pub fn derivative_dots(&self, f: &Frames, w: &Matrix6<f64>) -> Vector6<f64> {
+    pub fn derivative_dots<const N: usize>(&self, f: &Frames<N>, w: &Jacobian<N>) -> JointsN<N> {
         let comps = self.components();
-        let mut g = Vector6::zeros();
+        let mut g = JointsN::<N>::zeros();
         self.derivative_columns(f, |k, i, col| {
             let mut s = 0.0;
             for (r, &c) in comps.iter().enumerate() {
@@ -429,7 +429,7 @@ mod tests {
                 for q in random_joints(&m, 10, 9) {
                     let f = forward(&m, &q);
                     let tj = task.jacobian_with_derivatives(&f);
-                    let w = Matrix6::from_fn(|r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
+                    let w = nalgebra::Matrix6::from_fn(|r, c| ((r * 7 + c * 3) % 5) as f64 - 2.0);
                     let dots = task.derivative_dots(&f, &w);
                     for k in 0..6 {
                         let want = w.dot(&tj.d[k]);

@@ -82,7 +82,7 @@ fn user_limits_only_narrow_and_hold() {
     // Wider than the model: the model's range stays.
     let wide = base.with(Limit::Range { joint: 0, min: -10.0, max: 10.0 }).unwrap();
     assert_eq!((wide.q_min[0], wide.q_max[0]), (base.q_min[0], base.q_max[0]));
-    assert!(matches!(base.with(Limit::Velocity { joint: 6, max: 1.0 }), Err(LimitError::NoJoint { joint: 6 })));
+    assert!(matches!(base.with(Limit::Velocity { joint: 6, max: 1.0 }), Err(LimitError::NoJoint { joint: 6, joints: 6 })));
     assert!(matches!(base.with(Limit::Velocity { joint: 1, max: 0.0 }), Err(LimitError::Invalid(_))));
     assert!(matches!(base.with(Limit::Range { joint: 0, min: 5.0, max: 6.0 }), Err(LimitError::Empty { .. })));
 

@@ -1,0 +1,131 @@
+//! The controller on more joints than the task needs: the KR 500 on a rail with a cabin axis
+//! (8 axes, models/kr500_rail.urdf) and the same without the cabin axis (7), against the 6-axis
+//! KR 500, on eq. 12 (reachable) and eq. 10 (through poses the 6-axis ranges forbid).
+
+use regler::controller::ControllerConfig;
+use regler::experiments::reach::{self, ReachOptions};
+use regler::limits::JointLimits;
+use regler::model::Model;
+use regler::objective::Objective;
+use regler::sim::{simulate, SimResult, SimSpec};
+use regler::trajectory::Trajectory;
+
+fn rail_model() -> Model<8> {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/");
+    let urdf = std::fs::read_to_string(format!("{dir}kr500_rail.urdf")).unwrap();
+    let side = std::fs::read_to_string(format!("{dir}kr500_rail.regler.toml")).unwrap();
+    regler::urdf::parse::<8>(&urdf, "kr500_rail.urdf", &side, "kr500_rail.regler.toml").unwrap()
+}
+
+/// Every set-point inside its range, velocity and acceleration limits (4 ms).
+fn assert_limits<const N: usize>(m: &Model<N>, r: &SimResult<N>) {
+    let l = JointLimits::of(m);
+    let ts = 0.004;
+    let mut q_prev = r.start;
+    let mut v_prev = nalgebra::SVector::<f64, N>::zeros();
+    for s in &r.samples {
+        let v = (s.q_cmd - q_prev) / ts;
+        for i in 0..N {
+            assert!(s.q_cmd[i] >= l.q_min[i] && s.q_cmd[i] <= l.q_max[i], "t {} joint {i} outside its range", s.t);
+            assert!(v[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "t {} joint {i} too fast", s.t);
+            assert!(((v[i] - v_prev[i]) / ts).abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9, "t {} joint {i} accelerates too hard", s.t);
+        }
+        v_prev = v;
+        q_prev = s.q_cmd;
+    }
+}
+
+/// The same model without its cabin axis C (fixed): 7 axes.
+fn seven_axis_model() -> Model<7> {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/");
+    let urdf = std::fs::read_to_string(format!("{dir}kr500_rail.urdf"))
+        .unwrap()
+        .replace(r#"<joint name="C" type="revolute">"#, r#"<joint name="C" type="fixed">"#);
+    let side = std::fs::read_to_string(format!("{dir}kr500_rail.regler.toml"))
+        .unwrap()
+        .replace("home_deg = [0, 0, -90, 90, 0, 0, 0, 0]", "home_deg = [0, 0, -90, 90, 0, 0, 0]")
+        .replace("[[joint]]\nname = \"C\"\nmax_acceleration_deg_s2 = 100\nin_objectives = false\n", "");
+    regler::urdf::parse::<7>(&urdf, "kr500_rail_7.urdf", &side, "kr500_rail_7.regler.toml").unwrap()
+}
+
+#[test]
+fn seven_and_eight_axes_track_eq12_like_six() {
+    // eq. 12 is reachable: every model follows it to a hundredth of a millimetre, inside every
+    // limit of every axis, the cabin level.
+    let cfg = ControllerConfig::default();
+    let six = simulate(&Model::kr500(), &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+    let m7 = seven_axis_model();
+    let seven = simulate(&m7, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+    let m8 = rail_model();
+    let eight = simulate(&m8, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+    let numbers = |s: (f64, f64, usize, usize)| s;
+    for (n, (pos, ang, contacts, last_line)) in [
+        (
+            6,
+            numbers((
+                six.summary.max_pos_error_after_1s,
+                six.summary.max_ang_error_after_1s,
+                six.summary.contact_cycles,
+                six.summary.last_line_interventions,
+            )),
+        ),
+        (
+            7,
+            numbers((
+                seven.summary.max_pos_error_after_1s,
+                seven.summary.max_ang_error_after_1s,
+                seven.summary.contact_cycles,
+                seven.summary.last_line_interventions,
+            )),
+        ),
+        (
+            8,
+            numbers((
+                eight.summary.max_pos_error_after_1s,
+                eight.summary.max_ang_error_after_1s,
+                eight.summary.contact_cycles,
+                eight.summary.last_line_interventions,
+            )),
+        ),
+    ] {
+        eprintln!("eq. 12, {n} axes: {:.4} mm, {:.5}°", pos * 1e3, ang.to_degrees());
+        assert!(pos < 1e-5, "{n} axes: {pos} m");
+        assert!(ang < 1e-5, "{n} axes: {ang} rad");
+        assert_eq!((contacts, last_line), (0, 0), "{n} axes");
+    }
+    assert_limits(&m7, &seven);
+    assert_limits(&m8, &eight);
+}
+
+#[test]
+fn eight_axes_follow_eq10_inside_every_limit() {
+    let cfg = ControllerConfig { objective: Objective::None, ..Default::default() };
+    let six = simulate(&Model::kr500(), &SimSpec::new(cfg, Trajectory::eq10())).unwrap();
+    let bound = reach::bound(&Model::kr500(), &cfg, &Trajectory::eq10(), 20.0, &ReachOptions::default());
+    let (bound6, _) = reach::max_after(&bound, 1.0);
+    let m8 = rail_model();
+    let eight = simulate(&m8, &SimSpec::new(cfg, Trajectory::eq10())).unwrap();
+    let (e6, e8) = (six.summary.max_pos_error_after_1s, eight.summary.max_pos_error_after_1s);
+    eprintln!(
+        "eq. 10, no objective: 6 axes {:.2} mm (reach bound {:.2} mm), 8 axes {:.3} mm, angle {:.4}°, rail {:.3}…{:.3} m",
+        e6 * 1e3,
+        bound6 * 1e3,
+        e8 * 1e3,
+        eight.summary.max_ang_error_after_1s.to_degrees(),
+        eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::INFINITY, f64::min),
+        eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::NEG_INFINITY, f64::max)
+    );
+    // The rail and the cabin axis are used (the rail travels), every limit of the eight axes
+    // holds, the cabin stays level and near the 6-axis error. It does not yet come closer than
+    // the 6-axis bound: the minimum-norm step gives the rail (1.2 m/s²) a share of every
+    // motion, and its momentum must be braked where the elbow reaches its barrier.
+    let rail = eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::NEG_INFINITY, f64::max)
+        - eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::INFINITY, f64::min);
+    assert!(rail > 0.1, "the rail travelled {rail} m");
+    assert!(e6 >= bound6 * (1.0 - 1e-6), "the 6-axis run cannot beat its bound");
+    assert!(e8 < 1.25 * bound6 + 0.002, "8 axes {} mm against the 6-axis bound {} mm", e8 * 1e3, bound6 * 1e3);
+    assert!(eight.summary.max_ang_error_after_1s.to_degrees() < 0.01);
+    assert_eq!(eight.summary.last_line_interventions, 0);
+    assert_eq!(eight.summary.contact_cycles, 0);
+    assert_limits(&m8, &eight);
+}
