@@ -20,8 +20,8 @@ class ReglerError(ValueError):
 
 class Model:
     """A robot model (data only) of 6, 7 or 8 joints. Joint arrays are (n,) or (N, n), rad
-    (m for a prismatic joint). The kinematics take every model; the controller, objectives
-    and experiments take 6-joint ones."""
+    (m for a prismatic joint). The kinematics, objectives, Controller and simulate take
+    every model; the experiments (startpose, amplitude, sweep) take 6-joint ones."""
 
     @staticmethod
     def kr500() -> Model:

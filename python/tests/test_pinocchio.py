@@ -98,12 +98,35 @@ def test_a_rail_equals_pinocchio(tmp_path):
     assert worst <= TOL, f"largest difference {worst:.3e}"
 
 
-def test_seven_joint_models_say_what_they_cannot_do_yet(panda_urdf):
+def test_seven_and_eight_joint_models_run_the_controller(panda_urdf):
     m = regler.Model.from_urdf(panda_urdf)
     with pytest.raises(ValueError, match=r"q must have shape \(7,\) or \(N, 7\)"):
         m.pose(np.zeros(6))
-    with pytest.raises(regler.ReglerError, match="this model has 7 joints: the kinematics .* take it, the controller"):
-        regler.Controller(m)
+    # The 8-axis rail model through simulate and, cycle by cycle, through Controller: the same
+    # set-points; eq. 12 followed to a hundredth of a millimetre inside every range.
+    rail = regler.Model.from_urdf(MODELS / "kr500_rail.urdf")
+    r = regler.simulate(rail, trajectory="eq12", duration=2.0)
+    assert r["q_cmd"].shape == (500, 8) and r["start"].shape == (8,)
+    assert r["summary"]["max_pos_error_after_1s"] < 1e-5
+    assert rail.within_range(r["q_cmd"]).all()
+    c = regler.Controller(rail)
+    x_d, xd_d = regler.trajectory("eq12", r["t"])
+    q = r["start"]
+    for i in range(len(r["t"])):
+        out = c.cycle(q, x_d[i], xd_d[i])
+        assert np.array_equal(out.q, r["q_cmd"][i]), f"cycle {i}"
+        q = out.q
+    with pytest.raises(ValueError, match=r"q must have shape \(8,\)"):
+        c.cycle(np.zeros(6), x_d[0])
+    # The 7-joint Panda's objective gradient against central differences.
+    q0 = np.array([0.1, -0.4, 0.2, -1.8, 0.1, 1.5, 0.3])
+    v, g = m.objective("omega-prime", q0)
+    h = 1e-6
+    fd = np.array([(m.objective("omega-prime", q0 + h * e)[0] - m.objective("omega-prime", q0 - h * e)[0]) / (2 * h) for e in np.eye(7)])
+    assert g.shape == (7,) and np.abs(g - fd).max() <= 1e-6 * max(1.0, np.abs(fd).max())
+    # The experiments still run 6-joint arms: they say so.
+    with pytest.raises(regler.ReglerError, match="this model has 7 joints: .* the experiments"):
+        regler.startpose(m)
 
 
 def test_the_shipped_eight_axis_rail_model_equals_pinocchio():

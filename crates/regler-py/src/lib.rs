@@ -16,7 +16,6 @@ use regler::experiments::amplitude::{self, AmplitudeOptions};
 use regler::experiments::startpose::{climb, SingularStart, StartPoseOptions};
 use regler::experiments::sweep::{self, Grid};
 use regler::kinematics::{forward, placements, point_jacobian, tool_pose, Joints, JointsN, Placements};
-use regler::model::N_JOINTS;
 use regler::objective::{self, Objective, Terms};
 use regler::options::{ControlOptions, SimOptions};
 use regler::sim::{simulate as run_simulation, SimResult};
@@ -46,7 +45,8 @@ enum Source {
     Urdf { urdf: String, file: String, side: String, side_file: String },
 }
 
-/// A model of 6, 7 or 8 joints (the kinematics take any; the controller runs six).
+/// A model of 6, 7 or 8 joints (the kinematics, objectives, controller and simulation take
+/// any; the experiments run six).
 #[derive(Clone, Debug)]
 enum AnyModel {
     M6(Arc<Model<6>>),
@@ -120,12 +120,12 @@ impl PyModel {
     fn of(source: Source) -> PyResult<PyModel> {
         Ok(PyModel { model: source.load()?, source })
     }
-    /// The model as the controller needs it: six joints.
+    /// The model as the experiments need it: six joints.
     fn six(&self) -> PyResult<Arc<Model>> {
         match &self.model {
             AnyModel::M6(m) => Ok(m.clone()),
             other => Err(err(format!(
-                "this model has {} joints: the kinematics (fk, pose, jacobian) take it, the controller, objectives and experiments run 6-joint arms so far",
+                "this model has {} joints: the kinematics, objectives, Controller and simulate take it; the experiments (startpose, amplitude, sweep) run 6-joint arms so far",
                 with_model!(other, m => m.joints.len())
             ))),
         }
@@ -151,10 +151,6 @@ struct Rows<'a> {
 impl Rows<'_> {
     fn len(&self) -> usize {
         self.flat.len() / self.n
-    }
-    /// Six-joint rows (the objective path).
-    fn iter(&self) -> impl Iterator<Item = Joints> + '_ {
-        self.flat.chunks_exact(N_JOINTS).map(Joints::from_column_slice)
     }
 }
 
@@ -182,15 +178,6 @@ fn six(v: &ArrayViewD<'_, f64>, what: &str) -> PyResult<nalgebra::Vector6<f64>> 
 
 /// Rows fewer than this run on the calling thread, with the GIL held.
 const PARALLEL_ROWS: usize = 256;
-
-/// `f` over every row, in parallel without the GIL when there are many.
-fn par_map<T: Send>(py: Python<'_>, rows: &Rows<'_>, f: impl Fn(&Joints) -> T + Sync + Send) -> Vec<T> {
-    if rows.len() < PARALLEL_ROWS {
-        rows.iter().map(|q| f(&q)).collect()
-    } else {
-        py.detach(|| rows.flat.par_chunks_exact(N_JOINTS).with_min_len(PARALLEL_ROWS).map(|q| f(&Joints::from_column_slice(q))).collect())
-    }
-}
 
 /// Outputs of `width` numbers per row, written in place by `f(q, out)`: in parallel without
 /// the GIL when there are many rows (no allocation per row).
@@ -471,24 +458,27 @@ impl PyModel {
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let which = objective_arg(name, k1, k2)?;
         let task = Task::parse(task).map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let six = self.six()?;
         let view = q.as_array();
-        let rows = joint_rows(&view, "q", N_JOINTS)?;
+        let n = self.n();
+        let rows = joint_rows(&view, "q", n)?;
         let single = rows.single;
-        let m = &*six;
-        let per = par_map(py, &rows, |q| {
-            let tj = task.jacobian_with_derivatives(&forward(m, q));
-            let t = Terms::new(m, q, &tj, task.dim());
-            match &which {
-                ObjectiveArg::Named(o) => objective::evaluate(o, &t),
+        // Per row: the value, then the gradient (n).
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 1 + n, |q, o| {
+            let q = JointsN::from_column_slice(q);
+            let tj = task.jacobian_with_derivatives(&forward(&**m, &q));
+            let t = Terms::new(&**m, &q, &tj, task.dim());
+            let (v, g) = match &which {
+                ObjectiveArg::Named(obj) => objective::evaluate(obj, &t),
                 ObjectiveArg::LimitProduct => (t.p, t.grad_p),
                 ObjectiveArg::Det => (t.d, t.grad_d),
-            }
-        });
-        let values: Vec<f64> = per.iter().map(|p| p.0).collect();
-        let grads: Vec<f64> = per.iter().flat_map(|p| p.1.iter().copied()).collect();
+            };
+            o[0] = v;
+            o[1..].copy_from_slice(g.as_slice());
+        }));
+        let values: Vec<f64> = out.chunks_exact(1 + n).map(|c| c[0]).collect();
+        let grads: Vec<f64> = out.chunks_exact(1 + n).flat_map(|c| c[1..].iter().copied()).collect();
         let v = if single { values[0].into_pyobject(py)?.into_any() } else { Array1::from(values).into_pyarray(py).into_any() };
-        Ok((v, stacked(py, single, &[N_JOINTS], grads)))
+        Ok((v, stacked(py, single, &[n], grads)))
     }
 
     /// True where q (rad) lies inside every joint's operating range; bool or (N,) array.
@@ -566,7 +556,12 @@ fn split_options(
     Ok((c, s, rest))
 }
 
-/// The given model (six joints: what the controller runs) or the KR 500.
+/// The given model, whatever its joint count, or the KR 500.
+fn any_or_default(model: Option<&PyModel>) -> AnyModel {
+    model.map_or_else(|| AnyModel::M6(Arc::new(Model::kr500())), |m| m.model.clone())
+}
+
+/// The given model (six joints: what the experiments run) or the KR 500.
 fn model_or_default(model: Option<&PyModel>) -> PyResult<Arc<Model>> {
     model.map_or_else(|| Ok(Arc::new(Model::kr500())), PyModel::six)
 }
@@ -576,7 +571,44 @@ fn model_or_default(model: Option<&PyModel>) -> PyResult<Arc<Model>> {
 /// What one cycle returned (arrays in rad, rad/s, m).
 #[pyclass(name = "Cycle", module = "regler._regler", frozen)]
 struct PyCycle {
-    out: CycleOutput,
+    out: CycleData,
+}
+
+/// A cycle's output, whatever the joint count (joint vectors as their entries).
+struct CycleData {
+    q_setpoint: Vec<f64>,
+    v_setpoint: Vec<f64>,
+    pose: nalgebra::Vector6<f64>,
+    error: nalgebra::Vector6<f64>,
+    x_followed: nalgebra::Vector6<f64>,
+    det: f64,
+    p: f64,
+    objective: f64,
+    active: Vec<u8>,
+    task_scale: f64,
+    fault: Option<regler::controller::Fault>,
+}
+
+impl<const N: usize> From<CycleOutput<N>> for CycleData {
+    fn from(o: CycleOutput<N>) -> CycleData {
+        CycleData {
+            q_setpoint: o.q_setpoint.as_slice().to_vec(),
+            v_setpoint: o.v_setpoint.as_slice().to_vec(),
+            pose: o.pose,
+            error: o.error,
+            x_followed: o.x_followed,
+            det: o.det,
+            p: o.p,
+            objective: o.objective,
+            active: o.active.to_vec(),
+            task_scale: o.task_scale,
+            fault: o.fault,
+        }
+    }
+}
+
+fn array<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyAny> {
+    Array1::from_iter(v.iter().copied()).into_pyarray(py).into_any()
 }
 
 fn vec6<'py>(py: Python<'py>, v: &nalgebra::Vector6<f64>) -> Bound<'py, PyAny> {
@@ -588,12 +620,12 @@ impl PyCycle {
     /// Next joint set-point (rad), inside every limit.
     #[getter]
     fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        vec6(py, &self.out.q_setpoint)
+        array(py, &self.out.q_setpoint)
     }
     /// Set-point velocity (rad/s).
     #[getter]
     fn qd<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        vec6(py, &self.out.v_setpoint)
+        array(py, &self.out.v_setpoint)
     }
     /// Cabin pose at the fed-back q (m, rad).
     #[getter]
@@ -641,7 +673,7 @@ impl PyCycle {
         self.out.fault.map(|f| serde_json::to_value(f).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default())
     }
     fn __repr__(&self) -> String {
-        format!("Cycle(q={:?}, fault={:?})", self.out.q_setpoint.as_slice(), self.out.fault)
+        format!("Cycle(q={:?}, fault={:?})", self.out.q_setpoint, self.out.fault)
     }
 }
 
@@ -652,8 +684,35 @@ impl PyCycle {
 /// integrate_from, solver, priorities.
 #[pyclass(name = "Controller", module = "regler._regler")]
 struct PyController {
-    inner: Controller,
+    inner: AnyController,
     options: ControlOptions,
+}
+
+/// A controller of 6, 7 or 8 joints.
+enum AnyController {
+    C6(Controller<6>),
+    C7(Controller<7>),
+    C8(Controller<8>),
+}
+
+/// `$body` with `$c` bound to the controller and `N` its joint count.
+macro_rules! with_controller {
+    ($any:expr, $c:ident => $body:expr) => {
+        match $any {
+            AnyController::C6($c) => $body,
+            AnyController::C7($c) => $body,
+            AnyController::C8($c) => $body,
+        }
+    };
+}
+
+/// A joint vector of N entries (rad, m): `what` names it in the error.
+fn joints_of<const N: usize>(v: &ArrayViewD<'_, f64>, what: &str) -> PyResult<JointsN<N>> {
+    if v.ndim() == 1 && v.len() == N {
+        Ok(JointsN::from_iterator(v.iter().copied()))
+    } else {
+        Err(PyValueError::new_err(format!("{what} must have shape ({N},) (the model's joints), got {:?}", v.shape())))
+    }
 }
 
 #[pymethods]
@@ -662,9 +721,12 @@ impl PyController {
     #[pyo3(signature = (model=None, **config))]
     fn new(model: Option<&PyModel>, config: Option<&Bound<'_, PyDict>>) -> PyResult<PyController> {
         let (options, _, _) = split_options(kwargs_json(config)?, false, &[])?;
-        let model = model_or_default(model)?;
         let cfg = options.config(50.0).map_err(err)?;
-        let inner = Controller::new(model.clone(), cfg).map_err(err)?;
+        let inner = match any_or_default(model) {
+            AnyModel::M6(m) => AnyController::C6(Controller::new(m, cfg).map_err(err)?),
+            AnyModel::M7(m) => AnyController::C7(Controller::new(m, cfg).map_err(err)?),
+            AnyModel::M8(m) => AnyController::C8(Controller::new(m, cfg).map_err(err)?),
+        };
         Ok(PyController { inner, options })
     }
 
@@ -678,20 +740,21 @@ impl PyController {
         x_d: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
         xd_d: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
     ) -> PyResult<PyCycle> {
-        let q = six(&q.as_array(), "q")?;
         let x_desired = six(&x_d.as_array(), "x_d")?;
         let xd_desired = match xd_d {
             Some(v) => six(&v.as_array(), "xd_d")?,
             None => nalgebra::Vector6::zeros(),
         };
-        let out = self.inner.cycle(&CycleInput { q, x_desired, xd_desired });
+        let q = q.as_array();
+        let out =
+            with_controller!(&mut self.inner, c => CycleData::from(c.cycle(&CycleInput { q: joints_of(&q, "q")?, x_desired, xd_desired })));
         Ok(PyCycle { out })
     }
 
     /// Forget the last set-point: the next cycle starts at rest at q (rad).
     fn reset(&mut self, q: PyArrayLikeDyn<'_, f64, AllowTypeChange>) -> PyResult<()> {
-        let q = six(&q.as_array(), "q")?;
-        self.inner.reset(q);
+        let q = q.as_array();
+        with_controller!(&mut self.inner, c => c.reset(joints_of(&q, "q")?));
         Ok(())
     }
 
@@ -708,40 +771,41 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
 
 // ------------------------------------------------------------------------------ simulate
 
-fn columns<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> {
+fn columns<'py, const N: usize>(py: Python<'py>, r: &SimResult<N>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let n = r.samples.len();
-    let mat = |f: &dyn Fn(&regler::sim::Sample) -> nalgebra::Vector6<f64>| {
-        let mut a = Array2::zeros((n, 6));
+    let mat = |width: usize, f: &dyn Fn(&regler::sim::Sample<N>) -> Vec<f64>| {
+        let mut a = Array2::zeros((n, width));
         for (i, s) in r.samples.iter().enumerate() {
-            let v = f(s);
-            for c in 0..6 {
-                a[(i, c)] = v[c];
+            for (c, x) in f(s).into_iter().enumerate() {
+                a[(i, c)] = x;
             }
         }
         a
     };
-    let col = |f: &dyn Fn(&regler::sim::Sample) -> f64| Array1::from_iter(r.samples.iter().map(f));
+    let pose = |f: &dyn Fn(&regler::sim::Sample<N>) -> nalgebra::Vector6<f64>| mat(6, &|s| f(s).as_slice().to_vec());
+    let joints = |f: &dyn Fn(&regler::sim::Sample<N>) -> JointsN<N>| mat(N, &|s| f(s).as_slice().to_vec());
+    let col = |f: &dyn Fn(&regler::sim::Sample<N>) -> f64| Array1::from_iter(r.samples.iter().map(f));
     d.set_item("t", col(&|s| s.t).into_pyarray(py))?;
-    d.set_item("desired", mat(&|s| s.desired).into_pyarray(py))?;
-    d.set_item("actual", mat(&|s| s.actual).into_pyarray(py))?;
-    d.set_item("q", mat(&|s| s.q).into_pyarray(py))?;
-    d.set_item("q_cmd", mat(&|s| s.q_cmd).into_pyarray(py))?;
-    d.set_item("v_cmd", mat(&|s| s.v_cmd).into_pyarray(py))?;
+    d.set_item("desired", pose(&|s| s.desired).into_pyarray(py))?;
+    d.set_item("actual", pose(&|s| s.actual).into_pyarray(py))?;
+    d.set_item("q", joints(&|s| s.q).into_pyarray(py))?;
+    d.set_item("q_cmd", joints(&|s| s.q_cmd).into_pyarray(py))?;
+    d.set_item("v_cmd", joints(&|s| s.v_cmd).into_pyarray(py))?;
     d.set_item("omega", col(&|s| s.omega).into_pyarray(py))?;
     d.set_item("omega_prime", col(&|s| s.omega_prime).into_pyarray(py))?;
     d.set_item("det", col(&|s| s.det).into_pyarray(py))?;
     d.set_item("pos_error", col(&|s| s.pos_error).into_pyarray(py))?;
     d.set_item("ang_error", col(&|s| s.ang_error).into_pyarray(py))?;
     d.set_item("task_scale", col(&|s| s.task_scale).into_pyarray(py))?;
-    let mut active = Array2::<u8>::zeros((n, 6));
+    let mut active = Array2::<u8>::zeros((n, N));
     for (i, s) in r.samples.iter().enumerate() {
-        for c in 0..6 {
+        for c in 0..N {
             active[(i, c)] = s.active[c];
         }
     }
     d.set_item("active", active.into_pyarray(py))?;
-    d.set_item("start", vec6(py, &r.start))?;
+    d.set_item("start", array(py, r.start.as_slice()))?;
     d.set_item("summary", json_to_py(py, &serde_json::to_value(&r.summary).map_err(err)?)?)?;
     Ok(d)
 }
@@ -754,10 +818,12 @@ fn columns<'py>(py: Python<'py>, r: &SimResult) -> PyResult<Bound<'py, PyDict>> 
 #[pyo3(signature = (model=None, **options))]
 fn simulate<'py>(py: Python<'py>, model: Option<&PyModel>, options: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
     let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
-    let spec = s.spec(c.config(50.0).map_err(err)?).map_err(err)?;
-    let model = model_or_default(model)?;
-    let r = py.detach(|| run_simulation(&model, &spec)).map_err(err)?;
-    columns(py, &r)
+    let cfg = c.config(50.0).map_err(err)?;
+    with_model!(any_or_default(model), m => {
+        let spec = s.spec(cfg).map_err(err)?;
+        let r = py.detach(|| run_simulation(&*m, &spec)).map_err(err)?;
+        columns(py, &r)
+    })
 }
 
 // ------------------------------------------------------------------------------ experiments

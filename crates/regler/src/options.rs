@@ -8,7 +8,6 @@
 //! (TOML, JSON, a Python dict), every field optional, unknown fields refused by name.
 
 use crate::controller::{ControllerConfig, Damping, Integration, Mode, Solver, DEFAULT_K1, DEFAULT_K2, DEFAULT_SIGMA_THRESHOLD};
-use crate::model::N_JOINTS;
 use crate::objective::Objective;
 use crate::sim::{LoopKind, PlantKind, SimSpec};
 use crate::task::{Priorities, Task};
@@ -236,20 +235,20 @@ impl Default for SimOptions {
 
 impl SimOptions {
     /// The plant these options name.
-    pub fn plant(&self) -> Result<PlantKind, OptionsError> {
+    pub fn plant<const N: usize>(&self) -> Result<PlantKind<N>, OptionsError> {
         match word("plant", &self.plant, "ideal, lag", &[("ideal", false), ("lag", true)])? {
             false => Ok(PlantKind::Ideal),
             true => {
                 if !(self.tau.is_finite() && self.tau >= 0.0) {
                     return Err(OptionsError::Negative { field: "tau", value: self.tau });
                 }
-                Ok(PlantKind::Lag { tau: self.tau, dead_cycles: self.dead_cycles, disturbance: [0.0; N_JOINTS], disturbance_start: 0.0 })
+                Ok(PlantKind::Lag { tau: self.tau, dead_cycles: self.dead_cycles, disturbance: [0.0; N], disturbance_start: 0.0 })
             }
         }
     }
 
     /// The simulation of `controller` these options describe (start by IK).
-    pub fn spec(&self, controller: ControllerConfig) -> Result<SimSpec, OptionsError> {
+    pub fn spec<const N: usize>(&self, controller: ControllerConfig) -> Result<SimSpec<N>, OptionsError> {
         let trajectory = Trajectory::parse(&self.trajectory)?;
         Ok(SimSpec {
             controller,
@@ -293,11 +292,11 @@ mod tests {
 
     #[test]
     fn sim_options_build_the_cli_defaults() {
-        let s = SimOptions::default().spec(ControllerConfig::default()).unwrap();
+        let s = SimOptions::default().spec::<6>(ControllerConfig::default()).unwrap();
         assert_eq!(s.duration, 20.0);
         assert_eq!(s.trajectory, Trajectory::eq12());
         assert_eq!(s.plant, PlantKind::Ideal);
-        let e = SimOptions { trajectory: "eq99".into(), ..Default::default() }.spec(ControllerConfig::default()).unwrap_err();
+        let e = SimOptions { trajectory: "eq99".into(), ..Default::default() }.spec::<6>(ControllerConfig::default()).unwrap_err();
         assert!(e.to_string().contains("eq99"), "{e}");
     }
 }
