@@ -92,7 +92,7 @@ pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
     };
     let opts = StartPoseOptions { max_iterations: a.max_iterations, ..Default::default() };
     mkdir(&a.out)?;
-    let q0 = start.joints(&model);
+    let q0 = start.joints(&model).map_err(|e| e.to_string())?;
     println!("regler startpose: from {:?} = {:?}° on {}, climbing (1 + ω1)·ω2 with the cabin level", a.start_name(), deg(&q0), model.name);
     let t0 = Instant::now();
     let main = startpose::climb(&model, &q0, &opts);
@@ -115,7 +115,7 @@ pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
         pose[5].to_degrees()
     );
     print!("{md}");
-    let global = if a.global > 0 { startpose::global_search(&model, a.global, a.seed, &opts) } else { vec![] };
+    let global = if a.global > 0 { startpose::global_search(&model, a.global, a.seed, &opts).map_err(|e| e.to_string())? } else { vec![] };
     let best = global.iter().map(|r| r.value()).fold(main.value(), f64::max);
     let same_optimum = (best - main.value()).abs() <= 1e-6 * best;
     if !global.is_empty() {

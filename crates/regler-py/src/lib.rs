@@ -856,7 +856,7 @@ fn startpose<'py>(
         },
     };
     let opts = StartPoseOptions { max_iterations, ..Default::default() };
-    let q0 = from.joints(&model);
+    let q0 = from.joints(&model).map_err(err)?;
     let r = py.detach(|| climb(&model, &q0, &opts));
     let d = PyDict::new(py);
     d.set_item("start", vec6(py, &r.start))?;

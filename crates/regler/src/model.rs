@@ -147,6 +147,65 @@ pub struct Model<const N: usize = N_JOINTS> {
     /// bound besides the range centres (the KR 500: KUKA's home, A2 = −90°, A3 = 90°).
     /// `home_deg` in the model file; none: the centres only.
     pub home: Option<nalgebra::SVector<f64, N>>,
+    /// The start-pose search's presets and level rule (`[start_search]`); none: the search
+    /// runs from given starts only.
+    pub start_search: Option<StartSearch<N>>,
+}
+
+/// What the paper's start-pose search ([`crate::experiments::startpose`]) needs to know of an
+/// arm: a wrist-singular start, the joint whose barrier is the stretched elbow, and the rule
+/// that keeps the cabin level, q[level_joint] = −Σ q[level_sum] with the `level_zero` joints
+/// at 0. The KR 500's (`[start_search]` in kr500.toml): A5 = 0 with the forearm horizontal;
+/// A3 at its barrier; A5 = −(A2 + A3), A4 = A6 = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartSearch<const N: usize = N_JOINTS> {
+    /// The wrist-singular start (rad).
+    pub wrist: nalgebra::SVector<f64, N>,
+    /// The joint set to its barrier for the stretched-elbow start (0-based).
+    pub elbow_joint: usize,
+    /// The joint that levels the cabin (0-based).
+    pub level_joint: usize,
+    /// The joints whose angles it cancels.
+    pub level_sum: Vec<usize>,
+    /// The joints at 0 in a level start.
+    pub level_zero: Vec<usize>,
+}
+
+/// `[start_search]` as written (joint names, degrees).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawStartSearch {
+    wrist_deg: Vec<f64>,
+    elbow_joint: String,
+    level_joint: String,
+    level_sum: Vec<String>,
+    #[serde(default)]
+    level_zero: Vec<String>,
+}
+
+impl RawStartSearch {
+    /// In SI with joint indices; Err((field, message)) names what is wrong.
+    pub(crate) fn resolve<const N: usize>(&self, joints: &[Joint; N]) -> Result<StartSearch<N>, (String, String)> {
+        let index = |field: &str, name: &str| -> Result<usize, (String, String)> {
+            joints.iter().position(|j| j.name == name).ok_or_else(|| {
+                let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
+                (format!("start_search.{field}"), format!("no joint `{name}` (the joints are {})", names.join(", ")))
+            })
+        };
+        let wrist = home_si(joints, &self.wrist_deg)
+            .ok_or_else(|| ("start_search.wrist_deg".to_string(), format!("expected {N} finite angles (deg), got {:?}", self.wrist_deg)))?;
+        let elbow_joint = index("elbow_joint", &self.elbow_joint)?;
+        if joints[elbow_joint].barrier.is_none() {
+            return Err((
+                "start_search.elbow_joint".into(),
+                format!("joint `{}` has no barrier_deg (the stretched elbow)", self.elbow_joint),
+            ));
+        }
+        let level_joint = index("level_joint", &self.level_joint)?;
+        let level_sum = self.level_sum.iter().map(|n| index("level_sum", n)).collect::<Result<Vec<_>, _>>()?;
+        let level_zero = self.level_zero.iter().map(|n| index("level_zero", n)).collect::<Result<Vec<_>, _>>()?;
+        Ok(StartSearch { wrist, elbow_joint, level_joint, level_sum, level_zero })
+    }
 }
 
 /// The KR 500 model file embedded in the library.
@@ -190,6 +249,7 @@ pub enum ModelError {
 struct RawModel {
     name: String,
     home_deg: Option<toml::Spanned<Vec<f64>>>,
+    start_search: Option<toml::Spanned<RawStartSearch>>,
     #[serde(rename = "joint")]
     joints: toml::Spanned<Vec<RawJoint>>,
     flange: RawFrame,
@@ -528,9 +588,17 @@ impl<const N: usize> Model<N> {
                 }
             },
         };
+        let start_search = match &raw.start_search {
+            None => None,
+            Some(s) => match s.get_ref().resolve(&joints) {
+                Ok(ss) => Some(ss),
+                Err((field, message)) => return ck.fail(s.span(), field, message),
+            },
+        };
         Ok(Model {
             name: raw.name,
             home,
+            start_search,
             joints,
             flange: ck.frame(&raw.flange, "flange")?,
             tool: ck.frame(&raw.tool, "tool")?,

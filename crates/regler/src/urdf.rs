@@ -24,6 +24,7 @@ struct Side {
     name: Option<String>,
     /// Home configuration (deg; m for a prismatic joint), one entry per movable joint.
     home_deg: Option<Vec<f64>>,
+    start_search: Option<crate::model::RawStartSearch>,
     base_link: Option<String>,
     flange_link: String,
     #[serde(rename = "joint", default)]
@@ -186,13 +187,23 @@ pub fn parse<const N: usize>(urdf: &str, file: &str, side_text: &str, side_file:
             message: format!("expected {N} finite values (deg, m for a prismatic joint), got {v:?}"),
         })?),
     };
-    Ok(Model { name: p.name, home, joints, flange: p.flange, tool: p.tool, cabin: p.cabin })
+    let start_search = match &p.start_search {
+        None => None,
+        Some(s) => Some(s.resolve(&joints).map_err(|(field, message)| ModelError::Invalid {
+            file: side_file.to_string(),
+            line: line_of(side_text, "\n[start_search]") + 1,
+            field,
+            message,
+        })?),
+    };
+    Ok(Model { name: p.name, home, start_search, joints, flange: p.flange, tool: p.tool, cabin: p.cabin })
 }
 
 /// A model's parts from URDF, the joints in a list of any length.
 struct Parts {
     name: String,
     home_deg: Option<Vec<f64>>,
+    start_search: Option<crate::model::RawStartSearch>,
     flange_link: String,
     joints: Vec<Joint>,
     flange: Isometry3<f64>,
@@ -311,6 +322,7 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
     Ok(Parts {
         name: side.name.unwrap_or(robot.name),
         home_deg: side.home_deg,
+        start_search: side.start_search,
         flange_link: side.flange_link,
         joints,
         flange: acc,

@@ -20,7 +20,7 @@ fn paper() -> ControllerConfig {
 fn start_pose_search_ends_level_at_a_local_maximum_away_from_singularity() {
     let m = Model::kr500();
     for start in [SingularStart::Wrist, SingularStart::Elbow] {
-        let q0 = start.joints(&m);
+        let q0 = start.joints(&m).unwrap();
         assert!(startpose::objective(&m, &q0).0 < 1e-3, "{start:?} start is singular");
         assert!(m.within_range(&q0), "{start:?} starts outside the ranges: {:?}°", q0.map(f64::to_degrees));
         let r = startpose::climb(&m, &q0, &StartPoseOptions::default());
@@ -151,4 +151,38 @@ fn sweep_cells_equal_single_runs() {
     }
     // The cells differ from each other (the parameters matter).
     assert!(cells.iter().any(|c| c.summary.max_pos_error_after_1s != cells[0].summary.max_pos_error_after_1s));
+}
+
+#[test]
+fn the_start_searchs_presets_and_level_rule_are_model_data() {
+    // The KR 500's, from its TOML and from its URDF side file, are the same.
+    let m = Model::kr500();
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/");
+    let urdf = std::fs::read_to_string(format!("{dir}kr500.urdf")).unwrap();
+    let side = std::fs::read_to_string(format!("{dir}kr500.regler.toml")).unwrap();
+    let u = regler::urdf::from_urdf_str(&urdf, "kr500.urdf", &side, "kr500.regler.toml").unwrap();
+    assert_eq!(m.start_search, u.start_search);
+    let ss = m.start_search.as_ref().unwrap();
+    assert_eq!((ss.elbow_joint, ss.level_joint, ss.level_sum.clone(), ss.level_zero.clone()), (2, 4, vec![1, 2], vec![3, 5]));
+    // The elbow start sits on A3's barrier, level by the rule.
+    let e = SingularStart::Elbow.joints(&m).unwrap();
+    assert_eq!(e[2], m.joints[2].barrier.unwrap().0);
+    assert!((e[1] + e[2] + e[4]).abs() < 1e-15 && e[3] == 0.0 && e[5] == 0.0);
+    // A model without the table: the presets are refused by name, given angles still run.
+    let toml = regler::model::KR500_TOML;
+    let a = toml.find("\n[start_search]\n").unwrap();
+    let b = a + toml[a..].find("\n\n").unwrap();
+    let bare = Model::from_toml_str(&format!("{}{}", &toml[..a], &toml[b..]), "bare.toml").unwrap();
+    let err = SingularStart::Wrist.joints(&bare).unwrap_err().to_string();
+    assert!(err.contains("has no [start_search] table"), "{err}");
+    assert!(startpose::global_search(&bare, 1, 1, &StartPoseOptions::default()).is_err());
+    assert!(SingularStart::Given(e).joints(&bare).is_ok());
+    // A wrong joint name names the file, line and field.
+    let bad = toml.replace(r#"level_sum = ["A2", "A3"]"#, r#"level_sum = ["A2", "A9"]"#);
+    let err = Model::from_toml_str(&bad, "bad.toml").unwrap_err().to_string();
+    assert!(err.contains("bad.toml") && err.contains("start_search.level_sum") && err.contains("no joint `A9`"), "{err}");
+    // The elbow joint must have a barrier.
+    let bad = toml.replace(r#"elbow_joint = "A3""#, r#"elbow_joint = "A2""#);
+    let err = Model::from_toml_str(&bad, "bad.toml").unwrap_err().to_string();
+    assert!(err.contains("has no barrier_deg"), "{err}");
 }

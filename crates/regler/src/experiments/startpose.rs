@@ -3,7 +3,7 @@
 //! in the null space of the level task until it stops improving.
 
 use crate::kinematics::{forward, tool_pose, Joints};
-use crate::model::Model;
+use crate::model::{Model, StartSearch};
 use crate::objective::{evaluate, Objective, Terms};
 use crate::task::{JacobianKind, Task};
 use nalgebra::{Matrix6, Vector6};
@@ -12,38 +12,67 @@ use std::f64::consts::PI;
 /// Where the search starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SingularStart {
-    /// Wrist singularity: A5 = 0 (A4 and A6 aligned) with the cabin level, A2 = −60°,
-    /// A3 = +60° (forearm horizontal).
+    /// The model's wrist-singular start (`[start_search] wrist_deg`; the KR 500: A5 = 0 with
+    /// the cabin level, A2 = −60°, A3 = +60°, the forearm horizontal).
     Wrist,
-    /// Stretched elbow: A3 = atan(0.055/1.025) ≈ +3.07°, flange level, A2 nearest its centre
-    /// with A5 = −(A2 + A3) inside its range (on the KR 500: A2 = −56.1°, A5 = 53°).
+    /// Stretched elbow: the model's `elbow_joint` at its barrier (the KR 500: A3 =
+    /// atan(0.055/1.025) ≈ +3.07°), levelled by the model's rule with its first other
+    /// `level_sum` joint nearest its centre and the levelling joint inside its range (on the
+    /// KR 500: A2 = −56.1°, A5 = 53°).
     Elbow,
     /// Given joint angles (rad).
     Given(Joints),
 }
 
+/// A singular preset asked of a model without `[start_search]`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("model `{0}` has no [start_search] table: its singular starts and level rule are model data (see models/kr500.toml); give the start angles instead")]
+pub struct NoStartSearch(pub String);
+
+/// `q` levelled by the model's rule: the zero joints at 0, the levelling joint cancelling the
+/// sum (then clamped to the ranges).
+fn levelled(model: &Model, ss: &StartSearch, q: &Joints) -> Joints {
+    let mut q = *q;
+    for &i in &ss.level_zero {
+        q[i] = 0.0;
+    }
+    q[ss.level_joint] = -ss.level_sum.iter().map(|&i| q[i]).sum::<f64>();
+    crate::ik::clamp_to_ranges(model, &mut q);
+    q
+}
+
 impl SingularStart {
-    /// The start joints (rad) on `model` (the elbow angle from the model's A4 offset and
-    /// wrist distance).
-    pub fn joints(&self, model: &Model) -> Joints {
-        match *self {
-            SingularStart::Wrist => Joints::new(0.0, -60f64.to_radians(), 60f64.to_radians(), 0.0, 0.0, 0.0),
+    /// The start joints (rad) on `model`.
+    pub fn joints(&self, model: &Model) -> Result<Joints, NoStartSearch> {
+        let preset = || model.start_search.as_ref().ok_or_else(|| NoStartSearch(model.name.clone()));
+        Ok(match *self {
+            SingularStart::Wrist => preset()?.wrist,
             SingularStart::Elbow => {
-                let o = model.joints[3].origin.z;
-                let l = model.joints[4].origin.x;
-                let a3 = (o / l).atan();
-                // A5 = −(A2 + A3) keeps the flange level: take A2 nearest its centre with A5
-                // inside its range (5° from either end) so the start is inside every range.
-                let margin = 5f64.to_radians();
-                let (a2_lo, a2_hi) = model.joints[1].range.unwrap_or((-PI, PI));
-                let (a5_lo, a5_hi) = model.joints[4].range.unwrap_or((-PI, PI));
-                let (lo, hi) = ((-(a5_hi - margin) - a3).max(a2_lo + margin), (-(a5_lo + margin) - a3).min(a2_hi - margin));
-                let centre = model.joints[1].centre;
-                let a2 = if lo <= hi { centre.clamp(lo, hi) } else { centre };
-                Joints::new(0.0, a2, a3, 0.0, -(a2 + a3), 0.0)
+                let ss = preset()?;
+                let e = ss.elbow_joint;
+                let (barrier, _) = model.joints[e].barrier.expect("checked when the model was loaded");
+                // The free joint of the level sum nearest its centre with the levelling joint
+                // inside its range (5° from either end), so the start is inside every range.
+                let mut q = Joints::zeros();
+                q[e] = barrier;
+                let fixed: f64 = ss.level_sum.iter().filter(|&&i| i == e).map(|_| barrier).sum();
+                if let Some(&free) = ss.level_sum.iter().find(|&&i| i != e) {
+                    let margin = 5f64.to_radians();
+                    let (f_lo, f_hi) = model.joints[free].range.unwrap_or((-PI, PI));
+                    let (l_lo, l_hi) = model.joints[ss.level_joint].range.unwrap_or((-PI, PI));
+                    let (lo, hi) = ((-(l_hi - margin) - fixed).max(f_lo + margin), (-(l_lo + margin) - fixed).min(f_hi - margin));
+                    let centre = model.joints[free].centre;
+                    q[free] = if lo <= hi { centre.clamp(lo, hi) } else { centre };
+                }
+                let mut out = q;
+                for &i in &ss.level_zero {
+                    out[i] = 0.0;
+                }
+                out[ss.level_joint] = -ss.level_sum.iter().map(|&i| q[i]).sum::<f64>();
+                out
             }
             SingularStart::Given(q) => q,
-        }
+        })
     }
 }
 
@@ -160,9 +189,10 @@ pub fn climb(model: &Model, start: &Joints, opts: &StartPoseOptions) -> StartPos
 }
 
 /// Several climbs: the presets and `n_random` random level starts (seeded).
-pub fn global_search(model: &Model, n_random: usize, seed: u64, opts: &StartPoseOptions) -> Vec<StartPoseResult> {
+pub fn global_search(model: &Model, n_random: usize, seed: u64, opts: &StartPoseOptions) -> Result<Vec<StartPoseResult>, NoStartSearch> {
     use rayon::prelude::*;
-    let mut starts = vec![SingularStart::Wrist.joints(model), SingularStart::Elbow.joints(model)];
+    let ss = model.start_search.as_ref().ok_or_else(|| NoStartSearch(model.name.clone()))?;
+    let mut starts = vec![SingularStart::Wrist.joints(model)?, SingularStart::Elbow.joints(model)?];
     let mut rng = crate::rng::XorShift::new(seed);
     let mut next = move || rng.next_f64();
     while starts.len() < n_random + 2 {
@@ -170,12 +200,10 @@ pub fn global_search(model: &Model, n_random: usize, seed: u64, opts: &StartPose
             let (lo, hi) = model.joints[i].objective_range().unwrap_or((-0.5, 0.5));
             lo + (hi - lo) * next()
         });
-        // Level the cabin by moving A5 (A2 + A3 + A5 = 0 with A4 = A6 = 0).
-        let mut q = Joints::new(q[0], q[1], q[2], 0.0, -(q[1] + q[2]), 0.0);
-        crate::ik::clamp_to_ranges(model, &mut q);
-        starts.push(q);
+        // Level the cabin by the model's rule (the KR 500: A2 + A3 + A5 = 0 with A4 = A6 = 0).
+        starts.push(levelled(model, ss, &q));
     }
-    starts.par_iter().map(|q| climb(model, q, opts)).collect()
+    Ok(starts.par_iter().map(|q| climb(model, q, opts)).collect())
 }
 
 #[cfg(test)]
@@ -185,10 +213,10 @@ mod tests {
     #[test]
     fn wrist_start_is_singular_and_level() {
         let m = Model::kr500();
-        let q = SingularStart::Wrist.joints(&m);
+        let q = SingularStart::Wrist.joints(&m).unwrap();
         assert_eq!(q[4], 0.0);
         assert!(objective(&m, &q).0.abs() < 1e-6);
-        let q = SingularStart::Elbow.joints(&m);
+        let q = SingularStart::Elbow.joints(&m).unwrap();
         assert!((q[2].to_degrees() - 3.07).abs() < 0.01);
         assert!(objective(&m, &q).0.abs() < 1e-6);
         let p = tool_pose(&forward(&m, &q));
