@@ -171,6 +171,16 @@ fn write_tuned<P: serde::Serialize>(path: &std::path::Path, what: &str, score: f
     crate::experiments::write(path, &format!("# regler cue --tune on {what}: score {score:.3} (defaults {default_score:.3})\n{text}"))
 }
 
+/// Tuned parameters: said, written to `file` in the output folder and used.
+fn tuned<P: serde::Serialize>(a: &CueArgs, what: &str, t: regler::cueing::score::Tuned<P>, file: &str, name: &str) -> Result<P, String> {
+    println!(
+        "regler cue: tuned the {name} on {what}: combined score {:.3} (defaults {:.3}), {} of {} combinations within {} m",
+        t.score, t.default_score, t.feasible, t.tried, a.max_travel
+    );
+    write_tuned(&a.out.join(file), what, t.score, t.default_score, &t.params)?;
+    Ok(t.params)
+}
+
 /// What a cue run wrote, for the report.
 pub struct CueOutcome {
     /// The score table (markdown).
@@ -233,20 +243,12 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     let params = washout_params(a)?;
     let mpc_params: MpcParams = params_from(&a.mpc)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let tuning = |tried: usize, feasible: usize, score: f64, default_score: f64, name: &str| {
-        println!(
-            "regler cue: tuned the {name} on {what}: combined score {score:.3} (defaults {default_score:.3}), {feasible} of {tried} combinations within {} m",
-            a.max_travel
-        )
-    };
     let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
     let (poses, algorithm, used) = match a.algorithm {
         Algorithm::Washout => {
             let params = if a.tune {
                 let t = washout::tune(&vehicle, &params, &washout::TuneGrid::default(), a.max_travel);
-                tuning(t.tried, t.feasible, t.score, t.default_score, "washout");
-                write_tuned(&a.out.join("washout_tuned.toml"), &what, t.score, t.default_score, &t.params)?;
-                t.params
+                tuned(a, &what, t, "washout_tuned.toml", "washout")?
             } else {
                 params
             };
@@ -255,9 +257,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         Algorithm::Mpc => {
             let mp = if a.tune {
                 let t = mpc::tune(&vehicle, &mpc_params, &mpc::TuneGrid::default(), a.max_travel);
-                tuning(t.tried, t.feasible, t.score, t.default_score, "MPC weights");
-                write_tuned(&a.out.join("mpc_tuned.toml"), &what, t.score, t.default_score, &t.params)?;
-                t.params
+                tuned(a, &what, t, "mpc_tuned.toml", "MPC weights")?
             } else {
                 mpc_params
             };

@@ -515,19 +515,7 @@ impl Default for TuneGrid {
 }
 
 /// The result of [`tune`].
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct Tuned {
-    /// The best weights found (with the other parameters of the base).
-    pub params: MpcParams,
-    /// Their combined score on the desired cabin motion (lower is better).
-    pub score: f64,
-    /// The base parameters' score.
-    pub default_score: f64,
-    /// Combinations tried.
-    pub tried: usize,
-    /// Combinations whose cabin stayed within the travel bound.
-    pub feasible: usize,
-}
+pub type Tuned = super::score::Tuned<MpcParams>;
 
 /// The grid point with the best combined perceived-motion score of the desired cabin motion,
 /// among those whose cabin stays within `max_travel` m of the neutral pose (the QP's own
@@ -546,8 +534,7 @@ pub fn tune(v: &VehicleMotion, base: &MpcParams, grid: &TuneGrid, max_travel: f6
         let travel = poses.iter().map(|x| x.fixed_rows::<3>(0).norm()).fold(0.0, f64::max);
         (travel <= max_travel).then(|| super::score::desired_score(v, &poses))
     };
-    let s = super::score::search(&points, base, eval);
-    Tuned { params: s.best, score: s.score, default_score: s.default_score, tried: points.len(), feasible: s.feasible }
+    super::score::search(&points, base, eval)
 }
 
 #[cfg(test)]

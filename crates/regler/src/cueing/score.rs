@@ -142,34 +142,36 @@ pub fn desired_score(v: &VehicleMotion, poses: &[Vector6<f64>]) -> f64 {
     score(v, &cabin_motion(poses, v.dt), &Otoliths::default(), &Canals::default()).combined
 }
 
-/// The result of a parameter [`search`].
-#[derive(Clone, Debug, PartialEq)]
-pub struct Search<P> {
-    /// The best point (`base` if none beat it).
-    pub best: P,
-    /// Its score.
+/// The result of a parameter [`search`] (the washout's and the MPC's tuning).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Tuned<P> {
+    /// The best parameters found (`base` if none beat it).
+    pub params: P,
+    /// Their combined score on the desired cabin motion (lower is better).
     pub score: f64,
     /// The score of `base` (∞ if it is out of bounds).
     pub default_score: f64,
+    /// Points tried.
+    pub tried: usize,
     /// Points within the bounds.
     pub feasible: usize,
 }
 
 /// The point of `points` with the lowest score, `eval` giving None for a point out of bounds;
 /// parallel over the points. `base` is the point to beat.
-pub fn search<P: Copy + Send + Sync>(points: &[P], base: &P, eval: impl Fn(&P) -> Option<f64> + Sync) -> Search<P> {
+pub fn search<P: Copy + Send + Sync>(points: &[P], base: &P, eval: impl Fn(&P) -> Option<f64> + Sync) -> Tuned<P> {
     use rayon::prelude::*;
     let results: Vec<Option<f64>> = points.par_iter().map(&eval).collect();
     let default_score = eval(base).unwrap_or(f64::INFINITY);
     let feasible = results.iter().filter(|r| r.is_some()).count();
-    let (best, score) = points.iter().zip(&results).filter_map(|(p, s)| s.map(|s| (*p, s))).fold((*base, default_score), |best, cand| {
+    let (params, score) = points.iter().zip(&results).filter_map(|(p, s)| s.map(|s| (*p, s))).fold((*base, default_score), |best, cand| {
         if cand.1 < best.1 {
             cand
         } else {
             best
         }
     });
-    Search { best, score, default_score, feasible }
+    Tuned { params, score, default_score, tried: points.len(), feasible }
 }
 
 fn correlation(a: &[f64], b: &[f64]) -> f64 {

@@ -223,19 +223,7 @@ impl Default for TuneGrid {
 }
 
 /// The result of [`tune`].
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct Tuned {
-    /// The best parameters found.
-    pub params: WashoutParams,
-    /// Their combined score on the desired cabin motion (lower is better).
-    pub score: f64,
-    /// The default parameters' score, for comparison.
-    pub default_score: f64,
-    /// Combinations tried, and those that stayed within the travel and tilt bounds.
-    pub tried: usize,
-    /// Combinations within the bounds.
-    pub feasible: usize,
-}
+pub type Tuned = crate::cueing::score::Tuned<WashoutParams>;
 
 /// The grid point with the best combined perceived-motion score of the desired cabin motion
 /// (the controller is not run: it follows these poses to within millimetres when they stay in
@@ -266,8 +254,7 @@ pub fn tune(v: &VehicleMotion, base: &WashoutParams, grid: &TuneGrid, max_travel
         let travel = poses.iter().map(|x| x.fixed_rows::<3>(0).norm()).fold(0.0, f64::max);
         (travel <= max_travel).then(|| crate::cueing::score::desired_score(v, &poses))
     };
-    let s = crate::cueing::score::search(&points, base, eval);
-    Tuned { params: s.best, score: s.score, default_score: s.default_score, tried: points.len(), feasible: s.feasible }
+    crate::cueing::score::search(&points, base, eval)
 }
 
 #[cfg(test)]
