@@ -1,7 +1,7 @@
 //! `regler cue`: vehicle motion → motion cueing → cabin trajectory → the controller (closed
 //! loop) → the cabin's actual motion → perceived-motion score against the vehicle's.
 
-use crate::plot::Figure;
+use crate::plot::Chart;
 use crate::{load_model, output, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::cueing::mpc::{self, MpcParams};
@@ -343,7 +343,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         let title = format!("{what}: perceived {name} ({unit}), vehicle vs cabin");
         let lines = vec![("vehicle".to_string(), pv), ("cabin".to_string(), pc)];
         let base = a.out.join(format!("perceived_{name}"));
-        Figure::Series(&title, "t (s)", unit, &tt, &lines).save(&base, (1000, 450))?;
+        Chart::Series(&title, "t (s)", unit, &tt, &lines).save(&base, (1000, 450))?;
         pictures.push(crate::plot::with_ext(&base, "png"));
     }
     println!("wrote {}/cue.md, cue.json, perceived_*.png and the cabin run (cabin.csv, .json, pictures)", a.out.display());

@@ -1,6 +1,6 @@
 //! `regler startpose`, `amplitude`, `loops`, `sweep`: the experiments beyond single runs.
 
-use crate::plot::Figure;
+use crate::plot::{Chart, Figure};
 use crate::{load_model, output, parse_angles, parse_trajectory, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::experiments::amplitude::{self, AmplitudeOptions, GainChoice, CALIBRATION_MAX_GAIN};
@@ -176,8 +176,7 @@ pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
     let x: Vec<f64> = (0..main.history.len()).map(|i| i as f64).collect();
     let lines = vec![("(1 + ω1)·ω2".to_string(), main.history.clone())];
     let base = a.out.join("startpose_objective");
-    Figure::Series("start-pose search: (1 + ω1)·ω2 with the cabin level", "iteration", "(1 + ω1)·ω2", &x, &lines)
-        .save(&base, (900, 500))?;
+    Chart::Series("start-pose search: (1 + ω1)·ω2 with the cabin level", "iteration", "(1 + ω1)·ω2", &x, &lines).save(&base, (900, 500))?;
     write(&a.out.join("startpose.md"), &format!("# Best start pose\n\n{md}\n![objective](startpose_objective.png)\n"))?;
     println!("wrote {}/startpose.csv, .json, .md, startpose_objective.png/.svg", a.out.display());
     Ok(StartposeOutcome { same_optimum, markdown: md, pictures: vec![crate::plot::with_ext(&base, "png")] })
@@ -361,7 +360,7 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
             panels.push((label.to_string(), g));
         }
     }
-    Figure::GroupedBars("largest amplitude followed per direction", &names, &panels).save(&base_pic, (1200, 600))?;
+    Chart::GroupedBars("largest amplitude followed per direction", &names, &panels).save(&base_pic, (1200, 600))?;
     println!("wrote {}/amplitude.csv, .md, .json, amplitude_bars.png/.svg", a.out.display());
     Ok(AmplitudeOutcome { markdown: md, pictures: vec![crate::plot::with_ext(&base_pic, "png")] })
 }
@@ -423,7 +422,7 @@ pub fn cmd_loops(a: &LoopsArgs) -> Result<LoopsOutcome, String> {
         );
         for (lk, r) in [("closed", &c.closed), ("open", &c.open)] {
             let p = a.out.join(format!("loops_{}_{lk}.csv", c.case.name));
-            output::write_csv(&p, r, output::Digits::Fixed).map_err(|e| format!("{}: {e}", p.display()))?;
+            output::write_csv(&p, r, &model, output::Digits::Fixed).map_err(|e| format!("{}: {e}", p.display()))?;
         }
         let base = a.out.join(format!("loops_{}", c.case.name));
         let title = format!("{}: closed vs open loop", c.case.description);
@@ -568,7 +567,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
                     if extra.is_empty() { String::new() } else { format!(", {}", extra.join(", ")) }
                 );
                 let base = a.out.join(format!("sweep_{metric}{suffix}"));
-                Figure::Heatmap(&title, &grid.axes[1].0, xs, &grid.axes[0].0, ys, &z, label).save(&base, (900, 700))?;
+                Chart::Heatmap(&title, &grid.axes[1].0, xs, &grid.axes[0].0, ys, &z, label).save(&base, (900, 700))?;
             }
         }
         println!("wrote heat maps {}/sweep_*.png/.svg", a.out.display());

@@ -299,9 +299,15 @@ struct PaperArgs {
     duration: f64,
 }
 
+/// The 6-joint model of a command that runs only such arms (every command but `simulate`).
 fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
     match path {
-        Some(p) => Model::from_file(p).map_err(|e| e.to_string()),
+        Some(p) => match Model::joint_count_of(p).map_err(|e| e.to_string())? {
+            6 => Model::from_file(p).map_err(|e| e.to_string()),
+            n => {
+                Err(format!("{}: the model has {n} joints; `regler simulate` runs it, this command runs 6-joint arms so far", p.display()))
+            }
+        },
         None => Ok(Model::kr500()),
     }
 }
@@ -375,13 +381,13 @@ fn parse_trajectory(s: &str) -> Result<Trajectory, String> {
     Trajectory::parse(s).map_err(|e| e.to_string())
 }
 
-pub(crate) fn run_and_write(
-    model: &Model,
-    spec: &SimSpec,
+pub(crate) fn run_and_write<const N: usize>(
+    model: &Model<N>,
+    spec: &SimSpec<N>,
     dir: &Path,
     name: &str,
     files: &output::RunFiles,
-) -> Result<regler::sim::SimResult, String> {
+) -> Result<regler::sim::SimResult<N>, String> {
     let t0 = Instant::now();
     let r = simulate(model, spec).map_err(|e| format!("{name}: {e}"))?;
     let wall = t0.elapsed().as_secs_f64();
@@ -424,7 +430,24 @@ pub(crate) fn run_and_write(
 }
 
 fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
-    let model = load_model(&a.control.model)?;
+    // The model's joint count chooses the controller's (the KR 500: 6; on a rail: 7 or 8).
+    let joints = match &a.control.model {
+        Some(p) => Model::joint_count_of(p).map_err(|e| e.to_string())?,
+        None => 6,
+    };
+    match joints {
+        6 => simulate_with::<6>(a),
+        7 => simulate_with::<7>(a),
+        8 => simulate_with::<8>(a),
+        n => Err(format!("the model has {n} joints; regler simulates arms of 6, 7 or 8 joints")),
+    }
+}
+
+fn simulate_with<const N: usize>(a: &SimulateArgs) -> Result<(), String> {
+    let model: Model<N> = match &a.control.model {
+        Some(p) => Model::<N>::load(p).map_err(|e| e.to_string())?,
+        None => Model::<N>::parse_toml(regler::model::KR500_TOML, "<embedded kr500.toml>").map_err(|e| e.to_string())?,
+    };
     let cfg = a.control.config()?;
     let spec = a.options().spec(cfg).map_err(|e| flag_message(&e))?;
     if let Some(w) = gain_warning(&spec.plant, cfg.k, cfg.ts) {
@@ -450,7 +473,7 @@ fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
 }
 
 /// A warning when K leaves less than a gain margin of 2 on the plant's stability limit.
-fn gain_warning(plant: &PlantKind, k: f64, ts: f64) -> Option<String> {
+fn gain_warning<const N: usize>(plant: &PlantKind<N>, k: f64, ts: f64) -> Option<String> {
     let limit = regler::sim::stable_gain_limit(plant, ts);
     if k >= limit {
         Some(format!(

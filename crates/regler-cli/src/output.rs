@@ -8,18 +8,26 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Column header of the time-series CSV (units in the names).
-pub fn csv_header() -> String {
+/// `prismatic[i]`: joint i slides (its columns in m and m/s instead of deg and deg/s).
+pub fn csv_header(prismatic: &[bool]) -> String {
     let mut h = vec!["t_s".to_string()];
     for (p, names) in
         [("desired", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"]), ("actual", ["x_m", "y_m", "z_m", "r_deg", "p_deg", "h_deg"])]
     {
         h.extend(names.iter().map(|n| format!("{p}_{n}")));
     }
-    h.extend((1..=6).map(|i| format!("q{i}_deg")));
-    h.extend((1..=6).map(|i| format!("qcmd{i}_deg")));
-    h.extend((1..=6).map(|i| format!("vcmd{i}_deg_s")));
+    let unit = |i: usize, rate: bool| match (prismatic[i - 1], rate) {
+        (false, false) => "deg",
+        (false, true) => "deg_s",
+        (true, false) => "m",
+        (true, true) => "m_s",
+    };
+    let joints = prismatic.len();
+    h.extend((1..=joints).map(|i| format!("q{i}_{}", unit(i, false))));
+    h.extend((1..=joints).map(|i| format!("qcmd{i}_{}", unit(i, false))));
+    h.extend((1..=joints).map(|i| format!("vcmd{i}_{}", unit(i, true))));
     h.extend(["omega", "omega_prime", "det_jjt", "pos_error_m", "ang_error_deg"].map(String::from));
-    h.extend((1..=6).map(|i| format!("limit{i}")));
+    h.extend((1..=joints).map(|i| format!("limit{i}")));
     h.push("fault".into());
     h.join(",")
 }
@@ -57,9 +65,11 @@ pub struct RunFiles {
 }
 
 /// Write the time series (`limitN`: R range, V velocity, A acceleration bound active).
-pub fn write_csv(path: &Path, r: &SimResult, digits: Digits) -> std::io::Result<()> {
+/// Joint columns in degrees, a prismatic joint's (a rail) in metres.
+pub fn write_csv<const N: usize>(path: &Path, r: &SimResult<N>, model: &Model<N>, digits: Digits) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "{}", csv_header())?;
+    let prismatic: [bool; N] = std::array::from_fn(|i| model.joints[i].kind == regler::model::JointKind::Prismatic);
+    writeln!(w, "{}", csv_header(&prismatic))?;
     let exact = digits == Digits::Exact;
     // One number with `decimals` (or all digits) and an exponent form if `sci`.
     let num = |w: &mut std::io::BufWriter<std::fs::File>, v: f64, decimals: usize, sci: bool| -> std::io::Result<()> {
@@ -85,8 +95,8 @@ pub fn write_csv(path: &Path, r: &SimResult, digits: Digits) -> std::io::Result<
             }
         }
         for v in [&s.q, &s.q_cmd, &s.v_cmd] {
-            for i in 0..6 {
-                num(&mut w, v[i].to_degrees(), 5, false)?;
+            for i in 0..N {
+                num(&mut w, if prismatic[i] { v[i] } else { v[i].to_degrees() }, 5, false)?;
             }
         }
         for v in [s.omega, s.omega_prime, s.det, s.pos_error] {
@@ -136,11 +146,11 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, String
 }
 
 /// JSON summary of a run.
-pub fn summary_json(
+pub fn summary_json<const N: usize>(
     name: &str,
-    spec: &SimSpec,
-    r: &SimResult,
-    model: &Model,
+    spec: &SimSpec<N>,
+    r: &SimResult<N>,
+    model: &Model<N>,
     wall_s: f64,
     options: &serde_json::Value,
 ) -> serde_json::Value {
@@ -169,18 +179,18 @@ pub fn summary_json(
 
 /// Everything one run writes into `dir` with file prefix `name`. Data first, then pictures,
 /// so a failing picture never costs the data.
-pub fn write_run(
+pub fn write_run<const N: usize>(
     dir: &Path,
     name: &str,
-    spec: &SimSpec,
-    r: &SimResult,
-    model: &Model,
+    spec: &SimSpec<N>,
+    r: &SimResult<N>,
+    model: &Model<N>,
     wall_s: f64,
     files: &RunFiles,
 ) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
     let csv = dir.join(format!("{name}.csv"));
-    write_csv(&csv, r, files.digits).map_err(|e| format!("{}: {e}", csv.display()))?;
+    write_csv(&csv, r, model, files.digits).map_err(|e| format!("{}: {e}", csv.display()))?;
     let json = dir.join(format!("{name}.json"));
     let text = serde_json::to_string_pretty(&summary_json(name, spec, r, model, wall_s, &files.options)).expect("summary serialises");
     std::fs::write(&json, text + "\n").map_err(|e| format!("{}: {e}", json.display()))?;

@@ -41,27 +41,30 @@ pub fn with_ext(base: &Path, ext: &str) -> std::path::PathBuf {
 pub type BarPanels = [(String, Vec<(String, Vec<f64>)>)];
 
 /// One picture.
-pub enum Figure<'a> {
+pub enum Figure<'a, const N: usize = 6> {
     /// Desired vs actual path in 3-D.
-    Path3d(&'a str, &'a [Sample]),
+    Path3d(&'a str, &'a [Sample<N>]),
     /// Desired vs actual per task component.
-    Tracking(&'a str, &'a [Sample], &'a [usize]),
+    Tracking(&'a str, &'a [Sample<N>], &'a [usize]),
     /// ω and ω′ over time.
-    Objectives(&'a str, &'a [Sample]),
+    Objectives(&'a str, &'a [Sample<N>]),
     /// Joints against their ranges.
-    Joints(&'a str, &'a [Sample], &'a Model),
+    Joints(&'a str, &'a [Sample<N>], &'a Model<N>),
     /// Grouped bars: title, the series (one colour each), and panels of (y label, groups of
     /// (group name, one value per series)).
     GroupedBars(&'a str, &'a [String], &'a BarPanels),
     /// Named series against an x axis: title, x label, y label, x values, lines.
     Series(&'a str, &'a str, &'a str, &'a [f64], &'a [(String, Vec<f64>)]),
     /// Closed vs open loop per task axis and the position error.
-    Loops(&'a str, &'a [Sample], &'a [Sample]),
+    Loops(&'a str, &'a [Sample<N>], &'a [Sample<N>]),
     /// Heat map: title, x name and values, y name and values, z\[y]\[x], z label.
     Heatmap(&'a str, &'a str, &'a [f64], &'a str, &'a [f64], &'a [Vec<f64>], &'a str),
 }
 
-impl Figure<'_> {
+/// The figures that draw no run (bars, series, heat maps): their joint count is irrelevant.
+pub type Chart<'a> = Figure<'a, 6>;
+
+impl<const N: usize> Figure<'_, N> {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult {
         match self {
             Figure::Path3d(t, s) => path3d(area, t, s),
@@ -237,7 +240,7 @@ fn tick(v: f64, d: usize) -> String {
 /// Desired vs actual cabin path (m): top (x–y), side (x–z) and front (y–z) views at equal
 /// scale, and a 3-D view turned so that the path is seen as open as possible (not edge-on).
 /// The desired path is dashed and drawn on top; the key is in the caption.
-pub fn path3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample]) -> DrawResult {
+pub fn path3d<DB: DrawingBackend, const N: usize>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample<N>]) -> DrawResult {
     let area = area.titled(&format!("{title}   (dashed grey: desired, solid red: actual)"), ("sans-serif", 17)).map_err(err)?;
     let cells = area.split_evenly((2, 2));
     for (cell, (a, b, name)) in cells.iter().zip([(0, 1, "top view"), (0, 2, "side view"), (1, 2, "front view")]) {
@@ -250,7 +253,13 @@ const AXIS_LABELS: [&str; 3] = ["x (m)", "y (m)", "z (m)"];
 
 /// One orthographic view of the path onto pose components `a` (right) and `b` (up), both axes
 /// at the same scale.
-fn ortho_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, name: &str, s: &[Sample], a: usize, b: usize) -> DrawResult {
+fn ortho_view<DB: DrawingBackend, const N: usize>(
+    area: &DrawingArea<DB, Shift>,
+    name: &str,
+    s: &[Sample<N>],
+    a: usize,
+    b: usize,
+) -> DrawResult {
     let r = |i: usize| range_of(s.iter().flat_map(|x| [x.desired[i], x.actual[i]]));
     let (mut ra, mut rb) = (r(a), r(b));
     // Equal scale: widen the narrower range to the plot's aspect (label areas taken off).
@@ -339,7 +348,7 @@ fn best_view(pts: &[(f64, f64, f64)]) -> (f64, f64) {
 }
 
 /// The path in 3-D (plotters' axes: x, z up, y into the picture), turned by [`best_view`].
-fn view3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Sample]) -> DrawResult {
+fn view3d<DB: DrawingBackend, const N: usize>(area: &DrawingArea<DB, Shift>, s: &[Sample<N>]) -> DrawResult {
     let r = |i: usize| range_of(s.iter().flat_map(|x| [x.desired[i], x.actual[i]]));
     let (x, y, z) = (r(0), r(1), r(2));
     let desired: Vec<(f64, f64, f64)> = s.iter().map(|p| (p.desired[0], p.desired[2], p.desired[1])).collect();
@@ -374,7 +383,12 @@ fn view3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, s: &[Sample]) -> Dr
 }
 
 /// Desired vs actual per task axis (x, y, z in m; r, p, h in deg).
-pub fn tracking<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample], comps: &[usize]) -> DrawResult {
+pub fn tracking<DB: DrawingBackend, const N: usize>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    s: &[Sample<N>],
+    comps: &[usize],
+) -> DrawResult {
     let t: Vec<f64> = s.iter().map(|x| x.t).collect();
     let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((comps.len().div_ceil(2), 2));
     for (a, &c) in areas.iter().zip(comps) {
@@ -388,7 +402,7 @@ pub fn tracking<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, 
 }
 
 /// ω (eq. 11) and ω′ (eq. 9) over time.
-pub fn objectives<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample]) -> DrawResult {
+pub fn objectives<DB: DrawingBackend, const N: usize>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample<N>]) -> DrawResult {
     let t: Vec<f64> = s.iter().map(|x| x.t).collect();
     let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((2, 1));
     panel(&areas[0], "ω = P·√det(J·Jᵀ) (eq. 11)", "ω", &t, &[("ω", OMEGA, s.iter().map(|x| x.omega).collect())], &[])?;
@@ -403,22 +417,29 @@ pub fn objectives<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str
 }
 
 /// Joint set-points against their ranges (deg); the shaded bands are outside the range.
-pub fn joints<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, s: &[Sample], model: &Model) -> DrawResult {
+pub fn joints<DB: DrawingBackend, const N: usize>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    s: &[Sample<N>],
+    model: &Model<N>,
+) -> DrawResult {
     let t: Vec<f64> = s.iter().map(|x| x.t).collect();
-    let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((3, 2));
-    for (i, a) in areas.iter().enumerate() {
+    let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((N.div_ceil(2), 2));
+    for (i, a) in areas.iter().enumerate().take(N) {
         let j = &model.joints[i];
-        let q: Vec<f64> = s.iter().map(|x| x.q_cmd[i].to_degrees()).collect();
+        // Degrees for a revolute joint, metres for a prismatic one (a rail).
+        let (scale, unit) = if j.kind == regler::model::JointKind::Prismatic { (1.0, "m") } else { (180.0 / std::f64::consts::PI, "deg") };
+        let q: Vec<f64> = s.iter().map(|x| x.q_cmd[i] * scale).collect();
         let bands: Vec<(f64, f64)> = match j.range {
             Some((lo, hi)) => {
-                let (lo, hi) = (lo.to_degrees(), hi.to_degrees());
+                let (lo, hi) = (lo * scale, hi * scale);
                 let w = (hi - lo) * 0.06;
                 vec![(lo - w, lo), (hi, hi + w)]
             }
             None => vec![],
         };
         let label = if j.range.is_some() { format!("{} (shaded: outside range)", j.name) } else { format!("{} (unlimited)", j.name) };
-        panel(a, &label, "deg", &t, &[(j.name.as_str(), OMEGA, q)], &bands)?;
+        panel(a, &label, unit, &t, &[(j.name.as_str(), OMEGA, q)], &bands)?;
     }
     Ok(())
 }
@@ -512,7 +533,12 @@ pub fn series<DB: DrawingBackend>(
 }
 
 /// Desired, closed-loop and open-loop cabin position per axis, and both position errors.
-pub fn loops<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, title: &str, closed: &[Sample], open: &[Sample]) -> DrawResult {
+pub fn loops<DB: DrawingBackend, const N: usize>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    closed: &[Sample<N>],
+    open: &[Sample<N>],
+) -> DrawResult {
     let t: Vec<f64> = closed.iter().map(|x| x.t).collect();
     let areas = area.titled(title, ("sans-serif", 18)).map_err(err)?.split_evenly((2, 2));
     for (c, a) in areas.iter().take(3).enumerate() {

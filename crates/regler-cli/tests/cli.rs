@@ -584,3 +584,24 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
     // Braking: the cabin starts backwards from the paper's centre.
     assert!(got[49].pose[0] < got[0].pose[0] && (got[0].pose[0] - 1.74).abs() < 0.01, "{:?} {:?}", got[0], got[49]);
 }
+
+#[test]
+fn simulate_runs_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
+    let d = tmp("rail8");
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/kr500_rail.urdf");
+    let o =
+        regler(&["simulate", "--model", model, "--trajectory", "eq12", "--duration", "3", "--out", d.to_str().unwrap(), "--name", "rail"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(d.join("rail.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    // Eight joints: the rail in metres, the others in degrees; one limit flag per joint.
+    assert!(header.contains(&"q1_m") && header.contains(&"q8_deg") && header.contains(&"limit8") && !header.contains(&"q9_deg"));
+    let rows = csv.lines().count() - 1;
+    assert_eq!(rows, 750);
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("rail.json")).unwrap()).unwrap();
+    assert!(json["max_pos_error_after_1s_mm"].as_f64().unwrap() < 0.01, "{json}");
+    assert_eq!(json["start_deg"].as_array().unwrap().len(), 8);
+    assert!(d.join("rail_joints.png").exists());
+    let o = regler(&["reach", "--model", model, "--out", tmp("rail8r").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("the model has 8 joints; `regler simulate` runs it"), "{}", stderr(&o));
+}

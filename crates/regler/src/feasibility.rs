@@ -5,14 +5,14 @@
 //! * Cabin envelope: roll or pitch beyond ±max, the cabin point outside the position box, a
 //!   cabin speed or acceleration (per axis, from the trajectory's own rates) beyond the
 //!   envelope's rate limits.
-//! * Joints: along the path, sampled every `step` s, the configuration inside the ranges that
+//! * JointsN<N>: along the path, sampled every `step` s, the configuration inside the ranges that
 //!   reaches the pose (Newton from the previous one, the task's components); a pose none
 //!   reaches, or joint rates beyond the velocity limits or accelerations beyond the
 //!   acceleration limits between the samples (finite differences).
 
 use crate::ik::start_configuration;
-use crate::kinematics::Joints;
-use crate::model::{Model, N_JOINTS};
+use crate::kinematics::JointsN;
+use crate::model::Model;
 use crate::task::{Task, AXIS_NAMES};
 use crate::trajectory::Trajectory;
 
@@ -102,7 +102,7 @@ impl std::fmt::Display for Finding {
 
 /// The findings on `trajectory` over `duration` s, joints sampled every `step` s; empty if
 /// nothing exceeds a limit.
-pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64, step: f64) -> Vec<Finding> {
+pub fn check<const N: usize>(model: &Model<N>, task: &Task, trajectory: &Trajectory, duration: f64, step: f64) -> Vec<Finding> {
     let mut out = Vec::new();
     let n = (duration / step).floor().max(0.0) as usize + 1;
     let times: Vec<f64> = (0..n).map(|i| i as f64 * step).collect();
@@ -134,9 +134,9 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
             }
         }
     }
-    // Joints along the path: Newton from the previous configuration.
-    let mut qs: Vec<Option<Joints>> = Vec::with_capacity(n);
-    let mut seed: Option<Joints> = None;
+    // JointsN<N> along the path: Newton from the previous configuration.
+    let mut qs: Vec<Option<JointsN<N>>> = Vec::with_capacity(n);
+    let mut seed: Option<JointsN<N>> = None;
     for s in &samples {
         let q = start_configuration(model, task, &s.0, seed.as_ref()).ok();
         if q.is_some() {
@@ -159,8 +159,8 @@ pub fn check(model: &Model, task: &Task, trajectory: &Trajectory, duration: f64,
     // nothing about the path (which is left there anyway), so samples within 0.1 s are not used.
     let guard = (0.1 / step).ceil() as usize;
     let near_gap: Vec<bool> = (0..n).map(|k| (k.saturating_sub(guard)..(k + guard + 1).min(n)).any(|i| qs[i].is_none())).collect();
-    let qs: Vec<Option<Joints>> = qs.iter().zip(&near_gap).map(|(q, &g)| if g { None } else { *q }).collect();
-    for j in 0..N_JOINTS {
+    let qs: Vec<Option<JointsN<N>>> = qs.iter().zip(&near_gap).map(|(q, &g)| if g { None } else { *q }).collect();
+    for j in 0..N {
         let joint = &model.joints[j];
         // Rates between consecutive reachable samples only.
         let v: Vec<(f64, f64)> = (1..n).filter_map(|k| Some((times[k], (qs[k]?[j] - qs[k - 1]?[j]) / step))).collect();

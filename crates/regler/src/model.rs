@@ -391,13 +391,7 @@ impl Model {
     /// Load a model file: TOML (format documented in `models/kr500.toml`), or URDF
     /// (`.urdf`) with its side file `NAME.regler.toml` next to it ([`crate::urdf`]).
     pub fn from_file(path: &Path) -> Result<Model, ModelError> {
-        let file = path.display().to_string();
-        let read = |p: &Path, f: &str| std::fs::read_to_string(p).map_err(|source| ModelError::Io { file: f.to_string(), source });
-        let text = read(path, &file)?;
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
-            return Model::from_urdf(path, &text);
-        }
-        Model::from_toml_str(&text, &file)
+        Model::load(path)
     }
 
     /// A model from URDF text read from `path`, with the side file `NAME.regler.toml` next to
@@ -411,6 +405,17 @@ impl Model {
             source,
         })?;
         crate::urdf::from_urdf_str(urdf, &file, &side_text, &side_file)
+    }
+
+    /// The number of joints of a model file (TOML or URDF with its side file), to choose `N`
+    /// for [`Model::load`].
+    pub fn joint_count_of(path: &Path) -> Result<usize, ModelError> {
+        let (text, side) = read_model_files(path)?;
+        let file = path.display().to_string();
+        match side {
+            Some((side_text, side_file)) => crate::urdf::joint_count(&text, &file, &side_text, &side_file),
+            None => toml_joint_count(&text, &file),
+        }
     }
 
     /// Parse a six-joint model from TOML text; `file` is used in error messages
@@ -428,7 +433,34 @@ pub fn toml_joint_count(text: &str, file: &str) -> Result<usize, ModelError> {
     Ok(raw.joints.get_ref().len())
 }
 
+/// A model file's text and, for URDF, its side file's text and name.
+fn read_model_files(path: &Path) -> Result<(String, Option<(String, String)>), ModelError> {
+    let file = path.display().to_string();
+    let read = |p: &Path, f: &str| std::fs::read_to_string(p).map_err(|source| ModelError::Io { file: f.to_string(), source });
+    let text = read(path, &file)?;
+    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+        return Ok((text, None));
+    }
+    let side = path.with_extension("regler.toml");
+    let side_file = side.display().to_string();
+    let side_text = std::fs::read_to_string(&side).map_err(|source| ModelError::Io {
+        file: format!("{side_file} (the side file of {file}: flange link, tool frame, cabin, acceleration limits)"),
+        source,
+    })?;
+    Ok((text, Some((side_text, side_file))))
+}
+
 impl<const N: usize> Model<N> {
+    /// Load a model file of `N` joints: TOML, or URDF with its side file `NAME.regler.toml`
+    /// next to it ([`Model::joint_count_of`] tells N).
+    pub fn load(path: &Path) -> Result<Model<N>, ModelError> {
+        let file = path.display().to_string();
+        match read_model_files(path)? {
+            (text, Some((side_text, side_file))) => crate::urdf::parse::<N>(&text, &file, &side_text, &side_file),
+            (text, None) => Model::<N>::parse_toml(&text, &file),
+        }
+    }
+
     /// Parse a model of `N` joints from TOML text; `file` is used in error messages.
     ///
     /// Units in the file: metres, degrees, deg/s, deg/s². Fields per `[[joint]]`: `name`,
