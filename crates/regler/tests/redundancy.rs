@@ -106,19 +106,24 @@ fn eight_axes_follow_eq10_inside_every_limit() {
     let m8 = rail_model();
     let eight = simulate(&m8, &SimSpec::new(cfg, Trajectory::eq10())).unwrap();
     let (e6, e8) = (six.summary.max_pos_error_after_1s, eight.summary.max_pos_error_after_1s);
+    // eq. 10 leaves the arm's reach in its own plane (x, z), not along the rail (y): the
+    // 8-axis model's bound is the 6-axis one.
+    let (bound8, _) = reach::max_after(&reach::bound(&m8, &cfg, &Trajectory::eq10(), 20.0, &ReachOptions::default()), 1.0);
+    assert!((bound8 - bound6).abs() < 0.002, "bounds {bound8} and {bound6} m");
     eprintln!(
-        "eq. 10, no objective: 6 axes {:.2} mm (reach bound {:.2} mm), 8 axes {:.3} mm, angle {:.4}°, rail {:.3}…{:.3} m",
+        "eq. 10, no objective: 6 axes {:.2} mm (reach bound {:.2} mm), 8 axes {:.3} mm (bound {:.2} mm), angle {:.4}°, rail {:.3}…{:.3} m",
         e6 * 1e3,
         bound6 * 1e3,
         e8 * 1e3,
+        bound8 * 1e3,
         eight.summary.max_ang_error_after_1s.to_degrees(),
         eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::INFINITY, f64::min),
         eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::NEG_INFINITY, f64::max)
     );
-    // The rail and the cabin axis are used (the rail travels), every limit of the eight axes
-    // holds, the cabin stays level and near the 6-axis error. It does not yet come closer than
-    // the 6-axis bound: the minimum-norm step gives the rail (1.2 m/s²) a share of every
-    // motion, and its momentum must be braked where the elbow reaches its barrier.
+    // Every limit of the eight axes holds, the cabin stays level, the error stays near the
+    // bound: the minimum-norm step gives the rail (1.2 m/s²) a share of the motion, whose
+    // momentum must be braked where the elbow reaches its barrier (1.18 × the bound, the
+    // 6-axis run 1.01 ×).
     let rail = eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::NEG_INFINITY, f64::max)
         - eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::INFINITY, f64::min);
     assert!(rail > 0.1, "the rail travelled {rail} m");
@@ -127,5 +132,35 @@ fn eight_axes_follow_eq10_inside_every_limit() {
     assert!(eight.summary.max_ang_error_after_1s.to_degrees() < 0.01);
     assert_eq!(eight.summary.last_line_interventions, 0);
     assert_eq!(eight.summary.contact_cycles, 0);
+    assert_limits(&m8, &eight);
+}
+
+#[test]
+fn the_rail_follows_a_sideways_sine_no_six_axis_controller_can() {
+    // 1.6 m left and right of the paper's centre at 0.05 Hz, no objective: beyond the 6-axis
+    // KR 500's reach (its bound, the closest any controller inside the ranges gets, is 161 mm),
+    // within the 8-axis model's (bound 0). The 8-axis controller uses the rail and follows.
+    let cfg = ControllerConfig { objective: Objective::None, ..Default::default() };
+    let traj = Trajectory::sinusoid(1, 1.6, 0.05);
+    let m8 = rail_model();
+    let (b6, _) = reach::max_after(&reach::bound(&Model::kr500(), &cfg, &traj, 20.0, &ReachOptions::default()), 1.0);
+    let (b8, _) = reach::max_after(&reach::bound(&m8, &cfg, &traj, 20.0, &ReachOptions::default()), 1.0);
+    let six = simulate(&Model::kr500(), &SimSpec::new(cfg, traj.clone())).unwrap();
+    let eight = simulate(&m8, &SimSpec::new(cfg, traj.clone())).unwrap();
+    let (e6, e8) = (six.summary.max_pos_error_after_1s, eight.summary.max_pos_error_after_1s);
+    eprintln!(
+        "sin:y:1.6:0.05, no objective: 6 axes {:.1} mm (bound {:.1} mm), 8 axes {:.4} mm (bound {:.4} mm)",
+        e6 * 1e3,
+        b6 * 1e3,
+        e8 * 1e3,
+        b8 * 1e3
+    );
+    assert!(b6 > 0.1, "the sine must be out of the 6-axis reach: bound {b6} m");
+    assert!(e6 >= b6 * (1.0 - 1e-6));
+    assert!(b8 < 1e-4, "and inside the 8-axis reach: bound {b8} m");
+    assert!(e8 < 1e-3 && e8 < 0.01 * b6, "8 axes {} mm", e8 * 1e3);
+    let rail = eight.samples.iter().map(|s| s.q_cmd[0].abs()).fold(0.0, f64::max);
+    assert!(rail > 0.3, "the rail moved {rail} m");
+    assert_eq!((eight.summary.contact_cycles, eight.summary.last_line_interventions), (0, 0));
     assert_limits(&m8, &eight);
 }

@@ -13,7 +13,7 @@
 //! limits play no part: the bound is geometric.
 
 use crate::controller::ControllerConfig;
-use crate::kinematics::{forward, tool_pose, Joints};
+use crate::kinematics::{forward, tool_pose, JointsN};
 use crate::limits::{active, Bounds};
 use crate::model::{Model, N_JOINTS};
 use crate::solver::{self, GradientUse, LevelDamping};
@@ -42,11 +42,11 @@ impl Default for ReachOptions {
 
 /// The closest reachable pose at one sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReachSample {
+pub struct ReachSample<const N: usize = N_JOINTS> {
     /// Time (s).
     pub t: f64,
-    /// Joints of the closest pose (rad).
-    pub q: Joints,
+    /// JointsN<N> of the closest pose (rad).
+    pub q: JointsN<N>,
     /// Its position error |p_d − p| over the task's position rows (m).
     pub pos_error: f64,
     /// Its largest angle error over the task's angle rows (rad).
@@ -54,7 +54,7 @@ pub struct ReachSample {
 }
 
 /// Position and angle error of `q` against `target` on the task's rows.
-fn errors(model: &Model, task: &Task, target: &Vector6<f64>, q: &Joints) -> (f64, f64) {
+fn errors<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, q: &JointsN<N>) -> (f64, f64) {
     task.error_norms(&task.error(target, &tool_pose(&forward(model, q))))
 }
 
@@ -71,10 +71,16 @@ fn better(a: (f64, f64), b: (f64, f64)) -> bool {
 const MAX_STEP: f64 = 0.1;
 
 /// Minimise the error toward `target` from `seed`, inside the ranges.
-pub fn closest_from(model: &Model, cfg: &ControllerConfig, target: &Vector6<f64>, seed: &Joints, iterations: usize) -> Joints {
+pub fn closest_from<const N: usize>(
+    model: &Model<N>,
+    cfg: &ControllerConfig,
+    target: &Vector6<f64>,
+    seed: &JointsN<N>,
+    iterations: usize,
+) -> JointsN<N> {
     let (q_min, q_max) = model.range_arrays();
     let mut q = *seed;
-    for i in 0..N_JOINTS {
+    for i in 0..N {
         q[i] = q[i].clamp(q_min[i], q_max[i]);
     }
     let (masks, n) = cfg.priorities.levels(&cfg.task);
@@ -84,8 +90,8 @@ pub fn closest_from(model: &Model, cfg: &ControllerConfig, target: &Vector6<f64>
         let e6 = Task::full().error(target, &tool_pose(&f));
         let full_j = task::full_jacobian(&f, cfg.task.kind);
         let levels = solver::levels_of(&masks[..n], &full_j, &e6);
-        let mut b = Bounds { lo: [0.0; N_JOINTS], hi: [0.0; N_JOINTS], flo: [active::RANGE; N_JOINTS], fhi: [active::RANGE; N_JOINTS] };
-        for i in 0..N_JOINTS {
+        let mut b = Bounds { lo: [0.0; N], hi: [0.0; N], flo: [active::RANGE; N], fhi: [active::RANGE; N] };
+        for i in 0..N {
             b.lo[i] = (q_min[i] - q[i]).clamp(-MAX_STEP, 0.0);
             b.hi[i] = (q_max[i] - q[i]).clamp(0.0, MAX_STEP);
             if b.lo[i] == -MAX_STEP {
@@ -102,7 +108,7 @@ pub fn closest_from(model: &Model, cfg: &ControllerConfig, target: &Vector6<f64>
         let mut alpha = 1.0;
         let accepted = loop {
             let mut qn = q + dq * alpha;
-            for i in 0..N_JOINTS {
+            for i in 0..N {
                 qn[i] = qn[i].clamp(q_min[i], q_max[i]);
             }
             if better(errors(model, &cfg.task, target, &qn), now) {
@@ -122,21 +128,27 @@ pub fn closest_from(model: &Model, cfg: &ControllerConfig, target: &Vector6<f64>
 }
 
 /// The bound along `trajectory` for `duration` seconds, with the task and priorities of `cfg`.
-pub fn bound(model: &Model, cfg: &ControllerConfig, trajectory: &Trajectory, duration: f64, o: &ReachOptions) -> Vec<ReachSample> {
+pub fn bound<const N: usize>(
+    model: &Model<N>,
+    cfg: &ControllerConfig,
+    trajectory: &Trajectory,
+    duration: f64,
+    o: &ReachOptions,
+) -> Vec<ReachSample<N>> {
     let n = (duration / o.stride).floor() as usize + 1;
     let mut rng = crate::rng::XorShift::new(11);
     let (q_min, q_max) = model.range_arrays();
-    let mut prev: Option<Joints> = None;
+    let mut prev: Option<JointsN<N>> = None;
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
         let t = k as f64 * o.stride;
         let target = trajectory.sample(t).0;
-        let mut seeds: Vec<Joints> = prev.into_iter().collect();
+        let mut seeds: Vec<JointsN<N>> = prev.into_iter().collect();
         if prev.is_none() || k % o.restart_every.max(1) == 0 {
             seeds.push(model.centres());
             seeds.extend(model.home);
             for _ in 0..o.random_starts {
-                seeds.push(Joints::from_fn(|i, _| {
+                seeds.push(JointsN::<N>::from_fn(|i, _| {
                     let (lo, hi) = model.joints[i]
                         .objective_range()
                         .unwrap_or((q_min[i].max(-std::f64::consts::PI), q_max[i].min(std::f64::consts::PI)));
@@ -144,7 +156,7 @@ pub fn bound(model: &Model, cfg: &ControllerConfig, trajectory: &Trajectory, dur
                 }));
             }
         }
-        let mut best: Option<(Joints, (f64, f64))> = None;
+        let mut best: Option<(JointsN<N>, (f64, f64))> = None;
         for s in &seeds {
             let q = closest_from(model, cfg, &target, s, o.iterations);
             let e = errors(model, &cfg.task, &target, &q);
@@ -160,13 +172,14 @@ pub fn bound(model: &Model, cfg: &ControllerConfig, trajectory: &Trajectory, dur
 }
 
 /// The largest bound deviation after `t0` seconds (m, rad).
-pub fn max_after(samples: &[ReachSample], t0: f64) -> (f64, f64) {
+pub fn max_after<const N: usize>(samples: &[ReachSample<N>], t0: f64) -> (f64, f64) {
     samples.iter().filter(|s| s.t >= t0).fold((0.0, 0.0), |(p, a), s| (p.max(s.pos_error), a.max(s.ang_error)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::Joints;
 
     #[test]
     fn reachable_target_gives_zero_and_unreachable_its_distance() {
