@@ -36,7 +36,7 @@ use crate::model::{Model, N_JOINTS};
 use crate::objective::{self, Gram, Objective, Terms};
 use crate::solver::{self, GradientUse, LevelDamping};
 use crate::task::{self, Priorities, Task};
-use nalgebra::{SMatrix, Vector6};
+use nalgebra::Vector6;
 
 /// How the joint step is computed from the task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -556,25 +556,11 @@ impl<const N: usize> Controller<N> {
     /// Cholesky factor).
     fn paper_step(&self, j: &Jacobian<N>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &JointsN<N>) -> Option<JointsN<N>> {
         let cfg = &self.config;
-        let m = cfg.task.dim();
-        // Factor of J·Jᵀ + λ²I on the task block (identity on the unused rows).
-        let chol = if lambda2 > 0.0 || gram.chol.is_none() {
-            let mut a = gram.a;
-            for r in 0..m {
-                a[(r, r)] += lambda2;
-            }
-            a.cholesky()
-        } else {
-            gram.chol
-        };
-        let ch = chol?;
-        let mut qdot = j.transpose() * ch.solve(y);
+        let inverse = gram.damped(j, lambda2)?;
+        let mut qdot = inverse.apply(y);
         match cfg.mode {
             Mode::Paper => qdot += grad * cfg.k_g,
-            Mode::NullSpace => {
-                let jpj: SMatrix<f64, N, N> = j.transpose() * ch.solve(j);
-                qdot += (SMatrix::<f64, N, N>::identity() - jpj) * grad * cfg.k_n;
-            }
+            Mode::NullSpace => qdot += inverse.null_space() * grad * cfg.k_n,
         }
         Some(qdot)
     }

@@ -7,11 +7,11 @@
 //! given one, then the centre pose, then the model's home pose (`home_deg`); the first that
 //! converges wins.
 
-use crate::kinematics::{forward, tool_pose, Jacobian, JointsN};
+use crate::kinematics::{forward, tool_pose, JointsN};
 use crate::model::Model;
 use crate::objective::centre_term;
 use crate::task::Task;
-use nalgebra::{SMatrix, Vector6};
+use nalgebra::Vector6;
 
 /// Why no start configuration was found.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -41,18 +41,6 @@ pub(crate) fn clamp_to_ranges<const N: usize>(model: &Model<N>, q: &mut JointsN<
     }
 }
 
-/// Damped least-squares step J⁺·e and null-space projector I − J⁺·J for the first `m` rows
-/// of `j`, with J⁺ = Jᵀ(J·Jᵀ + εI)⁻¹ (the unused rows padded with the identity); None if
-/// the Gram matrix cannot be factored.
-pub(crate) fn dls_step<const N: usize>(j: &Jacobian<N>, m: usize, e: &Vector6<f64>, eps: f64) -> Option<(JointsN<N>, SMatrix<f64, N, N>)> {
-    let mut a = j * j.transpose();
-    for k in 0..6 {
-        a[(k, k)] += if k < m { eps } else { 1.0 };
-    }
-    let ch = a.cholesky()?;
-    Some((j.transpose() * ch.solve(e), SMatrix::<f64, N, N>::identity() - j.transpose() * ch.solve(j)))
-}
-
 fn newton<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, seed: &JointsN<N>) -> (JointsN<N>, f64) {
     let mut q = *seed;
     clamp_to_ranges(model, &mut q);
@@ -68,7 +56,9 @@ fn newton<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, 
         if r < IK_TOLERANCE {
             break;
         }
-        let Some((step, n)) = dls_step(&task.jacobian(&f), m, &e, 1e-8) else { break };
+        let j = task.jacobian(&f);
+        let Some(inverse) = crate::objective::Gram::new(&j, m).damped(&j, 1e-8) else { break };
+        let (step, n) = (inverse.apply(&e), inverse.null_space());
         let (_, g) = centre_term(model, &q);
         let gain = if r > 1e-4 { 1.0 } else { 0.0 };
         let mut dq = step + n * g * gain;

@@ -258,6 +258,43 @@ impl Gram {
     }
 }
 
+/// The damped least-squares inverse J⁺_λ = Jᵀ(J·Jᵀ + λ²I)⁻¹ of a task Jacobian (first m rows):
+/// the one implementation behind the paper solver's step, the start-configuration IK and the
+/// start-pose search's level-keeping step.
+#[derive(Clone, Copy, Debug)]
+pub struct DampedInverse<'a, const N: usize> {
+    j: &'a Jacobian<N>,
+    ch: Cholesky<f64, U6>,
+}
+
+impl Gram {
+    /// J⁺_λ for the Jacobian `j` this Gram matrix was made of, with λ² added on the task block
+    /// (the Gram matrix's own factor when λ² = 0); None if J·Jᵀ + λ²I has no Cholesky factor.
+    pub fn damped<'a, const N: usize>(&self, j: &'a Jacobian<N>, lambda2: f64) -> Option<DampedInverse<'a, N>> {
+        let chol = if lambda2 > 0.0 || self.chol.is_none() {
+            let mut a = self.a;
+            for r in 0..self.m {
+                a[(r, r)] += lambda2;
+            }
+            a.cholesky()
+        } else {
+            self.chol
+        };
+        Some(DampedInverse { j, ch: chol? })
+    }
+}
+
+impl<const N: usize> DampedInverse<'_, N> {
+    /// J⁺_λ·y (y: the task rows first, the others zero).
+    pub fn apply(&self, y: &nalgebra::Vector6<f64>) -> JointsN<N> {
+        self.j.transpose() * self.ch.solve(y)
+    }
+    /// The null-space projector I − J⁺_λ·J.
+    pub fn null_space(&self) -> nalgebra::SMatrix<f64, N, N> {
+        nalgebra::SMatrix::<f64, N, N>::identity() - self.j.transpose() * self.ch.solve(self.j)
+    }
+}
+
 fn to_array(a: &Matrix6<f64>, m: usize) -> [[f64; 6]; 6] {
     let mut arr = [[0.0; 6]; 6];
     for r in 0..m {

@@ -132,8 +132,9 @@ fn level_step(model: &Model, q: &Joints) -> (Matrix6<f64>, Vector6<f64>) {
     let level = Task::level();
     let f = forward(model, q);
     let e = level.error(&Vector6::zeros(), &tool_pose(&f));
-    let (step, n) = crate::ik::dls_step(&level.jacobian(&f), level.dim(), &e, 1e-10).expect("padded Gram matrix is positive definite");
-    (n, step)
+    let j = level.jacobian(&f);
+    let inverse = crate::objective::Gram::new(&j, level.dim()).damped(&j, 1e-10).expect("padded Gram matrix is positive definite");
+    (inverse.null_space(), inverse.apply(&e))
 }
 
 /// Gradient of (1 + ω1)·ω2 projected onto the level-keeping directions.
