@@ -397,14 +397,8 @@ impl Model {
     /// A model from URDF text read from `path`, with the side file `NAME.regler.toml` next to
     /// it (flange link, tool frame, cabin envelope, acceleration limits).
     pub fn from_urdf(path: &Path, urdf: &str) -> Result<Model, ModelError> {
-        let file = path.display().to_string();
-        let side = path.with_extension("regler.toml");
-        let side_file = side.display().to_string();
-        let side_text = std::fs::read_to_string(&side).map_err(|source| ModelError::Io {
-            file: format!("{side_file} (the side file of {file}: flange link, tool frame, cabin, acceleration limits)"),
-            source,
-        })?;
-        crate::urdf::from_urdf_str(urdf, &file, &side_text, &side_file)
+        let (side_text, side_file) = read_side_file(path)?;
+        crate::urdf::from_urdf_str(urdf, &path.display().to_string(), &side_text, &side_file)
     }
 
     /// The number of joints of a model file (TOML or URDF with its side file), to choose `N`
@@ -441,13 +435,18 @@ fn read_model_files(path: &Path) -> Result<(String, Option<(String, String)>), M
     if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
         return Ok((text, None));
     }
-    let side = path.with_extension("regler.toml");
+    Ok((text, Some(read_side_file(path)?)))
+}
+
+/// The side file `NAME.regler.toml` of a URDF file: its text and name.
+fn read_side_file(urdf: &Path) -> Result<(String, String), ModelError> {
+    let side = urdf.with_extension("regler.toml");
     let side_file = side.display().to_string();
     let side_text = std::fs::read_to_string(&side).map_err(|source| ModelError::Io {
-        file: format!("{side_file} (the side file of {file}: flange link, tool frame, cabin, acceleration limits)"),
+        file: format!("{side_file} (the side file of {}: flange link, tool frame, cabin, acceleration limits)", urdf.display()),
         source,
     })?;
-    Ok((text, Some((side_text, side_file))))
+    Ok((side_text, side_file))
 }
 
 impl<const N: usize> Model<N> {
