@@ -11,7 +11,7 @@ use regler::cueing::vestibular::{Canals, Otoliths};
 use regler::cueing::washout::{self, WashoutParams};
 use regler::kinematics::Joints as Pose;
 use regler::sim::{LoopKind, PlantKind, SimSpec};
-use regler::trajectory::{Trajectory, PAPER_CENTRE};
+use regler::trajectory::{centre_pose, Trajectory};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -95,7 +95,7 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
     let sock = std::net::UdpSocket::bind(("0.0.0.0", port)).map_err(|e| format!("--input udp:{port}: {e}"))?;
     sock.set_read_timeout(Some(std::time::Duration::from_millis(50))).map_err(|e| e.to_string())?;
     let out = std::net::UdpSocket::bind("0.0.0.0:0").map_err(|e| e.to_string())?;
-    let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
+    let neutral = centre_pose();
     let mut washout = washout::Washout::new(params, a.dt, &neutral);
     let (mut last_seq, mut last_pose) = (None::<u64>, neutral);
     let (mut accepted, mut stale, mut invalid) = (0u64, 0u64, 0u64);
@@ -165,19 +165,16 @@ fn washout_params(a: &CueArgs) -> Result<WashoutParams, String> {
     params_from(&a.washout)
 }
 
-/// Write tuned parameters with a header line saying what they were tuned on.
-fn write_tuned<P: serde::Serialize>(path: &std::path::Path, what: &str, score: f64, default_score: f64, p: &P) -> Result<(), String> {
-    let text = toml::to_string(p).map_err(|e| e.to_string())?;
-    crate::experiments::write(path, &format!("# regler cue --tune on {what}: score {score:.3} (defaults {default_score:.3})\n{text}"))
-}
-
-/// Tuned parameters: said, written to `file` in the output folder and used.
+/// Tuned parameters: said, written to `file` in the output folder with a header line saying
+/// what they were tuned on, and used.
 fn tuned<P: serde::Serialize>(a: &CueArgs, what: &str, t: regler::cueing::score::Tuned<P>, file: &str, name: &str) -> Result<P, String> {
     println!(
         "regler cue: tuned the {name} on {what}: combined score {:.3} (defaults {:.3}), {} of {} combinations within {} m",
         t.score, t.default_score, t.feasible, t.tried, a.max_travel
     );
-    write_tuned(&a.out.join(file), what, t.score, t.default_score, &t.params)?;
+    let text = toml::to_string(&t.params).map_err(|e| e.to_string())?;
+    let header = format!("# regler cue --tune on {what}: score {:.3} (defaults {:.3})", t.score, t.default_score);
+    crate::experiments::write(&a.out.join(file), &format!("{header}\n{text}"))?;
     Ok(t.params)
 }
 
@@ -243,7 +240,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     let params = washout_params(a)?;
     let mpc_params: MpcParams = params_from(&a.mpc)?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    let neutral = Pose::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
+    let neutral = centre_pose();
     let (poses, algorithm, used) = match a.algorithm {
         Algorithm::Washout => {
             let params = if a.tune {

@@ -1032,8 +1032,7 @@ fn washout<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let v = vehicle_of(&acc, &omega, dt)?;
     let p = washout_params(params)?;
-    let c = regler::trajectory::PAPER_CENTRE;
-    let poses = regler::cueing::washout::classical(&v, &p, &nalgebra::Vector6::new(c[0], c[1], c[2], 0.0, 0.0, 0.0));
+    let poses = regler::cueing::washout::classical(&v, &p, &regler::trajectory::centre_pose());
     Ok(stacked(py, false, &[6], poses.iter().flat_map(|p| p.iter().copied()).collect()))
 }
 
@@ -1053,8 +1052,7 @@ fn mpc_cue<'py>(
     let v = vehicle_of(&acc, &omega, dt)?;
     let p: regler::cueing::mpc::MpcParams = serde_json::from_value(serde_json::Value::Object(kwargs_json(params)?))
         .map_err(|e| PyTypeError::new_err(format!("MPC parameters: {e}")))?;
-    let c = regler::trajectory::PAPER_CENTRE;
-    let run = py.detach(|| regler::cueing::mpc::cue(&v, &p, &nalgebra::Vector6::new(c[0], c[1], c[2], 0.0, 0.0, 0.0)));
+    let run = py.detach(|| regler::cueing::mpc::cue(&v, &p, &regler::trajectory::centre_pose()));
     Ok((
         stacked(py, false, &[6], run.poses.iter().flat_map(|p| p.iter().copied()).collect()),
         Array1::from(run.solve_times).into_pyarray(py).into_any(),

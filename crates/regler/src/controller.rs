@@ -286,6 +286,13 @@ struct State<const N: usize> {
     tilt_guard: bool,
 }
 
+impl<const N: usize> State<N> {
+    /// At rest at `q`, no desired-pose reference yet, the tilt guard off.
+    fn at_rest(q: JointsN<N>) -> State<N> {
+        State { q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false }
+    }
+}
+
 /// Tolerance (rad/s) within which the last-line shaper counts as not having changed a step.
 pub const LAST_LINE_TOLERANCE: f64 = 1e-9;
 
@@ -344,7 +351,7 @@ impl<const N: usize> Controller<N> {
 
     /// Restart at rest at `q` (rad).
     pub fn reset(&mut self, q: JointsN<N>) {
-        self.state = Some(State { q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false });
+        self.state = Some(State::at_rest(q));
     }
 
     /// The robot held the last set-point for a cycle the controller did not run (a lost
@@ -375,10 +382,10 @@ impl<const N: usize> Controller<N> {
 
     /// Brake: one cycle toward rest within the acceleration limits (no kinematics).
     pub fn brake(&mut self, fallback_q: &JointsN<N>) -> Shaped<N> {
-        let st = *self.state.get_or_insert(State { q: *fallback_q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false });
+        let st = *self.state.get_or_insert(State::at_rest(*fallback_q));
         let s = limits::shape(&self.limits, &st.q, &st.v, &JointsN::<N>::zeros(), self.config.ts);
         // The desired motion restarts from rest where the cabin is when the cycles resume.
-        self.state = Some(State { q: s.q, v: s.v, reference: None, tilt_guard: false });
+        self.state = Some(State { v: s.v, ..State::at_rest(s.q) });
         s
     }
 
@@ -388,8 +395,7 @@ impl<const N: usize> Controller<N> {
         let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
-            None if q_ok => State { q: input.q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false },
-            None => State { q: model.centres(), v: JointsN::<N>::zeros(), reference: None, tilt_guard: false },
+            None => State::at_rest(if q_ok { input.q } else { model.centres() }),
         };
         self.state = Some(st);
         let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());
@@ -452,8 +458,8 @@ impl<const N: usize> Controller<N> {
         };
         let bounds = Bounds::new(&self.limits, &st.q, &st.v, cfg.ts);
         // Wished rate of every pose component for the SNS solve (only task rows are used); the
-        // feedback part is capped by the envelope's rate limits.
-        let y_sns = xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
+        // feedback part is capped by the envelope's rate limits. Made only where an SNS step is.
+        let y_sns = || xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
         let mut task_scale = 1.0;
         let mut out_of_reach = false;
         let wish = match fault {
@@ -465,7 +471,7 @@ impl<const N: usize> Controller<N> {
                     .paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad)
                     .map_or(JointsN::<N>::zeros(), |qdot| qdot + offset),
                 Solver::Sns => {
-                    let (v, scale, oor) = self.sns_step(&full_j, &y_sns, &bounds, &offset, &grad, obj.is_none());
+                    let (v, scale, oor) = self.sns_step(&full_j, &y_sns(), &bounds, &offset, &grad, obj.is_none());
                     task_scale = scale;
                     out_of_reach = oor;
                     v
@@ -483,7 +489,7 @@ impl<const N: usize> Controller<N> {
         let allowed = if st.tilt_guard { -TILT_GUARD_RELEASE } else { -TILT_GUARD_MARGIN };
         if cfg.solver == Solver::Paper && fault.is_none() && stop_tilt_excess(model, &self.limits, &s.q, &s.v) > allowed {
             tilt_guard = true;
-            let (v, scale, oor) = self.sns_step(&full_j, &y_sns, &bounds, &offset, &grad, obj.is_none());
+            let (v, scale, oor) = self.sns_step(&full_j, &y_sns(), &bounds, &offset, &grad, obj.is_none());
             let sns = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &v, cfg.ts);
             if stop_tilt_excess(model, &self.limits, &sns.q, &sns.v) <= tilt_excess(&model.cabin, &pose).max(0.0) {
                 s = sns;

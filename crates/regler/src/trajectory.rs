@@ -75,7 +75,9 @@ pub enum TrajectoryError {
     },
 }
 
-fn centre_pose() -> Vector6<f64> {
+/// The paper's centre as a level pose (x, y, z m; r = p = h = 0): the neutral pose of the
+/// paper's paths and of motion cueing.
+pub fn centre_pose() -> Vector6<f64> {
     Vector6::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0)
 }
 

@@ -1,6 +1,8 @@
 //! The default SNS solver keeps the cabin upright and every set-point inside the limits when a
 //! command cannot be followed (issue: cabin-safe control).
 
+mod common;
+
 use nalgebra::Vector6;
 use regler::controller::{CycleInput, Fault};
 use regler::experiments::reach::{self, ReachOptions};
@@ -17,23 +19,6 @@ fn run(traj: Trajectory, objective: Objective) -> SimResult {
 
 fn objectives() -> [Objective; 4] {
     [Objective::None, Objective::Classic, Objective::NelsonKhosla { k1: 20000.0 }, Objective::Modified { k1: 20000.0, k2: 20.0 }]
-}
-
-/// Every set-point inside the ranges, velocity and acceleration limits.
-fn assert_limits(r: &SimResult, ts: f64) {
-    let l = JointLimits::of(&Model::kr500());
-    let mut v_prev: Vector6<f64> = Vector6::zeros();
-    let mut q_prev = r.start;
-    for s in &r.samples {
-        let v = (s.q_cmd - q_prev) / ts;
-        for i in 0..6 {
-            assert!(s.q_cmd[i] >= l.q_min[i] && s.q_cmd[i] <= l.q_max[i], "t {} joint {i} outside its range", s.t);
-            assert!(v[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "t {} joint {i} too fast", s.t);
-            assert!(((v[i] - v_prev[i]) / ts).abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9, "t {} joint {i} accelerates too hard", s.t);
-        }
-        v_prev = v;
-        q_prev = s.q_cmd;
-    }
 }
 
 /// Max position and angle error from `t0` on (m, rad).
@@ -75,7 +60,7 @@ fn check_against_the_bound(name: &str, traj: Trajectory, t0: f64, slow: bool) {
         assert!(p <= limit, "{name} {}: {} mm against a limit of {} mm", obj.name(), p * 1e3, limit * 1e3);
         assert!(a.to_degrees() <= 3.0, "{name} {}: angle error {}°", obj.name(), a.to_degrees());
         assert_eq!(r.summary.last_line_interventions, 0, "{name} {}", obj.name());
-        assert_limits(&r, 0.004);
+        common::assert_limits(&Model::kr500(), &r, 0.004);
     }
 }
 
@@ -132,7 +117,7 @@ fn the_paper_solver_leaves_the_path_but_not_the_envelope() {
                 obj.name(),
                 r.summary.max_abs_roll_pitch.to_degrees()
             );
-            assert_limits(&r, 0.004);
+            common::assert_limits(&Model::kr500(), &r, 0.004);
         }
     }
 }

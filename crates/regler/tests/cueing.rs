@@ -39,9 +39,9 @@ fn every_scenario_closes_the_loop_through_both_algorithms_inside_every_limit() {
     use regler::model::Model;
     use regler::sim::{simulate, SimSpec};
     use regler::task::Task;
-    use regler::trajectory::{Trajectory, PAPER_CENTRE};
+    use regler::trajectory::{centre_pose, Trajectory};
     let model = Model::kr500();
-    let neutral = Vector6::new(PAPER_CENTRE[0], PAPER_CENTRE[1], PAPER_CENTRE[2], 0.0, 0.0, 0.0);
+    let neutral = centre_pose();
     let dt = 0.012;
     for sc in ["braking", "lane-change", "slalom", "sweep", "take-off"] {
         let v = VehicleMotion::scenario(sc, dt).unwrap();

@@ -2,12 +2,13 @@
 //! (8 axes, models/kr500_rail.urdf) and the same without the cabin axis (7), against the 6-axis
 //! KR 500, on eq. 12 (reachable) and eq. 10 (through poses the 6-axis ranges forbid).
 
+mod common;
+
 use regler::controller::ControllerConfig;
 use regler::experiments::reach::{self, ReachOptions};
-use regler::limits::JointLimits;
 use regler::model::Model;
 use regler::objective::Objective;
-use regler::sim::{simulate, SimResult, SimSpec};
+use regler::sim::{simulate, SimSpec};
 use regler::trajectory::Trajectory;
 
 fn rail_model() -> Model<8> {
@@ -15,24 +16,6 @@ fn rail_model() -> Model<8> {
     let urdf = std::fs::read_to_string(format!("{dir}kr500_rail.urdf")).unwrap();
     let side = std::fs::read_to_string(format!("{dir}kr500_rail.regler.toml")).unwrap();
     regler::urdf::parse::<8>(&urdf, "kr500_rail.urdf", &side, "kr500_rail.regler.toml").unwrap()
-}
-
-/// Every set-point inside its range, velocity and acceleration limits (4 ms).
-fn assert_limits<const N: usize>(m: &Model<N>, r: &SimResult<N>) {
-    let l = JointLimits::of(m);
-    let ts = 0.004;
-    let mut q_prev = r.start;
-    let mut v_prev = nalgebra::SVector::<f64, N>::zeros();
-    for s in &r.samples {
-        let v = (s.q_cmd - q_prev) / ts;
-        for i in 0..N {
-            assert!(s.q_cmd[i] >= l.q_min[i] && s.q_cmd[i] <= l.q_max[i], "t {} joint {i} outside its range", s.t);
-            assert!(v[i].abs() <= l.v_max[i] * (1.0 + 1e-9), "t {} joint {i} too fast", s.t);
-            assert!(((v[i] - v_prev[i]) / ts).abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9, "t {} joint {i} accelerates too hard", s.t);
-        }
-        v_prev = v;
-        q_prev = s.q_cmd;
-    }
 }
 
 /// The same model without its cabin axis C (fixed): 7 axes.
@@ -93,8 +76,8 @@ fn seven_and_eight_axes_track_eq12_like_six() {
         assert!(ang < 1e-5, "{n} axes: {ang} rad");
         assert_eq!((contacts, last_line), (0, 0), "{n} axes");
     }
-    assert_limits(&m7, &seven);
-    assert_limits(&m8, &eight);
+    common::assert_limits(&m7, &seven, 0.004);
+    common::assert_limits(&m8, &eight, 0.004);
 }
 
 #[test]
@@ -132,7 +115,7 @@ fn eight_axes_follow_eq10_inside_every_limit() {
     assert!(eight.summary.max_ang_error_after_1s.to_degrees() < 0.01);
     assert_eq!(eight.summary.last_line_interventions, 0);
     assert_eq!(eight.summary.contact_cycles, 0);
-    assert_limits(&m8, &eight);
+    common::assert_limits(&m8, &eight, 0.004);
 }
 
 #[test]
@@ -162,5 +145,5 @@ fn the_rail_follows_a_sideways_sine_no_six_axis_controller_can() {
     let rail = eight.samples.iter().map(|s| s.q_cmd[0].abs()).fold(0.0, f64::max);
     assert!(rail > 0.3, "the rail moved {rail} m");
     assert_eq!((eight.summary.contact_cycles, eight.summary.last_line_interventions), (0, 0));
-    assert_limits(&m8, &eight);
+    common::assert_limits(&m8, &eight, 0.004);
 }

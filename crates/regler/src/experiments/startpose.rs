@@ -55,7 +55,7 @@ impl SingularStart {
                 // inside its range (5° from either end), so the start is inside every range.
                 let mut q = Joints::zeros();
                 q[e] = barrier;
-                let fixed: f64 = ss.level_sum.iter().filter(|&&i| i == e).map(|_| barrier).sum();
+                let fixed = if ss.level_sum.contains(&e) { barrier } else { 0.0 };
                 if let Some(&free) = ss.level_sum.iter().find(|&&i| i != e) {
                     let margin = 5f64.to_radians();
                     let (f_lo, f_hi) = model.joints[free].range.unwrap_or((-PI, PI));
@@ -64,12 +64,7 @@ impl SingularStart {
                     let centre = model.joints[free].centre;
                     q[free] = if lo <= hi { centre.clamp(lo, hi) } else { centre };
                 }
-                let mut out = q;
-                for &i in &ss.level_zero {
-                    out[i] = 0.0;
-                }
-                out[ss.level_joint] = -ss.level_sum.iter().map(|&i| q[i]).sum::<f64>();
-                out
+                levelled(model, ss, &q)
             }
             SingularStart::Given(q) => q,
         })
