@@ -41,7 +41,7 @@ pub enum FromArg {
 
 #[derive(Args)]
 pub struct StartposeArgs {
-    /// Robot model file (TOML); default: the embedded KR 500.
+    /// Robot model file: TOML, or URDF (with its side file: the same name ending in .regler.toml); default: the embedded KR 500.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Singular configuration to start from [default: wrist; angles when --angles is given].

@@ -157,7 +157,7 @@ enum LoopArg {
 /// Options shared by every command that runs the controller.
 #[derive(Args, Clone)]
 struct ControlArgs {
-    /// Robot model file (TOML); default: the embedded KUKA KR 500.
+    /// Robot model file: TOML, or URDF (with its side file: the same name ending in .regler.toml); default: the embedded KUKA KR 500.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Objective climbed by the gradient term.

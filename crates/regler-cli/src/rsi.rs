@@ -316,7 +316,7 @@ fn stop_on_interrupt() -> Arc<AtomicBool> {
 
 #[derive(Args)]
 pub struct EmulateArgs {
-    /// Robot model file (TOML); default: the embedded KR 500.
+    /// Robot model file: TOML, or URDF (with its side file: the same name ending in .regler.toml); default: the embedded KR 500.
     #[arg(long)]
     model: Option<PathBuf>,
     #[command(flatten)]
@@ -538,7 +538,7 @@ pub enum ControllerArg {
 
 #[derive(Args)]
 pub struct RobotConfigArgs {
-    /// Robot model file (TOML); default: the embedded KR 500.
+    /// Robot model file: TOML, or URDF (with its side file: the same name ending in .regler.toml); default: the embedded KR 500.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Robot controller.

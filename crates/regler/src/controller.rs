@@ -304,6 +304,8 @@ pub struct Controller<const N: usize = N_JOINTS> {
     /// An objective of the user's, climbed instead of `config.objective`.
     custom: Option<std::sync::Arc<dyn objective::ObjectiveFn<N>>>,
     limits: JointLimits<N>,
+    /// 1/wᵢ of the model's step weights ([`Model::inverse_step_weights`]); None: all 1.
+    w_inv: Option<JointsN<N>>,
     state: Option<State<N>>,
 }
 
@@ -319,7 +321,8 @@ impl<const N: usize> Controller<N> {
         if config.solver == Solver::Paper {
             limits.barrier = [None; N];
         }
-        Ok(Controller { model, config, custom: None, limits, state: None })
+        let w_inv = model.inverse_step_weights();
+        Ok(Controller { model, config, custom: None, limits, w_inv, state: None })
     }
 
     /// Climb `f` instead of the configuration's objective (gains and mode as configured).
@@ -539,12 +542,30 @@ impl<const N: usize> Controller<N> {
     ) -> (JointsN<N>, f64, bool) {
         let cfg = &self.config;
         let (masks, n) = cfg.priorities.levels(&cfg.task);
-        let levels = solver::levels_of(&masks[..n], full_j, y_full);
+        // A weighted minimum norm Σ wᵢ·q̇ᵢ² is the plain one in u = D⁻¹·q̇, D = W^(−1/2): the
+        // solve runs on J·D with bounds D⁻¹·(lo, hi), and q̇ = D·u. The gradient term stays
+        // k·∇ω in joint space.
+        let d = self.w_inv.map(|w| w.map(f64::sqrt));
+        let mut scaled = *full_j;
+        if let Some(d) = &d {
+            for (c, di) in d.iter().enumerate() {
+                scaled.column_mut(c).scale_mut(*di);
+            }
+        }
+        let levels = solver::levels_of(&masks[..n], if d.is_some() { &scaled } else { full_j }, y_full);
         let mut b = *bounds;
         for i in 0..N {
             b.lo[i] -= offset[i];
             b.hi[i] -= offset[i];
+            if let Some(d) = &d {
+                b.lo[i] /= d[i];
+                b.hi[i] /= d[i];
+            }
         }
+        let grad = match &d {
+            Some(d) => grad.component_div(d),
+            None => *grad,
+        };
         let gradient = match cfg.mode {
             _ if no_objective => GradientUse::None,
             Mode::Paper => GradientUse::Unprojected(grad * cfg.k_g),
@@ -552,14 +573,19 @@ impl<const N: usize> Controller<N> {
         };
         let damping = LevelDamping { lambda_max: cfg.damping.lambda_max, sigma_threshold: cfg.damping.sigma_threshold };
         let sol = solver::solve(&levels[..n], &b, &damping, gradient);
+        let qdot = match &d {
+            Some(d) => sol.qdot.component_mul(d),
+            None => sol.qdot,
+        };
         // The solve is inside the bounds up to rounding (limits::ROUNDING_TOLERANCE): remove
         // that rounding here, so that the shaper sees a step it need not change.
-        let v = JointsN::<N>::from_fn(|i, _| (sol.qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]));
+        let v = JointsN::<N>::from_fn(|i, _| (qdot[i] + offset[i]).clamp(bounds.lo[i], bounds.hi[i]));
         (v, sol.min_scale(), sol.out_of_reach())
     }
 
     /// The paper's unconstrained step J⁺_λ·y + gradient term (None if J·Jᵀ + λ²I has no
-    /// Cholesky factor).
+    /// Cholesky factor): the plain minimum norm, whatever the model's step weights (weighted,
+    /// the unconstrained step on the rail model left eq. 10 by metres).
     fn paper_step(&self, j: &Jacobian<N>, gram: &Gram, lambda2: f64, y: &Vector6<f64>, grad: &JointsN<N>) -> Option<JointsN<N>> {
         let cfg = &self.config;
         let inverse = gram.damped(j, lambda2)?;

@@ -9,7 +9,7 @@
 
 use crate::kinematics::{forward, tool_pose, JointsN};
 use crate::model::Model;
-use crate::objective::centre_term;
+use crate::objective::{centre_term, Gram};
 use crate::task::Task;
 use nalgebra::Vector6;
 
@@ -46,6 +46,7 @@ fn newton<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, 
     clamp_to_ranges(model, &mut q);
     let m = task.dim();
     let mut best = (q, f64::INFINITY);
+    let w_inv = model.inverse_step_weights();
     for _ in 0..400 {
         let f = forward(model, &q);
         let e = task.error(target, &tool_pose(&f));
@@ -57,7 +58,11 @@ fn newton<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, 
             break;
         }
         let j = task.jacobian(&f);
-        let Some(inverse) = crate::objective::Gram::new(&j, m).damped(&j, 1e-8) else { break };
+        let gram = match &w_inv {
+            None => Gram::new(&j, m),
+            Some(w) => Gram::weighted(&j, m, w),
+        };
+        let Some(inverse) = gram.damped(&j, 1e-8).map(|d| d.weighted_by(w_inv)) else { break };
         let (step, n) = (inverse.apply(&e), inverse.null_space());
         let (_, g) = centre_term(model, &q);
         let gain = if r > 1e-4 { 1.0 } else { 0.0 };

@@ -76,6 +76,12 @@ pub struct Joint {
     /// An angle the controller never lets the joint cross, with the distance it keeps from it
     /// (rad): a singularity such as the KR 500's stretched elbow on A3. `None`: no barrier.
     pub barrier: Option<(f64, f64)>,
+    /// Weight wᵢ of this joint's velocity in the controller's minimum-norm step (> 0, default
+    /// 1): of the joint velocities that make the task's motion, the controller takes the one
+    /// with the smallest Σ wᵢ·q̇ᵢ² (q̇ in rad/s, or m/s for a prismatic joint). A joint with a
+    /// smaller weight takes a larger share of the motion (a rail that carries the cabin along
+    /// it). The objective's gradient term is not weighted.
+    pub step_weight: f64,
 }
 
 impl Joint {
@@ -294,6 +300,8 @@ struct RawJoint {
     in_objectives: Option<bool>,
     barrier_deg: Option<toml::Spanned<f64>>,
     barrier_margin_deg: Option<toml::Spanned<f64>>,
+    /// Default 1.
+    step_weight: Option<toml::Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -588,6 +596,10 @@ impl<const N: usize> Model<N> {
                 max_velocity,
                 max_acceleration,
                 in_objectives: j.in_objectives.unwrap_or(true),
+                step_weight: match &j.step_weight {
+                    Some(w) => ck.positive(w, f("step_weight"))?,
+                    None => 1.0,
+                },
                 barrier: match (&j.barrier_deg, &j.barrier_margin_deg) {
                     (None, None) => None,
                     (None, Some(m)) => return ck.fail(m.span(), f("barrier_margin_deg"), "needs barrier_deg"),
@@ -648,6 +660,15 @@ impl<const N: usize> Model<N> {
             }
         }
         (lo, hi)
+    }
+
+    /// 1/wᵢ per joint ([`Joint::step_weight`]) for the weighted minimum-norm step; `None` when
+    /// every weight is 1 (the plain minimum norm, computed without any weighting).
+    pub fn inverse_step_weights(&self) -> Option<nalgebra::SVector<f64, N>> {
+        if self.joints.iter().all(|j| j.step_weight == 1.0) {
+            return None;
+        }
+        Some(nalgebra::SVector::from_fn(|i, _| 1.0 / self.joints[i].step_weight))
     }
 
     /// Centre angles (rad).
@@ -755,6 +776,21 @@ mod tests {
         assert!((margin.to_degrees() - 2.0).abs() < 1e-12);
         let e = err_of(&with_edit("barrier_margin_deg = 2", "barrier_margin_deg = -2"));
         assert!(e.contains("joint[3].barrier_margin_deg") && e.contains("positive"), "{e}");
+    }
+
+    #[test]
+    fn step_weights_are_read_and_checked() {
+        // None given: every weight 1, and no weighting at all.
+        assert!(Model::kr500().joints.iter().all(|j| j.step_weight == 1.0));
+        assert!(Model::kr500().inverse_step_weights().is_none());
+        let m = Model::from_toml_str(&with_edit("barrier_margin_deg = 2", "barrier_margin_deg = 2\nstep_weight = 4"), "w.toml").unwrap();
+        assert_eq!(m.joints[2].step_weight, 4.0);
+        let w = m.inverse_step_weights().unwrap();
+        assert_eq!((w[2], w[0]), (0.25, 1.0));
+        for bad in ["0", "-1", "nan"] {
+            let e = err_of(&with_edit("barrier_margin_deg = 2", &format!("barrier_margin_deg = 2\nstep_weight = {bad}")));
+            assert!(e.contains("joint[3].step_weight") && (e.contains("positive") || e.contains("finite")), "{e}");
+        }
     }
 
     #[test]

@@ -220,7 +220,20 @@ pub struct Gram {
 impl Gram {
     /// Gram matrix of the first m rows of `j` (rows ≥ m must be zero).
     pub fn new<const N: usize>(j: &Jacobian<N>, m: usize) -> Gram {
-        let mut a = j * j.transpose();
+        Gram::of_product(j * j.transpose(), m)
+    }
+
+    /// The Gram matrix J·W⁻¹·Jᵀ of the weighted minimum norm Σ wᵢ·q̇ᵢ² (`w_inv`: 1/wᵢ per
+    /// joint, [`Model::inverse_step_weights`]) of the first m rows of `j`.
+    pub fn weighted<const N: usize>(j: &Jacobian<N>, m: usize, w_inv: &JointsN<N>) -> Gram {
+        let mut jw = *j;
+        for (c, w) in w_inv.iter().enumerate() {
+            jw.column_mut(c).scale_mut(*w);
+        }
+        Gram::of_product(jw * j.transpose(), m)
+    }
+
+    fn of_product(mut a: Matrix6<f64>, m: usize) -> Gram {
         let mut scale: f64 = 0.0;
         for r in 0..6 {
             if r < m {
@@ -265,6 +278,8 @@ impl Gram {
 pub struct DampedInverse<'a, const N: usize> {
     j: &'a Jacobian<N>,
     ch: Cholesky<f64, U6>,
+    /// 1/wᵢ of a weighted minimum norm: W⁻¹·Jᵀ(J·W⁻¹·Jᵀ + λ²I)⁻¹ ([`DampedInverse::weighted_by`]).
+    w_inv: Option<JointsN<N>>,
 }
 
 impl Gram {
@@ -280,18 +295,32 @@ impl Gram {
         } else {
             self.chol
         };
-        Some(DampedInverse { j, ch: chol? })
+        Some(DampedInverse { j, ch: chol?, w_inv: None })
     }
 }
 
 impl<const N: usize> DampedInverse<'_, N> {
     /// J⁺_λ·y (y: the task rows first, the others zero).
     pub fn apply(&self, y: &nalgebra::Vector6<f64>) -> JointsN<N> {
-        self.j.transpose() * self.ch.solve(y)
+        self.weigh(self.j.transpose() * self.ch.solve(y))
     }
     /// The null-space projector I − J⁺_λ·J.
     pub fn null_space(&self) -> nalgebra::SMatrix<f64, N, N> {
-        nalgebra::SMatrix::<f64, N, N>::identity() - self.j.transpose() * self.ch.solve(self.j)
+        nalgebra::SMatrix::<f64, N, N>::identity() - self.weigh(self.j.transpose() * self.ch.solve(self.j))
+    }
+    /// The inverse of the weighted minimum norm, W⁻¹·Jᵀ(J·W⁻¹·Jᵀ + λ²I)⁻¹: `self` must come
+    /// from [`Gram::weighted`] with the same `w_inv` (1/wᵢ per joint); `None` keeps the plain one.
+    pub fn weighted_by(self, w_inv: Option<JointsN<N>>) -> Self {
+        DampedInverse { w_inv, ..self }
+    }
+    /// W⁻¹·x (rows are joints).
+    fn weigh<const C: usize>(&self, mut x: nalgebra::SMatrix<f64, N, C>) -> nalgebra::SMatrix<f64, N, C> {
+        if let Some(w) = &self.w_inv {
+            for (r, wi) in w.iter().enumerate() {
+                x.row_mut(r).scale_mut(*wi);
+            }
+        }
+        x
     }
 }
 
@@ -478,6 +507,42 @@ mod tests {
             }
         }
         assert!(fast_paths >= 15, "only {fast_paths} of 20 random poses well conditioned");
+    }
+
+    #[test]
+    fn weighted_inverse_is_the_smallest_weighted_step() {
+        // 5-D task of the KR 500 (one free direction), weights far from 1: J·x = y, and x has
+        // the smallest Σ wᵢ·xᵢ² of all solutions x + t·n; the same as the closed form
+        // W⁻¹Jᵀ(J·W⁻¹·Jᵀ)⁻¹·y computed with a general inverse; I − J⁺_W·J is a projector onto
+        // the null space.
+        let m = Model::kr500();
+        let task = Task::five_d();
+        let w = Vector6::new(0.01, 1.0, 4.0, 0.5, 2.0, 1.0);
+        let w_inv = w.map(|x| 1.0 / x);
+        let y = Vector6::new(0.3, -0.2, 0.1, 0.05, -0.04, 0.0);
+        for q in random_joints(&m, 20, 5) {
+            let j = task.jacobian(&forward(&m, &q));
+            let gram = Gram::weighted(&j, 5, &w_inv);
+            let inv = gram.damped(&j, 0.0).unwrap().weighted_by(Some(w_inv));
+            let x = inv.apply(&y);
+            assert!((j * x - y).amax() < 1e-9, "task not met: {}", (j * x - y).amax());
+            let jd = nalgebra::DMatrix::from_fn(5, 6, |r, c| j[(r, c)]);
+            let wd = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_fn(6, |i, _| w_inv[i]));
+            let yd = nalgebra::DVector::from_fn(5, |r, _| y[r]);
+            let closed = &wd * jd.transpose() * (&jd * &wd * jd.transpose()).try_inverse().unwrap() * yd;
+            assert!((0..6).all(|i| (closed[i] - x[i]).abs() < 1e-9 * (1.0 + x.amax())), "{closed} vs {x}");
+            let n = inv.null_space();
+            assert!((j * n).amax() < 1e-9 && (n * n - n).amax() < 1e-9);
+            let free = n * Vector6::new(1.0, 2.0, -1.0, 0.5, 0.3, -2.0);
+            let cost = |v: &Vector6<f64>| v.component_mul(v).dot(&w);
+            for t in [-1e-3, 1e-3, 0.1, -0.1] {
+                assert!(cost(&(x + free * t)) > cost(&x), "t = {t}");
+            }
+            // Unit weights give the plain inverse.
+            let plain = Gram::new(&j, 5).damped(&j, 0.0).unwrap().apply(&y);
+            let ones = Gram::weighted(&j, 5, &Vector6::repeat(1.0)).damped(&j, 0.0).unwrap().weighted_by(Some(Vector6::repeat(1.0)));
+            assert!((ones.apply(&y) - plain).amax() < 1e-12);
+        }
     }
 
     #[test]

@@ -49,6 +49,7 @@ struct SideJoint {
     in_objectives: Option<bool>,
     barrier_deg: Option<f64>,
     barrier_margin_deg: Option<f64>,
+    step_weight: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -118,6 +119,10 @@ fn movable_joint(
     if kind == JointKind::Prismatic && extra.and_then(|e| e.barrier_deg).is_some() {
         return Err(("barrier_deg", "a prismatic joint has no barrier"));
     }
+    let step_weight = extra.and_then(|e| e.step_weight).unwrap_or(1.0);
+    if !(step_weight.is_finite() && step_weight > 0.0) {
+        return Err(("step_weight", "must be a positive number"));
+    }
     let barrier = extra.and_then(|e| e.barrier_deg).map(|b| {
         let margin = extra.and_then(|e| e.barrier_margin_deg).unwrap_or(crate::model::DEFAULT_BARRIER_MARGIN_DEG);
         (b.to_radians(), margin.to_radians())
@@ -134,6 +139,7 @@ fn movable_joint(
         max_acceleration,
         in_objectives: extra.and_then(|e| e.in_objectives).unwrap_or(true),
         barrier,
+        step_weight,
     })
 }
 

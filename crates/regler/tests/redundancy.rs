@@ -33,51 +33,39 @@ fn seven_axis_model() -> Model<7> {
 
 #[test]
 fn seven_and_eight_axes_track_eq12_like_six() {
-    // eq. 12 is reachable: every model follows it to a hundredth of a millimetre, inside every
-    // limit of every axis, the cabin level.
-    let cfg = ControllerConfig::default();
-    let six = simulate(&Model::kr500(), &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+    // eq. 12 is reachable: with no objective every model follows it to a hundredth of a
+    // millimetre, inside every limit of every axis, the cabin level. With ω′ (paper mode) the
+    // unprojected gradient moves the cabin off the path where it fits the bounds: on the rail
+    // models, whose arm stays in its plane (the rail's step weight), ω′ is lower there
+    // (0.9967 against 0.99995) and its gradient larger: 0.28 mm for a tenth of a second.
     let m7 = seven_axis_model();
-    let seven = simulate(&m7, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
     let m8 = rail_model();
-    let eight = simulate(&m8, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
-    let numbers = |s: (f64, f64, usize, usize)| s;
-    for (n, (pos, ang, contacts, last_line)) in [
-        (
-            6,
-            numbers((
-                six.summary.max_pos_error_after_1s,
-                six.summary.max_ang_error_after_1s,
-                six.summary.contact_cycles,
-                six.summary.last_line_interventions,
-            )),
-        ),
-        (
-            7,
-            numbers((
-                seven.summary.max_pos_error_after_1s,
-                seven.summary.max_ang_error_after_1s,
-                seven.summary.contact_cycles,
-                seven.summary.last_line_interventions,
-            )),
-        ),
-        (
-            8,
-            numbers((
-                eight.summary.max_pos_error_after_1s,
-                eight.summary.max_ang_error_after_1s,
-                eight.summary.contact_cycles,
-                eight.summary.last_line_interventions,
-            )),
-        ),
-    ] {
-        eprintln!("eq. 12, {n} axes: {:.4} mm, {:.5}°", pos * 1e3, ang.to_degrees());
-        assert!(pos < 1e-5, "{n} axes: {pos} m");
-        assert!(ang < 1e-5, "{n} axes: {ang} rad");
-        assert_eq!((contacts, last_line), (0, 0), "{n} axes");
+    for (objective, tol6, tol_rail) in [(Objective::None, 1e-5, 1e-5), (ControllerConfig::default().objective, 1e-5, 5e-4)] {
+        let cfg = ControllerConfig { objective, ..Default::default() };
+        let six = simulate(&Model::kr500(), &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+        let seven = simulate(&m7, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+        let eight = simulate(&m8, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
+        macro_rules! numbers {
+            ($r:expr) => {
+                (
+                    $r.summary.max_pos_error_after_1s,
+                    $r.summary.max_ang_error_after_1s,
+                    $r.summary.contact_cycles,
+                    $r.summary.last_line_interventions,
+                )
+            };
+        }
+        for (n, (pos, ang, contacts, last_line), tol) in
+            [(6, numbers!(six), tol6), (7, numbers!(seven), tol_rail), (8, numbers!(eight), tol_rail)]
+        {
+            eprintln!("eq. 12, {}, {n} axes: {:.4} mm, {:.5}°", objective.name(), pos * 1e3, ang.to_degrees());
+            assert!(pos < tol, "{n} axes, {}: {pos} m", objective.name());
+            assert!(ang < 1e-5, "{n} axes: {ang} rad");
+            assert_eq!((contacts, last_line), (0, 0), "{n} axes");
+        }
+        common::assert_limits(&m7, &seven, 0.004);
+        common::assert_limits(&m8, &eight, 0.004);
     }
-    common::assert_limits(&m7, &seven, 0.004);
-    common::assert_limits(&m8, &eight, 0.004);
 }
 
 #[test]
@@ -103,15 +91,17 @@ fn eight_axes_follow_eq10_inside_every_limit() {
         eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::INFINITY, f64::min),
         eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::NEG_INFINITY, f64::max)
     );
-    // Every limit of the eight axes holds, the cabin stays level, the error stays near the
-    // bound: the minimum-norm step gives the rail (1.2 m/s²) a share of the motion, whose
-    // momentum must be braked where the elbow reaches its barrier (1.18 × the bound, the
-    // 6-axis run 1.01 ×).
+    // Every limit of the eight axes holds, the cabin stays level, and the 8-axis run is closer
+    // to the path than the 6-axis one: the rail's step weight (0.01) lets it carry the
+    // sideways motion, the arm stays in its plane and spends no reach on it. (With weight 1
+    // the step splits it between the rail and A1: 28.2 mm.)
     let rail = eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::NEG_INFINITY, f64::max)
         - eight.samples.iter().map(|s| s.q_cmd[0]).fold(f64::INFINITY, f64::min);
-    assert!(rail > 0.1, "the rail travelled {rail} m");
+    assert!(rail > 0.9, "the rail travelled {rail} m (the path: 1 m along y)");
     assert!(e6 >= bound6 * (1.0 - 1e-6), "the 6-axis run cannot beat its bound");
-    assert!(e8 < 1.25 * bound6 + 0.002, "8 axes {} mm against the 6-axis bound {} mm", e8 * 1e3, bound6 * 1e3);
+    assert!(e8 >= bound8 * (1.0 - 1e-6), "nor the 8-axis run its own");
+    assert!(e8 < e6, "8 axes {} mm, 6 axes {} mm", e8 * 1e3, e6 * 1e3);
+    assert!(e8 < 1.02 * bound8, "8 axes {} mm against its bound {} mm", e8 * 1e3, bound8 * 1e3);
     assert!(eight.summary.max_ang_error_after_1s.to_degrees() < 0.01);
     assert_eq!(eight.summary.last_line_interventions, 0);
     assert_eq!(eight.summary.contact_cycles, 0);

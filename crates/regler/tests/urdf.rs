@@ -160,6 +160,9 @@ fn bad_urdf_and_side_files_name_the_file_the_joint_and_the_field() {
     assert_ne!(no_acc, side);
     let e = err(&good, &no_acc);
     assert!(e.starts_with("arm.regler.toml") && e.contains("`A5` has no acceleration limit"), "{e}");
+    // A step weight that is not positive.
+    let e = err(&good, &side.replacen("name = \"A2\"\n", "name = \"A2\"\nstep_weight = -0.5\n", 1));
+    assert!(e.starts_with("arm.regler.toml") && e.contains("A2") && e.contains("step_weight") && e.contains("positive"), "{e}");
     // An unknown flange link, a side entry for no joint, a broken file, a bad cabin value.
     assert!(err(&good, &side.replace("flange_link = \"flange\"", "flange_link = \"hand\"")).contains("no link `hand`"));
     assert!(err(&good, &format!("{side}\n[[joint]]\nname = \"A7\"\nmax_acceleration_deg_s2 = 1\n")).contains("`A7` is not a movable joint"));
