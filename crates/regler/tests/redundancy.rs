@@ -33,14 +33,12 @@ fn seven_axis_model() -> Model<7> {
 
 #[test]
 fn seven_and_eight_axes_track_eq12_like_six() {
-    // eq. 12 is reachable: with no objective every model follows it to a hundredth of a
-    // millimetre, inside every limit of every axis, the cabin level. With ω′ (paper mode) the
-    // unprojected gradient moves the cabin off the path where it fits the bounds: on the rail
-    // models, whose arm stays in its plane (the rail's step weight), ω′ is lower there
-    // (0.9967 against 0.99995) and its gradient larger: 0.28 mm for a tenth of a second.
+    // eq. 12 is reachable: with no objective and with ω′ every model follows it to a hundredth
+    // of a millimetre, inside every limit of every axis, the cabin level. (ω′ stays at 1: the
+    // rail's range is not in P, which keeps the arm's four range factors k1 was set for.)
     let m7 = seven_axis_model();
     let m8 = rail_model();
-    for (objective, tol6, tol_rail) in [(Objective::None, 1e-5, 1e-5), (ControllerConfig::default().objective, 1e-5, 5e-4)] {
+    for objective in [Objective::None, ControllerConfig::default().objective] {
         let cfg = ControllerConfig { objective, ..Default::default() };
         let six = simulate(&Model::kr500(), &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
         let seven = simulate(&m7, &SimSpec::new(cfg, Trajectory::eq12())).unwrap();
@@ -55,11 +53,9 @@ fn seven_and_eight_axes_track_eq12_like_six() {
                 )
             };
         }
-        for (n, (pos, ang, contacts, last_line), tol) in
-            [(6, numbers!(six), tol6), (7, numbers!(seven), tol_rail), (8, numbers!(eight), tol_rail)]
-        {
+        for (n, (pos, ang, contacts, last_line)) in [(6, numbers!(six)), (7, numbers!(seven)), (8, numbers!(eight))] {
             eprintln!("eq. 12, {}, {n} axes: {:.4} mm, {:.5}°", objective.name(), pos * 1e3, ang.to_degrees());
-            assert!(pos < tol, "{n} axes, {}: {pos} m", objective.name());
+            assert!(pos < 1e-5, "{n} axes, {}: {pos} m", objective.name());
             assert!(ang < 1e-5, "{n} axes: {ang} rad");
             assert_eq!((contacts, last_line), (0, 0), "{n} axes");
         }

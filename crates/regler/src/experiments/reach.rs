@@ -58,9 +58,21 @@ fn errors<const N: usize>(model: &Model<N>, task: &Task, target: &Vector6<f64>, 
     task.error_norms(&task.error(target, &tool_pose(&forward(model, q))))
 }
 
-/// True if (pos, ang) is better than `b` in priority order (orientation first, to 10⁻⁹ rad).
+/// True if (pos, ang) is better than `b` in priority order (orientation first, to 10⁻⁹ rad):
+/// the test of one Gauss–Newton step.
 fn better(a: (f64, f64), b: (f64, f64)) -> bool {
-    if (a.1 - b.1).abs() > 1e-9 {
+    better_within(a, b, 1e-9)
+}
+
+/// Angle errors closer than this (rad) are the same orientation when the seeds' optima are
+/// compared: an optimum whose orientation is converged to 10⁻⁸ rad instead of 10⁻⁹ must not
+/// lose to a far one (on the rail model a restart's 2.77 m away, orientation 4·10⁻⁹ rad, beat
+/// the warm start's 24 mm).
+const SAME_ORIENTATION: f64 = 1e-6;
+
+/// Priority order with angle errors within `tie` (rad) counting as equal.
+fn better_within(a: (f64, f64), b: (f64, f64), tie: f64) -> bool {
+    if (a.1 - b.1).abs() > tie {
         a.1 < b.1
     } else {
         a.0 < b.0
@@ -160,7 +172,7 @@ pub fn bound<const N: usize>(
         for s in &seeds {
             let q = closest_from(model, cfg, &target, s, o.iterations);
             let e = errors(model, &cfg.task, &target, &q);
-            if best.is_none_or(|(_, be)| better(e, be)) {
+            if best.is_none_or(|(_, be)| better_within(e, be, SAME_ORIENTATION)) {
                 best = Some((q, e));
             }
         }
