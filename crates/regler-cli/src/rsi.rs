@@ -186,6 +186,11 @@ pub struct ServeArgs {
     /// (needs root or CAP_SYS_NICE; refused otherwise with a warning).
     #[arg(long)]
     rt_priority: Option<i32>,
+    /// Busy-wait for the robot's next packet from this long before it is due (µs), at most
+    /// 1 ms past due, so that the thread is awake when it comes; 0: block on the socket. Costs
+    /// about spin/cycle of one core (300 µs at 4 ms: 7.5 %).
+    #[arg(long, default_value_t = 300)]
+    spin_us: u64,
     /// No status line (printed once per second when stderr is a terminal).
     #[arg(long)]
     no_status: bool,
@@ -268,6 +273,12 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         cfg.idle_stop = Some(Duration::from_secs_f64(a.idle_exit));
     }
     cfg.rt_priority = a.rt_priority;
+    if a.spin_us > 0 {
+        if a.spin_us as f64 * 1e-6 >= cfg.controller.ts {
+            return Err(format!("--spin-us {}: must be shorter than the cycle ({} µs)", a.spin_us, cfg.controller.ts * 1e6));
+        }
+        cfg.spin = Some(Duration::from_micros(a.spin_us));
+    }
     println!(
         "regler serve: RSI on {} (robot {}, session gap {} ms), {}, Ts = {} s, K = {}/s, correction {:?}, SENTYPE {}; stop with Ctrl-C (the log is flushed)",
         cfg.bind,

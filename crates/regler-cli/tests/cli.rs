@@ -285,13 +285,19 @@ fn serve_help_states_its_default_gain_and_the_session_options() {
     let o = regler(&["serve", "--help"]);
     let help = String::from_utf8_lossy(&o.stdout);
     assert!(help.contains("20 for `serve`"), "{help}");
-    for opt in ["--session-gap-ms", "--lock", "--range-margin-deg", "--max-implausible", "--stop-tag", "--session-tag", "--no-status"] {
+    for opt in
+        ["--session-gap-ms", "--lock", "--range-margin-deg", "--max-implausible", "--stop-tag", "--session-tag", "--no-status", "--spin-us"]
+    {
         assert!(help.contains(opt), "{opt} missing");
     }
     // A malformed extra reply element is refused before binding.
     let bad = regler(&["serve", "--bind", "127.0.0.1", "--port", "0", "--extra-reply", "<DiO>1"]);
     assert!(!bad.status.success());
     assert!(stderr(&bad).contains("not well-formed"), "{}", stderr(&bad));
+    // A spin window as long as the cycle is refused before binding.
+    let bad = regler(&["serve", "--bind", "127.0.0.1", "--port", "0", "--spin-us", "4000"]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("--spin-us 4000: must be shorter than the cycle (4000 µs)"), "{}", stderr(&bad));
 }
 
 #[test]

@@ -43,6 +43,9 @@ fn main() {
     cfg.session.robot = Some("127.0.0.1".parse().expect("ip"));
     cfg.log = Some(std::env::temp_dir().join("regler-bench-daemon.csv"));
     cfg.rt_priority = rt;
+    // REGLER_BENCH_SPIN_US (default 300, 0: off): the daemon's spin window before a packet is due.
+    let spin_us: u64 = std::env::var("REGLER_BENCH_SPIN_US").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
+    cfg.spin = (spin_us > 0).then(|| std::time::Duration::from_micros(spin_us));
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();
     let d = std::thread::spawn(move || {
@@ -57,6 +60,8 @@ fn main() {
     let cycles = (seconds / 0.004).round() as u64;
     let mut e = EmulatorConfig::kr_c4(addr, m, start, cycles);
     e.rt_priority = rt.map(|p| p + 1);
+    // The robot controller polls for the reply in real time (1 ms).
+    e.spin_reply = (spin_us > 0).then(|| std::time::Duration::from_millis(1));
     let er = emulator::run(&e, Arc::new(AtomicBool::new(false))).expect("emulator");
     stop.store(true, Ordering::Relaxed);
     let dr = d.join().expect("daemon thread");
@@ -64,6 +69,7 @@ fn main() {
     let r = er.round_trip;
     println!("real-time scheduling: {}", rt.map_or("off".to_string(), |p| format!("SCHED_FIFO daemon {p}, emulator {}", p + 1)));
     println!("threads pinned to CPUs 0 (daemon) and 1 (emulator): {pinned}");
+    println!("daemon spin window: {spin_us} µs before a packet is due (0: blocks); emulator polls its reply: {}", spin_us > 0);
     println!(
         "loopback {seconds} s at 4 ms: {} cycles, {} replies, {} late ({} of them answered within 4 ms of a packet the emulator sent late), stopped: {:?}",
         er.cycles, dr.replies, er.late, er.late_sent_late, er.stopped

@@ -62,6 +62,11 @@ pub struct DaemonConfig {
     pub rt_priority: Option<i32>,
     /// Print a status line once per second to stderr (for a terminal).
     pub status: bool,
+    /// Busy-wait for the robot's next packet from this long before it is due (one cycle
+    /// after the last accepted one) until it arrives, at most 1 ms past due; block on the
+    /// socket otherwise. The thread is then running, its caches warm, when the packet comes:
+    /// no wake-up on the reply's path. At most half the cycle; None: always block.
+    pub spin: Option<Duration>,
 }
 
 impl DaemonConfig {
@@ -82,7 +87,67 @@ impl DaemonConfig {
             idle_stop: None,
             rt_priority: None,
             status: false,
+            spin: None,
         }
+    }
+}
+
+/// How the control thread waits for the next robot packet: blocking on the socket (with the
+/// 20 ms timeout that drives the session's silence rules), or, within [`DaemonConfig::spin`]
+/// of the packet's due time, polling it without blocking.
+struct Waiter {
+    spin: Option<Duration>,
+    period: Duration,
+    /// When the next packet is due (one period after the last accepted one).
+    due: Option<Instant>,
+    polling: bool,
+    timeout: Duration,
+}
+
+/// Longest block on the socket: the session's silence rules run at least this often.
+const RECEIVE_TIMEOUT: Duration = Duration::from_millis(20);
+/// How long past its due time the waiter polls for a packet before it blocks again.
+const SPIN_PAST_DUE: Duration = Duration::from_millis(1);
+
+impl Waiter {
+    fn new(spin: Option<Duration>, period: f64) -> Waiter {
+        let period = Duration::from_secs_f64(if period.is_finite() && period > 0.0 { period } else { 0.004 });
+        // A window of half the cycle at most: the thread must block for some of each cycle.
+        let spin = spin.filter(|s| !s.is_zero()).map(|s| s.min(period / 2));
+        Waiter { spin, period, due: None, polling: false, timeout: RECEIVE_TIMEOUT }
+    }
+    /// Set the socket up for the next receive: polling within the spin window, else blocking
+    /// until the window opens (at most [`RECEIVE_TIMEOUT`]). Changes the socket only when
+    /// the mode or the timeout changes.
+    fn prepare(&mut self, sock: &UdpSocket, now: Instant) -> std::io::Result<()> {
+        let Some(spin) = self.spin else { return Ok(()) };
+        let (poll, timeout) = match self.due {
+            Some(due) if now + spin >= due && now < due + SPIN_PAST_DUE => (true, self.timeout),
+            Some(due) if now + spin < due => (false, (due - spin - now).clamp(Duration::from_micros(20), RECEIVE_TIMEOUT)),
+            _ => (false, RECEIVE_TIMEOUT),
+        };
+        if poll != self.polling {
+            sock.set_nonblocking(poll)?;
+            self.polling = poll;
+        }
+        if !poll && timeout != self.timeout {
+            sock.set_read_timeout(Some(timeout))?;
+            self.timeout = timeout;
+        }
+        Ok(())
+    }
+    /// True if an empty receive is part of the spin (poll again) and not a timeout.
+    fn polled_nothing(&self) -> bool {
+        self.polling
+    }
+    /// A packet was accepted at `t`: the next is due one period later.
+    fn accepted(&mut self, t: Instant) {
+        self.due = Some(t + self.period);
+    }
+    /// True if the last block ended before its 20 ms (the spin window opening): no silence
+    /// to judge yet.
+    fn woke_for_spin(&self) -> bool {
+        self.spin.is_some() && self.timeout < RECEIVE_TIMEOUT
     }
 }
 
@@ -282,7 +347,8 @@ fn log_transition(t: &Transition) {
 
 /// Run on an already bound socket.
 pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, DaemonError> {
-    sock.set_read_timeout(Some(Duration::from_millis(20))).map_err(io("socket timeout"))?;
+    sock.set_read_timeout(Some(RECEIVE_TIMEOUT)).map_err(io("socket timeout"))?;
+    let mut waiter = Waiter::new(cfg.spin, cfg.controller.ts);
     if let Some(prio) = cfg.rt_priority {
         match crate::realtime::make_realtime(prio) {
             Ok(msg) => eprintln!("regler serve: control thread {msg}"),
@@ -326,11 +392,16 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     let mut applied = Applied { last_sent: Joints::zeros(), confirmed: Joints::zeros() };
     while !stop.load(Ordering::Relaxed) {
         status.tick(&session, replies, braking, &rejected);
+        waiter.prepare(&sock, Instant::now()).map_err(io("socket mode"))?;
         let (n, from) = match sock.recv_from(&mut buf) {
             Ok(x) => x,
             Err(e)
                 if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted) =>
             {
+                if waiter.polled_nothing() || waiter.woke_for_spin() {
+                    std::hint::spin_loop();
+                    continue;
+                }
                 let now = Instant::now();
                 if let Some(t) = session.on_timeout(now) {
                     log_transition(&t);
@@ -476,6 +547,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 ctl.brake(&prev_set).q
             }
         };
+        waiter.accepted(t_recv);
         let ak_rad = match cfg.protocol.mode {
             CorrectionMode::Absolute => set - q0,
             CorrectionMode::Relative => set - prev_set,

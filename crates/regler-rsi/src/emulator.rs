@@ -55,6 +55,9 @@ pub struct EmulatorConfig {
     /// Run the emulator thread under SCHED_FIFO with this priority (a real controller is a
     /// real-time system; without it the emulator's own wake-ups dominate the round trip).
     pub rt_priority: Option<i32>,
+    /// Poll for the reply without blocking for this long after each send, then block: a
+    /// robot controller's real-time receive takes no thread wake-up. None: always block.
+    pub spin_reply: Option<Duration>,
 }
 
 impl EmulatorConfig {
@@ -80,6 +83,7 @@ impl EmulatorConfig {
             drop_every: 0,
             log: None,
             rt_priority: None,
+            spin_reply: None,
         }
     }
 }
@@ -180,6 +184,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
         None => None,
     };
     let t0 = Instant::now();
+    let mut polling = false;
     for k in 0..cfg.cycles {
         if stop.load(Ordering::Relaxed) {
             break;
@@ -225,7 +230,14 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                 if now >= wait_until {
                     break;
                 }
-                sock.set_read_timeout(Some((wait_until - now).max(Duration::from_micros(50))))?;
+                let poll = cfg.spin_reply.is_some_and(|s| now < sent + s);
+                if poll != polling {
+                    sock.set_nonblocking(poll)?;
+                    polling = poll;
+                }
+                if !poll {
+                    sock.set_read_timeout(Some((wait_until - now).max(Duration::from_micros(50))))?;
+                }
                 match sock.recv_from(&mut buf) {
                     Ok((n, from)) if from == cfg.target => match protocol::parse_reply(&buf[..n], &cfg.protocol) {
                         Ok(reply) if reply.ipoc == ipoc => {

@@ -92,6 +92,41 @@ fn eq12_through_the_daemon_matches_the_offline_simulation() {
     assert!(off.summary.max_pos_error_after_1s < 2e-3);
 }
 
+#[test]
+fn spinning_for_the_packet_changes_no_reply() {
+    // The daemon's spin window and the emulator's polled reply in real time (not lockstep):
+    // every packet answered, none of them twice, and the same cabin path as the blocking
+    // daemon in lockstep, to the AK's rounding (both set-point streams are computed alike).
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let cycles = 500;
+    let run = |spin: bool| {
+        let mut cfg = daemon_config(&m, PoseSource::Playback(Trajectory::eq12()));
+        cfg.spin = spin.then(|| Duration::from_micros(300));
+        let d = start_daemon(cfg);
+        let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, cycles);
+        ec.lockstep = !spin;
+        ec.spin_reply = spin.then(|| Duration::from_millis(1));
+        let er = emulate(ec);
+        (er, d.finish())
+    };
+    let (blocking, _) = run(false);
+    let (spun, dr) = run(true);
+    assert_eq!((spun.cycles, dr.replies, spun.missed, spun.bad_replies), (cycles, cycles, 0, 0), "{spun:?}");
+    assert!(spun.stopped.is_none());
+    assert_within_limits(&m, &start, &spun, 0.004);
+    // A late reply (a stall of this machine) makes the robot hold one cycle: compare up to it.
+    let upto = spun.samples.iter().position(|s| s.late).unwrap_or(spun.samples.len());
+    assert!(upto > 100, "late reply at cycle {upto}");
+    let worst = spun.samples[..upto]
+        .iter()
+        .zip(&blocking.samples)
+        .map(|(a, b)| (a.pose.fixed_rows::<3>(0) - b.pose.fixed_rows::<3>(0)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "spinning changed the cabin path by {} mm", worst * 1e3);
+}
+
 fn stream_poses(to: SocketAddr, poses: impl Iterator<Item = (u64, Vector6<f64>)>, period: Duration) -> JoinHandle<()> {
     let poses: Vec<_> = poses.collect();
     std::thread::spawn(move || {
