@@ -212,6 +212,16 @@ impl CueArgs {
 
 /// `regler cue`.
 pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
+    // A parameter file of the algorithm not run would be read and silently ignored.
+    match (a.algorithm, &a.washout, &a.mpc) {
+        (Algorithm::Washout, _, Some(p)) => {
+            return Err(format!("--mpc {}: the MPC's parameters, but --algorithm is washout (add --algorithm mpc)", p.display()))
+        }
+        (Algorithm::Mpc, Some(p), _) => {
+            return Err(format!("--washout {}: the washout's parameters, but --algorithm is mpc (drop --washout)", p.display()))
+        }
+        _ => {}
+    }
     if let Some(spec) = &a.input {
         if matches!(a.algorithm, Algorithm::Mpc) {
             return Err("--input with --algorithm mpc: live cueing runs the washout so far (the MPC needs the vehicle's future)".into());

@@ -510,6 +510,15 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     // Unknown scenario and the pending MPC are clear errors.
     let o = regler(&["cue", "--scenario", "drift", "--out", tmp("cue2").to_str().unwrap()]);
     assert!(!o.status.success() && stderr(&o).contains("scenario `drift` is not one of braking"));
+    // A parameter file of the algorithm not run is refused, not ignored.
+    let o = regler(&["cue", "--mpc", "m.toml", "--out", tmp("cue2b").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("--mpc m.toml: the MPC's parameters, but --algorithm is washout"), "{}", stderr(&o));
+    let o = regler(&["cue", "--algorithm", "mpc", "--washout", "w.toml", "--out", tmp("cue2c").to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--washout w.toml: the washout's parameters, but --algorithm is mpc"),
+        "{}",
+        stderr(&o)
+    );
     // MPC cueing: bounded, no limit contact, its solve times reported.
     let d3 = tmp("cue3");
     let o = regler(&["cue", "--algorithm", "mpc", "--scenario", "take-off", "--out", d3.to_str().unwrap()]);
