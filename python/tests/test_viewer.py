@@ -63,6 +63,35 @@ def test_the_page_draws_the_run_without_errors(page, browser):
         assert max(abs(a - b) for a, b in zip(cabin, expected)) < 3e-6, (t, cabin, expected)
 
 
+def test_an_eight_axis_run_draws_every_axis(tmp_path, browser):
+    """The KR 500 on a rail: eight joint balls named as the model's axes, the cabin where the
+    CSV has it while the rail moves it sideways."""
+    exe = str(regler_binary())
+    model = str(pathlib.Path(__file__).resolve().parents[2] / "models" / "kr500_rail.urdf")
+    subprocess.run(
+        [exe, "simulate", "--model", model, "--trajectory", "sin:y:1.6:0.05", "--objective", "none", "--duration", "6", "--out", str(tmp_path), "--name", "rail"],
+        check=True,
+        capture_output=True,
+    )
+    subprocess.run([exe, "view", str(tmp_path / "rail.csv"), "--model", model], check=True, capture_output=True)
+    with open(tmp_path / "rail.csv") as f:
+        rows = {round(float(r["t_s"]), 4): r for r in csv.DictReader(f)}
+    browser.get((tmp_path / "rail_view.html").as_uri())
+    WebDriverWait(browser, 30).until(lambda d: d.execute_script("return document.body.dataset.ready === '1'"))
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+    names = browser.execute_script("return window.reglerView.joints()")
+    assert names == ["rail", "A1", "A2", "A3", "A4", "A5", "A6", "C"]
+    rails = []
+    for t in (0.5, 5.5):
+        shown = browser.execute_script(f"return window.reglerView.setTime({t})")
+        cabin = browser.execute_script("return window.reglerView.cabin()")
+        row = rows[round(shown, 4)]
+        # The CSV's rail is in m to 5 decimals (±5 µm), its angles in degrees to 5.
+        assert max(abs(a - float(row[f"actual_{c}_m"])) for a, c in zip(cabin, "xyz")) < 1e-5, (t, cabin)
+        rails.append(float(row["q1_m"]))
+    assert abs(rails[1] - rails[0]) > 0.3, rails
+
+
 def test_the_slider_moves_the_arm(page, browser):
     path, _ = page
     browser.get(pathlib.Path(path).as_uri())

@@ -8,7 +8,7 @@
 // kinematics from the run's joint angles, so the page does no kinematics of its own.
 // Base frame, z up, metres.
 //
-// window.reglerView is a small hook for tests and scripts: setTime(t), time(), cabin(),
+// window.reglerView is a small hook for tests and scripts: setTime(t), time(), cabin(), joints(),
 // frameCount, pixelStats().
 
 import * as THREE from "three";
@@ -261,6 +261,10 @@ window.reglerView = {
   },
   time() {
     return data.t[frame];
+  },
+  // The joint balls drawn, by their joint's name.
+  joints() {
+    return jointBalls.map((m) => m.name);
   },
   // The cabin point as drawn (m, base frame).
   cabin() {

@@ -1,5 +1,18 @@
 //! `regler`: run the controller offline, reproduce the paper's figures, inspect poses.
 
+/// `$run::<N>(args…)` with N the joint count of the model file `$path` (`&Option<PathBuf>`;
+/// None: the embedded KR 500, 6 joints), for the commands that run arms of 6, 7 or 8 joints.
+macro_rules! with_joint_count {
+    ($path:expr, $run:ident ( $($arg:expr),* )) => {
+        match crate::joint_count($path)? {
+            6 => $run::<6>($($arg),*),
+            7 => $run::<7>($($arg),*),
+            8 => $run::<8>($($arg),*),
+            n => Err(format!("the model has {n} joints; this command runs arms of 6, 7 or 8 joints")),
+        }
+    };
+}
+
 mod config;
 mod cue;
 mod experiments;
@@ -299,16 +312,34 @@ struct PaperArgs {
     duration: f64,
 }
 
-/// The 6-joint model of a command that runs only such arms (every command but `simulate`).
+/// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach` and
+/// `view`).
 fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
     match path {
         Some(p) => match Model::joint_count_of(p).map_err(|e| e.to_string())? {
             6 => Model::from_file(p).map_err(|e| e.to_string()),
-            n => {
-                Err(format!("{}: the model has {n} joints; `regler simulate` runs it, this command runs 6-joint arms so far", p.display()))
-            }
+            n => Err(format!(
+                "{}: the model has {n} joints; `regler simulate`, `reach` and `view` run it, this command runs 6-joint arms so far",
+                p.display()
+            )),
         },
         None => Ok(Model::kr500()),
+    }
+}
+
+/// The joint count of the model file `path` (None: the embedded KR 500, 6).
+pub(crate) fn joint_count(path: &Option<PathBuf>) -> Result<usize, String> {
+    match path {
+        Some(p) => Model::joint_count_of(p).map_err(|e| e.to_string()),
+        None => Ok(6),
+    }
+}
+
+/// The model file `path` with N joints (None: the embedded KR 500).
+pub(crate) fn load_model_n<const N: usize>(path: &Option<PathBuf>) -> Result<Model<N>, String> {
+    match path {
+        Some(p) => Model::<N>::load(p).map_err(|e| e.to_string()),
+        None => Model::<N>::parse_toml(regler::model::KR500_TOML, "<embedded kr500.toml>").map_err(|e| e.to_string()),
     }
 }
 
@@ -431,23 +462,11 @@ pub(crate) fn run_and_write<const N: usize>(
 
 fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     // The model's joint count chooses the controller's (the KR 500: 6; on a rail: 7 or 8).
-    let joints = match &a.control.model {
-        Some(p) => Model::joint_count_of(p).map_err(|e| e.to_string())?,
-        None => 6,
-    };
-    match joints {
-        6 => simulate_with::<6>(a),
-        7 => simulate_with::<7>(a),
-        8 => simulate_with::<8>(a),
-        n => Err(format!("the model has {n} joints; regler simulates arms of 6, 7 or 8 joints")),
-    }
+    with_joint_count!(&a.control.model, simulate_with(a))
 }
 
 fn simulate_with<const N: usize>(a: &SimulateArgs) -> Result<(), String> {
-    let model: Model<N> = match &a.control.model {
-        Some(p) => Model::<N>::load(p).map_err(|e| e.to_string())?,
-        None => Model::<N>::parse_toml(regler::model::KR500_TOML, "<embedded kr500.toml>").map_err(|e| e.to_string())?,
-    };
+    let model: Model<N> = load_model_n(&a.control.model)?;
     let cfg = a.control.config()?;
     let spec = a.options().spec(cfg).map_err(|e| flag_message(&e))?;
     if let Some(w) = gain_warning(&spec.plant, cfg.k, cfg.ts) {

@@ -1,6 +1,6 @@
 //! `regler reach`: the reachability bound of a trajectory, and a run judged against it.
 
-use crate::{load_model, parse_trajectory, ControlArgs};
+use crate::{load_model_n, parse_trajectory, ControlArgs};
 use clap::Args;
 use regler::experiments::reach::{self, ReachOptions, ReachSample};
 use std::fmt::Write as _;
@@ -37,7 +37,7 @@ fn read_run(path: &Path) -> Result<Vec<(f64, f64, f64)>, String> {
 }
 
 /// The run's errors at the bound's sample times (nearest run sample at or before each time).
-fn at_samples(run: &[(f64, f64, f64)], bound: &[ReachSample]) -> Vec<Option<(f64, f64)>> {
+fn at_samples<const N: usize>(run: &[(f64, f64, f64)], bound: &[ReachSample<N>]) -> Vec<Option<(f64, f64)>> {
     bound
         .iter()
         .map(|b| {
@@ -48,9 +48,13 @@ fn at_samples(run: &[(f64, f64, f64)], bound: &[ReachSample]) -> Vec<Option<(f64
 }
 
 pub fn cmd_reach(a: &ReachArgs) -> Result<(), String> {
+    with_joint_count!(&a.control.model, reach_with(a))
+}
+
+fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
     // One file, often next to the run it judges.
     crate::fresh_file(&a.out.join("reach.csv"), "--out")?;
-    let model = load_model(&a.control.model)?;
+    let model: regler::Model<N> = load_model_n(&a.control.model)?;
     let cfg = a.control.config()?;
     let traj = parse_trajectory(&a.trajectory)?;
     for (n, v) in [("duration", a.duration), ("stride", a.stride)] {
@@ -98,11 +102,12 @@ pub fn cmd_reach(a: &ReachArgs) -> Result<(), String> {
     std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
     if let (Some(run), Some(file)) = (&run, &a.compare) {
         let (rp, ra) = run.iter().filter(|r| r.0 >= a.after).fold((0.0f64, 0.0f64), |(p, an), r| (p.max(r.1), an.max(r.2)));
+        // A ratio to a bound of (nearly) zero says nothing: below 0.1 mm the path is reachable.
+        let ratio = if bp >= 1e-4 { format!("{:.2} × the bound", rp / bp) } else { "the bound is 0: the path is reachable".to_string() };
         println!(
-            "  run {}: position {:.1} mm ({:.2} × the bound; 3 × + 50 mm = {:.1} mm, 1.25 × + 20 mm = {:.1} mm), angle {:.3}°",
+            "  run {}: position {:.3} mm ({ratio}; 3 × + 50 mm = {:.1} mm, 1.25 × + 20 mm = {:.1} mm), angle {:.3}°",
             file.display(),
             rp * 1e3,
-            rp / bp.max(1e-12),
             (3.0 * bp + 0.05) * 1e3,
             (1.25 * bp + 0.02) * 1e3,
             ra.to_degrees()

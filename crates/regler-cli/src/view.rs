@@ -7,9 +7,10 @@
 //! cabin point per frame (base frame, m), the cabin orientation, ω′ and each joint's distance
 //! to its range limits.
 
-use crate::load_model;
+use crate::load_model_n;
 use clap::Args;
-use regler::kinematics::{placements, Joints};
+use regler::kinematics::{placements, Joints, JointsN};
+use regler::model::JointKind;
 use regler::Model;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -43,33 +44,52 @@ pub struct ViewArgs {
 }
 
 /// What the page shows, read from a run's CSV or a daemon log.
-#[derive(Default)]
-pub struct ViewData {
+pub struct ViewData<const N: usize = 6> {
     t: Vec<f64>,
-    q: Vec<Joints>,
+    q: Vec<JointsN<N>>,
     omega_prime: Vec<f64>,
     desired: Vec<[f64; 3]>,
     actual: Vec<[f64; 3]>,
 }
 
-/// The columns the page needs, from a run's CSV.
-pub fn read_run(path: &Path) -> Result<ViewData, String> {
+impl<const N: usize> Default for ViewData<N> {
+    fn default() -> Self {
+        ViewData { t: vec![], q: vec![], omega_prime: vec![], desired: vec![], actual: vec![] }
+    }
+}
+
+/// The columns the page needs, from a run's CSV of `model` (joint angles in deg, a rail in m).
+pub fn read_run<const N: usize>(path: &Path, model: &Model<N>) -> Result<ViewData<N>, String> {
+    let prismatic: [bool; N] = std::array::from_fn(|i| model.joints[i].kind == JointKind::Prismatic);
     let mut names = vec!["t_s".to_string(), "omega_prime".to_string()];
-    names.extend((1..=6).map(|i| format!("q{i}_deg")));
+    names.extend((1..=N).map(|i| format!("q{i}_{}", if prismatic[i - 1] { "m" } else { "deg" })));
     names.extend(["x", "y", "z"].iter().map(|c| format!("desired_{c}_m")));
     names.extend(["x", "y", "z"].iter().map(|c| format!("actual_{c}_m")));
     let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let rows = crate::output::read_columns(path, &refs)?;
+    let rows = crate::output::read_columns(path, &refs).map_err(|e| {
+        // A run of another arm (more joints, a rail) has other joint columns.
+        let other = std::fs::read_to_string(path).ok().and_then(|t| t.lines().next().map(|h| run_joint_count(h)));
+        match other {
+            Some(n) if n != N => format!("{e}: the run has {n} joints, the model {N} ({}); give the run's model with --model", model.name),
+            _ => e,
+        }
+    })?;
     if rows.is_empty() {
         return Err(format!("{}: the run has no samples", path.display()));
     }
+    let (d, a) = (2 + N, 5 + N);
     Ok(ViewData {
         t: rows.iter().map(|r| r[0]).collect(),
         omega_prime: rows.iter().map(|r| r[1]).collect(),
-        q: rows.iter().map(|r| Joints::from_fn(|i, _| r[2 + i].to_radians())).collect(),
-        desired: rows.iter().map(|r| [r[8], r[9], r[10]]).collect(),
-        actual: rows.iter().map(|r| [r[11], r[12], r[13]]).collect(),
+        q: rows.iter().map(|r| JointsN::<N>::from_fn(|i, _| if prismatic[i] { r[2 + i] } else { r[2 + i].to_radians() })).collect(),
+        desired: rows.iter().map(|r| [r[d], r[d + 1], r[d + 2]]).collect(),
+        actual: rows.iter().map(|r| [r[a], r[a + 1], r[a + 2]]).collect(),
     })
+}
+
+/// The joint count of a run CSV's header (its `qK_deg` / `qK_m` columns).
+fn run_joint_count(header: &str) -> usize {
+    header.split(',').filter(|c| c.trim().strip_prefix('q').is_some_and(|r| r.starts_with(|ch: char| ch.is_ascii_digit()))).count()
 }
 
 /// The page's data from a daemon log (`regler serve --log`): measured joints (AIPos) and the
@@ -85,7 +105,7 @@ pub fn read_log(model: &Model, text: &str, header: &str, file: &str, first_line:
         .iter()
         .map(|n| cols.iter().position(|c| c == n).ok_or_else(|| format!("{file}:1: no column `{n}` (not a regler serve --log file)")))
         .collect::<Result<_, _>>()?;
-    let mut d = ViewData { t: vec![], q: vec![], omega_prime: vec![], desired: vec![], actual: vec![] };
+    let mut d = ViewData::default();
     let task = regler::Task::five_d();
     let omega = regler::Objective::Modified { k1: regler::controller::DEFAULT_K1, k2: regler::controller::DEFAULT_K2 };
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
@@ -130,7 +150,7 @@ fn json_string(s: &str) -> String {
 
 /// Each joint's distance to the nearer end of its range as a share of half the range (1 at
 /// the centre, 0 at a limit; 1 for an unlimited joint).
-fn limit_distance(model: &Model, q: &Joints) -> [f64; 6] {
+fn limit_distance<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> [f64; N] {
     std::array::from_fn(|i| match model.joints[i].range {
         Some((lo, hi)) => ((q[i] - lo).min(hi - q[i]) / (0.5 * (hi - lo))).clamp(0.0, 1.0),
         None => 1.0,
@@ -138,7 +158,7 @@ fn limit_distance(model: &Model, q: &Joints) -> [f64; 6] {
 }
 
 /// Every `every`-th sample of `d` from `from` on, and the last (frame indices into `d`).
-fn frame_indices(d: &ViewData, from: usize, every: usize) -> Vec<usize> {
+fn frame_indices<const N: usize>(d: &ViewData<N>, from: usize, every: usize) -> Vec<usize> {
     let n = d.t.len();
     let mut frames: Vec<usize> = (from..n).step_by(every.max(1)).collect();
     if n > from && frames.last() != Some(&(n - 1)) {
@@ -148,17 +168,17 @@ fn frame_indices(d: &ViewData, from: usize, every: usize) -> Vec<usize> {
 }
 
 /// Samples per frame for [`FRAME_RATE`] (from the sample spacing).
-fn frame_step(d: &ViewData) -> usize {
+fn frame_step<const N: usize>(d: &ViewData<N>) -> usize {
     let n = d.t.len();
     let ts = if n > 1 { ((d.t[n - 1] - d.t[0]) / (n - 1) as f64).max(1e-6) } else { 1.0 };
     ((1.0 / FRAME_RATE) / ts).round().max(1.0) as usize
 }
 
 /// The per-frame arrays of the given frames as JSON members (`"t":[…],"points":[…],…`).
-fn frames_json(model: &Model, d: &ViewData, frames: &[usize]) -> String {
-    let mut points = Vec::with_capacity(frames.len() * 8 * 3);
+fn frames_json<const N: usize>(model: &Model<N>, d: &ViewData<N>, frames: &[usize]) -> String {
+    let mut points = Vec::with_capacity(frames.len() * (N + 2) * 3);
     let mut rot = Vec::with_capacity(frames.len() * 9);
-    let mut dist = Vec::with_capacity(frames.len() * 6);
+    let mut dist = Vec::with_capacity(frames.len() * N);
     let mut limiting = Vec::with_capacity(frames.len());
     for &k in frames {
         let p = placements(model, &d.q[k]);
@@ -169,7 +189,7 @@ fn frames_json(model: &Model, d: &ViewData, frames: &[usize]) -> String {
             rot.extend([p.tool_rot[(i, 0)], p.tool_rot[(i, 1)], p.tool_rot[(i, 2)]]);
         }
         let ld = limit_distance(model, &d.q[k]);
-        limiting.push((0..6).fold(0, |b, i| if ld[i] < ld[b] { i } else { b }) as f64);
+        limiting.push((0..N).fold(0, |b, i| if ld[i] < ld[b] { i } else { b }) as f64);
         dist.extend(ld);
     }
     let mut s = String::from("\"t\":");
@@ -188,7 +208,7 @@ fn frames_json(model: &Model, d: &ViewData, frames: &[usize]) -> String {
 }
 
 /// Paths as JSON members (`"desired":[[x,y,z],…],"actual":[…]`) over the samples `idx`.
-fn paths_json(d: &ViewData, idx: &[usize]) -> String {
+fn paths_json<const N: usize>(d: &ViewData<N>, idx: &[usize]) -> String {
     let mut s = String::new();
     for (key, v) in [("desired", &d.desired), ("actual", &d.actual)] {
         let _ = write!(s, ",\"{key}\":[");
@@ -205,7 +225,7 @@ fn paths_json(d: &ViewData, idx: &[usize]) -> String {
 }
 
 /// The page's data as JSON (`follow`: the page polls `/frames` for more).
-pub fn data_json(name: &str, model: &Model, d: &ViewData, follow: bool) -> String {
+pub fn data_json<const N: usize>(name: &str, model: &Model<N>, d: &ViewData<N>, follow: bool) -> String {
     let n = d.t.len();
     let frames = frame_indices(d, 0, frame_step(d));
     let path_every = n.div_ceil(MAX_PATH_POINTS).max(1);
@@ -214,7 +234,7 @@ pub fn data_json(name: &str, model: &Model, d: &ViewData, follow: bool) -> Strin
         path_idx.push(n - 1);
     }
     let mut s = String::new();
-    let _ = write!(s, "{{\"name\":{},\"model\":{},\"n_joints\":6,\"follow\":{follow},", json_string(name), json_string(&model.name));
+    let _ = write!(s, "{{\"name\":{},\"model\":{},\"n_joints\":{N},\"follow\":{follow},", json_string(name), json_string(&model.name));
     let names: Vec<String> = model.joints.iter().map(|j| json_string(&j.name)).collect();
     let _ = write!(s, "\"joint_names\":[{}],\"point_names\":[{},\"flange\",\"cabin\"],", names.join(","), names.join(","));
     s.push_str("\"cabin_size\":[1.0,1.0,0.8],");
@@ -241,7 +261,7 @@ pub enum Script {
 pub const SCRIPT_FILE: &str = "viewer.js";
 
 /// The whole page.
-pub fn page(name: &str, model: &Model, d: &ViewData, script: Script, follow: bool) -> String {
+pub fn page<const N: usize>(name: &str, model: &Model<N>, d: &ViewData<N>, script: Script, follow: bool) -> String {
     let data = data_json(name, model, d, follow).replace("</", "<\\/");
     let script = match script {
         Script::Inline => format!("<script>{VIEWER_JS}</script>"),
@@ -286,11 +306,16 @@ fn stem(path: &Path, default: &str) -> String {
 
 /// `regler view`.
 pub fn cmd_view(a: &ViewArgs) -> Result<(), String> {
-    let model = load_model(&a.model)?;
     if a.follow {
-        return follow(a, &model);
+        // A daemon log has the six axes of RSI.
+        return follow(a, &crate::load_model(&a.model)?);
     }
-    let d = read_run(&a.run)?;
+    with_joint_count!(&a.model, view_with(a))
+}
+
+fn view_with<const N: usize>(a: &ViewArgs) -> Result<(), String> {
+    let model: Model<N> = load_model_n(&a.model)?;
+    let d = read_run(&a.run, &model)?;
     let name = stem(&a.run, "run");
     let out = a.out.clone().unwrap_or_else(|| a.run.with_file_name(format!("{name}_view.html")));
     crate::fresh_file(&out, "--out")?;
@@ -420,8 +445,8 @@ fn follow(a: &ViewArgs, model: &Model) -> Result<(), String> {
 
 /// Write the view page of a run next to its CSV; it loads the shared script `viewer.js` from
 /// the same folder ([`write_script`]). For `paper` and `report`.
-pub fn write_beside(csv: &Path, model: &Model) -> Result<(), String> {
-    let d = read_run(csv)?;
+pub fn write_beside<const N: usize>(csv: &Path, model: &Model<N>) -> Result<(), String> {
+    let d = read_run(csv, model)?;
     let name = stem(csv, "run");
     let out = csv.with_file_name(format!("{name}_view.html"));
     std::fs::write(&out, page(&name, model, &d, Script::Beside, false)).map_err(|e| format!("{}: {e}", out.display()))

@@ -601,7 +601,7 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
 }
 
 #[test]
-fn simulate_runs_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
+fn simulate_reach_and_view_run_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
     let d = tmp("rail8");
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/kr500_rail.urdf");
     let o =
@@ -617,6 +617,42 @@ fn simulate_runs_the_eight_axis_rail_model_and_other_commands_say_they_do_not_ye
     assert!(json["max_pos_error_after_1s_mm"].as_f64().unwrap() < 0.01, "{json}");
     assert_eq!(json["start_deg"].as_array().unwrap().len(), 8);
     assert!(d.join("rail_joints.png").exists());
-    let o = regler(&["reach", "--model", model, "--out", tmp("rail8r").to_str().unwrap()]);
-    assert!(!o.status.success() && stderr(&o).contains("the model has 8 joints; `regler simulate` runs it"), "{}", stderr(&o));
+    // The reach bound of the run, and the run judged against it.
+    let r = tmp("rail8r");
+    let rail_csv = d.join("rail.csv");
+    let o = regler(&[
+        "reach",
+        "--model",
+        model,
+        "--trajectory",
+        "eq12",
+        "--duration",
+        "3",
+        "--compare",
+        rail_csv.to_str().unwrap(),
+        "--out",
+        r.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("8 axes") && out.contains("bound after 1 s: position 0.0 mm"), "{out}");
+    assert!(out.contains("the bound is 0: the path is reachable") && !out.contains("× the bound"), "{out}");
+    // The 3-D page: with the run's model; without it, the message says what is wrong.
+    let o = regler(&["view", rail_csv.to_str().unwrap(), "--model", model]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = std::fs::read_to_string(d.join("rail_view.html")).unwrap();
+    assert!(html.contains("\"n_joints\":8") && html.contains("\"joint_names\":[\"rail\",\"A1\""), "8-axis page");
+    let o = regler(&["view", rail_csv.to_str().unwrap(), "--out", tmp("rail8v").join("v.html").to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("the run has 8 joints, the model 6") && stderr(&o).contains("--model"),
+        "{}",
+        stderr(&o)
+    );
+    // A command that runs six joints only says so.
+    let o = regler(&["startpose", "--model", model, "--out", tmp("rail8s").to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("the model has 8 joints; `regler simulate`, `reach` and `view` run it"),
+        "{}",
+        stderr(&o)
+    );
 }
