@@ -68,7 +68,7 @@ pub fn read_run<const N: usize>(path: &Path, model: &Model<N>) -> Result<ViewDat
     let refs: Vec<&str> = names.iter().map(String::as_str).collect();
     let rows = crate::output::read_columns(path, &refs).map_err(|e| {
         // A run of another arm (more joints, a rail) has other joint columns.
-        let other = std::fs::read_to_string(path).ok().and_then(|t| t.lines().next().map(|h| run_joint_count(h)));
+        let other = std::fs::read_to_string(path).ok().and_then(|t| t.lines().next().map(run_joint_count));
         match other {
             Some(n) if n != N => format!("{e}: the run has {n} joints, the model {N} ({}); give the run's model with --model", model.name),
             _ => e,
