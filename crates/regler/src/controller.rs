@@ -546,13 +546,14 @@ impl<const N: usize> Controller<N> {
         // solve runs on J·D with bounds D⁻¹·(lo, hi), and q̇ = D·u. The gradient term stays
         // k·∇ω in joint space.
         let d = self.w_inv.map(|w| w.map(f64::sqrt));
-        let mut scaled = *full_j;
-        if let Some(d) = &d {
+        let scaled = d.map(|d| {
+            let mut s = *full_j;
             for (c, di) in d.iter().enumerate() {
-                scaled.column_mut(c).scale_mut(*di);
+                s.column_mut(c).scale_mut(*di);
             }
-        }
-        let levels = solver::levels_of(&masks[..n], if d.is_some() { &scaled } else { full_j }, y_full);
+            s
+        });
+        let levels = solver::levels_of(&masks[..n], scaled.as_ref().unwrap_or(full_j), y_full);
         let mut b = *bounds;
         for i in 0..N {
             b.lo[i] -= offset[i];
