@@ -136,6 +136,10 @@ impl Waiter {
         }
         Ok(())
     }
+    /// No spin window any more: the socket blocks (the caller sets it so).
+    fn block_from_now(&mut self) {
+        *self = Waiter { spin: None, polling: false, timeout: RECEIVE_TIMEOUT, ..*self };
+    }
     /// True if an empty receive is part of the spin (poll again) and not a timeout.
     fn polled_nothing(&self) -> bool {
         self.polling
@@ -392,7 +396,12 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     let mut applied = Applied { last_sent: Joints::zeros(), confirmed: Joints::zeros() };
     while !stop.load(Ordering::Relaxed) {
         status.tick(&session, replies, braking, &rejected);
-        waiter.prepare(&sock, Instant::now()).map_err(io("socket mode"))?;
+        if let Err(e) = waiter.prepare(&sock, Instant::now()) {
+            // Never a reason to stop serving: block on the socket from now on.
+            eprintln!("regler serve: warning: cannot switch the socket's mode for the spin window ({e}); blocking from now on");
+            waiter.block_from_now();
+            sock.set_nonblocking(false).and_then(|_| sock.set_read_timeout(Some(RECEIVE_TIMEOUT))).map_err(io("socket timeout"))?;
+        }
         let (n, from) = match sock.recv_from(&mut buf) {
             Ok(x) => x,
             Err(e)
