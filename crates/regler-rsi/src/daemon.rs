@@ -679,3 +679,40 @@ impl DaemonReport {
         self.rejected_parse.iter().map(|(_, n)| n).sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_spin_window_opens_before_the_packet_is_due_and_closes_after() {
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let us = Duration::from_micros;
+        let mut w = Waiter::new(Some(us(300)), 0.004);
+        let t0 = Instant::now();
+        // No packet yet: block with the silence rules' timeout.
+        w.prepare(&sock, t0).unwrap();
+        assert!(!w.polling && w.timeout == RECEIVE_TIMEOUT);
+        w.accepted(t0);
+        // 1 ms after a packet: block until 300 µs before the next is due (2.7 ms).
+        w.prepare(&sock, t0 + us(1000)).unwrap();
+        assert!(!w.polling && w.timeout == us(2700), "{:?}", w.timeout);
+        assert!(w.woke_for_spin() && !w.polled_nothing());
+        // Inside the window (and past due, up to 1 ms): poll.
+        for at in [3800, 4000, 4900] {
+            w.prepare(&sock, t0 + us(at)).unwrap();
+            assert!(w.polling && w.polled_nothing(), "{at} µs");
+        }
+        // More than 1 ms past due: block again, silence judged as without the window.
+        w.prepare(&sock, t0 + us(5100)).unwrap();
+        assert!(!w.polling && w.timeout == RECEIVE_TIMEOUT && !w.woke_for_spin());
+        // The window is at most half the cycle; none at all without a spin.
+        assert_eq!(Waiter::new(Some(us(3000)), 0.004).spin, Some(us(2000)));
+        let mut off = Waiter::new(None, 0.004);
+        off.accepted(t0);
+        off.prepare(&sock, t0 + us(3900)).unwrap();
+        assert!(!off.polling && !off.woke_for_spin());
+        w.block_from_now();
+        assert!(!w.polled_nothing() && !w.woke_for_spin());
+    }
+}
