@@ -312,14 +312,14 @@ struct PaperArgs {
     duration: f64,
 }
 
-/// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach` and
-/// `view`).
+/// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach`,
+/// `view` and `paper`).
 fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
     match path {
         Some(p) => match Model::joint_count_of(p).map_err(|e| e.to_string())? {
             6 => Model::from_file(p).map_err(|e| e.to_string()),
             n => Err(format!(
-                "{}: the model has {n} joints; `regler simulate`, `reach` and `view` run it, this command runs 6-joint arms so far",
+                "{}: the model has {n} joints; `regler simulate`, `reach`, `view` and `paper` run it, this command runs 6-joint arms so far",
                 p.display()
             )),
         },
@@ -565,17 +565,21 @@ fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
     Ok(())
 }
 
-pub(crate) struct PaperRun {
+pub(crate) struct PaperRun<const N: usize = 6> {
     name: String,
     trajectory: &'static str,
     objective: &'static str,
     solver: &'static str,
-    summary: regler::sim::Summary,
+    summary: regler::sim::Summary<N>,
 }
 
 fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
+    with_joint_count!(&a.control.model, paper_with(a))
+}
+
+fn paper_with<const N: usize>(a: &PaperArgs) -> Result<(), String> {
     fresh_dir(&a.out, "--out")?;
-    let model = load_model(&a.control.model)?;
+    let model: Model<N> = load_model_n(&a.control.model)?;
     let base = a.control.config()?;
     run_paper(&model, &base, &a.control.options(), &a.out, a.duration)?;
     println!("index: {}/index.html and {}/index.md", a.out.display(), a.out.display());
@@ -583,13 +587,13 @@ fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
 }
 
 /// The paper figure set into `out`, with its index; returns the runs.
-pub(crate) fn run_paper(
-    model: &Model,
+pub(crate) fn run_paper<const N: usize>(
+    model: &Model<N>,
     base: &ControllerConfig,
     control: &ControlOptions,
     out: &Path,
     duration: f64,
-) -> Result<Vec<PaperRun>, String> {
+) -> Result<Vec<PaperRun<N>>, String> {
     let (k1, k2) = (control.k1, control.k2);
     std::fs::create_dir_all(out).map_err(|e| format!("{}: cannot create output folder: {e}", out.display()))?;
     println!("regler paper: eq. 10 and eq. 12 on {}, {duration} s each, Ts = {} s, into {}", model.name, base.ts, out.display());
@@ -627,7 +631,7 @@ pub(crate) fn run_paper(
     Ok(runs)
 }
 
-fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Model) -> std::io::Result<()> {
+fn write_index<const N: usize>(dir: &Path, runs: &[PaperRun<N>], cfg: &ControllerConfig, model: &Model<N>) -> std::io::Result<()> {
     let mut md = String::new();
     md.push_str(&format!("# regler: the paper's trajectory experiments\n\nModel: {}. Task {} (heading free), closed loop, ideal plant, Ts = {} s, K = {} 1/s, k_g = {}, λ_max = {}, w₀ = {}, ω′ with k1 = {}, k2 = {}. Software: regler {}.\n\n",
         model.name, cfg.task.name(), cfg.ts, cfg.k, cfg.k_g, cfg.damping.lambda_max, cfg.damping.w_threshold,
@@ -646,7 +650,7 @@ fn write_index(dir: &Path, runs: &[PaperRun], cfg: &ControllerConfig, model: &Mo
         "last-line shaper cycles",
         "tilt-guard cycles",
     ];
-    let cells = |r: &PaperRun| -> [String; 12] {
+    let cells = |r: &PaperRun<N>| -> [String; 12] {
         let s = &r.summary;
         [
             r.name.clone(),

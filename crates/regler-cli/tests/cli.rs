@@ -601,7 +601,7 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
 }
 
 #[test]
-fn simulate_reach_and_view_run_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
+fn simulate_reach_view_and_paper_run_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
     let d = tmp("rail8");
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/kr500_rail.urdf");
     let o =
@@ -648,10 +648,17 @@ fn simulate_reach_and_view_run_the_eight_axis_rail_model_and_other_commands_say_
         "{}",
         stderr(&o)
     );
+    // The paper set on the rail model: every run, its 3-D page with eight axes, the index.
+    let p = tmp("rail8p");
+    let o = regler(&["paper", "--model", model, "--duration", "2", "--out", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let index = std::fs::read_to_string(p.join("index.md")).unwrap();
+    assert!(index.contains("on a rail") && index.contains("eq10_none_paper_solver"), "{index}");
+    assert!(std::fs::read_to_string(p.join("eq12_omega_prime_view.html")).unwrap().contains("\"n_joints\":8"));
     // A command that runs six joints only says so.
     let o = regler(&["startpose", "--model", model, "--out", tmp("rail8s").to_str().unwrap()]);
     assert!(
-        !o.status.success() && stderr(&o).contains("the model has 8 joints; `regler simulate`, `reach` and `view` run it"),
+        !o.status.success() && stderr(&o).contains("the model has 8 joints; `regler simulate`, `reach`, `view` and `paper` run it"),
         "{}",
         stderr(&o)
     );

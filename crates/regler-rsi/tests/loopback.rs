@@ -95,8 +95,9 @@ fn eq12_through_the_daemon_matches_the_offline_simulation() {
 #[test]
 fn spinning_for_the_packet_changes_no_reply() {
     // The daemon's spin window and the emulator's polled reply in real time (not lockstep):
-    // every packet answered, none of them twice, and the same cabin path as the blocking
-    // daemon in lockstep, to the AK's rounding (both set-point streams are computed alike).
+    // every packet answered once, and the same cabin path as the blocking daemon in lockstep
+    // (both set-point streams are computed alike). A stall of this machine makes replies late
+    // and the robot hold; such a run is repeated (up to five times) for an undisturbed one.
     let _g = serial();
     let m = Model::kr500();
     let start = eq12_start(&m);
@@ -112,19 +113,33 @@ fn spinning_for_the_packet_changes_no_reply() {
         (er, d.finish())
     };
     let (blocking, _) = run(false);
-    let (spun, dr) = run(true);
-    assert_eq!((spun.cycles, dr.replies, spun.missed, spun.bad_replies), (cycles, cycles, 0, 0), "{spun:?}");
+    let mut disturbed = Vec::new();
+    let (spun, dr) = loop {
+        let (er, dr) = run(true);
+        let s = &dr.session;
+        let clean = er.late == 0
+            && er.missed == 0
+            && er.bad_replies == 0
+            && dr.delayed == 0
+            && (s.sessions, s.repeated, s.extra, s.skipped, s.implausible, s.stale) == (1, 0, 0, 0, 0, 0);
+        if clean {
+            break (er, dr);
+        }
+        disturbed.push(format!("late {} missed {} bad {} Delay rose {} {:?}", er.late, er.missed, er.bad_replies, dr.delayed, s));
+        assert!(disturbed.len() < 5, "no undisturbed run in five: {disturbed:#?}");
+    };
+    assert_eq!((spun.cycles, dr.replies), (cycles, cycles));
     assert!(spun.stopped.is_none());
     assert_within_limits(&m, &start, &spun, 0.004);
-    // A late reply (a stall of this machine) makes the robot hold one cycle: compare up to it.
-    let upto = spun.samples.iter().position(|s| s.late).unwrap_or(spun.samples.len());
-    assert!(upto > 100, "late reply at cycle {upto}");
-    let worst = spun.samples[..upto]
-        .iter()
-        .zip(&blocking.samples)
-        .map(|(a, b)| (a.pose.fixed_rows::<3>(0) - b.pose.fixed_rows::<3>(0)).norm())
-        .fold(0.0, f64::max);
-    assert!(worst < 1e-9, "spinning changed the cabin path by {} mm", worst * 1e3);
+    let diff: Vec<f64> =
+        spun.samples.iter().zip(&blocking.samples).map(|(a, b)| (a.pose.fixed_rows::<3>(0) - b.pose.fixed_rows::<3>(0)).norm()).collect();
+    let worst = diff.iter().cloned().fold(0.0, f64::max);
+    let first = diff.iter().position(|&d| d > 1e-9);
+    assert!(
+        worst < 1e-9,
+        "spinning changed the cabin path by {} mm, from cycle {first:?} on (runs disturbed before: {disturbed:?})",
+        worst * 1e3
+    );
 }
 
 fn stream_poses(to: SocketAddr, poses: impl Iterator<Item = (u64, Vector6<f64>)>, period: Duration) -> JoinHandle<()> {

@@ -209,7 +209,8 @@ pub struct Summary<const N: usize = N_JOINTS> {
     /// Cycles in which the velocity or acceleration bound shaped a joint, per joint.
     #[serde(serialize_with = "crate::serde_array")]
     pub rate_shaping: [usize; N],
-    /// Smallest distance of any limited joint set-point to its range limit (rad).
+    /// Smallest distance of any limited revolute joint's set-point to its range limit (rad; a
+    /// rail's distance is in m and left out).
     pub min_limit_distance: f64,
     /// Cycles with a fault flag.
     pub faults: usize,
@@ -337,11 +338,12 @@ pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<S
         });
         plant.step(&out.q_setpoint, cfg.ts);
     }
-    let summary = summarize(&samples, &lo, &hi);
+    let revolute = std::array::from_fn(|i| model.joints[i].kind == crate::model::JointKind::Revolute);
+    let summary = summarize(&samples, &lo, &hi, &revolute);
     Ok(SimResult { start, samples, summary })
 }
 
-fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N]) -> Summary<N> {
+fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N], revolute: &[bool; N]) -> Summary<N> {
     let mut s = Summary {
         cycles: samples.len(),
         max_pos_error: 0.0,
@@ -387,7 +389,9 @@ fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N]
         let (mut contact, mut rate) = (false, false);
         for i in 0..N {
             let d = (x.q_cmd[i] - lo[i]).min(hi[i] - x.q_cmd[i]);
-            s.min_limit_distance = s.min_limit_distance.min(d);
+            if revolute[i] {
+                s.min_limit_distance = s.min_limit_distance.min(d);
+            }
             if d < CONTACT_MARGIN {
                 s.limit_contacts[i] += 1;
                 contact = true;
