@@ -237,6 +237,9 @@ pub struct AmplitudeArgs {
     /// off every range limit.
     #[arg(long)]
     pub fixed_gains: bool,
+    /// Largest position amplitude searched (m); a rail reaches further than the arm.
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.5)]
+    pub max_position_m: f64,
     /// Output folder.
     #[arg(long, default_value = "out/amplitude")]
     pub out: PathBuf,
@@ -257,15 +260,25 @@ fn fmt_amp(axis: usize, v: f64) -> String {
 }
 
 pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
+    with_joint_count!(&a.control.model, amplitude_with(a))
+}
+
+fn amplitude_with<const N: usize>(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
     crate::fresh_dir(&a.out, "--out")?;
-    let model = load_model(&a.control.model)?;
+    let model: regler::Model<N> = crate::load_model_n(&a.control.model)?;
     let base = a.control.config()?;
     let axes: Vec<usize> = a
         .axes
         .split(',')
         .map(|s| AXIS_NAMES.iter().position(|n| *n == s.trim()).ok_or_else(|| format!("--axes: `{s}` is not one of x,y,z,r,p,h")))
         .collect::<Result<_, _>>()?;
-    for (n, v) in [("frequency", a.frequency), ("tol-mm", a.tol_mm), ("tol-deg", a.tol_deg), ("periods", a.periods)] {
+    for (n, v) in [
+        ("frequency", a.frequency),
+        ("tol-mm", a.tol_mm),
+        ("tol-deg", a.tol_deg),
+        ("periods", a.periods),
+        ("max-position-m", a.max_position_m),
+    ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!("--{n} must be a positive number, got {v}"));
         }
@@ -275,6 +288,7 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
         tol_position: a.tol_mm * 1e-3,
         tol_angle: a.tol_deg.to_radians(),
         periods: a.periods,
+        max_position: a.max_position_m,
         ..Default::default()
     };
     mkdir(&a.out)?;

@@ -313,13 +313,13 @@ struct PaperArgs {
 }
 
 /// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach`,
-/// `view` and `paper`).
+/// `view`, `paper` and `amplitude`).
 fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
     match path {
         Some(p) => match Model::joint_count_of(p).map_err(|e| e.to_string())? {
             6 => Model::from_file(p).map_err(|e| e.to_string()),
             n => Err(format!(
-                "{}: the model has {n} joints; `regler simulate`, `reach`, `view` and `paper` run it, this command runs 6-joint arms so far",
+                "{}: the model has {n} joints; `regler simulate`, `reach`, `view`, `paper` and `amplitude` run it, this command runs 6-joint arms so far",
                 p.display()
             )),
         },

@@ -90,6 +90,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         periods: 2.0,
         axes: "x,y,z,r,p".into(),
         fixed_gains: false,
+        max_position_m: 1.5,
         out: a.out.join("amplitude"),
     })?;
     println!("4/5 closed vs open loop");

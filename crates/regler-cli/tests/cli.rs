@@ -601,7 +601,7 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
 }
 
 #[test]
-fn simulate_reach_view_and_paper_run_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
+fn simulate_reach_view_paper_and_amplitude_run_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
     let d = tmp("rail8");
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/kr500_rail.urdf");
     let o =
@@ -655,10 +655,26 @@ fn simulate_reach_view_and_paper_run_the_eight_axis_rail_model_and_other_command
     let index = std::fs::read_to_string(p.join("index.md")).unwrap();
     assert!(index.contains("on a rail") && index.contains("eq10_none_paper_solver"), "{index}");
     assert!(std::fs::read_to_string(p.join("eq12_omega_prime_view.html")).unwrap().contains("\"n_joints\":8"));
+    // The reachable sideways amplitude at 0.1 Hz: the rail takes the 8-axis model beyond the
+    // 6-axis one, up to the cabin envelope's 1 m/s (1 m/s / (2π · 0.1 Hz) = 1.59 m).
+    let amplitude_y = |extra: &[&str], name: &str| -> f64 {
+        let out = tmp(name);
+        let mut args = vec!["amplitude", "--axes", "y", "--fixed-gains", "--max-position-m", "3", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = regler(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let csv = std::fs::read_to_string(out.join("amplitude.csv")).unwrap();
+        let row = csv.lines().find(|l| l.starts_with("y,none,")).expect("y row");
+        row.split(',').nth(3).unwrap().parse().unwrap()
+    };
+    let (six, eight) = (amplitude_y(&[], "amp6"), amplitude_y(&["--model", model], "amp8"));
+    assert!(eight > six + 0.3, "8 axes {eight} m, 6 axes {six} m");
+    assert!(eight < 1.0 / (2.0 * std::f64::consts::PI * 0.1) + 0.02, "8 axes {eight} m: beyond the envelope's speed");
     // A command that runs six joints only says so.
     let o = regler(&["startpose", "--model", model, "--out", tmp("rail8s").to_str().unwrap()]);
     assert!(
-        !o.status.success() && stderr(&o).contains("the model has 8 joints; `regler simulate`, `reach`, `view` and `paper` run it"),
+        !o.status.success()
+            && stderr(&o).contains("the model has 8 joints; `regler simulate`, `reach`, `view`, `paper` and `amplitude` run it"),
         "{}",
         stderr(&o)
     );

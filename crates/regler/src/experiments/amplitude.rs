@@ -60,7 +60,7 @@ pub struct Verdict {
 }
 
 /// Judge one run of a sinusoid on `axis` with `amplitude`.
-pub fn judge(model: &Model, cfg: &ControllerConfig, axis: usize, amplitude: f64, o: &AmplitudeOptions) -> Verdict {
+pub fn judge<const N: usize>(model: &Model<N>, cfg: &ControllerConfig, axis: usize, amplitude: f64, o: &AmplitudeOptions) -> Verdict {
     let spec = SimSpec { duration: o.periods / o.frequency, ..SimSpec::new(*cfg, Trajectory::sinusoid(axis, amplitude, o.frequency)) };
     match simulate(model, &spec) {
         Ok(r) => verdict_of(&r, 1.0 / o.frequency, o),
@@ -68,7 +68,7 @@ pub fn judge(model: &Model, cfg: &ControllerConfig, axis: usize, amplitude: f64,
     }
 }
 
-fn verdict_of(r: &SimResult, after: f64, o: &AmplitudeOptions) -> Verdict {
+fn verdict_of<const N: usize>(r: &SimResult<N>, after: f64, o: &AmplitudeOptions) -> Verdict {
     let (mut ep, mut ea) = (0.0f64, 0.0f64);
     for s in r.samples.iter().filter(|s| s.t >= after) {
         ep = ep.max(s.pos_error);
@@ -124,7 +124,12 @@ pub struct Cell {
 
 /// Smallest gradient gain k_g (from a geometric grid, refined by bisection in log space) with
 /// which eq. 10 runs without any limit contact; None if none up to `max_gain` does.
-pub fn calibrate_gain(model: &Model, base: &ControllerConfig, objective: Objective, max_gain: f64) -> (Option<f64>, usize) {
+pub fn calibrate_gain<const N: usize>(
+    model: &Model<N>,
+    base: &ControllerConfig,
+    objective: Objective,
+    max_gain: f64,
+) -> (Option<f64>, usize) {
     let clean = |k_g: f64| {
         let cfg = ControllerConfig { objective, k_g, ..*base };
         simulate(model, &SimSpec::new(cfg, Trajectory::eq10())).map(|r| r.summary.contact_cycles == 0).unwrap_or(false)
@@ -189,7 +194,13 @@ impl GainChoice {
 
 /// The gain for `objective`'s column: 0 without a gradient, `fixed` if given, else calibrated
 /// on eq. 10 ([`calibrate_gain`]), `fallback` if that finds none.
-pub fn choose_gain(model: &Model, base: &ControllerConfig, objective: Objective, fixed: Option<f64>, fallback: f64) -> (f64, GainChoice) {
+pub fn choose_gain<const N: usize>(
+    model: &Model<N>,
+    base: &ControllerConfig,
+    objective: Objective,
+    fixed: Option<f64>,
+    fallback: f64,
+) -> (f64, GainChoice) {
     match (objective, fixed) {
         (Objective::None, _) => (0.0, GainChoice::NoGradient),
         (_, Some(g)) => (g, GainChoice::Fixed),
@@ -202,7 +213,13 @@ pub fn choose_gain(model: &Model, base: &ControllerConfig, objective: Objective,
 
 /// The whole table: every (axis, objective) cell in parallel. `objectives` carry the gain
 /// to use with them.
-pub fn table(model: &Model, base: &ControllerConfig, axes: &[usize], objectives: &[(Objective, f64)], o: &AmplitudeOptions) -> Vec<Cell> {
+pub fn table<const N: usize>(
+    model: &Model<N>,
+    base: &ControllerConfig,
+    axes: &[usize],
+    objectives: &[(Objective, f64)],
+    o: &AmplitudeOptions,
+) -> Vec<Cell> {
     let jobs: Vec<(usize, Objective, f64)> = axes.iter().flat_map(|&a| objectives.iter().map(move |&(ob, g)| (a, ob, g))).collect();
     jobs.par_iter()
         .map(|&(axis, objective, k_g)| {
