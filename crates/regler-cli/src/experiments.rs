@@ -500,8 +500,8 @@ fn parse_grid(items: &[String]) -> Result<Grid, String> {
     Ok(Grid { axes })
 }
 
-pub fn sweep_spec(a: &SweepArgs) -> Result<(Model, SimSpec, Grid), String> {
-    let model = load_model(&a.control.model)?;
+pub fn sweep_spec<const N: usize>(a: &SweepArgs) -> Result<(regler::Model<N>, SimSpec<N>, Grid), String> {
+    let model: regler::Model<N> = crate::load_model_n(&a.control.model)?;
     let cfg = a.control.config()?;
     let traj = parse_trajectory(&a.trajectory)?;
     let grid = parse_grid(&a.grid)?;
@@ -509,9 +509,13 @@ pub fn sweep_spec(a: &SweepArgs) -> Result<(Model, SimSpec, Grid), String> {
     Ok((model, spec, grid))
 }
 
-pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
+pub fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
+    with_joint_count!(&a.control.model, sweep_with(a))
+}
+
+fn sweep_with<const N: usize>(a: &SweepArgs) -> Result<(), String> {
     crate::fresh_dir(&a.out, "--out")?;
-    let (model, spec, grid) = sweep_spec(a)?;
+    let (model, spec, grid) = sweep_spec::<N>(a)?;
     mkdir(&a.out)?;
     println!(
         "regler sweep: {} cells over {} on {} ({} s each), {} threads",
@@ -561,7 +565,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
         let (xs, ys) = (&grid.axes[1].1, &grid.axes[0].1);
         let rest = grid.len() / (xs.len() * ys.len());
         for r in 0..rest {
-            let pick: Vec<&SweepCell> = cells.iter().enumerate().filter(|(i, _)| i % rest == r).map(|(_, c)| c).collect();
+            let pick: Vec<&SweepCell<N>> = cells.iter().enumerate().filter(|(i, _)| i % rest == r).map(|(_, c)| c).collect();
             let extra: Vec<String> =
                 grid.axes[2..].iter().enumerate().map(|(k, (n, _))| format!("{n}={}", pick[0].values[k + 2])).collect();
             let suffix = if extra.is_empty() { String::new() } else { format!("_{}", extra.join("_")) };
@@ -569,7 +573,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
                 (
                     "max_error",
                     "max position error after 1 s (mm)",
-                    (|s: &regler::sim::Summary| s.max_pos_error_after_1s * 1e3) as fn(&regler::sim::Summary) -> f64,
+                    (|s: &regler::sim::Summary<N>| s.max_pos_error_after_1s * 1e3) as fn(&regler::sim::Summary<N>) -> f64,
                 ),
                 ("contacts", "limit-contact cycles", |s| s.contact_cycles as f64),
                 ("min_omega_prime", "min ω′", |s| s.min_omega_prime),
@@ -586,7 +590,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<Vec<SweepCell>, String> {
         }
         println!("wrote heat maps {}/sweep_*.png/.svg", a.out.display());
     }
-    Ok(cells)
+    Ok(())
 }
 
 /// The objective's symbol in pictures.

@@ -313,13 +313,13 @@ struct PaperArgs {
 }
 
 /// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach`,
-/// `view`, `paper` and `amplitude`).
+/// `view`, `paper`, `amplitude` and `sweep`).
 fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
     match path {
         Some(p) => match Model::joint_count_of(p).map_err(|e| e.to_string())? {
             6 => Model::from_file(p).map_err(|e| e.to_string()),
             n => Err(format!(
-                "{}: the model has {n} joints; `regler simulate`, `reach`, `view`, `paper` and `amplitude` run it, this command runs 6-joint arms so far",
+                "{}: the model has {n} joints; this command runs 6-joint arms so far (`simulate`, `reach`, `view`, `paper`, `amplitude` and `sweep` run 7 and 8)",
                 p.display()
             )),
         },
@@ -730,7 +730,7 @@ fn main() -> ExitCode {
         Cmd::Startpose(a) => experiments::cmd_startpose(a).map(drop),
         Cmd::Amplitude(a) => experiments::cmd_amplitude(a).map(drop),
         Cmd::Loops(a) => experiments::cmd_loops(a).map(drop),
-        Cmd::Sweep(a) => experiments::cmd_sweep(a).map(drop),
+        Cmd::Sweep(a) => experiments::cmd_sweep(a),
         Cmd::Reach(a) => reach::cmd_reach(a),
         Cmd::Report(a) => report::cmd_report(a),
         Cmd::View(a) => view::cmd_view(a),

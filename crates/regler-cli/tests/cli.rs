@@ -601,7 +601,7 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
 }
 
 #[test]
-fn simulate_reach_view_paper_and_amplitude_run_the_eight_axis_rail_model_and_other_commands_say_they_do_not_yet() {
+fn the_eight_axis_rail_model_runs_in_simulate_reach_view_paper_amplitude_and_sweep_and_other_commands_say_they_do_not_yet() {
     let d = tmp("rail8");
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/kr500_rail.urdf");
     let o =
@@ -670,11 +670,18 @@ fn simulate_reach_view_paper_and_amplitude_run_the_eight_axis_rail_model_and_oth
     let (six, eight) = (amplitude_y(&[], "amp6"), amplitude_y(&["--model", model], "amp8"));
     assert!(eight > six + 0.3, "8 axes {eight} m, 6 axes {six} m");
     assert!(eight < 1.0 / (2.0 * std::f64::consts::PI * 0.1) + 0.02, "8 axes {eight} m: beyond the envelope's speed");
+    // A sweep of k1 on the rail model: one row per cell, no limit contact.
+    let s = tmp("rail8sweep");
+    let o = regler(&["sweep", "--model", model, "--grid", "k1=1000,20000", "--duration", "3", "--out", s.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sweep = std::fs::read_to_string(s.join("sweep.csv")).unwrap();
+    assert_eq!(sweep.lines().count(), 3, "{sweep}");
+    assert!(sweep.lines().skip(1).all(|l| l.ends_with(",0")), "{sweep}");
     // A command that runs six joints only says so.
     let o = regler(&["startpose", "--model", model, "--out", tmp("rail8s").to_str().unwrap()]);
     assert!(
         !o.status.success()
-            && stderr(&o).contains("the model has 8 joints; `regler simulate`, `reach`, `view`, `paper` and `amplitude` run it"),
+            && stderr(&o).contains("the model has 8 joints; this command runs 6-joint arms so far (`simulate`, `reach`, `view`, `paper`, `amplitude` and `sweep` run 7 and 8)"),
         "{}",
         stderr(&o)
     );

@@ -1,7 +1,7 @@
 //! Parameter sweeps: a grid over numeric controller options, one simulation per cell.
 
 use crate::controller::ControllerConfig;
-use crate::model::Model;
+use crate::model::{Model, N_JOINTS};
 use crate::objective::Objective;
 use crate::sim::{simulate, SimError, SimSpec, Summary};
 use rayon::prelude::*;
@@ -101,16 +101,21 @@ impl Grid {
 
 /// Result of one cell.
 #[derive(Clone, Debug, serde::Serialize)]
-pub struct SweepCell {
+pub struct SweepCell<const N: usize = N_JOINTS> {
     /// Parameter values, in grid axis order.
     pub values: Vec<f64>,
     /// Summary of its run.
-    pub summary: Summary,
+    pub summary: Summary<N>,
 }
 
 /// Run every cell of `grid` in parallel on `spec` (whose controller is the base); `progress`
 /// is called once per finished cell.
-pub fn run(model: &Model, spec: &SimSpec, grid: &Grid, progress: &(dyn Fn() + Sync)) -> Result<Vec<SweepCell>, SweepError> {
+pub fn run<const N: usize>(
+    model: &Model<N>,
+    spec: &SimSpec<N>,
+    grid: &Grid,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<SweepCell<N>>, SweepError> {
     let cfgs: Vec<ControllerConfig> = (0..grid.len()).map(|i| grid.config(&spec.controller, i)).collect::<Result<_, _>>()?;
     cfgs.par_iter()
         .enumerate()
