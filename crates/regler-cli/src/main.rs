@@ -315,15 +315,12 @@ struct PaperArgs {
 /// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach`,
 /// `view`, `paper`, `amplitude` and `sweep`).
 fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
-    match path {
-        Some(p) => match Model::joint_count_of(p).map_err(|e| e.to_string())? {
-            6 => Model::from_file(p).map_err(|e| e.to_string()),
-            n => Err(format!(
-                "{}: the model has {n} joints; this command runs 6-joint arms so far (`simulate`, `reach`, `view`, `paper`, `amplitude` and `sweep` run 7 and 8)",
-                p.display()
-            )),
-        },
-        None => Ok(Model::kr500()),
+    match joint_count(path)? {
+        6 => load_model_n(path),
+        n => Err(format!(
+            "{}: the model has {n} joints; this command runs 6-joint arms so far (`simulate`, `reach`, `view`, `paper`, `amplitude` and `sweep` run 7 and 8)",
+            path.as_deref().map_or("<embedded kr500.toml>".to_string(), |p| p.display().to_string())
+        )),
     }
 }
 

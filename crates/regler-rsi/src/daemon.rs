@@ -110,8 +110,9 @@ const RECEIVE_TIMEOUT: Duration = Duration::from_millis(20);
 const SPIN_PAST_DUE: Duration = Duration::from_millis(1);
 
 impl Waiter {
+    /// `period`: the robot cycle (s, finite and positive: the controller's validated Ts).
     fn new(spin: Option<Duration>, period: f64) -> Waiter {
-        let period = Duration::from_secs_f64(if period.is_finite() && period > 0.0 { period } else { 0.004 });
+        let period = Duration::from_secs_f64(period);
         // A window of half the cycle at most: the thread must block for some of each cycle.
         let spin = spin.filter(|s| !s.is_zero()).map(|s| s.min(period / 2));
         Waiter { spin, period, due: None, polling: false, timeout: RECEIVE_TIMEOUT }
@@ -352,7 +353,6 @@ fn log_transition(t: &Transition) {
 /// Run on an already bound socket.
 pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, DaemonError> {
     sock.set_read_timeout(Some(RECEIVE_TIMEOUT)).map_err(io("socket timeout"))?;
-    let mut waiter = Waiter::new(cfg.spin, cfg.controller.ts);
     if let Some(prio) = cfg.rt_priority {
         match crate::realtime::make_realtime(prio) {
             Ok(msg) => eprintln!("regler serve: control thread {msg}"),
@@ -360,6 +360,8 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         }
     }
     let mut ctl = Controller::new(cfg.model.clone(), cfg.controller)?;
+    // After the controller: its configuration, the cycle Ts among it, is valid.
+    let mut waiter = Waiter::new(cfg.spin, cfg.controller.ts);
     let inbox = Arc::new(PoseInbox::default());
     let receiver = match &cfg.poses {
         PoseSource::Udp(addr) => {

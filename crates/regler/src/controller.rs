@@ -304,8 +304,9 @@ pub struct Controller<const N: usize = N_JOINTS> {
     /// An objective of the user's, climbed instead of `config.objective`.
     custom: Option<std::sync::Arc<dyn objective::ObjectiveFn<N>>>,
     limits: JointLimits<N>,
-    /// 1/wᵢ of the model's step weights ([`Model::inverse_step_weights`]); None: all 1.
-    w_inv: Option<JointsN<N>>,
+    /// D = W^(−1/2), 1/√wᵢ of the model's step weights ([`Model::inverse_step_weights`]), for
+    /// the SNS step's weighted minimum norm; None: all weights 1.
+    step_scale: Option<JointsN<N>>,
     state: Option<State<N>>,
 }
 
@@ -321,8 +322,8 @@ impl<const N: usize> Controller<N> {
         if config.solver == Solver::Paper {
             limits.barrier = [None; N];
         }
-        let w_inv = model.inverse_step_weights();
-        Ok(Controller { model, config, custom: None, limits, w_inv, state: None })
+        let step_scale = model.inverse_step_weights().map(|w| w.map(f64::sqrt));
+        Ok(Controller { model, config, custom: None, limits, step_scale, state: None })
     }
 
     /// Climb `f` instead of the configuration's objective (gains and mode as configured).
@@ -545,14 +546,8 @@ impl<const N: usize> Controller<N> {
         // A weighted minimum norm Σ wᵢ·q̇ᵢ² is the plain one in u = D⁻¹·q̇, D = W^(−1/2): the
         // solve runs on J·D with bounds D⁻¹·(lo, hi), and q̇ = D·u. The gradient term stays
         // k·∇ω in joint space.
-        let d = self.w_inv.map(|w| w.map(f64::sqrt));
-        let scaled = d.map(|d| {
-            let mut s = *full_j;
-            for (c, di) in d.iter().enumerate() {
-                s.column_mut(c).scale_mut(*di);
-            }
-            s
-        });
+        let d = self.step_scale;
+        let scaled = d.map(|d| kinematics::columns_scaled(full_j, &d));
         let levels = solver::levels_of(&masks[..n], scaled.as_ref().unwrap_or(full_j), y_full);
         let mut b = *bounds;
         for i in 0..N {

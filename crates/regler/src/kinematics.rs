@@ -14,6 +14,15 @@ pub type JointsN<const N: usize> = SVector<f64, N>;
 /// Geometric Jacobian of an arm with `N` joints: rows (v, ω), one column per joint.
 pub type Jacobian<const N: usize = N_JOINTS> = SMatrix<f64, 6, N>;
 
+/// `j` with column i scaled by `s[i]` (J·diag(s)): a weighted norm over the joints.
+pub fn columns_scaled<const N: usize>(j: &Jacobian<N>, s: &JointsN<N>) -> Jacobian<N> {
+    let mut out = *j;
+    for (c, si) in s.iter().enumerate() {
+        out.column_mut(c).scale_mut(*si);
+    }
+    out
+}
+
 /// Where every joint, the flange and the tool are at one configuration (base frame): forward
 /// kinematics without the Euler angles (for FK and Jacobians of frames, e.g. batched calls).
 #[derive(Clone, Copy, Debug)]

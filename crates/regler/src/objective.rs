@@ -226,11 +226,7 @@ impl Gram {
     /// The Gram matrix J·W⁻¹·Jᵀ of the weighted minimum norm Σ wᵢ·q̇ᵢ² (`w_inv`: 1/wᵢ per
     /// joint, [`Model::inverse_step_weights`]) of the first m rows of `j`.
     pub fn weighted<const N: usize>(j: &Jacobian<N>, m: usize, w_inv: &JointsN<N>) -> Gram {
-        let mut jw = *j;
-        for (c, w) in w_inv.iter().enumerate() {
-            jw.column_mut(c).scale_mut(*w);
-        }
-        Gram::of_product(jw * j.transpose(), m)
+        Gram::of_product(crate::kinematics::columns_scaled(j, w_inv) * j.transpose(), m)
     }
 
     fn of_product(mut a: Matrix6<f64>, m: usize) -> Gram {

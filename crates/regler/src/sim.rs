@@ -425,7 +425,7 @@ fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N]
 }
 
 impl<const N: usize> Summary<N> {
-    /// JointsN<N> in contact and their cycles, e.g. "A2 120, A3 7" (empty if none).
+    /// Joints in contact and their cycles, e.g. "A2 120, A3 7" (empty if none).
     pub fn contacts_per_joint(&self, model: &Model<N>) -> String {
         let parts: Vec<String> = (0..N)
             .filter(|&i| self.limit_contacts[i] > 0)

@@ -45,7 +45,7 @@ impl Default for ReachOptions {
 pub struct ReachSample<const N: usize = N_JOINTS> {
     /// Time (s).
     pub t: f64,
-    /// JointsN<N> of the closest pose (rad).
+    /// Joints of the closest pose (rad).
     pub q: JointsN<N>,
     /// Its position error |p_d − p| over the task's position rows (m).
     pub pos_error: f64,
