@@ -98,6 +98,8 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
     let neutral = centre_pose();
     let mut washout = washout::Washout::new(params, a.dt, &neutral);
     let (mut last_seq, mut last_pose) = (None::<u64>, neutral);
+    // A new stream for the daemon each time this runs: it accepts a restarted cue at once.
+    let session = regler_rsi::pose_stream::new_session_id();
     let (mut accepted, mut stale, mut invalid) = (0u64, 0u64, 0u64);
     let mut last_heard = std::time::Instant::now();
     let report = |what: &str, n: u64, why: &str| {
@@ -142,7 +144,7 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
         let pose = washout.step(&sample.acc, &sample.omega);
         let vel = (pose - last_pose) / a.dt;
         last_pose = pose;
-        let msg = PoseMessage { seq: sample.seq, t: sample.t, pose: pose.into(), vel: vel.into() };
+        let msg = PoseMessage { seq: sample.seq, t: sample.t, pose: pose.into(), vel: vel.into(), session: Some(session) };
         out.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to).map_err(|e| format!("sending to {}: {e}", a.to))?;
     }
     println!("regler cue: {accepted} vehicle samples accepted and sent as cabin poses, {stale} stale, {invalid} invalid");

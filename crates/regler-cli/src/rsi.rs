@@ -7,7 +7,7 @@ use regler::sim::PlantKind;
 use regler::Task;
 use regler_rsi::daemon::{self, DaemonConfig, DaemonReport, PoseSource};
 use regler_rsi::emulator::{self, EmulatorConfig, EmulatorReport};
-use regler_rsi::pose_stream::PoseMessage;
+use regler_rsi::pose_stream::{PoseMessage, SenderRule};
 use regler_rsi::protocol::{CorrectionMode, ProtocolConfig};
 use regler_rsi::session::{Lock, SessionConfig};
 use std::io::IsTerminal;
@@ -168,6 +168,19 @@ pub struct ServeArgs {
     /// UDP port for desired poses from the experiment program (JSON messages).
     #[arg(long, default_value_t = 59153)]
     pose_port: u16,
+    /// Address the pose port binds: loopback by default, so that only a program on this
+    /// computer can move the robot. Open it (e.g. 0.0.0.0) only together with --pose-from.
+    #[arg(long, default_value = "127.0.0.1")]
+    pose_bind: IpAddr,
+    /// Accept desired poses only from this sender (ADDRESS or ADDRESS:PORT). Default: the
+    /// first sender, locked until it is silent for 500 ms or sends a new `session`.
+    #[arg(long)]
+    pose_from: Option<String>,
+    /// Fraction of the joints' velocity and acceleration limits for each session's first
+    /// approach to the desired pose (0.01–1), until the cabin is within 10 mm and 1° of it;
+    /// then the limits ramp up to 100 % in 2 s.
+    #[arg(long, default_value_t = regler_rsi::daemon::DEFAULT_APPROACH)]
+    approach_speed: f64,
     /// Instead of the pose port: play back a trajectory (eq10, eq12, sin:…, or a CSV file) on
     /// the robot's clock.
     #[arg(long)]
@@ -256,8 +269,20 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
     }
     let poses = match &a.playback {
         Some(t) => PoseSource::Playback(parse_trajectory(t)?),
-        None => PoseSource::Udp(SocketAddr::new(a.bind, a.pose_port)),
+        None => {
+            if !a.pose_bind.is_loopback() && a.pose_from.is_none() {
+                return Err(format!(
+                    "--pose-bind {}: a pose port open to the network needs --pose-from ADDRESS[:PORT] (the experiment computer): \
+                     anyone who can send to it moves the robot",
+                    a.pose_bind
+                ));
+            }
+            PoseSource::Udp(SocketAddr::new(a.pose_bind, a.pose_port))
+        }
     };
+    if !(a.approach_speed > 0.0 && a.approach_speed <= 1.0) {
+        return Err(format!("--approach-speed {}: a fraction of the limits in (0, 1]", a.approach_speed));
+    }
     let mut cfg = daemon_config(
         &a.control,
         &a.protocol,
@@ -269,6 +294,10 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         a.log.clone(),
     )?;
     cfg.status = !a.no_status && std::io::stderr().is_terminal();
+    cfg.approach = a.approach_speed.max(0.01);
+    if let Some(f) = &a.pose_from {
+        cfg.pose_from = SenderRule::parse(f).map_err(|e| format!("--pose-from: {e}"))?;
+    }
     if a.idle_exit > 0.0 {
         cfg.idle_stop = Some(Duration::from_secs_f64(a.idle_exit));
     }
@@ -280,18 +309,23 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         cfg.spin = Some(Duration::from_micros(a.spin_us));
     }
     println!(
-        "regler serve: RSI on {} (robot {}, session gap {} ms), {}, Ts = {} s, K = {}/s, correction {:?}, SENTYPE {}; stop with Ctrl-C (the log is flushed)",
+        "regler serve: RSI on {} (robot {}, session gap {} ms), {}, Ts = {} s, K = {}/s, correction {:?}, SENTYPE {}, first approach at {:.0} % of the limits; \
+         stop with Ctrl-C (brakes to rest, tells the robot to stop, flushes the log)",
         cfg.bind,
         a.robot.map_or("= first sender".into(), |r| r.to_string()),
         cfg.session.gap.as_millis(),
         match &cfg.poses {
-            PoseSource::Udp(p) => format!("poses on UDP {p}"),
+            PoseSource::Udp(p) => format!(
+                "poses on UDP {p} from {}",
+                a.pose_from.as_deref().map_or("the first sender (locked)".to_string(), |f| f.to_string())
+            ),
             PoseSource::Playback(t) => format!("playback of {}", t.describe()),
         },
         cfg.controller.ts,
         cfg.controller.k,
         cfg.protocol.mode,
-        cfg.protocol.sen_type
+        cfg.protocol.sen_type,
+        cfg.approach * 100.0
     );
     let stop = stop_on_interrupt();
     let r = daemon::run(&cfg, stop).map_err(|e| e.to_string())?;
@@ -447,12 +481,13 @@ pub fn cmd_send_poses(a: &SendPosesArgs) -> Result<(), String> {
     let t0 = Instant::now();
     let period = Duration::from_millis(a.period_ms.max(1));
     let mut seq = 0u64;
+    let session = regler_rsi::pose_stream::new_session_id();
     println!("regler send-poses: {} to {} every {} ms for {} s", tr.describe(), a.to, a.period_ms, a.duration);
     while t0.elapsed().as_secs_f64() < a.duration {
         seq += 1;
         let t = t0.elapsed().as_secs_f64();
         let (x, v) = tr.sample(t);
-        let msg = PoseMessage { seq, t, pose: x.into(), vel: v.into() };
+        let msg = PoseMessage { seq, t, pose: x.into(), vel: v.into(), session: Some(session) };
         s.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to).map_err(|e| format!("sending to {}: {e}", a.to))?;
         std::thread::sleep((t0 + period * seq as u32).saturating_duration_since(Instant::now()));
     }

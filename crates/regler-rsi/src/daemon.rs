@@ -12,14 +12,14 @@
 //! printed to stderr.
 
 use crate::latency::{Histogram, Percentiles};
-use crate::pose_stream::{self, PoseInbox};
-use crate::protocol::{self, CorrectionMode, ParseError, Parsed, ProtocolConfig, ReplyBuffer};
-use crate::session::{Dropped, PacketView, Session, SessionConfig, SessionCounters, State, Transition, Verdict};
+use crate::pose_stream::{self, PoseInbox, SenderRule};
+use crate::protocol::{self, ParseError, Parsed, ProtocolConfig, ReplyBuffer};
+use crate::responder::{Packet, Responder};
+use crate::session::{Dropped, PacketView, SessionConfig, SessionCounters, State, Transition};
 use nalgebra::Vector6;
-use regler::controller::{ControllerConfig, CycleInput};
-use regler::kinematics::Joints;
+use regler::controller::ControllerConfig;
 use regler::trajectory::Trajectory;
-use regler::{Controller, Model};
+use regler::Model;
 use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
@@ -52,6 +52,12 @@ pub struct DaemonConfig {
     pub controller: ControllerConfig,
     /// Desired poses.
     pub poses: PoseSource,
+    /// Which senders the pose port accepts: the first one, locked (default), or only a named
+    /// one.
+    pub pose_from: SenderRule,
+    /// Fraction of the joints' velocity and acceleration limits for each session's first
+    /// approach to the desired pose (0.01–1; default 0.1).
+    pub approach: f64,
     /// The pose stream counts as lost after this long without an accepted message.
     pub stream_timeout: Duration,
     /// Per-cycle CSV log.
@@ -72,7 +78,8 @@ pub struct DaemonConfig {
 impl DaemonConfig {
     /// A daemon on `bind` with the defaults: session rules of [`SessionConfig::new`] for the
     /// controller's cycle and `ipoc_step` IPOC units per cycle (4 on KR C4, 1 on KR C2),
-    /// default protocol names, pose stream timeout 100 ms, no log, no idle stop, ordinary
+    /// default protocol names, pose stream timeout 100 ms, the pose stream locked to its first
+    /// sender, the first approach at 10 % of the limits, no log, no idle stop, ordinary
     /// scheduling, no status line.
     pub fn new(bind: SocketAddr, model: Model, controller: ControllerConfig, poses: PoseSource, ipoc_step: u64) -> DaemonConfig {
         DaemonConfig {
@@ -82,6 +89,8 @@ impl DaemonConfig {
             model,
             controller,
             poses,
+            pose_from: SenderRule::First,
+            approach: DEFAULT_APPROACH,
             stream_timeout: Duration::from_millis(100),
             log: None,
             idle_stop: None,
@@ -91,6 +100,9 @@ impl DaemonConfig {
         }
     }
 }
+
+/// Fraction of the limits for a session's first approach, by default.
+pub const DEFAULT_APPROACH: f64 = 0.1;
 
 /// How the control thread waits for the next robot packet: blocking on the socket (with the
 /// 20 ms timeout that drives the session's silence rules), or, within [`DaemonConfig::spin`]
@@ -184,6 +196,10 @@ pub struct DaemonReport {
     pub braking_cycles: u64,
     /// Controller faults flagged (NaN/∞ input).
     pub controller_faults: u64,
+    /// Cycles whose desired pose was out of reach (followed as closely as the limits allow).
+    pub out_of_reach_cycles: u64,
+    /// Replies that carried the stop flag (raised only with the set-point at rest).
+    pub stop_replies: u64,
     /// Log records dropped because the writer fell behind.
     pub log_dropped: u64,
     /// Pose messages accepted / stale / invalid.
@@ -192,6 +208,10 @@ pub struct DaemonReport {
     pub poses_stale: u64,
     /// Pose messages dropped as invalid.
     pub poses_invalid: u64,
+    /// Pose messages refused from another sender than the stream's.
+    pub poses_wrong_sender: u64,
+    /// Pose senders accepted in turn (the first, and each after a silence or a new session).
+    pub pose_senders: u64,
     /// Receive-to-reply latency.
     pub latency: Percentiles,
     /// Last session's sender.
@@ -235,12 +255,14 @@ struct Record {
     desired: [f64; 6],
     braking: bool,
     state: State,
+    out_of_reach: bool,
+    speed: f64,
 }
 
 /// Column header of the daemon log.
 pub const LOG_HEADER: &str = "ipoc,t_s,latency_us,aipos1_deg,aipos2_deg,aipos3_deg,aipos4_deg,aipos5_deg,aipos6_deg,\
 set1_deg,set2_deg,set3_deg,set4_deg,set5_deg,set6_deg,ak1_deg,ak2_deg,ak3_deg,ak4_deg,ak5_deg,ak6_deg,\
-x_m,y_m,z_m,r_rad,p_rad,h_rad,braking,state";
+x_m,y_m,z_m,r_rad,p_rad,h_rad,braking,state,out_of_reach,speed_fraction";
 
 fn spawn_logger(path: PathBuf) -> Result<(SyncSender<Record>, std::thread::JoinHandle<std::io::Result<()>>), DaemonError> {
     let file = std::fs::File::create(&path).map_err(io(format!("{}: cannot create log", path.display())))?;
@@ -270,7 +292,7 @@ fn spawn_logger(path: PathBuf) -> Result<(SyncSender<Record>, std::thread::JoinH
                 for v in r.desired {
                     write!(w, ",{v:.6}")?;
                 }
-                writeln!(w, ",{},{}", r.braking as u8, r.state.name())?;
+                writeln!(w, ",{},{},{},{:.3}", r.braking as u8, r.state.name(), r.out_of_reach as u8, r.speed)?;
             }
             w.flush()
         })
@@ -290,65 +312,20 @@ fn log_rejection(from: &SocketAddr, why: &dyn std::fmt::Display, count: u64) {
     }
 }
 
-fn to_deg(q: &Joints) -> [f64; 6] {
-    std::array::from_fn(|i| q[i].to_degrees())
-}
-
 /// Run the daemon until `stop` is set (or the robot went quiet, or never spoke, for `idle_stop`).
 pub fn run(cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, DaemonError> {
     let sock = UdpSocket::bind(cfg.bind).map_err(io(format!("cannot bind the RSI port {}", cfg.bind)))?;
     run_on(sock, cfg, stop)
 }
 
-/// What the robot has applied: the set-point of our last reply and the newest set-point known
-/// applied (a later packet without a Delay rise confirms a reply).
-#[derive(Clone, Copy)]
-struct Applied {
-    last_sent: Joints,
-    confirmed: Joints,
-}
-
-/// How far the robot's Delay counter rose since the last packet; keeps the new value.
-fn delay_rise(delay: Option<u64>, last_delay: &mut Option<u64>) -> u64 {
-    let rise = match (delay, *last_delay) {
-        (Some(d), Some(l)) if d > l => d - l,
-        _ => 0,
-    };
-    *last_delay = delay;
-    rise
-}
-
-/// After a packet: every robot cycle without our reply in time counts in the robot's Delay;
-/// those whose packet never came (`skipped`) are cycles in which the robot held what it had.
-/// One more rise than skipped cycles means our last reply was not applied: the robot holds the
-/// newest confirmed set-point, however many replies in a row it missed. Continue from there,
-/// at rest. True if Delay rose.
-fn resync(
-    ctl: &mut Controller,
-    applied: &mut Applied,
-    prev_set: &mut Joints,
-    last_delay: &mut Option<u64>,
-    delay: Option<u64>,
-    skipped: u64,
-) -> bool {
-    let rise = delay_rise(delay, last_delay);
-    if rise > skipped {
-        // Our last reply was not applied.
-        ctl.hold_at(applied.confirmed);
-        *prev_set = applied.confirmed;
-    } else {
-        applied.confirmed = applied.last_sent;
-        if skipped > 0 || rise > 0 {
-            ctl.hold_at(applied.confirmed);
-            *prev_set = applied.confirmed;
-        }
-    }
-    rise > 0
-}
-
 fn log_transition(t: &Transition) {
     eprintln!("regler serve: session {} → {} at IPOC {}: {}", t.from.name(), t.to.name(), t.ipoc, t.reason);
 }
+
+/// After a shutdown request: how long the daemon keeps braking for a robot that still sends
+/// before it gives up, and the silence after which it counts the robot as gone.
+const SHUTDOWN_WAIT: Duration = Duration::from_secs(3);
+const SHUTDOWN_SILENCE: Duration = Duration::from_millis(50);
 
 /// Run on an already bound socket.
 pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Result<DaemonReport, DaemonError> {
@@ -359,14 +336,17 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             Err(e) => eprintln!("regler serve: warning: {e}; running without real-time scheduling"),
         }
     }
-    let mut ctl = Controller::new(cfg.model.clone(), cfg.controller)?;
+    let mut rsp = Responder::new(cfg.model.clone(), cfg.controller, cfg.session.clone(), cfg.protocol.mode, cfg.approach)?;
     // After the controller: its configuration, the cycle Ts among it, is valid.
     let mut waiter = Waiter::new(cfg.spin, cfg.controller.ts);
-    let inbox = Arc::new(PoseInbox::default());
+    let inbox = Arc::new(PoseInbox::new(cfg.pose_from));
+    // The pose receiver and the log writer stop on their own flag: the control loop goes on
+    // braking after a shutdown request until the robot is told to stop.
+    let helpers_stop = Arc::new(AtomicBool::new(false));
     let receiver = match &cfg.poses {
         PoseSource::Udp(addr) => {
             let s = UdpSocket::bind(addr).map_err(io(format!("cannot bind the pose port {addr}")))?;
-            Some(pose_stream::spawn_receiver(s, inbox.clone(), stop.clone()).map_err(io("cannot start the pose receiver"))?)
+            Some(pose_stream::spawn_receiver(s, inbox.clone(), helpers_stop.clone()).map_err(io("cannot start the pose receiver"))?)
         }
         PoseSource::Playback(_) => None,
     };
@@ -374,30 +354,33 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         Some(p) => Some(spawn_logger(p.clone())?),
         None => None,
     };
-    let mut session = Session::new(cfg.session.clone());
     // Silence for --idle-exit: since the last accepted packet, or since the start when no
     // robot has sent one yet.
     let started = Instant::now();
-    let silent_for = |session: &Session, now: Instant| session.silence(now).unwrap_or_else(|| now.saturating_duration_since(started));
+    let silent_for = |rsp: &Responder, now: Instant| rsp.session().silence(now).unwrap_or_else(|| now.saturating_duration_since(started));
     let mut hist = Histogram::default();
     let mut status = Status::new(cfg.status);
     let mut buf = [0u8; protocol::MAX_PACKET + 1];
     let mut reply = ReplyBuffer::default();
     let mut rejected = [0u64; ParseError::COUNT];
-    let (mut replies, mut cycles, mut short, mut braking, mut faults, mut log_dropped) = (0u64, 0u64, 0u64, 0u64, 0u64, 0u64);
-    let (mut delayed, mut resting, mut starts) = (0u64, 0u64, 0u64);
-    let mut recv_errors = 0u64;
-    // Session reference (rad), last set-point, last correction (deg) and its IPOC.
-    let mut q0 = Joints::zeros();
-    let mut prev_set = Joints::zeros();
-    let mut last_ak = [0.0f64; 6];
-    // The correction of the last reply sent (a resend repeats it).
-    let mut last_sent = [0.0f64; 6];
-    let mut last_delay: Option<u64> = None;
-    // What the robot applied of our replies.
-    let mut applied = Applied { last_sent: Joints::zeros(), confirmed: Joints::zeros() };
-    while !stop.load(Ordering::Relaxed) {
-        status.tick(&session, replies, braking, &rejected);
+    let (mut replies, mut short, mut log_dropped, mut recv_errors) = (0u64, 0u64, 0u64, 0u64);
+    let mut shutdown: Option<Instant> = None;
+    loop {
+        if shutdown.is_none() && stop.load(Ordering::Relaxed) {
+            shutdown = Some(Instant::now());
+            if let Some(t) = rsp.shut_down() {
+                log_transition(&t);
+            }
+        }
+        if let Some(at) = shutdown {
+            // Done once the robot was told to stop at rest, has gone, or never was there.
+            let now = Instant::now();
+            let gone = rsp.session().silence(now).is_none_or(|s| s > SHUTDOWN_SILENCE);
+            if rsp.stop_sent() || !rsp.session().active() || gone || now.saturating_duration_since(at) > SHUTDOWN_WAIT {
+                break;
+            }
+        }
+        status.tick(&rsp, &inbox, replies, &rejected);
         if let Err(e) = waiter.prepare(&sock, Instant::now()) {
             // Never a reason to stop serving: block on the socket from now on.
             eprintln!("regler serve: warning: cannot switch the socket's mode for the spin window ({e}); blocking from now on");
@@ -414,11 +397,11 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                     continue;
                 }
                 let now = Instant::now();
-                if let Some(t) = session.on_timeout(now) {
+                if let Some(t) = rsp.session_mut().on_timeout(now) {
                     log_transition(&t);
                 }
                 // Only accepted packets count: stale-only traffic is silence.
-                if cfg.idle_stop.is_some_and(|idle| silent_for(&session, now) > idle) {
+                if cfg.idle_stop.is_some_and(|idle| silent_for(&rsp, now) > idle) {
                     break;
                 }
                 continue;
@@ -432,16 +415,16 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             }
         };
         let t_recv = Instant::now();
-        if cfg.idle_stop.is_some_and(|idle| silent_for(&session, t_recv) > idle) {
+        if cfg.idle_stop.is_some_and(|idle| silent_for(&rsp, t_recv) > idle) {
             break;
         }
-        match session.check_sender(t_recv, from) {
+        match rsp.check_sender(t_recv, from) {
             Some(Dropped::Address) => {
-                log_rejection(&from, &"sender is not the robot", session.counters.wrong_address);
+                log_rejection(&from, &"sender is not the robot", rsp.session().counters.wrong_address);
                 continue;
             }
             Some(_) => {
-                log_rejection(&from, &"another sender than the session's (address and port locked)", session.counters.wrong_sender);
+                log_rejection(&from, &"another sender than the session's (address and port locked)", rsp.session().counters.wrong_sender);
                 continue;
             }
             None => {}
@@ -460,137 +443,58 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             }
         };
         let aipos = p.aipos.expect("parser guarantees AIPos");
-        let view = PacketView { ipoc: p.ipoc, aipos, aspos: p.aspos, session: p.session };
-        let verdict = session.on_packet(t_recv, from, &view, log_transition);
-        let q_meas = Joints::from_fn(|i, _| aipos[i].to_radians());
-        let t: f64;
-        let mut desired = None;
-        let mut is_braking = false;
-        let set = match verdict {
-            Verdict::Drop(Dropped::Unconfirmed) => {
+        let packet = Packet { view: PacketView { ipoc: p.ipoc, aipos, aspos: p.aspos, session: p.session }, delay: p.delay };
+        let poses = |t: f64, now: Instant| match &cfg.poses {
+            PoseSource::Playback(tr) => Some(tr.sample(t)),
+            PoseSource::Udp(_) => inbox.fresh(now, cfg.stream_timeout).map(|m| (Vector6::from(m.pose), Vector6::from(m.vel))),
+        };
+        let (answer, record) = match rsp.on_packet(t_recv, from, &packet, poses, log_transition) {
+            Ok(x) => x,
+            Err(Dropped::Unconfirmed) => {
                 log_rejection(
                     &from,
-                    &"IPOC reset or jump: not answered until the next packet confirms a new session",
-                    session.counters.unconfirmed,
+                    &"IPOC reset or jump: not answered until the next packet shows whether the old session goes on",
+                    rsp.session().counters.unconfirmed,
                 );
                 continue;
             }
-            Verdict::Drop(_) => {
-                log_rejection(&from, &"IPOC older than the last one", session.counters.stale);
+            Err(Dropped::Refused) => {
+                log_rejection(
+                    &from,
+                    &"the session was refused at its start: not answered until the robot goes silent",
+                    rsp.session().counters.refused,
+                );
                 continue;
             }
-            Verdict::Resend => {
-                // The same reply again: no cycle, nothing logged.
-                if protocol::build_reply(&mut reply, &cfg.protocol, &last_sent, p.ipoc, session.stop_requested()).is_ok()
-                    && sock.send_to(reply.as_bytes(), from).is_ok()
-                {
-                    replies += 1;
-                }
+            Err(_) => {
+                log_rejection(&from, &"IPOC older than the last one", rsp.session().counters.stale);
                 continue;
-            }
-            Verdict::Hold => {
-                // An extra packet: the last correction (absolute) or none (relative), no cycle.
-                let ak = match cfg.protocol.mode {
-                    CorrectionMode::Absolute => last_ak,
-                    CorrectionMode::Relative => [0.0; 6],
-                };
-                last_sent = ak;
-                if protocol::build_reply(&mut reply, &cfg.protocol, &ak, p.ipoc, session.stop_requested()).is_ok()
-                    && sock.send_to(reply.as_bytes(), from).is_ok()
-                {
-                    replies += 1;
-                }
-                continue;
-            }
-            Verdict::Start { reference } => {
-                q0 = Joints::from_fn(|i, _| reference[i].to_radians());
-                ctl.reset(q0);
-                prev_set = q0;
-                applied = Applied { last_sent: q0, confirmed: q0 };
-                starts += 1;
-                last_delay = p.delay;
-                t = 0.0;
-                q0
-            }
-            Verdict::Cycle { skipped, t: ts } => {
-                t = ts;
-                if resync(&mut ctl, &mut applied, &mut prev_set, &mut last_delay, p.delay, skipped) {
-                    delayed += 1;
-                }
-                desired = match &cfg.poses {
-                    PoseSource::Playback(tr) => Some(tr.sample(t)),
-                    PoseSource::Udp(_) => inbox.fresh(t_recv, cfg.stream_timeout).map(|m| (Vector6::from(m.pose), Vector6::from(m.vel))),
-                };
-                cycles += 1;
-                match desired {
-                    Some((x, v)) => {
-                        let out = ctl.cycle(&CycleInput { q: q_meas, x_desired: x, xd_desired: v });
-                        if out.fault.is_some() {
-                            faults += 1;
-                        }
-                        out.q_setpoint
-                    }
-                    None => {
-                        braking += 1;
-                        is_braking = true;
-                        ctl.brake(&q_meas).q
-                    }
-                }
-            }
-            Verdict::Rest => {
-                resting += 1;
-                if delay_rise(p.delay, &mut last_delay) > 0 {
-                    delayed += 1;
-                }
-                t = f64::NAN;
-                prev_set
-            }
-            Verdict::Brake { t: ts } => {
-                // The measurement is not used: brake from the controller's own set-point (the
-                // one the robot holds, if it missed replies).
-                t = ts;
-                if resync(&mut ctl, &mut applied, &mut prev_set, &mut last_delay, p.delay, 0) {
-                    delayed += 1;
-                }
-                cycles += 1;
-                braking += 1;
-                is_braking = true;
-                ctl.brake(&prev_set).q
             }
         };
-        waiter.accepted(t_recv);
-        let ak_rad = match cfg.protocol.mode {
-            CorrectionMode::Absolute => set - q0,
-            CorrectionMode::Relative => set - prev_set,
-        };
-        prev_set = set;
-        applied.last_sent = set;
-        let ak = to_deg(&ak_rad);
-        // A resend repeats this reply (in relative mode the same increment: the robot applies
-        // one reply per cycle).
-        last_ak = ak;
-        last_sent = ak;
-        if protocol::build_reply(&mut reply, &cfg.protocol, &ak, p.ipoc, session.stop_requested()).is_ok() {
+        if protocol::build_reply(&mut reply, &cfg.protocol, &answer.ak, p.ipoc, answer.stop).is_ok() {
             // A failed send is not retried: the next packet comes within one cycle.
             if sock.send_to(reply.as_bytes(), from).is_ok() {
                 replies += 1;
             }
         }
+        let Some(r) = record else { continue };
+        waiter.accepted(t_recv);
         let lat = t_recv.elapsed();
         hist.record(lat.as_nanos() as u64);
         status.record(lat.as_nanos() as u64);
         if let Some((tx, _)) = &logger {
-            let d = desired.map(|(x, _)| std::array::from_fn(|i| x[i])).unwrap_or([f64::NAN; 6]);
             let rec = Record {
                 ipoc: p.ipoc,
-                t,
+                t: r.t,
                 latency_us: lat.as_secs_f64() * 1e6,
                 measured: aipos,
-                setpoint: to_deg(&set),
-                correction: ak,
-                desired: d,
-                braking: is_braking,
-                state: session.state(),
+                setpoint: r.setpoint,
+                correction: answer.ak,
+                desired: r.desired.map_or([f64::NAN; 6], |x| std::array::from_fn(|i| x[i])),
+                braking: r.braking,
+                state: rsp.state(),
+                out_of_reach: r.out_of_reach,
+                speed: rsp.speed_fraction(),
             };
             if let Err(TrySendError::Full(_)) = tx.try_send(rec) {
                 log_dropped += 1;
@@ -598,6 +502,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         }
     }
     stop.store(true, Ordering::Relaxed);
+    helpers_stop.store(true, Ordering::Relaxed);
     status.finish();
     if let Some(h) = receiver {
         let _ = h.join();
@@ -610,22 +515,28 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         }
     }
     let c = &inbox.counters;
+    let rc = rsp.counters;
+    let session = rsp.session();
     Ok(DaemonReport {
         replies,
-        cycles,
-        resting,
-        starts,
+        cycles: rc.cycles,
+        resting: rc.resting,
+        starts: rc.starts,
         ignored_short: short,
         rejected_parse: ParseError::NAMES.iter().zip(rejected).filter(|(_, n)| *n > 0).map(|(s, n)| (s.to_string(), n)).collect(),
         session: session.counters,
-        delayed,
+        delayed: rc.delayed,
         receive_errors: recv_errors,
-        braking_cycles: braking,
-        controller_faults: faults,
+        braking_cycles: rc.braking,
+        controller_faults: rc.faults,
+        out_of_reach_cycles: rc.out_of_reach,
+        stop_replies: rc.stop_replies,
         log_dropped,
         poses_accepted: c.accepted.load(Ordering::Relaxed),
         poses_stale: c.stale.load(Ordering::Relaxed),
         poses_invalid: c.invalid.load(Ordering::Relaxed),
+        poses_wrong_sender: c.wrong_sender.load(Ordering::Relaxed),
+        pose_senders: c.senders.load(Ordering::Relaxed),
         latency: hist.percentiles(),
         robot: session.last_sender().map(|r| r.to_string()),
         state: session.state(),
@@ -650,20 +561,26 @@ impl Status {
             self.second.record(ns);
         }
     }
-    fn tick(&mut self, s: &Session, replies: u64, braking: u64, rejected: &[u64; ParseError::COUNT]) {
+    fn tick(&mut self, rsp: &Responder, inbox: &PoseInbox, replies: u64, rejected: &[u64; ParseError::COUNT]) {
         if !self.on || self.last.elapsed() < Duration::from_secs(1) {
             return;
         }
         self.last = Instant::now();
         let p = self.second.percentiles();
+        let s = rsp.session();
         let c = &s.counters;
         let rejected: u64 = rejected.iter().sum::<u64>() + c.wrong_address + c.wrong_sender + c.stale;
+        let speed = rsp.speed_fraction();
+        let approach = if speed < 1.0 && s.active() { format!("  APPROACH {:.0} % of the limits", speed * 100.0) } else { String::new() };
+        let reach = if rsp.out_of_reach() { "  POSE OUT OF REACH" } else { "" };
+        let pose_rejected = inbox.counters.wrong_sender.load(Ordering::Relaxed);
         eprint!(
-            "\rregler serve: {:<8} replies {replies:>8}  p99 {:>5.0} µs (last s)  delayed/skipped {:>4}  rejected {rejected:>5}  implausible {:>4}  braking {braking:>6}   ",
+            "\rregler serve: {:<8} replies {replies:>8}  p99 {:>5.0} µs (last s)  delayed/skipped {:>4}  rejected {rejected:>5}  implausible {:>4}  braking {:>6}  pose senders refused {pose_rejected}{approach}{reach}   ",
             s.state().name(),
             p.p99_us,
             c.skipped,
             c.implausible,
+            rsp.counters.braking,
         );
         self.second = Histogram::default();
         self.printed = true;

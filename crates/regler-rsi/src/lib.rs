@@ -3,6 +3,7 @@
 //!
 //! * [`protocol`] — parse `<Rob>` packets, build `<Sen>` replies, allocation-free;
 //! * [`daemon`] — the control loop answering the robot's packets;
+//! * [`responder`] — the answer to one robot packet, without a socket;
 //! * [`session`] — the RSI session lifecycle, IPOC rules and plausibility checks;
 //! * [`robot_config`] — the robot-side RSI configuration matching the daemon;
 //! * [`pose_stream`] — desired poses from the experiment program (UDP);
@@ -16,5 +17,6 @@ pub mod latency;
 pub mod pose_stream;
 pub mod protocol;
 pub mod realtime;
+pub mod responder;
 pub mod robot_config;
 pub mod session;

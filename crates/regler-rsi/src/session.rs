@@ -71,6 +71,10 @@ pub enum State {
     Holding,
     /// The daemon told the robot to stop; braking until the robot goes silent.
     Ended,
+    /// The session's first packet did not show the robot standing at its start (ASPos and
+    /// AIPos apart): its RSI reference is unknown, so nothing is answered (the robot holds
+    /// its set-point, HOLDON, and stops after its late-packet limit) until it goes silent.
+    Refused,
 }
 
 impl State {
@@ -82,6 +86,7 @@ impl State {
             State::Running => "running",
             State::Holding => "holding",
             State::Ended => "ended",
+            State::Refused => "refused",
         }
     }
 }
@@ -164,6 +169,16 @@ pub enum Reason {
         /// Implausible cycles in a row.
         cycles: u32,
     },
+    /// The robot's packets come at another cycle than the configured one: the robot is told
+    /// to stop before any motion.
+    CycleMismatch {
+        /// Robot cycle measured from the packet arrivals (µs).
+        measured_us: u64,
+        /// Configured cycle (µs).
+        configured_us: u64,
+    },
+    /// The daemon is shutting down: braking to rest, then the robot is told to stop.
+    Shutdown,
 }
 
 impl std::fmt::Display for Reason {
@@ -171,8 +186,12 @@ impl std::fmt::Display for Reason {
         match *self {
             Reason::FirstPacket => write!(f, "first robot packet"),
             Reason::Silence { ms } => write!(f, "no accepted robot packet for {ms} ms"),
-            Reason::IpocReset { from, to } => write!(f, "IPOC went back from {from} to {to}"),
-            Reason::IpocJump { from, to } => write!(f, "IPOC jumped ahead from {from} to {to}"),
+            Reason::IpocReset { from, to } => {
+                write!(f, "IPOC went back from {from} to {to} without a silence: the same RSI session, its reference kept")
+            }
+            Reason::IpocJump { from, to } => {
+                write!(f, "IPOC jumped ahead from {from} to {to} without a silence: the same RSI session, its reference kept")
+            }
             Reason::SessionNumber { from, to } => write!(f, "session number {from} → {to}"),
             Reason::StepDetected { step, configured } if step == configured => write!(f, "IPOC step {step} per cycle, as configured"),
             Reason::StepDetected { step, configured } => write!(
@@ -190,7 +209,20 @@ impl std::fmt::Display for Reason {
                 write!(f, "measured A{} moved {step_deg:.3}° in one step, at most {allowed_deg:.3}° is possible", axis + 1)
             }
             Reason::PlausibleAgain => write!(f, "measurements plausible again"),
-            Reason::StopSent { cycles } => write!(f, "{cycles} implausible cycles in a row: telling the robot to stop"),
+            Reason::StopSent { cycles } => {
+                write!(f, "{cycles} implausible cycles in a row: braking to rest, then telling the robot to stop")
+            }
+            Reason::CycleMismatch { measured_us, configured_us } => {
+                let flag = if measured_us > configured_us { "--cycle kr-c2 (12 ms)" } else { "--cycle kr-c4 (4 ms)" };
+                write!(
+                    f,
+                    "ERROR: the robot sends a packet every {:.1} ms, regler runs a {:.1} ms cycle: telling the robot to stop \
+                     before any motion; run regler serve with {flag}, matching RSI_ON's #IPO_FAST (4 ms) or #IPO (12 ms)",
+                    measured_us as f64 / 1000.0,
+                    configured_us as f64 / 1000.0
+                )
+            }
+            Reason::Shutdown => write!(f, "shutting down: braking to rest, then telling the robot to stop"),
         }
     }
 }
@@ -301,8 +333,11 @@ pub enum Verdict {
         /// Session time (s).
         t: f64,
     },
-    /// One braking cycle from the controller's own set-point (the measurement is not used).
+    /// One braking cycle from the controller's own set-point (the measurement is not used);
+    /// `skipped` as for [`Verdict::Cycle`].
     Brake {
+        /// Robot cycles skipped since the last cycle.
+        skipped: u64,
         /// Session time (s).
         t: f64,
     },
@@ -322,6 +357,8 @@ pub enum Dropped {
     Stale,
     /// An IPOC reset or jump not yet confirmed by the next packet (no reply).
     Unconfirmed,
+    /// The session was refused at its start ([`State::Refused`]): no reply.
+    Refused,
 }
 
 /// Counters of a session's rules (over all sessions).
@@ -349,6 +386,11 @@ pub struct SessionCounters {
     pub unconfirmed: u64,
     /// Of those, strays: the next packet continued the old session.
     pub strays: u64,
+    /// Of those, confirmed by the next packet: the IPOC re-based, the session and its
+    /// reference kept.
+    pub rebased: u64,
+    /// Packets not answered because their session was refused at its start.
+    pub refused: u64,
 }
 
 /// Most transitions kept (the first ones; all are logged to stderr).
@@ -385,6 +427,8 @@ pub struct Session {
     ran: bool,
     /// The IPOC step per robot cycle is known.
     detected: bool,
+    /// Newer packets since the session's first (for the robot's cycle).
+    packets: u64,
     /// Counters.
     pub counters: SessionCounters,
     transitions: Vec<Transition>,
@@ -426,6 +470,7 @@ impl Session {
             implausible_run: 0,
             ran: false,
             detected: false,
+            packets: 0,
             counters: SessionCounters::default(),
             transitions: Vec::with_capacity(MAX_TRANSITIONS),
         }
@@ -439,6 +484,15 @@ impl Session {
     /// The robot is to be told to stop (the stop flag of the reply).
     pub fn stop_requested(&self) -> bool {
         self.state == State::Ended
+    }
+
+    /// End the session: brake to rest, then tell the robot to stop (e.g. the daemon is
+    /// shutting down). Nothing happens without an active session.
+    pub fn end(&mut self, reason: Reason) -> Option<Transition> {
+        if matches!(self.state, State::Idle | State::Ended | State::Refused) {
+            return None;
+        }
+        Some(self.go(State::Ended, self.last_seen, reason))
     }
 
     /// IPOC units per robot cycle in use (detected, else configured).
@@ -527,16 +581,6 @@ impl Session {
                 Reason::Silence { ms: self.silence(now).map_or(0, |s| s.as_millis() as u64) }
             });
         }
-        let jump = self.cfg.jump_cycles.saturating_mul(self.step);
-        if new_session.is_none() {
-            if let Some((at, reason)) = self.pending {
-                if p.ipoc > at && p.ipoc - at <= jump {
-                    // The odd IPOC is continued: a new session from this packet.
-                    self.pending = None;
-                    new_session = Some(reason);
-                }
-            }
-        }
         if new_session.is_none() {
             if let (Some(old), Some(new)) = (self.session_number, p.session) {
                 if old != new {
@@ -544,8 +588,46 @@ impl Session {
                 }
             }
         }
+        if new_session.is_none() && self.state == State::Refused {
+            // The robot still runs the refused session: answer nothing until it goes silent.
+            self.last_accepted = Some(now);
+            self.counters.refused += 1;
+            return Verdict::Drop(Dropped::Refused);
+        }
+        let jump = self.cfg.jump_cycles.saturating_mul(self.step);
         if new_session.is_none() {
-            let odd = if p.ipoc == self.last_seen {
+            let mut rebased = false;
+            if let Some((at, reason)) = self.pending {
+                if p.ipoc > at && p.ipoc - at <= jump {
+                    // The odd IPOC is continued, without a silence and under the same session
+                    // number: the robot's RSI program runs on with its reference (a new one
+                    // is taken only after the robot really restarted). Re-base the IPOC: the
+                    // unanswered packet at `at` was a robot cycle (in which the robot held: the
+                    // responder counts it), on the session clock too.
+                    self.pending = None;
+                    self.counters.rebased += 1;
+                    self.last_seen = at;
+                    self.last_cycle = at;
+                    if self.ran {
+                        self.t += self.cfg.cycle_s;
+                    }
+                    if let Some((q, _)) = self.last_plausible {
+                        self.last_plausible = Some((q, at.saturating_sub(self.step)));
+                    }
+                    rebased = true;
+                    if !self.detected {
+                        // Measure the IPOC step again from the re-based IPOC.
+                        let cycle = Duration::from_secs_f64(self.cfg.cycle_s);
+                        self.first = Some((at, now.checked_sub(cycle).unwrap_or(now)));
+                        self.n_steps = 0;
+                        self.packets = 0;
+                    }
+                    log(&self.go(self.state, at, reason));
+                }
+            }
+            let odd = if rebased {
+                None
+            } else if p.ipoc == self.last_seen {
                 self.counters.repeated += 1;
                 self.last_accepted = Some(now);
                 return Verdict::Resend;
@@ -565,7 +647,7 @@ impl Session {
                 self.counters.unconfirmed += 1;
                 return Verdict::Drop(Dropped::Unconfirmed);
             }
-            if self.pending.take().is_some() {
+            if !rebased && self.pending.take().is_some() {
                 self.counters.strays += 1;
             }
         }
@@ -600,7 +682,7 @@ impl Session {
                 self.counters.skipped += 1;
             }
             if self.state == State::Ended {
-                return self.brake_or_rest();
+                return self.brake_or_rest(skipped);
             }
         }
         match self.plausibility(&p.aipos, p.ipoc) {
@@ -617,7 +699,7 @@ impl Session {
                 self.ran = true;
                 Verdict::Cycle { skipped, t: self.t }
             }
-            Some(why) => self.implausible(p.ipoc, why, &mut log),
+            Some(why) => self.implausible(p.ipoc, why, skipped, &mut log),
         }
     }
 
@@ -634,6 +716,7 @@ impl Session {
         self.last_seen = p.ipoc;
         self.last_cycle = p.ipoc;
         self.n_steps = 0;
+        self.packets = 0;
         self.step = self.cfg.ipoc_step.max(1);
         self.t = 0.0;
         self.implausible_run = 0;
@@ -648,7 +731,16 @@ impl Session {
                 .find(|&i| (a[i] - p.aipos[i]).abs() > tol)
                 .map(|i| Implausible::StartMismatch { axis: i, diff_deg: (a[i] - p.aipos[i]).abs() })
         });
-        let why = self.plausibility(&p.aipos, p.ipoc).or_else(|| self.outside_range(&reference)).or(mismatch);
+        if let Some(why) = mismatch {
+            // Not standing at its start: the robot's RSI reference is not known, and a zero
+            // correction could move it there. Answer nothing (the robot holds, HOLDON, and
+            // stops at its late-packet limit) until it goes silent.
+            self.counters.implausible += 1;
+            self.counters.refused += 1;
+            log(&self.go(State::Refused, p.ipoc, Reason::Implausible(why)));
+            return Verdict::Drop(Dropped::Refused);
+        }
+        let why = self.plausibility(&p.aipos, p.ipoc).or_else(|| self.outside_range(&reference));
         match why {
             None => self.last_plausible = Some((p.aipos, p.ipoc)),
             Some(why) => {
@@ -668,6 +760,7 @@ impl Session {
         }
         self.steps[self.n_steps] = d;
         self.n_steps += 1;
+        self.packets += 1;
         let Some((ipoc0, t0)) = self.first else { return };
         let elapsed = now.saturating_duration_since(t0).as_secs_f64();
         if self.n_steps < STEP_SAMPLES {
@@ -689,9 +782,23 @@ impl Session {
             }
         }
         let configured = self.cfg.ipoc_step.max(1);
+        self.detected = true;
+        // The robot's cycle from the packet arrivals: another cycle than configured (a 12 ms
+        // `#IPO` robot under a 4 ms daemon, or the reverse) would make every cycle count as
+        // skipped or as extra. Refuse it before any motion, naming the flag.
+        let interval = elapsed / self.packets as f64;
+        let ratio = interval / self.cfg.cycle_s;
+        if ratio > 1.6 || (ratio < 0.625 && by_rate != configured) {
+            let reason = Reason::CycleMismatch {
+                measured_us: (interval * 1e6).round() as u64,
+                configured_us: (self.cfg.cycle_s * 1e6).round() as u64,
+            };
+            self.counters.stops += 1;
+            log(&self.go(State::Ended, self.last_seen + d, reason));
+            return;
+        }
         // Another step than configured is used only when the rate and the steps agree.
         self.step = if by_rate != configured && by_rate == mode.1 { by_rate } else { configured };
-        self.detected = true;
         let reason = Reason::StepDetected { step: if by_rate == configured { configured } else { by_rate }, configured };
         let to = if self.state == State::Starting { State::Running } else { self.state };
         log(&self.go(to, self.last_seen + d, reason));
@@ -719,7 +826,7 @@ impl Session {
         })
     }
 
-    fn implausible(&mut self, ipoc: u64, why: Implausible, log: &mut impl FnMut(&Transition)) -> Verdict {
+    fn implausible(&mut self, ipoc: u64, why: Implausible, skipped: u64, log: &mut impl FnMut(&Transition)) -> Verdict {
         self.counters.implausible += 1;
         self.implausible_run += 1;
         if self.state != State::Holding {
@@ -729,12 +836,12 @@ impl Session {
             self.counters.stops += 1;
             log(&self.go(State::Ended, ipoc, Reason::StopSent { cycles: self.implausible_run }));
         }
-        self.brake_or_rest()
+        self.brake_or_rest(skipped)
     }
 
-    fn brake_or_rest(&self) -> Verdict {
+    fn brake_or_rest(&self, skipped: u64) -> Verdict {
         if self.ran {
-            Verdict::Brake { t: self.t }
+            Verdict::Brake { skipped, t: self.t }
         } else {
             Verdict::Rest
         }
@@ -851,18 +958,55 @@ mod tests {
     }
 
     #[test]
-    fn a_confirmed_ipoc_jump_or_reset_starts_a_new_session_from_the_second_packet() {
+    fn a_confirmed_ipoc_jump_or_reset_without_silence_keeps_the_session_and_its_reference() {
         let mut r = Run::new(cfg());
         r.at(0, 1000, Q);
-        r.at(4, 1004, Q);
-        let q2 = [5.0, -85.0, 55.0, 0.0, 25.0, 0.0];
-        assert_eq!(r.at(8, 900_000, q2), Verdict::Drop(Dropped::Unconfirmed));
-        assert_eq!(r.at(12, 900_004, q2), Verdict::Start { reference: q2 });
-        assert!(r.log.iter().any(|t| t.reason == Reason::IpocJump { from: 1004, to: 900_000 }));
-        assert_eq!(r.at(16, 0, Q), Verdict::Drop(Dropped::Unconfirmed));
-        assert_eq!(r.at(20, 4, Q), Verdict::Start { reference: Q });
-        assert!(r.log.iter().any(|t| t.reason == Reason::IpocReset { from: 900_004, to: 0 }));
-        assert_eq!(r.s.counters.sessions, 3);
+        for k in 1..=10 {
+            r.at(4 * k, 1000 + 4 * k, Q);
+        }
+        let q2 = [0.1, -90.0, 60.0, 0.0, 30.0, 0.0];
+        // The robot's IPOC jumps ahead while its RSI program runs on: the odd packet is not
+        // answered, the next one continues it: the same session, no new reference, one held
+        // cycle.
+        assert_eq!(r.at(44, 900_000, q2), Verdict::Drop(Dropped::Unconfirmed));
+        assert!(matches!(r.at(48, 900_004, q2), Verdict::Cycle { skipped: 0, .. }), "{:?}", r.log);
+        assert!(r.log.iter().any(|t| t.reason == Reason::IpocJump { from: 1040, to: 900_000 } && t.to == State::Running));
+        // Back by a second (1000 ms), as a robot whose IPOC counter steps back.
+        assert_eq!(r.at(52, 899_004, q2), Verdict::Drop(Dropped::Unconfirmed));
+        assert!(matches!(r.at(56, 899_008, q2), Verdict::Cycle { skipped: 0, .. }));
+        assert!(matches!(r.at(60, 899_012, q2), Verdict::Cycle { skipped: 0, .. }));
+        assert!(r.log.iter().any(|t| t.reason == Reason::IpocReset { from: 900_004, to: 899_004 }));
+        assert_eq!((r.s.counters.sessions, r.s.counters.rebased, r.s.counters.strays), (1, 2, 0));
+        assert!(!r.log.iter().any(|t| t.to == State::Starting && t.ipoc > 1000), "no new session: {:?}", r.log);
+        // The session clock runs on, a held cycle counted at each re-base: cycles at IPOC 1032
+        // (t = 0), 1036, 1040, 900 004 (+2), 899 008 (+2), 899 012, 899 016: 8 cycles.
+        match r.at(64, 899_016, q2) {
+            Verdict::Cycle { t, .. } => assert!((t - 0.004 * 8.0).abs() < 1e-9, "{t}"),
+            v => panic!("{v:?}"),
+        }
+    }
+
+    #[test]
+    fn a_robot_at_another_cycle_is_told_to_stop_before_any_motion() {
+        // A 12 ms robot (IPOC +12 per packet) under a 4 ms daemon.
+        let mut r = Run::new(cfg());
+        assert!(matches!(r.at(0, 1000, Q), Verdict::Start { .. }));
+        for k in 1..=20u64 {
+            let v = r.at(12 * k, 1000 + 12 * k, Q);
+            assert_eq!(v, Verdict::Rest, "{k}: never a cycle");
+        }
+        assert!(r.s.stop_requested());
+        let why = r.log.iter().find(|t| matches!(t.reason, Reason::CycleMismatch { .. })).expect("a cycle mismatch");
+        assert_eq!(why.reason, Reason::CycleMismatch { measured_us: 12_000, configured_us: 4_000 });
+        assert!(why.reason.to_string().contains("--cycle kr-c2"), "{}", why.reason);
+        // A 4 ms robot under a 12 ms daemon.
+        let mut r = Run::new(SessionConfig::new(&regler::Model::kr500(), 0.012, 1));
+        r.at(0, 0, Q);
+        for k in 1..=40u64 {
+            assert_eq!(r.at(4 * k, 4 * k, Q), Verdict::Rest, "{k}");
+        }
+        let why = r.log.iter().find(|t| matches!(t.reason, Reason::CycleMismatch { .. })).expect("a cycle mismatch");
+        assert!(why.reason.to_string().contains("--cycle kr-c4"), "{}", why.reason);
     }
 
     #[test]
@@ -981,15 +1125,22 @@ mod tests {
     }
 
     #[test]
-    fn a_start_with_aspos_far_from_aipos_is_refused() {
+    fn a_start_with_aspos_far_from_aipos_is_not_answered_until_the_robot_goes_silent() {
         let mut r = Run::new(cfg());
         let mut p = packet(1000, Q);
         let mut a = Q;
         a[1] += 5.0;
         p.aspos = Some(a);
-        assert!(matches!(r.send(0, ROBOT, p), Verdict::Start { .. }));
-        assert_eq!(r.s.state(), State::Holding);
+        assert_eq!(r.send(0, ROBOT, p), Verdict::Drop(Dropped::Refused));
+        assert_eq!(r.s.state(), State::Refused);
         assert!(matches!(r.log.last().unwrap().reason, Reason::Implausible(Implausible::StartMismatch { axis: 1, .. })));
+        for k in 1..50u64 {
+            p.ipoc = 1000 + 4 * k;
+            assert_eq!(r.send(4 * k, ROBOT, p), Verdict::Drop(Dropped::Refused), "{k}");
+        }
+        // The robot stopped (its late-packet limit) and starts again, standing at its start.
+        assert!(matches!(r.at(200 + 600, 5000, Q), Verdict::Start { .. }));
+        assert_eq!(r.s.counters.refused, 50);
     }
 
     #[test]

@@ -29,18 +29,20 @@ fn emulate(cfg: EmulatorConfig) -> EmulatorReport {
 
 /// Every set-point step of the emulator within the model's limits, from rest at the start
 /// (AK has 4 decimals in degrees, which adds up to 2·0.5·10⁻⁴°/Ts² of apparent
-/// acceleration). A cycle without a correction is the robot's own hold (HOLDON): the check
-/// restarts from rest after it, as the daemon does.
+/// acceleration). A cycle without a correction is the robot's own hold (HOLDON): across n
+/// held cycles the velocity may change by at most n + 1 cycles of the acceleration limit (the
+/// daemon resumes with the velocity the servo can still have).
 fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) {
     let l = JointLimits::of(m);
     let round_v = 1e-4f64.to_radians() / ts;
     let round_a = 2.0 * 1e-4f64.to_radians() / (ts * ts);
     let mut v_prev: Vector6<f64> = Vector6::zeros();
     let mut prev = *start;
+    let mut held = 0u32;
     for s in &r.samples {
         if s.missed {
             prev = s.setpoint;
-            v_prev = Vector6::zeros();
+            held += 1;
             continue;
         }
         let w = [prev, s.setpoint];
@@ -49,9 +51,10 @@ fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) 
         for i in 0..6 {
             assert!(w[1][i] >= l.q_min[i] - 1e-6 && w[1][i] <= l.q_max[i] + 1e-6, "range of A{} at cycle {}", i + 1, s.k);
             assert!(v[i].abs() <= l.v_max[i] + round_v, "velocity of A{} at cycle {}: {}", i + 1, s.k, v[i]);
-            let a = (v[i] - v_prev[i]) / ts;
+            let a = (v[i] - v_prev[i]) / ts / (held + 1) as f64;
             assert!(a.abs() <= l.a_max[i] + round_a, "acceleration of A{} at cycle {}: {a}", i + 1, s.k);
         }
+        held = 0;
         v_prev = v;
     }
 }
@@ -147,7 +150,7 @@ fn stream_poses(to: SocketAddr, poses: impl Iterator<Item = (u64, Vector6<f64>)>
     std::thread::spawn(move || {
         let s = UdpSocket::bind("127.0.0.1:0").unwrap();
         for (seq, x) in poses {
-            let msg = PoseMessage { seq, t: seq as f64 * period.as_secs_f64(), pose: x.into(), vel: [0.0; 6] };
+            let msg = PoseMessage { seq, t: seq as f64 * period.as_secs_f64(), pose: x.into(), vel: [0.0; 6], session: None };
             s.send_to(serde_json::to_string(&msg).unwrap().as_bytes(), to).unwrap();
             std::thread::sleep(period);
         }

@@ -240,30 +240,34 @@ impl Robot {
 }
 
 /// Every set-point step within the velocity and acceleration limits, from rest at each
-/// robot-side session start and after each held cycle; a joint outside its range never
-/// moves further out. Tolerances: the 4-decimal corrections.
+/// robot-side session start; across n held cycles (the robot's own hold, HOLDON) the velocity
+/// changes by at most n + 1 cycles of the acceleration limit (the daemon resumes with the
+/// velocity the servo can still have); a joint outside its range never moves further out.
+/// Tolerances: the 4-decimal corrections.
 fn assert_within_limits(m: &Model, steps: &[Step], start: &[f64; 6], ts: f64) {
     let l = JointLimits::of(m);
     let round_v = 1e-4 / ts;
     let round_a = 2.0 * 1e-4 / (ts * ts);
     let mut prev = *start;
     let mut v_prev = [0.0; 6];
+    let mut held = 0u32;
     for (k, s) in steps.iter().enumerate() {
         if s.session_start {
             v_prev = [0.0; 6];
+            held = 0;
         }
         if s.missed {
             prev = s.set;
-            v_prev = [0.0; 6];
+            held += 1;
             continue;
         }
         for i in 0..6 {
             let v = (s.set[i] - prev[i]) / ts;
-            let a = (v - v_prev[i]) / ts;
+            let a = (v - v_prev[i]) / ts / (held + 1) as f64;
             assert!(v.abs() <= l.v_max[i].to_degrees() + round_v, "cycle {k}: velocity of A{} {v:.3}°/s", i + 1);
             assert!(
                 a.abs() <= l.a_max[i].to_degrees() + round_a,
-                "cycle {k}: acceleration of A{} {a:.1}°/s²; steps around: {:?}",
+                "cycle {k}: acceleration of A{} {a:.1}°/s² ({held} held before); steps around: {:?}",
                 i + 1,
                 &steps[k.saturating_sub(3)..(k + 2).min(steps.len())]
                     .iter()
@@ -275,6 +279,7 @@ fn assert_within_limits(m: &Model, steps: &[Step], start: &[f64; 6], ts: f64) {
             assert!(out(s.set[i]) <= out(prev[i]) + 1e-4, "cycle {k}: A{} moved further outside its range", i + 1);
             v_prev[i] = v;
         }
+        held = 0;
         prev = s.set;
     }
 }
@@ -576,8 +581,15 @@ fn implausible_measurements_brake_and_the_robot_is_told_to_stop() {
     let dr = d.finish();
     assert!(r.stopped);
     let stop_at = r.steps[n..].iter().position(|s| s.stop).unwrap();
-    assert!((24..=26).contains(&stop_at), "the 25th implausible cycle sends the stop (its reply may come late): {stop_at}");
-    assert_eq!(dr.session.implausible, 28);
+    // The 25th implausible cycle ends the session; the stop flag follows once the braked
+    // set-point stands still (ExitMoveCorr leaves sensor-guided motion at that reply).
+    let ended_at = 24;
+    assert!(stop_at > ended_at && stop_at < ended_at + 100, "stop flag at {stop_at}");
+    let (a, b) = (&r.steps[n + stop_at - 1], &r.steps[n + stop_at]);
+    assert!(max_abs_diff(&a.set, &b.set) < 1e-9, "at rest when the stop came: {:?} → {:?}", a.set, b.set);
+    assert!(max_abs_diff(&r.steps[n + ended_at].set, &r.steps[n + ended_at - 1].set) > 1e-3, "still moving when the session ended");
+    assert_eq!(dr.stop_replies, 1);
+    assert_eq!(dr.session.implausible, 28, "an ended session brakes without judging the measurement");
     assert_eq!(dr.session.stops, 1);
     assert_within_limits(&m, &r.steps, &start, 0.004);
 }

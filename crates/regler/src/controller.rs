@@ -304,10 +304,15 @@ pub struct Controller<const N: usize = N_JOINTS> {
     /// An objective of the user's, climbed instead of `config.objective`.
     custom: Option<std::sync::Arc<dyn objective::ObjectiveFn<N>>>,
     limits: JointLimits<N>,
+    /// The limits at full speed (the model's and the user's); `limits` is these with the
+    /// velocity and acceleration limits scaled by [`Controller::set_speed_fraction`].
+    full_limits: JointLimits<N>,
     /// D = W^(−1/2), 1/√wᵢ of the model's step weights ([`Model::inverse_step_weights`]), for
     /// the SNS step's weighted minimum norm; None: all weights 1.
     step_scale: Option<JointsN<N>>,
     state: Option<State<N>>,
+    /// Fraction of the velocity and acceleration limits in force (1: full speed).
+    speed_fraction: f64,
 }
 
 impl<const N: usize> Controller<N> {
@@ -323,7 +328,7 @@ impl<const N: usize> Controller<N> {
             limits.barrier = [None; N];
         }
         let step_scale = model.inverse_step_weights().map(|w| w.map(f64::sqrt));
-        Ok(Controller { model, config, custom: None, limits, step_scale, state: None })
+        Ok(Controller { model, config, custom: None, limits, full_limits: limits, step_scale, state: None, speed_fraction: 1.0 })
     }
 
     /// Climb `f` instead of the configuration's objective (gains and mode as configured).
@@ -334,8 +339,25 @@ impl<const N: usize> Controller<N> {
     /// Add a joint limit of the user's: the controller's limits become the intersection with
     /// it, never wider than the model's ([`JointLimits::with`]).
     pub fn add_limit(&mut self, limit: crate::limits::Limit) -> Result<(), crate::limits::LimitError> {
-        self.limits = self.limits.with(limit)?;
+        self.full_limits = self.full_limits.with(limit)?;
+        self.set_speed_fraction(self.speed_fraction);
         Ok(())
+    }
+
+    /// Run at `fraction` (clamped to [0.01, 1]) of every joint's velocity and acceleration
+    /// limit, e.g. a slow first approach with a person in the cabin. Raise it while moving;
+    /// lower it only at rest (a set-point velocity above a lowered velocity limit is not
+    /// braked gently).
+    pub fn set_speed_fraction(&mut self, fraction: f64) {
+        let f = if fraction.is_finite() { fraction.clamp(0.01, 1.0) } else { 1.0 };
+        self.speed_fraction = f;
+        self.limits =
+            JointLimits { v_max: self.full_limits.v_max.map(|v| v * f), a_max: self.full_limits.a_max.map(|a| a * f), ..self.full_limits };
+    }
+
+    /// The fraction of the velocity and acceleration limits in force.
+    pub fn speed_fraction(&self) -> f64 {
+        self.speed_fraction
     }
 
     /// The model the controller runs.
@@ -358,25 +380,21 @@ impl<const N: usize> Controller<N> {
         self.state = Some(State::at_rest(q));
     }
 
-    /// The robot held the last set-point for a cycle the controller did not run (a lost
-    /// packet or reply with HOLDON): continue from that set-point at rest, so that the next
-    /// steps accelerate within the limits from zero velocity.
-    pub fn hold(&mut self) {
-        if let Some(st) = self.state.as_mut() {
-            st.v = JointsN::<N>::zeros();
+    /// The robot held its set-point `q` for `held_cycles` robot cycles (e.g. after replies it
+    /// did not apply, HOLDON); `v` is the set-point velocity with which it reached `q`.
+    /// Continue from `q` with the velocity its servo can still have, each joint's `v` braked
+    /// by its acceleration limit over the held cycles (to zero at most), instead of from rest.
+    /// Braking from there stays inside the ranges wherever it did from `q` with `v`: no joint
+    /// is faster, none turns.
+    pub fn resume_at(&mut self, q: JointsN<N>, v: JointsN<N>, held_cycles: u64) {
+        if self.state.is_none() {
+            self.reset(q);
         }
-    }
-
-    /// The robot holds `q` (its actual set-point, e.g. ASPos after a cycle it did not apply):
-    /// continue from `q` at rest, keeping the desired-pose reference.
-    pub fn hold_at(&mut self, q: JointsN<N>) {
-        match self.state.as_mut() {
-            Some(st) => {
-                st.q = q;
-                st.v = JointsN::<N>::zeros();
-            }
-            None => self.reset(q),
-        }
+        let dt = self.config.ts * held_cycles as f64;
+        let a_max = self.limits.a_max;
+        let st = self.state.as_mut().expect("set above");
+        st.q = q;
+        st.v = JointsN::<N>::from_fn(|i, _| v[i].signum() * (v[i].abs() - a_max[i] * dt).max(0.0));
     }
 
     /// Last set-point and its velocity, if any cycle ran.

@@ -20,6 +20,9 @@ pub fn daemon_config(m: &Model, poses: PoseSource) -> DaemonConfig {
     let mut cfg =
         DaemonConfig::new("127.0.0.1:0".parse().unwrap(), m.clone(), ControllerConfig { k: 20.0, ..Default::default() }, poses, 4);
     cfg.session.robot = Some("127.0.0.1".parse().unwrap());
+    // Full speed from the first cycle: these tests are about the session rules; the slow
+    // first approach has its own test.
+    cfg.approach = 1.0;
     cfg
 }
 

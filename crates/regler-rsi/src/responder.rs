@@ -1,0 +1,464 @@
+//! The daemon's answer to one robot packet, without a socket: the session machine's verdict
+//! turned into a controller cycle (or a hold, a brake, a resend) and the correction the reply
+//! carries. [`crate::daemon`] wraps it in the socket loop; tests and the soak drive it with
+//! scripted robots and a simulated clock.
+//!
+//! What the robot is sent, and why:
+//! * **Absolute corrections** are relative to the session's reference, taken once at a real
+//!   session start ([`crate::session`]): an IPOC that steps back or ahead while RSI runs keeps
+//!   the reference, so no reply ever means "back to the RSI start pose" to a running robot.
+//! * **A reply the robot did not apply** (its `Delay` rose) or a robot cycle whose packet
+//!   never came: the robot held its set-point (HOLDON). The controller continues from the held
+//!   set-point with the velocity the servo can still have: the last set-point velocity braked
+//!   by the acceleration limits over the held cycles ([`regler::Controller::resume_at`]).
+//! * **Stop in a safe order**: when the session ends (implausible measurements, a cycle
+//!   mismatch, the daemon shutting down) the set-point is braked to rest within the limits
+//!   first, and the stop flag (`ExitMoveCorr` on the robot: it leaves sensor-guided motion at
+//!   that instant) is raised only once the set-point stands still.
+//! * **A slow first approach**: each session starts at a fraction of the joints' velocity and
+//!   acceleration limits (`approach`, default 10 %); once the cabin is within 10 mm and 1° of
+//!   the followed pose the limits ramp up to 100 % over 2 s.
+
+use crate::protocol::CorrectionMode;
+use crate::session::{Dropped, PacketView, Reason, Session, SessionConfig, State, Transition, Verdict};
+use nalgebra::Vector6;
+use regler::controller::{ControllerConfig, CycleInput};
+use regler::kinematics::Joints;
+use regler::{Controller, Model};
+use std::net::SocketAddr;
+use std::time::Instant;
+
+/// A desired pose and its rate (m, rad; m/s, rad/s).
+pub type Desired = (Vector6<f64>, Vector6<f64>);
+
+/// Position (m) and orientation (rad) error within which the approach counts as arrived
+/// (10 mm, 1°), once the envelope's rate limits no longer shape the desired pose.
+pub const APPROACH_ARRIVED: (f64, f64) = (0.010, 0.0174533);
+/// Time (s) over which the limits ramp from the approach fraction to 100 % after arrival.
+pub const APPROACH_RAMP_S: f64 = 2.0;
+
+/// The robot packet fields the responder reads.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Packet {
+    /// The session machine's view (IPOC, AIPos, ASPos, session number).
+    pub view: PacketView,
+    /// The robot's late-packet counter, if sent.
+    pub delay: Option<u64>,
+}
+
+/// What to send: the correction (deg) echoing the packet's IPOC, and the stop flag.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Answer {
+    /// Axis corrections (deg), absolute or relative as configured.
+    pub ak: [f64; 6],
+    /// Raise the stop flag.
+    pub stop: bool,
+    /// What this packet ran.
+    pub kind: AnswerKind,
+}
+
+/// What a packet ran.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AnswerKind {
+    /// The first packet of a session (zero correction).
+    Start,
+    /// At rest (a session's first packets, or a session that never moved).
+    Rest,
+    /// One controller cycle toward the desired pose.
+    Cycle,
+    /// One braking cycle (no fresh pose, an implausible measurement, or the session ending).
+    Brake,
+    /// An extra packet within one robot cycle: the last correction, no cycle.
+    Hold,
+    /// A repeated IPOC: the same reply again.
+    Resend,
+}
+
+/// One answered packet's record for the log (angles deg).
+#[derive(Clone, Copy, Debug)]
+pub struct CycleRecord {
+    /// Session time (s; NaN at rest).
+    pub t: f64,
+    /// Set-point (deg).
+    pub setpoint: [f64; 6],
+    /// Desired pose, if one was followed.
+    pub desired: Option<Vector6<f64>>,
+    /// A braking cycle.
+    pub braking: bool,
+    /// The desired pose was out of reach (followed as closely as the limits allow).
+    pub out_of_reach: bool,
+}
+
+/// Counters of the responder (over all sessions).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ResponderCounters {
+    /// Controller cycles run (normal and braking).
+    pub cycles: u64,
+    /// Packets answered at rest without a cycle.
+    pub resting: u64,
+    /// Sessions started.
+    pub starts: u64,
+    /// Cycles after which the robot's Delay counter rose (the robot held its set-point).
+    pub delayed: u64,
+    /// Cycles run as braking.
+    pub braking: u64,
+    /// Controller faults flagged (NaN/∞ input).
+    pub faults: u64,
+    /// Cycles whose desired pose was out of reach.
+    pub out_of_reach: u64,
+    /// Stop flags sent.
+    pub stop_replies: u64,
+}
+
+/// What the robot has applied: the set-point of our last reply and the newest set-point known
+/// applied (a later packet without a Delay rise confirms a reply).
+#[derive(Clone, Copy)]
+struct Applied {
+    last_sent: Joints,
+    /// The set-point velocity with which `last_sent` was reached.
+    last_sent_v: Joints,
+    confirmed: Joints,
+    confirmed_v: Joints,
+}
+
+impl Applied {
+    fn at_rest(q: Joints) -> Applied {
+        Applied { last_sent: q, last_sent_v: Joints::zeros(), confirmed: q, confirmed_v: Joints::zeros() }
+    }
+}
+
+/// The approach phase of a session.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Approach {
+    /// At the approach fraction until the cabin arrives at the followed pose.
+    Slow,
+    /// Ramping up to full speed.
+    Ramp,
+    /// Full speed.
+    Done,
+}
+
+/// The per-packet logic of the daemon. Allocation-free per packet after construction.
+pub struct Responder {
+    ctl: Controller,
+    session: Session,
+    mode: CorrectionMode,
+    approach_fraction: f64,
+    approach: Approach,
+    /// Session reference (rad), last set-point (rad), last correction (deg).
+    q0: Joints,
+    prev_set: Joints,
+    last_ak: [f64; 6],
+    last_sent: [f64; 6],
+    last_stop: bool,
+    last_delay: Option<u64>,
+    applied: Applied,
+    out_of_reach: bool,
+    /// Arrival of the last packet of the session's sender.
+    last_arrival: Option<Instant>,
+    /// Robot cycles since the last cycle whose packet was dropped unanswered (stale: an IPOC
+    /// that stepped back; unconfirmed: an IPOC reset or jump), each a cycle in which the robot
+    /// held.
+    unanswered: u64,
+    /// Arrival of the packet of the last controller cycle (or answer at rest).
+    last_cycle_arrival: Option<Instant>,
+    /// Arrival of the last packet counted in `unanswered`.
+    last_unanswered: Option<Instant>,
+    /// A repeated IPOC arrived as a robot cycle of its own and was answered with the last
+    /// reply: the robot now holds that reply's set-point.
+    resent_as_cycle: bool,
+    /// Counters.
+    pub counters: ResponderCounters,
+}
+
+impl Responder {
+    /// A responder for `model` and `controller`, with session rules `session`, correction
+    /// `mode`, and the first approach of each session at `approach` (0.01–1) of the limits.
+    pub fn new(
+        model: Model,
+        controller: ControllerConfig,
+        session: SessionConfig,
+        mode: CorrectionMode,
+        approach: f64,
+    ) -> Result<Responder, regler::controller::ConfigError> {
+        let ctl = Controller::new(model, controller)?;
+        Ok(Responder {
+            ctl,
+            session: Session::new(session),
+            mode,
+            approach_fraction: if approach.is_finite() { approach.clamp(0.01, 1.0) } else { 1.0 },
+            approach: Approach::Done,
+            q0: Joints::zeros(),
+            prev_set: Joints::zeros(),
+            last_ak: [0.0; 6],
+            last_sent: [0.0; 6],
+            last_stop: false,
+            last_delay: None,
+            applied: Applied::at_rest(Joints::zeros()),
+            out_of_reach: false,
+            last_arrival: None,
+            unanswered: 0,
+            last_unanswered: None,
+            last_cycle_arrival: None,
+            resent_as_cycle: false,
+            counters: ResponderCounters::default(),
+        })
+    }
+
+    /// The session machine.
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// Mutable session machine (timeouts).
+    pub fn session_mut(&mut self) -> &mut Session {
+        &mut self.session
+    }
+
+    /// The fraction of the limits in force (below 1 during a session's approach).
+    pub fn speed_fraction(&self) -> f64 {
+        self.ctl.speed_fraction()
+    }
+
+    /// The last desired pose was out of reach.
+    pub fn out_of_reach(&self) -> bool {
+        self.out_of_reach
+    }
+
+    /// The last reply carried the stop flag.
+    pub fn stop_sent(&self) -> bool {
+        self.last_stop
+    }
+
+    /// End the session: brake to rest, then raise the stop flag (the daemon is shutting
+    /// down). Returns the transition, if a session was active.
+    pub fn shut_down(&mut self) -> Option<Transition> {
+        self.session.end(Reason::Shutdown)
+    }
+
+    /// Check the sender before parsing ([`Session::check_sender`]).
+    pub fn check_sender(&mut self, now: Instant, from: SocketAddr) -> Option<Dropped> {
+        self.session.check_sender(now, from)
+    }
+
+    fn at_rest(&self) -> bool {
+        self.ctl.last_setpoint().is_none_or(|(_, v)| v.iter().all(|&x| x == 0.0))
+    }
+
+    /// Answer one parsed packet of an accepted sender. `poses(t, now)` gives the desired
+    /// pose at session time `t` (None: no fresh pose, the cycle brakes); `log` receives every
+    /// session transition. Err: the packet is dropped without a reply.
+    pub fn on_packet(
+        &mut self,
+        now: Instant,
+        from: SocketAddr,
+        p: &Packet,
+        mut poses: impl FnMut(f64, Instant) -> Option<Desired>,
+        log: impl FnMut(&Transition),
+    ) -> Result<(Answer, Option<CycleRecord>), Dropped> {
+        let verdict = self.session.on_packet(now, from, &p.view, log);
+        // A packet half a cycle or more after the previous one is a robot cycle of its own (a
+        // duplicate or a reordered packet comes in a burst with another).
+        let own_cycle = self.last_arrival.is_none_or(|t| now.saturating_duration_since(t).as_secs_f64() >= 0.5 * self.ctl.config().ts);
+        if !matches!(verdict, Verdict::Drop(Dropped::Address | Dropped::Lock)) {
+            self.last_arrival = Some(now);
+        }
+        let q_meas = Joints::from_fn(|i, _| p.view.aipos[i].to_radians());
+        // An answered packet within half a cycle of an unanswered one counted as a robot cycle:
+        // that one was an extra datagram (a stray), not the robot's packet of the cycle.
+        if !matches!(verdict, Verdict::Drop(_)) {
+            let half = 0.5 * self.ctl.config().ts;
+            if self.last_unanswered.take().is_some_and(|t| now.saturating_duration_since(t).as_secs_f64() < half) {
+                self.unanswered = self.unanswered.saturating_sub(1);
+            }
+        }
+        let mut record = CycleRecord { t: f64::NAN, setpoint: [0.0; 6], desired: None, braking: false, out_of_reach: false };
+        let (set, kind) = match verdict {
+            Verdict::Drop(d) => {
+                if matches!(d, Dropped::Stale | Dropped::Unconfirmed) && own_cycle {
+                    self.unanswered += 1;
+                    self.last_unanswered = Some(now);
+                }
+                return Err(d);
+            }
+            Verdict::Resend => {
+                if own_cycle {
+                    self.resent_as_cycle = true;
+                }
+                let a = Answer { ak: self.last_sent, stop: self.last_stop, kind: AnswerKind::Resend };
+                return Ok((a, None));
+            }
+            Verdict::Hold => {
+                // An extra packet: the last correction (absolute) or none (relative), no cycle.
+                let ak = match self.mode {
+                    CorrectionMode::Absolute => self.last_ak,
+                    CorrectionMode::Relative => [0.0; 6],
+                };
+                self.last_sent = ak;
+                let a = Answer { ak, stop: self.last_stop, kind: AnswerKind::Hold };
+                return Ok((a, None));
+            }
+            Verdict::Start { reference } => {
+                self.q0 = Joints::from_fn(|i, _| reference[i].to_radians());
+                self.ctl.reset(self.q0);
+                self.ctl.set_speed_fraction(self.approach_fraction);
+                self.approach = if self.approach_fraction < 1.0 { Approach::Slow } else { Approach::Done };
+                self.prev_set = self.q0;
+                self.applied = Applied::at_rest(self.q0);
+                self.counters.starts += 1;
+                self.last_delay = p.delay;
+                self.out_of_reach = false;
+                self.unanswered = 0;
+                self.resent_as_cycle = false;
+                self.last_cycle_arrival = Some(now);
+                record.t = 0.0;
+                (self.q0, AnswerKind::Start)
+            }
+            Verdict::Cycle { skipped, t } => {
+                record.t = t;
+                self.resync(now, p.delay, skipped);
+                self.counters.cycles += 1;
+                match poses(t, now) {
+                    Some((x, v)) => {
+                        let out = self.ctl.cycle(&CycleInput { q: q_meas, x_desired: x, xd_desired: v });
+                        if out.fault.is_some() {
+                            self.counters.faults += 1;
+                        }
+                        self.out_of_reach = out.out_of_reach;
+                        if out.out_of_reach {
+                            self.counters.out_of_reach += 1;
+                        }
+                        self.step_approach(&out.error, out.envelope & regler::envelope::flags::RATE != 0);
+                        record.desired = Some(x);
+                        record.out_of_reach = out.out_of_reach;
+                        (out.q_setpoint, AnswerKind::Cycle)
+                    }
+                    None => {
+                        self.counters.braking += 1;
+                        record.braking = true;
+                        (self.ctl.brake(&q_meas).q, AnswerKind::Brake)
+                    }
+                }
+            }
+            Verdict::Rest => {
+                self.counters.resting += 1;
+                self.last_cycle_arrival = Some(now);
+                self.unanswered = 0;
+                if delay_rise(p.delay, &mut self.last_delay) > 0 {
+                    self.counters.delayed += 1;
+                }
+                (self.prev_set, AnswerKind::Rest)
+            }
+            Verdict::Brake { skipped, t } => {
+                // The measurement is not used: brake from the controller's own set-point (the
+                // one the robot holds, if it missed replies).
+                record.t = t;
+                self.resync(now, p.delay, skipped);
+                self.counters.cycles += 1;
+                self.counters.braking += 1;
+                record.braking = true;
+                (self.ctl.brake(&self.prev_set).q, AnswerKind::Brake)
+            }
+        };
+        let ak_rad = match self.mode {
+            CorrectionMode::Absolute => set - self.q0,
+            CorrectionMode::Relative => set - self.prev_set,
+        };
+        self.prev_set = set;
+        self.applied.last_sent = set;
+        self.applied.last_sent_v = match kind {
+            AnswerKind::Cycle | AnswerKind::Brake => self.ctl.last_setpoint().map_or(Joints::zeros(), |(_, v)| v),
+            _ => Joints::zeros(),
+        };
+        let ak = std::array::from_fn(|i| ak_rad[i].to_degrees());
+        // The stop flag only once the set-point stands still: with ExitMoveCorr the robot
+        // leaves sensor-guided motion at the reply that carries it.
+        let stop = self.session.stop_requested() && self.at_rest();
+        if stop {
+            self.counters.stop_replies += 1;
+        }
+        self.last_ak = ak;
+        self.last_sent = ak;
+        self.last_stop = stop;
+        record.setpoint = std::array::from_fn(|i| set[i].to_degrees());
+        Ok((Answer { ak, stop, kind }, Some(record)))
+    }
+
+    /// After a packet: every robot cycle without our reply in time counts in the robot's
+    /// Delay, and in each of them the robot held what it had. Of those, the cycles whose packet
+    /// never reached us (`skipped`, from the IPOC) explain the rise; one more rise than skipped
+    /// cycles means our last reply was not applied either: the robot holds the newest confirmed
+    /// set-point, however many replies in a row it missed. Without a Delay the skipped cycles
+    /// count as held. Continue from the held set-point with the velocity its servo can still
+    /// have; an IPOC that skips ahead without a Delay rise held nothing.
+    fn resync(&mut self, now: Instant, delay: Option<u64>, skipped: u64) {
+        let rise = delay_rise(delay, &mut self.last_delay);
+        if rise > 0 {
+            self.counters.delayed += 1;
+        }
+        let unanswered = std::mem::take(&mut self.unanswered);
+        let resent = std::mem::take(&mut self.resent_as_cycle);
+        // Robot cycles since the last controller cycle by the clock: a lost packet just before
+        // an IPOC reset leaves no trace in the IPOC.
+        let ts = self.ctl.config().ts;
+        let by_clock = self
+            .last_cycle_arrival
+            .replace(now)
+            .map_or(0, |t| ((now.saturating_duration_since(t).as_secs_f64() / ts).round() as u64).saturating_sub(1));
+        let explained = (skipped + unanswered).max(by_clock);
+        let held = if delay.is_some() { rise } else { explained };
+        let a = &mut self.applied;
+        if rise > explained && !resent {
+            // Our last reply was not applied.
+            self.ctl.resume_at(a.confirmed, a.confirmed_v, rise);
+            self.prev_set = a.confirmed;
+        } else {
+            a.confirmed = a.last_sent;
+            a.confirmed_v = a.last_sent_v;
+            if held > 0 {
+                self.ctl.resume_at(a.confirmed, a.confirmed_v, held);
+                self.prev_set = a.confirmed;
+            }
+        }
+    }
+
+    /// The approach: slow until the cabin is at the followed pose, then a ramp to full speed.
+    /// `rate_limited`: the envelope's rate limits still shape the desired pose (the followed
+    /// pose has not caught up with it).
+    fn step_approach(&mut self, error: &Vector6<f64>, rate_limited: bool) {
+        match self.approach {
+            Approach::Done => {}
+            Approach::Slow => {
+                let m = self.ctl.config().task.dim();
+                let pos = error.fixed_rows::<3>(0).norm();
+                let rot = (3..m).map(|i| error[i].abs()).fold(0.0, f64::max);
+                if !rate_limited && pos < APPROACH_ARRIVED.0 && rot < APPROACH_ARRIVED.1 {
+                    self.approach = Approach::Ramp;
+                }
+            }
+            Approach::Ramp => {
+                let f0 = self.approach_fraction;
+                let f = self.ctl.speed_fraction() + (1.0 - f0) * self.ctl.config().ts / APPROACH_RAMP_S;
+                self.ctl.set_speed_fraction(f.min(1.0));
+                if f >= 1.0 {
+                    self.approach = Approach::Done;
+                }
+            }
+        }
+    }
+
+    /// The state of the session.
+    pub fn state(&self) -> State {
+        self.session.state()
+    }
+}
+
+/// How far the robot's Delay counter rose since the last packet; keeps the new value.
+fn delay_rise(delay: Option<u64>, last_delay: &mut Option<u64>) -> u64 {
+    let rise = match (delay, *last_delay) {
+        (Some(d), Some(l)) if d > l => d - l,
+        _ => 0,
+    };
+    *last_delay = delay;
+    rise
+}

@@ -1,0 +1,320 @@
+//! The safety property of the real-time link, over random packet sequences: whatever the robot
+//! side does (IPOC jumps and resets while RSI runs, strays, lost packets and replies,
+//! duplicates, restarts after silence, glitched measurements, a second sender), the set-point
+//! a KUKA robot applies from regler's replies (absolute correction, HOLDON = 1) moves by at most
+//! v_max·Ts per axis and cycle, always, and its velocity changes by at most a_max·Ts per cycle
+//! (its second difference stays within a_max·Ts²) except where the robot itself held (a
+//! missing reply: the second difference across a held cycle). Where the robot only lost
+//! replies or packets (no IPOC trouble), the velocity after n held cycles is also within
+//! (n + 1)·a_max·Ts of the one before them: the daemon resumes with the velocity the servo can
+//! still have (`the_velocity_resumes_after_lost_replies`).
+//!
+//! The robot stand-in here is written from the RSI semantics, not from regler's emulator: its
+//! set-point is its RSI start pose plus the last correction it received for the IPOC it sent;
+//! without one it holds (HOLDON = 1) and counts a late packet in `Delay`; it leaves RSI at a
+//! reply with the stop flag. ASPos is either its set-point (a KR C4) or constant at the RSI
+//! start pose (as ROS-Industrial's simulator sends it).
+
+use proptest::prelude::*;
+use regler::controller::ControllerConfig;
+use regler::limits::JointLimits;
+use regler::trajectory::Trajectory;
+use regler::{Model, Task};
+use regler_rsi::protocol::CorrectionMode;
+use regler_rsi::responder::{Packet, Responder};
+use regler_rsi::session::{PacketView, SessionConfig};
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+/// What the robot side does in one cycle.
+#[derive(Clone, Copy, Debug)]
+enum Event {
+    Normal,
+    /// The reply is lost on the way (the robot holds).
+    LoseReply,
+    /// The robot's packet is lost on the way (the robot holds).
+    LosePacket,
+    /// The packet arrives twice.
+    Duplicate,
+    /// A datagram from the robot's own port with another IPOC, before the real one.
+    Stray(u64),
+    /// The robot's IPOC counter steps by this much (ahead or back) and counts on; RSI runs on.
+    IpocStep(i64),
+    /// The robot stops RSI, is silent this long (ms, beyond the gap) and starts again where
+    /// it stands, at this IPOC.
+    Restart(u64, u64),
+    /// A packet from another port first.
+    OtherSender,
+    /// AIPos of one axis is garbage for this cycle.
+    Glitch(usize, f64),
+}
+
+fn event() -> impl Strategy<Value = Event> {
+    prop_oneof![
+        60 => event_in_sequence(),
+        2 => prop_oneof![-2_000_000i64..2_000_000, -3000i64..3000].prop_map(Event::IpocStep),
+    ]
+}
+
+/// Every event but an IPOC discontinuity while RSI runs.
+fn event_in_sequence() -> impl Strategy<Value = Event> {
+    prop_oneof![
+        40 => Just(Event::Normal),
+        4 => Just(Event::LoseReply),
+        4 => Just(Event::LosePacket),
+        3 => Just(Event::Duplicate),
+        2 => any::<u64>().prop_map(Event::Stray),
+        1 => (550u64..1500, any::<u32>()).prop_map(|(ms, ip)| Event::Restart(ms, ip as u64)),
+        2 => Just(Event::OtherSender),
+        2 => (0usize..6, prop_oneof![Just(f64::NAN), Just(1e308), -720.0..720.0f64]).prop_map(|(i, v)| Event::Glitch(i, v)),
+    ]
+}
+
+struct Robot {
+    t: Instant,
+    ipoc: u64,
+    base: [f64; 6],
+    corr: [f64; 6],
+    delay: u64,
+    /// ASPos constant at the RSI start pose (else the set-point).
+    aspos_is_base: bool,
+    running: bool,
+}
+
+const ROBOT: &str = "10.0.0.2:6008";
+const OTHER: &str = "10.0.0.2:7000";
+
+impl Robot {
+    fn set(&self) -> [f64; 6] {
+        std::array::from_fn(|i| self.base[i] + self.corr[i])
+    }
+    fn packet(&self, ipoc: u64, aipos: [f64; 6]) -> Packet {
+        let aspos = if self.aspos_is_base { self.base } else { self.set() };
+        Packet { view: PacketView { ipoc, aipos, aspos: Some(aspos), session: None }, delay: Some(self.delay) }
+    }
+}
+
+/// Runs the events; returns per robot cycle (set-point deg, held, first cycle after a restart).
+fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
+    let m = Model::kr500();
+    let tr = Trajectory::eq12();
+    let q0 = regler::ik::start_configuration(&m, &Task::five_d(), &tr.sample(0.0).0, None).unwrap();
+    let ts = 0.004;
+    let cfg = ControllerConfig { k: 20.0, ..Default::default() };
+    let mut rsp = Responder::new(m.clone(), cfg, SessionConfig::new(&m, ts, 4), CorrectionMode::Absolute, 0.1).unwrap();
+    let robot: SocketAddr = ROBOT.parse().unwrap();
+    let other: SocketAddr = OTHER.parse().unwrap();
+    let mut r = Robot {
+        t: Instant::now(),
+        ipoc: 1_000_000,
+        base: std::array::from_fn(|i| q0[i].to_degrees()),
+        corr: [0.0; 6],
+        delay: 0,
+        aspos_is_base,
+        running: true,
+    };
+    let mut out = Vec::new();
+    let mut restarted = true;
+    let cycle = Duration::from_millis(4);
+    let poses = |t: f64, _: Instant| Some(tr.sample(t));
+    for &e in events.iter().chain(std::iter::repeat_n(&Event::Normal, 50)) {
+        if !r.running {
+            // The robot left RSI at a stop flag: the next event restarts it after a silence.
+            r.t += Duration::from_millis(700);
+            r.base = r.set();
+            r.corr = [0.0; 6];
+            r.running = true;
+            restarted = true;
+            continue;
+        }
+        let mut aipos = r.set();
+        let mut deliver = true;
+        let mut keep_reply = true;
+        let mut copies = 1;
+        match e {
+            Event::Normal => {}
+            Event::LoseReply => keep_reply = false,
+            Event::LosePacket => deliver = false,
+            Event::Duplicate => copies = 2,
+            Event::Stray(ipoc) => {
+                if rsp.check_sender(r.t, robot).is_none() {
+                    let _ = rsp.on_packet(r.t, robot, &r.packet(ipoc, aipos), poses, |_| {});
+                }
+            }
+            Event::IpocStep(d) => r.ipoc = r.ipoc.saturating_add_signed(d).max(1),
+            Event::Restart(ms, ipoc) => {
+                r.t += Duration::from_millis(ms);
+                r.base = r.set();
+                r.corr = [0.0; 6];
+                r.ipoc = ipoc;
+                restarted = true;
+            }
+            Event::OtherSender => {
+                if rsp.check_sender(r.t, other).is_none() {
+                    // Answered only if no session holds the lock; the robot never sees it.
+                    let _ = rsp.on_packet(r.t, other, &r.packet(r.ipoc, aipos), poses, |_| {});
+                }
+            }
+            Event::Glitch(i, v) => aipos[i] = v,
+        }
+        let mut got = None;
+        if deliver {
+            for _ in 0..copies {
+                if rsp.check_sender(r.t, robot).is_some() {
+                    continue;
+                }
+                if let Ok((a, _)) = rsp.on_packet(r.t, robot, &r.packet(r.ipoc, aipos), poses, |_| {}) {
+                    // The robot applies the first reply to its IPOC.
+                    got = got.or(Some(a));
+                }
+            }
+        }
+        let held = match got.filter(|_| keep_reply) {
+            Some(a) => {
+                r.corr = a.ak;
+                if a.stop {
+                    r.running = false;
+                }
+                false
+            }
+            None => {
+                r.delay += 1;
+                true
+            }
+        };
+        out.push((r.set(), held, std::mem::take(&mut restarted)));
+        r.ipoc += 4;
+        r.t += cycle;
+    }
+    out
+}
+
+/// The property: per cycle |Δset| ≤ v_max·Ts; with `acceleration`, the velocity change ≤
+/// a_max·Ts except right after held cycles (`resume`: then ≤ (held + 1)·a_max·Ts, else not
+/// checked there); rest at each restart. Tolerance: the replies' 6 decimals.
+fn check_with(steps: &[([f64; 6], bool, bool)], start: [f64; 6], acceleration: bool, resume: bool) -> Result<(), String> {
+    let l = JointLimits::of(&Model::kr500());
+    let ts = 0.004;
+    let tol_v = 2e-6 / ts;
+    let mut prev = start;
+    let mut v_prev = [0.0; 6];
+    let mut held = 0u32;
+    for (k, &(set, was_held, restart)) in steps.iter().enumerate() {
+        if restart {
+            v_prev = [0.0; 6];
+            held = 0;
+        }
+        for i in 0..6 {
+            let v = (set[i] - prev[i]) / ts;
+            if v.abs() > l.v_max[i].to_degrees() + tol_v {
+                return Err(format!("cycle {k}: A{} moved {:.4}° in one cycle ({v:.1}°/s)", i + 1, set[i] - prev[i]));
+            }
+            if acceleration && !was_held && (held == 0 || resume) {
+                let dv = (v - v_prev[i]).abs();
+                let allowed = (held + 1) as f64 * l.a_max[i].to_degrees() * ts + 2.0 * tol_v;
+                if dv > allowed {
+                    let around: Vec<String> = (k.saturating_sub(6)..=k)
+                        .map(|j| {
+                            format!("{:.3}{}", (steps[j].0[i] - steps[j.saturating_sub(1)].0[i]) / ts, if steps[j].1 { "h" } else { "" })
+                        })
+                        .collect();
+                    return Err(format!(
+                        "cycle {k}: A{} velocity changed by {dv:.3}°/s ({held} held before), at most {allowed:.3}; velocities {around:?}",
+                        i + 1
+                    ));
+                }
+            }
+        }
+        if was_held {
+            held += 1;
+        } else {
+            v_prev = std::array::from_fn(|i| (set[i] - prev[i]) / ts);
+            held = 0;
+        }
+        prev = set;
+    }
+    Ok(())
+}
+
+fn check(steps: &[([f64; 6], bool, bool)], start: [f64; 6]) -> Result<(), String> {
+    check_with(steps, start, true, false)
+}
+
+fn start() -> [f64; 6] {
+    let m = Model::kr500();
+    let q0 = regler::ik::start_configuration(&m, &Task::five_d(), &Trajectory::eq12().sample(0.0).0, None).unwrap();
+    std::array::from_fn(|i| q0[i].to_degrees())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+    /// Every event, IPOC jumps and resets while RSI runs among them: the set-point never moves
+    /// more than the velocity limit allows in one cycle (no jump to the RSI start pose).
+    #[test]
+    fn the_applied_set_point_never_jumps_whatever_the_packets(
+        events in proptest::collection::vec(event(), 100..700),
+        aspos_is_base in any::<bool>(),
+    ) {
+        let steps = run(&events, aspos_is_base);
+        if let Err(e) = check_with(&steps, start(), false, false) {
+            return Err(TestCaseError::fail(e));
+        }
+    }
+
+    /// Every event but IPOC discontinuities: the velocity limit, and the acceleration limit
+    /// except across the robot's own holds.
+    #[test]
+    fn the_applied_set_point_stays_within_the_acceleration_limit(
+        events in proptest::collection::vec(event_in_sequence(), 100..700),
+        aspos_is_base in any::<bool>(),
+    ) {
+        let steps = run(&events, aspos_is_base);
+        if let Err(e) = check(&steps, start()) {
+            return Err(TestCaseError::fail(e));
+        }
+    }
+}
+
+#[test]
+fn the_velocity_resumes_after_lost_replies() {
+    // Lost replies and lost packets only: after n held cycles the velocity is within
+    // (n + 1)·a_max·Ts of the one before (before, the controller restarted from rest).
+    let mut events = vec![Event::Normal; 400];
+    for (k, e) in events.iter_mut().enumerate().skip(300) {
+        *e = match k % 20 {
+            0 => Event::LoseReply,
+            7 => Event::LosePacket,
+            13 | 14 => Event::LoseReply,
+            _ => Event::Normal,
+        };
+    }
+    let steps = run(&events, false);
+    check_with(&steps, start(), true, true).unwrap();
+}
+
+#[test]
+fn an_ipoc_stepping_back_while_rsi_runs_keeps_the_reference() {
+    // The case of a robot whose IPOC counter steps back 1 s at t = 3 s and counts on (same
+    // RSI program, same reference): before, the daemon took a new reference and replied a zero
+    // correction, a 41° one-cycle jump of A3 back to the RSI start pose.
+    for aspos_is_base in [true, false] {
+        let mut events = vec![Event::Normal; 750];
+        events.push(Event::IpocStep(-1000 - 4));
+        events.extend(vec![Event::Normal; 500]);
+        let steps = run(&events, aspos_is_base);
+        check(&steps, start()).unwrap();
+        // It went on following eq. 12 after the step: the set-point kept moving.
+        let moved = (0..6).map(|i| (steps[1100].0[i] - steps[800].0[i]).abs()).fold(0.0, f64::max);
+        assert!(moved > 1.0, "{moved}");
+    }
+}
+
+#[test]
+fn the_stand_in_catches_a_jump() {
+    // The check itself: a set-point that jumps back to the start pose fails it.
+    let mut steps: Vec<([f64; 6], bool, bool)> =
+        (0..10).map(|k| ([0.0, -90.0 + 0.0005 * (k * k) as f64, 60.0, 0.0, 30.0, 0.0], false, k == 0)).collect();
+    steps.push(([0.0, -90.0, 60.0, 0.0, 30.0, 0.0], false, false));
+    assert!(check(&steps, [0.0, -90.0, 60.0, 0.0, 30.0, 0.0]).is_err());
+    assert!(check(&steps[..10], [0.0, -90.0, 60.0, 0.0, 30.0, 0.0]).is_ok());
+}
