@@ -397,7 +397,9 @@ impl std::fmt::Write for ReplyBuffer {
     }
 }
 
-/// Build the reply with axis corrections `ak` (deg, 4 decimals) echoing `ipoc` into `out`,
+/// Build the reply with axis corrections `ak` (deg, 6 decimals: with 4, rounding alone moves
+/// a set-point step by up to 10⁻⁴°, and the acceleration by 2·10⁻⁴°/Ts² = 12.5 °/s² at 4 ms)
+/// echoing `ipoc` into `out`,
 /// with the stop flag (if configured) and the extra elements. Non-finite corrections are
 /// written as 0 (the daemon never produces them).
 pub fn build_reply(out: &mut ReplyBuffer, cfg: &ProtocolConfig, ak: &[f64; 6], ipoc: u64, stop: bool) -> Result<(), std::fmt::Error> {
@@ -407,8 +409,8 @@ pub fn build_reply(out: &mut ReplyBuffer, cfg: &ProtocolConfig, ak: &[f64; 6], i
     for (i, v) in ak.iter().enumerate() {
         let v = if v.is_finite() { *v } else { 0.0 };
         // Avoid "-0.0000".
-        let v = if v.abs() < 5e-5 { 0.0 } else { v };
-        write!(out, " A{}=\"{:.4}\"", i + 1, v)?;
+        let v = if v.abs() < 5e-7 { 0.0 } else { v };
+        write!(out, " A{}=\"{:.6}\"", i + 1, v)?;
     }
     write!(out, "/>")?;
     if let Some(tag) = &cfg.stop_tag {
@@ -504,10 +506,11 @@ mod tests {
     #[test]
     fn builds_a_known_reply_byte_for_byte() {
         let mut b = ReplyBuffer::default();
-        build_reply(&mut b, &ProtocolConfig::default(), &[0.0, -1.25, 0.00001, 12.34567, -0.00004, 100.0], 4208836, false).unwrap();
+        build_reply(&mut b, &ProtocolConfig::default(), &[0.0, -1.25, 0.00001, 12.3456789, -0.0000004, 100.0], 4208836, false).unwrap();
+        // Six decimals; a value that rounds to zero is written without a sign.
         assert_eq!(
             std::str::from_utf8(b.as_bytes()).unwrap(),
-            "<Sen Type=\"ImFree\"><AK A1=\"0.0000\" A2=\"-1.2500\" A3=\"0.0000\" A4=\"12.3457\" A5=\"0.0000\" A6=\"100.0000\"/><Stop>0</Stop><IPOC>4208836</IPOC></Sen>"
+            "<Sen Type=\"ImFree\"><AK A1=\"0.000000\" A2=\"-1.250000\" A3=\"0.000010\" A4=\"12.345679\" A5=\"0.000000\" A6=\"100.000000\"/><Stop>0</Stop><IPOC>4208836</IPOC></Sen>"
         );
         let cfg = ProtocolConfig {
             reply_root: "Sensor".into(),
@@ -520,7 +523,7 @@ mod tests {
         cfg.validate().unwrap();
         build_reply(&mut b, &cfg, &[1.0; 6], 7, true).unwrap();
         let text = std::str::from_utf8(b.as_bytes()).unwrap();
-        assert!(text.starts_with("<Sensor Type=\"MotionSim\"><AKorr A1=\"1.0000\""));
+        assert!(text.starts_with("<Sensor Type=\"MotionSim\"><AKorr A1=\"1.000000\""));
         assert!(text.ends_with("<Halt>1</Halt><DiO>5</DiO><Tech T21=\"1.5\"/><IPOC>7</IPOC></Sensor>"), "{text}");
         assert_eq!(parse_reply(b.as_bytes(), &cfg).unwrap(), Reply { ak: [1.0; 6], ipoc: 7, stop: true });
         let no_flag = ProtocolConfig { stop_tag: None, ..ProtocolConfig::default() };

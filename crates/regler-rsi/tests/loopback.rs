@@ -28,14 +28,14 @@ fn emulate(cfg: EmulatorConfig) -> EmulatorReport {
 }
 
 /// Every set-point step of the emulator within the model's limits, from rest at the start
-/// (AK has 4 decimals in degrees, which adds up to 2·0.5·10⁻⁴°/Ts² of apparent
+/// (AK has 6 decimals in degrees, which adds up to 2·0.5·10⁻⁶°/Ts² of apparent
 /// acceleration). A cycle without a correction is the robot's own hold (HOLDON): across n
 /// held cycles the velocity may change by at most n + 1 cycles of the acceleration limit (the
 /// daemon resumes with the velocity the servo can still have).
 fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) {
     let l = JointLimits::of(m);
-    let round_v = 1e-4f64.to_radians() / ts;
-    let round_a = 2.0 * 1e-4f64.to_radians() / (ts * ts);
+    let round_v = 1e-6f64.to_radians() / ts;
+    let round_a = 2.0 * 1e-6f64.to_radians() / (ts * ts);
     let mut v_prev: Vector6<f64> = Vector6::zeros();
     let mut prev = *start;
     let mut held = 0u32;

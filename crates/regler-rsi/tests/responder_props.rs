@@ -318,3 +318,58 @@ fn the_stand_in_catches_a_jump() {
     assert!(check(&steps, [0.0, -90.0, 60.0, 0.0, 30.0, 0.0]).is_err());
     assert!(check(&steps[..10], [0.0, -90.0, 60.0, 0.0, 30.0, 0.0]).is_ok());
 }
+
+/// A robot with an ideal servo answering every packet, for `cycles` cycles from `start`
+/// (deg); returns the set-points (deg).
+fn follow(start: [f64; 6], approach: f64, cycles: usize) -> Vec<[f64; 6]> {
+    let m = Model::kr500();
+    let tr = Trajectory::eq12();
+    let cfg = ControllerConfig { k: 20.0, ..Default::default() };
+    let mut rsp = Responder::new(m.clone(), cfg, SessionConfig::new(&m, 0.004, 4), CorrectionMode::Absolute, approach).unwrap();
+    let robot: SocketAddr = ROBOT.parse().unwrap();
+    let mut r = Robot { t: Instant::now(), ipoc: 1000, base: start, corr: [0.0; 6], delay: 0, aspos_is_base: false, running: true };
+    let mut out = Vec::new();
+    for _ in 0..cycles {
+        let p = r.packet(r.ipoc, r.set());
+        if let Ok((a, _)) = rsp.on_packet(r.t, robot, &p, |t, _| Some(tr.sample(t)), |_| {}) {
+            r.corr = a.ak;
+        }
+        out.push(r.set());
+        r.ipoc += 4;
+        r.t += Duration::from_millis(4);
+    }
+    out
+}
+
+#[test]
+fn the_first_approach_runs_at_a_fraction_of_the_limits_then_ramps_up() {
+    // ROS-Industrial's start: the cabin pitched 90°; eq. 12 wants it level.
+    let start = [0.0, -90.0, 90.0, 0.0, 90.0, 0.0];
+    let l = JointLimits::of(&Model::kr500());
+    let peak = |steps: &[[f64; 6]], from: usize, to: usize| {
+        (from.max(1)..to)
+            .map(|k| (0..6).map(|i| ((steps[k][i] - steps[k - 1][i]) / 0.004 / l.v_max[i].to_degrees()).abs()).fold(0.0, f64::max))
+            .fold(0.0, f64::max)
+    };
+    let slow = follow(start, 0.1, 7500);
+    let fast = follow(start, 1.0, 7500);
+    // The first 1.7 s: at most 10 % of any joint's velocity limit (before: the full limits).
+    assert!(peak(&slow, 0, 425) <= 0.1 + 1e-6, "{}", peak(&slow, 0, 425));
+    assert!(peak(&fast, 0, 425) > 0.5, "at full speed the same approach uses {:.2} of a limit", peak(&fast, 0, 425));
+    // It arrives (at 10 % the swing to level and the chase of the moving path take about
+    // 20 s), and then follows eq. 12 at full speed.
+    let m = Model::kr500();
+    let pos = |q: &[f64; 6]| {
+        let q: regler::kinematics::Joints = nalgebra::Vector6::from_fn(|i, _| q[i].to_radians());
+        regler::kinematics::tool_pose(&regler::kinematics::forward(&m, &q))
+    };
+    let tr = Trajectory::eq12();
+    let err = |steps: &[[f64; 6]], k: usize, rest: usize| {
+        (pos(&steps[k]).fixed_rows::<3>(0) - tr.sample((k - rest) as f64 * 0.004).0.fixed_rows::<3>(0)).norm()
+    };
+    // 8 packets at rest before the step is known.
+    let worst = (6500..7500).map(|k| err(&slow, k, 8)).fold(0.0, f64::max);
+    assert!(worst < 0.005, "after the approach the cabin follows eq. 12: {:.1} mm", worst * 1e3);
+    assert!(peak(&slow, 6500, 7500) > 0.15, "full speed again after the ramp");
+    assert!((6500..7500).map(|k| err(&fast, k, 8)).fold(0.0, f64::max) < 0.005);
+}

@@ -243,11 +243,11 @@ impl Robot {
 /// robot-side session start; across n held cycles (the robot's own hold, HOLDON) the velocity
 /// changes by at most n + 1 cycles of the acceleration limit (the daemon resumes with the
 /// velocity the servo can still have); a joint outside its range never moves further out.
-/// Tolerances: the 4-decimal corrections.
+/// Tolerances: the 6-decimal corrections.
 fn assert_within_limits(m: &Model, steps: &[Step], start: &[f64; 6], ts: f64) {
     let l = JointLimits::of(m);
-    let round_v = 1e-4 / ts;
-    let round_a = 2.0 * 1e-4 / (ts * ts);
+    let round_v = 1e-6 / ts;
+    let round_a = 2.0 * 1e-6 / (ts * ts);
     let mut prev = *start;
     let mut v_prev = [0.0; 6];
     let mut held = 0u32;
