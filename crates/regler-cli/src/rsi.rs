@@ -294,7 +294,7 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         a.log.clone(),
     )?;
     cfg.status = !a.no_status && std::io::stderr().is_terminal();
-    cfg.approach = a.approach_speed.max(0.01);
+    cfg.approach = a.approach_speed;
     if let Some(f) = &a.pose_from {
         cfg.pose_from = SenderRule::parse(f).map_err(|e| format!("--pose-from: {e}"))?;
     }

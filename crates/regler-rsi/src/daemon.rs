@@ -570,18 +570,24 @@ impl Status {
         let s = rsp.session();
         let c = &s.counters;
         let rejected: u64 = rejected.iter().sum::<u64>() + c.wrong_address + c.wrong_sender + c.stale;
-        let speed = rsp.speed_fraction();
-        let approach = if speed < 1.0 && s.active() { format!("  APPROACH {:.0} % of the limits", speed * 100.0) } else { String::new() };
-        let reach = if rsp.out_of_reach() { "  POSE OUT OF REACH" } else { "" };
         let pose_rejected = inbox.counters.wrong_sender.load(Ordering::Relaxed);
         eprint!(
-            "\rregler serve: {:<8} replies {replies:>8}  p99 {:>5.0} µs (last s)  delayed/skipped {:>4}  rejected {rejected:>5}  implausible {:>4}  braking {:>6}  pose senders refused {pose_rejected}{approach}{reach}   ",
+            "\rregler serve: {:<8} replies {replies:>8}  p99 {:>5.0} µs (last s)  delayed/skipped {:>4}  rejected {rejected:>5}  implausible {:>4}  braking {:>6}  pose senders refused {pose_rejected}",
             s.state().name(),
             p.p99_us,
             c.skipped,
             c.implausible,
             rsp.counters.braking,
         );
+        // Written piecewise: nothing on the control thread allocates.
+        let speed = rsp.speed_fraction();
+        if speed < 1.0 && s.active() {
+            eprint!("  APPROACH {:.0} % of the limits", speed * 100.0);
+        }
+        if rsp.out_of_reach() {
+            eprint!("  POSE OUT OF REACH");
+        }
+        eprint!("   ");
         self.second = Histogram::default();
         self.printed = true;
     }

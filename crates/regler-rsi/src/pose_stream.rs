@@ -45,9 +45,10 @@ pub fn new_session_id() -> u64 {
 }
 
 /// Which senders the pose port accepts.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SenderRule {
     /// The first sender, locked (address and port) until a silence or a new session.
+    #[default]
     First,
     /// Only this address (and port, if given).
     Only(IpAddr, Option<u16>),
@@ -174,7 +175,7 @@ pub enum Offer {
 #[derive(Debug, Default)]
 pub struct PoseInbox {
     stream: Mutex<Stream>,
-    rule: Option<SenderRule>,
+    rule: SenderRule,
     /// Counters.
     pub counters: PoseCounters,
 }
@@ -182,13 +183,13 @@ pub struct PoseInbox {
 impl PoseInbox {
     /// An inbox that accepts senders by `rule`.
     pub fn new(rule: SenderRule) -> PoseInbox {
-        PoseInbox { rule: Some(rule), ..PoseInbox::default() }
+        PoseInbox { rule, ..PoseInbox::default() }
     }
 
     /// Offer a datagram from `from`.
     pub fn offer(&self, bytes: &[u8], from: SocketAddr, now: Instant) -> Offer {
         let c = &self.counters;
-        if !self.rule.unwrap_or(SenderRule::First).admits(from) {
+        if !self.rule.admits(from) {
             c.wrong_sender.fetch_add(1, Ordering::Relaxed);
             return Offer::WrongSender;
         }

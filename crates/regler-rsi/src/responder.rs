@@ -186,7 +186,7 @@ impl Responder {
             ctl,
             session: Session::new(session),
             mode,
-            approach_fraction: if approach.is_finite() { approach.clamp(0.01, 1.0) } else { 1.0 },
+            approach_fraction: regler::controller::speed_fraction(approach),
             approach: Approach::Done,
             q0: Joints::zeros(),
             prev_set: Joints::zeros(),

@@ -9,13 +9,14 @@
 //!    │ (from any state)          ▼  │                               ▼  │
 //!    │                          Holding ◀──────────────────────────────┘
 //!    │                           │        implausible measurement (brake)
-//!    │                           │ N implausible cycles in a row
+//!    │                           │ N implausible cycles in a row, a cycle mismatch, shutdown
 //!    │                           ▼
-//!    └──────────────────────── Ended   (every reply carries the stop flag; braking)
+//!    └──────────────────────── Ended   (braking; the responder raises the stop flag at rest)
 //!
 //!   From any state but Idle, a new session starts (back to Starting, fresh reference) on:
-//!   a packet after silence longer than the gap, a new session number, or a confirmed IPOC
-//!   reset or jump (back by more, or ahead by more, than the jump bound).
+//!   a packet after silence longer than the gap, or a new session number. A new session
+//!   whose first packet has ASPos and AIPos apart goes to Refused: nothing is answered until
+//!   the robot goes silent.
 //! ```
 //!
 //! Rules per packet of the locked sender (address and port of the session's first sender,
@@ -25,24 +26,24 @@
 //!   this packet starts a new one. Only accepted packets count: stale ones are silence.
 //! * IPOC equal to the last one seen: answered again with the same reply, no new cycle.
 //! * IPOC older: dropped and counted, unless older by more than the jump bound (a reset).
-//! * A reset, or an IPOC newer by more than the jump bound (a jump), is not answered: it
-//!   starts a new session only if the next packet continues it (then that packet is the
-//!   session's first); if the next packet continues the old session instead, the odd one was a
-//!   stray and the old session goes on with its reference — it cannot poison it. No reply is
-//!   safe either way: the robot holds its set-point for a cycle (HOLDON), where a zero
-//!   correction would move a running robot to its RSI start pose, and the last one would move
-//!   a restarted robot by that correction.
+//! * A reset, or an IPOC newer by more than the jump bound (a jump), is not answered. If the
+//!   next packet continues it, the IPOC is re-based and the session goes on with its
+//!   reference (without a silence or a new session number the robot's RSI program has not
+//!   restarted); if the next packet continues the old session instead, the odd one was a
+//!   stray. No reply is safe either way: the robot holds its set-point for a cycle (HOLDON),
+//!   where a zero correction would move a running robot to its RSI start pose.
 //! * IPOC newer by less than one robot cycle (an extra packet): answered with the last
 //!   correction, no controller cycle: at most one cycle per robot cycle, so the velocity and
 //!   acceleration limits hold per robot cycle whatever arrives.
-//! * otherwise one controller cycle; a skipped robot cycle is reported so that the
-//!   controller restarts from rest.
+//! * otherwise one controller cycle; skipped robot cycles are reported so that the
+//!   controller resumes from the set-point the robot held.
 //!
 //! A new session takes its reference from ASPos (else AIPos) and begins at rest: its replies
 //! are a zero correction until the IPOC step per robot cycle is known (8 steps, at least 8
 //! cycle times: 32 ms on KR C4), since only then is it known which packets are robot cycles. The IPOC step per robot cycle is detected after the first 8
 //! steps and 8 cycle times: the IPOC rate over the arrival time, in units per robot cycle
-//! (immune to extra packets). A mismatch with the configured cycle is a warning; the
+//! (immune to extra packets). Packets arriving at another cycle than the configured one end
+//! the session before any motion. An IPOC step other than the configured one is a warning; the
 //! detected step is used when the packets' most frequent step agrees (a client counting +1
 //! per cycle under `--cycle kr-c4`), so the session clock (s) stays right.
 //!

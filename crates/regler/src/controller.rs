@@ -293,6 +293,16 @@ impl<const N: usize> State<N> {
     }
 }
 
+/// A fraction of the limits as [`Controller::set_speed_fraction`] takes it: clamped to
+/// [0.01, 1], full speed if not finite.
+pub fn speed_fraction(fraction: f64) -> f64 {
+    if fraction.is_finite() {
+        fraction.clamp(0.01, 1.0)
+    } else {
+        1.0
+    }
+}
+
 /// Tolerance (rad/s) within which the last-line shaper counts as not having changed a step.
 pub const LAST_LINE_TOLERANCE: f64 = 1e-9;
 
@@ -349,7 +359,7 @@ impl<const N: usize> Controller<N> {
     /// lower it only at rest (a set-point velocity above a lowered velocity limit is not
     /// braked gently).
     pub fn set_speed_fraction(&mut self, fraction: f64) {
-        let f = if fraction.is_finite() { fraction.clamp(0.01, 1.0) } else { 1.0 };
+        let f = speed_fraction(fraction);
         self.speed_fraction = f;
         self.limits =
             JointLimits { v_max: self.full_limits.v_max.map(|v| v * f), a_max: self.full_limits.a_max.map(|a| a * f), ..self.full_limits };
