@@ -354,7 +354,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         Some(p) => Some(spawn_logger(p.clone())?),
         None => None,
     };
-    // Silence for --idle-exit: since the last accepted packet, or since the start when no
+    // Silence for --idle-exit: since the robot's last packet, or since the start when no
     // robot has sent one yet.
     let started = Instant::now();
     let silent_for = |rsp: &Responder, now: Instant| rsp.session().silence(now).unwrap_or_else(|| now.saturating_duration_since(started));
@@ -400,7 +400,6 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 if let Some(t) = rsp.session_mut().on_timeout(now) {
                     log_transition(&t);
                 }
-                // Only accepted packets count: stale-only traffic is silence.
                 if cfg.idle_stop.is_some_and(|idle| silent_for(&rsp, now) > idle) {
                     break;
                 }

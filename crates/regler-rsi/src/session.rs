@@ -21,9 +21,11 @@
 //!
 //! Rules per packet of the locked sender (address and port of the session's first sender,
 //! or address only), in this order:
-//! * silence since the last accepted packet longer than `gap`: the old session is over
-//!   (the robot's own late-packet limit, at most the gap, has stopped its RSI program), so
-//!   this packet starts a new one. Only accepted packets count: stale ones are silence.
+//! * silence since the sender's last packet longer than `gap`: the old session is over (the
+//!   robot's own late-packet limit, at most the gap, has stopped its RSI program), so this
+//!   packet starts a new one. Every packet counts, stale ones too: a robot that still sends
+//!   (an IPOC that stepped back a little, all stale) still runs its RSI program, with its
+//!   reference.
 //! * IPOC equal to the last one seen: answered again with the same reply, no new cycle.
 //! * IPOC older: dropped and counted, unless older by more than the jump bound (a reset).
 //! * A reset, or an IPOC newer by more than the jump bound (a jump), is not answered. If the
@@ -128,7 +130,7 @@ pub enum Implausible {
 pub enum Reason {
     /// First packet the daemon saw.
     FirstPacket,
-    /// No accepted packet for this long (ms).
+    /// No packet from the robot for this long (ms).
     Silence {
         /// Silence (ms).
         ms: u64,
@@ -186,7 +188,7 @@ impl std::fmt::Display for Reason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
             Reason::FirstPacket => write!(f, "first robot packet"),
-            Reason::Silence { ms } => write!(f, "no accepted robot packet for {ms} ms"),
+            Reason::Silence { ms } => write!(f, "no robot packet for {ms} ms"),
             Reason::IpocReset { from, to } => {
                 write!(f, "IPOC went back from {from} to {to} without a silence: the same RSI session, its reference kept")
             }
@@ -407,7 +409,7 @@ pub struct Session {
     state: State,
     sender: Option<SocketAddr>,
     last_sender: Option<SocketAddr>,
-    last_accepted: Option<Instant>,
+    last_heard: Option<Instant>,
     /// Highest IPOC seen in the session (repeat and stale rules).
     last_seen: u64,
     /// IPOC of the last controller cycle (one cycle per robot cycle).
@@ -457,7 +459,7 @@ impl Session {
             state: State::Idle,
             sender: None,
             last_sender: None,
-            last_accepted: None,
+            last_heard: None,
             last_seen: 0,
             last_cycle: 0,
             session_number: None,
@@ -516,9 +518,10 @@ impl Session {
         self.state != State::Idle
     }
 
-    /// Time since the last accepted packet.
+    /// Time since the last packet of the session's sender (stale, unanswered and refused ones
+    /// too: a robot that still sends has not stopped its RSI program).
     pub fn silence(&self, now: Instant) -> Option<Duration> {
-        self.last_accepted.map(|t| now.saturating_duration_since(t))
+        self.last_heard.map(|t| now.saturating_duration_since(t))
     }
 
     fn go(&mut self, to: State, ipoc: u64, reason: Reason) -> Transition {
@@ -582,6 +585,10 @@ impl Session {
                 Reason::Silence { ms: self.silence(now).map_or(0, |s| s.as_millis() as u64) }
             });
         }
+        // Every packet of the sender is a sign of life, answered or not: only a robot that has
+        // gone quiet for the gap has stopped its RSI program (its late-packet limit), and only
+        // then may a new reference be taken.
+        self.last_heard = Some(now);
         if new_session.is_none() {
             if let (Some(old), Some(new)) = (self.session_number, p.session) {
                 if old != new {
@@ -591,7 +598,6 @@ impl Session {
         }
         if new_session.is_none() && self.state == State::Refused {
             // The robot still runs the refused session: answer nothing until it goes silent.
-            self.last_accepted = Some(now);
             self.counters.refused += 1;
             return Verdict::Drop(Dropped::Refused);
         }
@@ -630,7 +636,6 @@ impl Session {
                 None
             } else if p.ipoc == self.last_seen {
                 self.counters.repeated += 1;
-                self.last_accepted = Some(now);
                 return Verdict::Resend;
             } else if p.ipoc < self.last_seen {
                 if self.last_seen - p.ipoc <= jump {
@@ -655,7 +660,6 @@ impl Session {
         if p.session.is_some() {
             self.session_number = p.session;
         }
-        self.last_accepted = Some(now);
         if let Some(reason) = new_session {
             return self.begin(now, from, p, reason, &mut log);
         }
@@ -1025,15 +1029,21 @@ mod tests {
     }
 
     #[test]
-    fn stale_only_traffic_counts_as_silence() {
+    fn stale_only_traffic_is_no_silence() {
+        // A robot whose IPOC stepped back a little sends only stale packets: it still runs its
+        // RSI program, so no new reference is taken however long that lasts (a zero correction
+        // would throw it to its RSI start pose); only real silence ends the session.
         let mut r = Run::new(cfg());
         r.at(0, 5000, Q);
-        for k in 1..120 {
+        for k in 1..250 {
             // Older than 5000 but within the jump bound (500): stale, not a reset.
-            assert_eq!(r.at(4 * k, 4600 + k, Q), Verdict::Drop(Dropped::Stale), "{k}");
+            assert_eq!(r.at(4 * k, 4501 + k, Q), Verdict::Drop(Dropped::Stale), "{k}");
         }
-        // Beyond the gap of accepted silence the stale stream starts a session.
-        assert!(matches!(r.at(800, 4800, Q), Verdict::Start { .. }));
+        assert_eq!(r.s.counters.sessions, 1);
+        assert!(r.s.on_timeout(r.t0 + Duration::from_millis(996 + 400)).is_none(), "400 ms after the last packet");
+        // The robot goes quiet beyond the gap: the next packet starts a new session.
+        assert!(matches!(r.at(996 + 600, 4800, Q), Verdict::Start { .. }));
+        assert_eq!(r.s.counters.sessions, 2);
     }
 
     #[test]

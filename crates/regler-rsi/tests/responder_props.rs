@@ -310,6 +310,23 @@ fn an_ipoc_stepping_back_while_rsi_runs_keeps_the_reference() {
 }
 
 #[test]
+fn an_ipoc_stepping_back_within_the_jump_bound_gets_no_new_reference() {
+    // Back by 502 IPOC units (just inside the 500-unit jump bound): every packet is stale for
+    // 125 cycles, longer than the session gap. The robot still sends, so it still runs its RSI
+    // program: before, this stale-only stream counted as silence and the next packet took a
+    // new reference, its zero correction throwing the robot to its RSI start pose (the
+    // proptest found it, a 50 °/s step of A3; in general any size). Now the session goes on
+    // once the IPOC catches up.
+    let mut events = vec![Event::Normal; 500];
+    events.push(Event::IpocStep(-502));
+    events.extend(vec![Event::Normal; 300]);
+    for aspos_is_base in [true, false] {
+        let steps = run(&events, aspos_is_base);
+        check(&steps, start()).unwrap();
+    }
+}
+
+#[test]
 fn the_stand_in_catches_a_jump() {
     // The check itself: a set-point that jumps back to the start pose fails it.
     let mut steps: Vec<([f64; 6], bool, bool)> =

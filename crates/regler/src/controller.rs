@@ -393,7 +393,8 @@ impl<const N: usize> Controller<N> {
     /// The robot held its set-point `q` for `held_cycles` robot cycles (e.g. after replies it
     /// did not apply, HOLDON); `v` is the set-point velocity with which it reached `q`.
     /// Continue from `q` with the velocity its servo can still have, each joint's `v` braked
-    /// by its acceleration limit over the held cycles (to zero at most), instead of from rest.
+    /// by its full acceleration limit over the held cycles (to zero at most), instead of from
+    /// rest; then clamped to the velocity limits in force.
     /// Braking from there stays inside the ranges wherever it did from `q` with `v`: no joint
     /// is faster, none turns.
     pub fn resume_at(&mut self, q: JointsN<N>, v: JointsN<N>, held_cycles: u64) {
@@ -401,10 +402,13 @@ impl<const N: usize> Controller<N> {
             self.reset(q);
         }
         let dt = self.config.ts * held_cycles as f64;
-        let a_max = self.limits.a_max;
+        // The full acceleration limits, not a reduced speed fraction's: the servo brakes at
+        // its own rate, and assuming the slower braking would resume too fast.
+        let a_max = self.full_limits.a_max;
         let st = self.state.as_mut().expect("set above");
+        let v_max = self.limits.v_max;
         st.q = q;
-        st.v = JointsN::<N>::from_fn(|i, _| v[i].signum() * (v[i].abs() - a_max[i] * dt).max(0.0));
+        st.v = JointsN::<N>::from_fn(|i, _| v[i].signum() * (v[i].abs() - a_max[i] * dt).max(0.0).min(v_max[i]));
     }
 
     /// Last set-point and its velocity, if any cycle ran.
