@@ -16,13 +16,13 @@
    </SEND>
    <RECEIVE>
       <ELEMENTS>
-         <ELEMENT TAG="AK.A1" TYPE="DOUBLE" INDX="1" HOLDON="1" />
-         <ELEMENT TAG="AK.A2" TYPE="DOUBLE" INDX="2" HOLDON="1" />
-         <ELEMENT TAG="AK.A3" TYPE="DOUBLE" INDX="3" HOLDON="1" />
-         <ELEMENT TAG="AK.A4" TYPE="DOUBLE" INDX="4" HOLDON="1" />
-         <ELEMENT TAG="AK.A5" TYPE="DOUBLE" INDX="5" HOLDON="1" />
-         <ELEMENT TAG="AK.A6" TYPE="DOUBLE" INDX="6" HOLDON="1" />
-         <ELEMENT TAG="Stop" TYPE="LONG" INDX="7" HOLDON="1" />   <!-- 1: regler serve tells the robot to stop -->
+         <ELEMENT TAG="Stop" TYPE="BOOL" INDX="1" HOLDON="0" />   <!-- 1: regler serve tells the robot to stop -->
+         <ELEMENT TAG="AK.A1" TYPE="DOUBLE" INDX="2" HOLDON="1" />
+         <ELEMENT TAG="AK.A2" TYPE="DOUBLE" INDX="3" HOLDON="1" />
+         <ELEMENT TAG="AK.A3" TYPE="DOUBLE" INDX="4" HOLDON="1" />
+         <ELEMENT TAG="AK.A4" TYPE="DOUBLE" INDX="5" HOLDON="1" />
+         <ELEMENT TAG="AK.A5" TYPE="DOUBLE" INDX="6" HOLDON="1" />
+         <ELEMENT TAG="AK.A6" TYPE="DOUBLE" INDX="7" HOLDON="1" />
       </ELEMENTS>
    </RECEIVE>
 </ROOT>

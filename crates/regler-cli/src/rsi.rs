@@ -576,8 +576,10 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<(), String> {
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum ControllerArg {
-    /// KR C4, RSI 3.x (4 ms).
+    /// KR C4 with KSS 8.5 or later, RSI 4.x (an .rsix context).
     KrC4,
+    /// KR C4 with KSS 8.2/8.3, RSI 3.x (an .rsi.xml object file).
+    KrC4Rsi3,
     /// KR C2, RSI 2.x (12 ms).
     KrC2,
 }
@@ -596,6 +598,14 @@ pub struct RobotConfigArgs {
     /// The daemon's RSI port.
     #[arg(long, default_value_t = 59152)]
     port: u16,
+    /// The robot's interpolation cycle on a KR C4: kr-c4 = 4 ms (RSI_ON #IPO_FAST), kr-c2 =
+    /// 12 ms (#IPO); run `regler serve` with the same --cycle. A KR C2 runs 12 ms only.
+    #[arg(long, value_enum)]
+    cycle: Option<CycleArg>,
+    /// Late packets after which the robot stops RSI (ETHERNET Timeout), 1–124: below the
+    /// daemon's default session gap of 125 cycles.
+    #[arg(long, default_value_t = 100)]
+    max_late: u32,
     /// Folder to write into.
     #[arg(long, default_value = "out/robot")]
     out: PathBuf,
@@ -603,10 +613,26 @@ pub struct RobotConfigArgs {
 
 pub fn cmd_robot_config(a: &RobotConfigArgs) -> Result<(), String> {
     let model = load_model(&a.model)?;
-    let o = regler_rsi::robot_config::RobotConfigOptions { pc_address: a.pc_address.clone(), port: a.port, ..Default::default() };
+    use regler_rsi::robot_config::{Controller, Cycle, RobotConfigOptions};
+    let cycle = match (a.controller, a.cycle) {
+        (ControllerArg::KrC2, Some(CycleArg::KrC4)) => return Err("--cycle kr-c4: a KR C2 runs RSI at 12 ms only".into()),
+        (_, Some(CycleArg::KrC2)) | (ControllerArg::KrC2, None) => Cycle::Ipo,
+        _ => Cycle::IpoFast,
+    };
+    let gap = regler_rsi::session::DEFAULT_GAP_CYCLES;
+    if a.max_late == 0 || a.max_late as u64 >= gap {
+        return Err(format!(
+            "--max-late {}: between 1 and {} (below the daemon's session gap of {gap} cycles, so that a robot program can no \
+             longer be running when the daemon takes a new reference)",
+            a.max_late,
+            gap - 1
+        ));
+    }
+    let o = RobotConfigOptions { pc_address: a.pc_address.clone(), port: a.port, max_late: a.max_late, cycle, ..Default::default() };
     let c = match a.controller {
-        ControllerArg::KrC4 => regler_rsi::robot_config::Controller::KrC4,
-        ControllerArg::KrC2 => regler_rsi::robot_config::Controller::KrC2,
+        ControllerArg::KrC4 => Controller::KrC4,
+        ControllerArg::KrC4Rsi3 => Controller::KrC4Rsi3,
+        ControllerArg::KrC2 => Controller::KrC2,
     };
     let files = regler_rsi::robot_config::files(&model, c, &o);
     for (name, _) in &files {

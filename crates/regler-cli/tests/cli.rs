@@ -267,8 +267,8 @@ fn robot_config_writes_the_robot_side_files_and_never_overwrites_silently() {
     assert!(o.status.success(), "{}", stderr(&o));
     let eth = std::fs::read_to_string(out.join("regler_rsi_ethernet.xml")).unwrap();
     assert!(eth.contains("<IP_NUMBER>10.1.2.3</IP_NUMBER>") && eth.contains("<PORT>6000</PORT>"), "{eth}");
-    assert!(std::fs::read_to_string(out.join("regler_rsi.src")).unwrap().contains("RSI_ON(#ABSOLUTE)"));
-    assert!(out.join("regler_rsi.rsi.xml").exists());
+    assert!(std::fs::read_to_string(out.join("regler_rsi.src")).unwrap().contains("RSI_ON(#ABSOLUTE, #IPO_FAST)"));
+    assert!(out.join("regler_rsi.rsix").exists(), "KSS 8.5 and later: an RSI 4.x context");
     // A second run refuses, naming the file; --force overwrites.
     let again = regler(&["robot-config", "--out", out.to_str().unwrap()]);
     assert!(!again.status.success());
@@ -278,6 +278,16 @@ fn robot_config_writes_the_robot_side_files_and_never_overwrites_silently() {
     let c2 = d.join("c2");
     assert!(regler(&["robot-config", "--controller", "kr-c2", "--out", c2.to_str().unwrap()]).status.success());
     assert!(std::fs::read_to_string(c2.join("regler_rsi.src")).unwrap().contains("ST_ETHERNET"));
+    // RSI 3.x, the 12 ms interpolation and the late-packet limit as flags.
+    let r3 = d.join("rsi3");
+    let o = regler(&["robot-config", "--controller", "kr-c4-rsi3", "--cycle", "kr-c2", "--max-late", "50", "--out", r3.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(r3.join("regler_rsi.src")).unwrap().contains("RSI_ON(#ABSOLUTE, #IPO)"));
+    assert!(std::fs::read_to_string(r3.join("regler_rsi.rsi.xml")).unwrap().contains("Name=\"Timeout\" ParamID=\"1\" ParamValue=\"50\""));
+    let o = regler(&["robot-config", "--max-late", "125", "--out", d.join("bad").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("--max-late 125: between 1 and 124"), "{}", stderr(&o));
+    let o = regler(&["robot-config", "--controller", "kr-c2", "--cycle", "kr-c4", "--out", d.join("bad").to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("a KR C2 runs RSI at 12 ms only"), "{}", stderr(&o));
 }
 
 #[test]

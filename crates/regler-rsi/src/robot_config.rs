@@ -1,24 +1,46 @@
 //! Robot-side RSI configuration matching the daemon's defaults: the files to copy to a KUKA
-//! controller (KR C4 with RSI 3.x, KR C2 with RSI 2.x), generated from the robot model so
-//! that the correction limits follow its ranges.
+//! controller, generated from the robot model so that the correction limits follow its
+//! ranges. Three controllers:
+//! * KR C4 with KSS 8.5 or later, RSI 4.x: an RSI context `regler_rsi.rsix` (RsiContext
+//!   schema, 0-based parameter ids), the Ethernet configuration and `regler_rsi.src`;
+//! * KR C4 with KSS 8.2/8.3, RSI 3.x: `regler_rsi.rsi.xml` (RSIObjects, 1-based ids) in place
+//!   of the context;
+//! * KR C2 with RSI 2.x: the Ethernet configuration and a KRL program of `ST_…` calls.
 //!
 //! What they fix, and why (the daemon's side in parentheses):
 //! * the PC's address and port 59152 (`serve --port`), SENTYPE `ImFree` (`--sen-type`);
 //! * sent: RIst, RSol, AIPos, ASPos, Delay (the daemon reads AIPos, ASPos, Delay);
-//! * received: `AK.A1`…`AK.A6` with HOLDON = 1 (a missing reply holds the last correction) and
-//!   `Stop` (`--stop-tag`), which ends the sensor-guided motion;
-//! * absolute correction, relative to the pose at RSI start (`--correction absolute`);
-//! * correction limits per axis: ± the width of the model's range, so that no correction a
-//!   motion inside the ranges needs is cut, and none beyond it passes;
+//! * received: `Stop` (BOOL, `--stop-tag`), which ends the sensor-guided motion (STOP object,
+//!   Mode 4 = ExitMoveCorr), and `AK.A1`…`AK.A6` with HOLDON = 1 (a missing reply holds the
+//!   last correction);
+//! * absolute correction, relative to the pose at RSI start (`--correction absolute`),
+//!   `RSI_ON(#ABSOLUTE, #IPO_FAST)` for 4 ms, `#IPO` for 12 ms (`serve --cycle`);
+//! * correction limits: in the object file ± the width of each of the model's ranges; at run
+//!   time the KRL program narrows them to the model's range minus the actual start pose (the
+//!   robot's software limit switches for an unlimited joint), so that the robot itself refuses
+//!   a correction that would leave the simulator's ranges;
 //! * a late-packet limit of 100 cycles, below the daemon's session gap of 125 cycles: a
 //!   robot program cannot still be running when the daemon takes a new reference.
 //!
-//! The KRL programs move to the model's centre pose (inside every range) before RSI starts.
+//! Sources, checked by the tests' reference table: kroshu/kuka-external-control-sdk
+//! `krc_setup` (`kss/…/rsi_joint_pos.rsix`, `rsi_ethernet.xml`, `rsi_helper.src`,
+//! `rsi_joint_pos_4ms.src`, `rsi_joint_pos_12ms.src`, `kss_under_8.5/…/rsi_joint_pos.rsi.xml`)
+//! and ros-industrial/kuka_experimental `kuka_rsi_hw_interface/krl/KR_C4` (`ros_rsi.rsi.xml`,
+//! `ros_rsi_ethernet.xml`).
 
 // Index loops over the six axes read like the file formats they write.
 #![allow(clippy::needless_range_loop)]
 
 use regler::Model;
+
+/// The robot's interpolation cycle, as `RSI_ON` takes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cycle {
+    /// 4 ms: `#IPO_FAST` (the daemon's `--cycle kr-c4`).
+    IpoFast,
+    /// 12 ms: `#IPO` (the daemon's `--cycle kr-c2`, and its 12 ms cycle on a KR C4).
+    Ipo,
+}
 
 /// Options of the generated files.
 #[derive(Clone, Debug)]
@@ -31,19 +53,29 @@ pub struct RobotConfigOptions {
     pub sen_type: String,
     /// Late packets before RSI stops.
     pub max_late: u32,
+    /// The interpolation cycle (KR C4 only; a KR C2 runs 12 ms).
+    pub cycle: Cycle,
 }
 
 impl Default for RobotConfigOptions {
     fn default() -> Self {
-        RobotConfigOptions { pc_address: "192.168.1.100".into(), port: 59152, sen_type: "ImFree".into(), max_late: 100 }
+        RobotConfigOptions {
+            pc_address: "192.168.1.100".into(),
+            port: 59152,
+            sen_type: "ImFree".into(),
+            max_late: 100,
+            cycle: Cycle::IpoFast,
+        }
     }
 }
 
 /// Which controller.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Controller {
-    /// KR C4, RSI 3.x, 4 ms.
+    /// KR C4, KSS 8.5 or later, RSI 4.x.
     KrC4,
+    /// KR C4, KSS 8.2/8.3, RSI 3.x.
+    KrC4Rsi3,
     /// KR C2, RSI 2.x, 12 ms.
     KrC2,
 }
@@ -84,70 +116,222 @@ fn ethernet_xml(o: &RobotConfigOptions, c2: bool) -> String {
     }
     s.push_str(&format!("         <ELEMENT TAG=\"DEF_Delay\" TYPE=\"LONG\" INDX=\"INTERNAL\"{unit} />\n"));
     s.push_str("      </ELEMENTS>\n   </SEND>\n   <RECEIVE>\n      <ELEMENTS>\n");
-    for i in 1..=6 {
-        s.push_str(&format!("         <ELEMENT TAG=\"AK.A{i}\" TYPE=\"DOUBLE\" INDX=\"{i}\"{unit} HOLDON=\"1\" />\n"));
+    if c2 {
+        // RSI 2.x: the stop flag is Ethernet output 7, mapped to $SEN_PINT[1] by the program.
+        for i in 1..=6 {
+            s.push_str(&format!("         <ELEMENT TAG=\"AK.A{i}\" TYPE=\"DOUBLE\" INDX=\"{i}\"{unit} HOLDON=\"1\" />\n"));
+        }
+        s.push_str(&format!(
+            "         <ELEMENT TAG=\"Stop\" TYPE=\"LONG\" INDX=\"7\"{unit} HOLDON=\"1\" />   <!-- 1: regler serve tells the robot to stop -->\n"
+        ));
+    } else {
+        // As KUKA's own files: Stop (BOOL) first, feeding the STOP object; the corrections after.
+        s.push_str(
+            "         <ELEMENT TAG=\"Stop\" TYPE=\"BOOL\" INDX=\"1\" HOLDON=\"0\" />   <!-- 1: regler serve tells the robot to stop -->\n",
+        );
+        for i in 1..=6 {
+            s.push_str(&format!("         <ELEMENT TAG=\"AK.A{i}\" TYPE=\"DOUBLE\" INDX=\"{}\" HOLDON=\"1\" />\n", i + 1));
+        }
     }
-    s.push_str(&format!(
-        "         <ELEMENT TAG=\"Stop\" TYPE=\"LONG\" INDX=\"7\"{unit} HOLDON=\"1\" />   <!-- 1: regler serve tells the robot to stop -->\n"
-    ));
     s.push_str("      </ELEMENTS>\n   </RECEIVE>\n</ROOT>\n");
     s
 }
 
-fn rsi_objects_xml(model: &Model, o: &RobotConfigOptions) -> String {
+/// One RSI object of the signal flow: type, type id, object id, inputs (input index, source
+/// object, source output index) and parameters (name, id, value, public), in 1-based ids as
+/// RSI 3.x writes them; [`rsix`] shifts them to RSI 4.x's 0-based ids.
+struct RsiObject {
+    /// The type's name in RSI 3.x and in RSI 4.x.
+    kind: (&'static str, &'static str),
+    type_id: u32,
+    id: &'static str,
+    inputs: Vec<(u32, &'static str, u32)>,
+    params: Vec<(String, u32, String, bool)>,
+}
+
+/// The signal flow: Ethernet (Stop on output 1, AK.A1…A6 on 2…7) → Stop (Mode 4,
+/// ExitMoveCorr) and AxisCorr (absolute, limited to ± each range's width), and AxisCorrMon
+/// with the same bounds. Ids are RSI 3.x's (1-based; the upper limits of AxisCorr from 13).
+fn signal_flow(
+    model: &Model,
+    o: &RobotConfigOptions,
+    eth: &'static str,
+    corr: &'static str,
+    mon: &'static str,
+    stop: &'static str,
+) -> Vec<RsiObject> {
     let lim = correction_limits(model);
+    let p = |n: String, id: u32, v: String, public: bool| (n, id, v, public);
+    let mut corr_params = Vec::new();
+    for i in 0..6 {
+        corr_params.push(p(format!("LowerLimA{}", i + 1), i as u32 + 1, fmt_deg(-lim[i]), true));
+    }
+    for i in 0..6 {
+        corr_params.push(p(format!("UpperLimA{}", i + 1), i as u32 + 13, fmt_deg(lim[i]), true));
+    }
+    vec![
+        RsiObject {
+            kind: ("ETHERNET", "Ethernet"),
+            type_id: 64,
+            id: eth,
+            inputs: vec![],
+            params: vec![
+                p("ConfigFile".into(), 1, "regler_rsi_ethernet.xml".into(), false),
+                p("Timeout".into(), 1, o.max_late.to_string(), false),
+                p("Flag".into(), 4, "1".into(), false),
+                p("Precision".into(), 8, "4".into(), false),
+            ],
+        },
+        RsiObject {
+            kind: ("STOP", "Stop"),
+            type_id: 18,
+            id: stop,
+            inputs: vec![(1, eth, 1)],
+            params: vec![p("Mode".into(), 1, "4".into(), false), p("Channel".into(), 2, "0".into(), false)],
+        },
+        RsiObject {
+            kind: ("AXISCORR", "AxisCorr"),
+            type_id: 33,
+            id: corr,
+            inputs: (1..=6).map(|i| (i, eth, i + 1)).collect(),
+            params: corr_params,
+        },
+        RsiObject {
+            kind: ("AXISCORRMON", "AxisCorrMon"),
+            type_id: 82,
+            id: mon,
+            inputs: vec![],
+            params: (0..6).map(|i| p(format!("MaxA{}", i + 1), i as u32 + 1, fmt_deg(lim[i]), true)).collect(),
+        },
+    ]
+}
+
+/// RSI 3.x object names (as KUKA's 3.x exports name them) and 4.x ones (as RSIVisual 4 names them).
+const NAMES_3X: [&str; 4] = ["ETHERNET1", "AXISCORR1", "AXISCORRMON1", "STOP1"];
+const NAMES_4X: [&str; 4] = ["Ethernet_1", "AxisCorr_1", "AxisCorrMon_1", "Stop_1"];
+
+fn rsi_objects_xml(model: &Model, o: &RobotConfigOptions) -> String {
+    let [eth, corr, mon, stop] = NAMES_3X;
     let mut s = String::from(
         "<?xml version=\"1.0\" encoding=\"UTF-8\" standalone=\"yes\"?>\n\
-<!-- RSI 3.x signal flow for regler serve. ETHERNET1 outputs 1-6 (AK.A1..A6) feed AXISCORR1 (absolute\n\
-     axis correction, limited to the width of each axis range); output 7 (Stop) feeds STOP1, which ends\n\
-     RSI_MOVECORR() when it is not 0. Open it in RSI Visual to check the object types against the\n\
-     installed RSI version before use. -->\n\
-<RSIObjects>\n",
+<!-- RSI 3.x signal flow for regler serve (KSS 8.2/8.3). ETHERNET1 output 1 (Stop) feeds STOP1\n\
+     (Mode 4: leave RSI_MOVECORR() when it is not 0); outputs 2-7 (AK.A1..A6) feed AXISCORR1\n\
+     (absolute axis correction, limited to the width of each axis range; regler_rsi.src narrows\n\
+     the limits at run time). Open it in RSI Visual to check it against the installed RSI\n\
+     version before use. -->\n\
+<RSIObjects xsi:noNamespaceSchemaLocation=\"/Roboter/Config/System/Common/Schemes/RSIContext.xsd\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\">\n",
     );
-    s.push_str("  <RSIObject ObjType=\"ETHERNET\" ObjTypeID=\"64\" ObjID=\"ETHERNET1\">\n    <Parameters>\n");
-    s.push_str("      <Parameter Name=\"ConfigFile\" ParamID=\"1\" ParamValue=\"regler_rsi_ethernet.xml\" IsRuntime=\"false\" />\n");
-    s.push_str(&format!(
-        "      <Parameter Name=\"Timeout\" ParamID=\"2\" ParamValue=\"{}\" />   <!-- late packets before RSI stops; below the daemon's session gap (125) -->\n",
-        o.max_late
-    ));
-    s.push_str("      <Parameter Name=\"Flag\" ParamID=\"4\" ParamValue=\"1\" />\n      <Parameter Name=\"Precision\" ParamID=\"8\" ParamValue=\"4\" />\n");
-    s.push_str("    </Parameters>\n  </RSIObject>\n");
-    s.push_str("  <RSIObject ObjType=\"AXISCORR\" ObjTypeID=\"33\" ObjID=\"AXISCORR1\">\n    <Inputs>\n");
-    for i in 1..=6 {
-        s.push_str(&format!("      <Input InIdx=\"{i}\" OutObjID=\"ETHERNET1\" OutIdx=\"{i}\" />\n"));
+    for ob in signal_flow(model, o, eth, corr, mon, stop) {
+        s.push_str(&format!("  <RSIObject ObjType=\"{}\" ObjTypeID=\"{}\" ObjID=\"{}\">\n", ob.kind.0, ob.type_id, ob.id));
+        if !ob.inputs.is_empty() {
+            s.push_str("    <Inputs>\n");
+            for (i, src, out) in &ob.inputs {
+                s.push_str(&format!("      <Input InIdx=\"{i}\" OutObjID=\"{src}\" OutIdx=\"{out}\" />\n"));
+            }
+            s.push_str("    </Inputs>\n");
+        }
+        s.push_str("    <Parameters>\n");
+        for (n, id, v, public) in &ob.params {
+            let extra = match n.as_str() {
+                "ConfigFile" => " IsRuntime=\"false\"",
+                _ if *public => " IsPublic=\"true\"",
+                _ => "",
+            };
+            s.push_str(&format!("      <Parameter Name=\"{n}\" ParamID=\"{id}\" ParamValue=\"{v}\"{extra} />\n"));
+        }
+        s.push_str("    </Parameters>\n  </RSIObject>\n");
     }
-    s.push_str("    </Inputs>\n    <Parameters>\n");
-    for i in 0..6 {
-        s.push_str(&format!("      <Parameter Name=\"LowerLimA{}\" ParamID=\"{}\" ParamValue=\"{}\" />\n", i + 1, i + 1, fmt_deg(-lim[i])));
-    }
-    for i in 0..6 {
-        s.push_str(&format!("      <Parameter Name=\"UpperLimA{}\" ParamID=\"{}\" ParamValue=\"{}\" />\n", i + 1, i + 13, fmt_deg(lim[i])));
-    }
-    s.push_str("    </Parameters>\n  </RSIObject>\n");
-    s.push_str("  <RSIObject ObjType=\"AXISCORRMON\" ObjTypeID=\"82\" ObjID=\"AXISCORRMON1\">\n    <Parameters>\n");
-    for i in 0..6 {
-        s.push_str(&format!("      <Parameter Name=\"MaxA{}\" ParamID=\"{}\" ParamValue=\"{}\" />\n", i + 1, i + 1, fmt_deg(lim[i])));
-    }
-    s.push_str("    </Parameters>\n  </RSIObject>\n");
-    s.push_str("  <RSIObject ObjType=\"STOP\" ObjID=\"STOP1\">\n    <Inputs>\n      <Input InIdx=\"1\" OutObjID=\"ETHERNET1\" OutIdx=\"7\" />\n    </Inputs>\n  </RSIObject>\n");
     s.push_str("</RSIObjects>\n");
     s
 }
 
-fn krl_c4(model: &Model) -> String {
+/// RSI 4.x context (KSS 8.5 and later): the RsiContext schema with 0-based ids. Only the
+/// runtime objects: RSIVisual adds its editor sections (blueprints, constructs) when the file
+/// is opened and saved there.
+fn rsix(model: &Model, o: &RobotConfigOptions) -> String {
+    let [eth, corr, mon, stop] = NAMES_4X;
+    let mut s = String::from(
+        "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n\
+<!-- RSI 4.x context for regler serve (KSS 8.5 and later). Ethernet_1 output 0 (Stop) feeds\n\
+     Stop_1 (Mode 4: leave RSI_MOVECORR() when it is not 0); outputs 1-6 (AK.A1..A6) feed\n\
+     AxisCorr_1 (absolute axis correction, limited to the width of each axis range;\n\
+     regler_rsi.src narrows the limits at run time). Open and save it in WorkVisual's\n\
+     RSIVisual to check it against the installed RSI version before use. -->\n\
+<RsiContext xsi:schemaLocation=\"RsiContext RsiContext.xsd\" SchemaVersion=\"2.0.0\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" xmlns=\"RsiContext\">\n",
+    );
+    s.push_str("   <RsiObjects xmlns=\"RsiDriver\">\n");
+    for ob in signal_flow(model, o, eth, corr, mon, stop) {
+        s.push_str(&format!("      <RsiObject ObjTypeId=\"{}\" ObjType=\"{}\" ObjId=\"{}\">\n", ob.type_id, ob.kind.1, ob.id));
+        if !ob.inputs.is_empty() {
+            s.push_str("         <Inputs>\n");
+            for (i, src, out) in &ob.inputs {
+                s.push_str(&format!("            <Input InIdx=\"{}\" OutObjId=\"{src}\" OutIdx=\"{}\" />\n", i - 1, out - 1));
+            }
+            s.push_str("         </Inputs>\n");
+        }
+        s.push_str("         <Parameters>\n");
+        for (n, id, v, public) in &ob.params {
+            // RSI 4.x numbers each object's parameters from 0, the upper limits right after
+            // the lower ones.
+            let id = if n.starts_with("UpperLim") { id - 7 } else { id - 1 };
+            let extra = match n.as_str() {
+                "ConfigFile" => "IsRuntime=\"false\" ",
+                _ if *public => "IsPublic=\"true\" ",
+                _ => "",
+            };
+            s.push_str(&format!("            <Parameter {extra}Name=\"{n}\" ParamId=\"{id}\" ParamValue=\"{v}\" />\n"));
+        }
+        s.push_str("         </Parameters>\n      </RsiObject>\n");
+    }
+    s.push_str("   </RsiObjects>\n</RsiContext>\n");
+    s
+}
+
+/// The KRL program of a KR C4: PTP to the model's centre pose, the RSI context created, the
+/// correction limits narrowed to the model's ranges minus the actual start (as KUKA's SDK
+/// narrows them to the software limit switches in rsi_helper.src), RSI on (absolute, the
+/// cycle's interpolation), sensor-guided motion, RSI off and deleted.
+fn krl_c4(model: &Model, o: &RobotConfigOptions, rsi3: bool) -> String {
+    let (context, [_, corr, mon, _], version) =
+        if rsi3 { ("regler_rsi.rsi", NAMES_3X, "RSI 3.x, KSS 8.2/8.3") } else { ("regler_rsi", NAMES_4X, "RSI 4.x, KSS 8.5 or later") };
+    let (ipo, ms) = match o.cycle {
+        Cycle::IpoFast => ("#IPO_FAST", 4),
+        Cycle::Ipo => ("#IPO", 12),
+    };
+    let mut limits = String::new();
+    for i in 0..6 {
+        let a = i + 1;
+        let (lo, hi, why) = match model.joints[i].range {
+            Some((lo, hi)) => (fmt_deg(lo.to_degrees()), fmt_deg(hi.to_degrees()), "the simulator's range"),
+            None => (format!("$SOFTN_END[{a}]"), format!("$SOFTP_END[{a}]"), "unlimited in the model: the software limit switches"),
+        };
+        limits.push_str(&format!(
+            "; A{a}: {why}\nlo = {lo} - $AXIS_ACT_MEAS.A{a}\nhi = {hi} - $AXIS_ACT_MEAS.A{a}\n\
+; A start outside the range would make the limits pull the axis in at once: refuse it.\n\
+IF (lo > 0) OR (hi < 0) THEN\n  HALT\nENDIF\n\
+ret = RSI_SETPUBLICPAR(CONTID, \"{corr}\", \"LowerLimA{a}\", lo)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\
+ret = RSI_SETPUBLICPAR(CONTID, \"{corr}\", \"UpperLimA{a}\", hi)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\
+IF ABS(lo) > ABS(hi) THEN\n  hi = ABS(lo)\nELSE\n  hi = ABS(hi)\nENDIF\n\
+ret = RSI_SETPUBLICPAR(CONTID, \"{mon}\", \"MaxA{a}\", hi)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n"
+        ));
+    }
     format!(
         "&ACCESS RVP\n&REL 1\nDEF regler_rsi( )\n\
-; regler serve: the cabin pose is corrected axis by axis over RSI 3.x (4 ms, absolute).\n\
+; regler serve: the cabin pose is corrected axis by axis over {version} ({ms} ms, absolute).\n\
 ; Start `regler serve` on the PC first. The program ends when the daemon sends Stop = 1\n\
-; (STOP1 in regler_rsi.rsi), when RSI stops on late packets, or at RSI_OFF.\n\
-DECL INT ret\nDECL INT CONTID\n\n\
+; (the STOP object, Mode 4), when RSI stops on late packets, or at RSI_OFF.\n\
+DECL INT ret\nDECL INT CONTID\nDECL REAL lo, hi\n\n\
 ;FOLD INI\n  GLOBAL INTERRUPT DECL 3 WHEN $STOPMESS==TRUE DO IR_STOPM ( )\n  INTERRUPT ON 3\n  BAS (#INITMOV,0 )\n;ENDFOLD (INI)\n\n\
 ; Start inside every range of the model (its centre pose), at rest.\n\
 PTP {{{start}}}\n\n\
-ret = RSI_CREATE(\"regler_rsi.rsi\",CONTID,TRUE)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
-; Corrections relative to this pose.\nret = RSI_ON(#ABSOLUTE)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
+ret = RSI_CREATE(\"{context}\",CONTID,TRUE)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
+; The robot itself refuses a correction that leaves the simulator's ranges: each axis's\n\
+; correction limits become its range minus the actual start; the monitor's bound the larger.\n\
+{limits}\
+; Corrections relative to this pose, every {ms} ms.\nret = RSI_ON(#ABSOLUTE, {ipo})\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
 RSI_MOVECORR()\n\n\
-ret = RSI_OFF()\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\nEND\n",
+ret = RSI_OFF()\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
+ret = RSI_DELETE(CONTID)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\nEND\n",
         start = start_pose(model)
     )
 }
@@ -203,8 +387,13 @@ pub fn files(model: &Model, controller: Controller, o: &RobotConfigOptions) -> V
     match controller {
         Controller::KrC4 => vec![
             ("regler_rsi_ethernet.xml", ethernet_xml(o, false)),
+            ("regler_rsi.rsix", rsix(model, o)),
+            ("regler_rsi.src", krl_c4(model, o, false)),
+        ],
+        Controller::KrC4Rsi3 => vec![
+            ("regler_rsi_ethernet.xml", ethernet_xml(o, false)),
             ("regler_rsi.rsi.xml", rsi_objects_xml(model, o)),
-            ("regler_rsi.src", krl_c4(model)),
+            ("regler_rsi.src", krl_c4(model, o, true)),
         ],
         Controller::KrC2 => vec![("regler_rsi_ethernet.xml", ethernet_xml(o, true)), ("regler_rsi.src", krl_c2(model, o))],
     }
@@ -214,13 +403,206 @@ pub fn files(model: &Model, controller: Controller, o: &RobotConfigOptions) -> V
 mod tests {
     use super::*;
     use crate::protocol::ProtocolConfig;
+    use quick_xml::events::Event;
+
+    /// One RSI object of KUKA's own files: type, type id, (parameter name, id).
+    type RefObject = (&'static str, u32, &'static [(&'static str, u32)]);
+
+    /// RSI 4.x (KSS 8.5+), 0-based ids. Source: kroshu/kuka-external-control-sdk,
+    /// krc_setup/kss/Config/User/Common/SensorInterface/rsi_joint_pos.rsix.
+    const REF_4X: [RefObject; 4] = [
+        ("Ethernet", 64, &[("ConfigFile", 0), ("Timeout", 0), ("Flag", 3), ("Precision", 7)]),
+        ("Stop", 18, &[("Mode", 0), ("Channel", 1)]),
+        (
+            "AxisCorr",
+            33,
+            &[
+                ("LowerLimA1", 0),
+                ("LowerLimA2", 1),
+                ("LowerLimA3", 2),
+                ("LowerLimA4", 3),
+                ("LowerLimA5", 4),
+                ("LowerLimA6", 5),
+                ("UpperLimA1", 6),
+                ("UpperLimA2", 7),
+                ("UpperLimA3", 8),
+                ("UpperLimA4", 9),
+                ("UpperLimA5", 10),
+                ("UpperLimA6", 11),
+            ],
+        ),
+        ("AxisCorrMon", 82, &[("MaxA1", 0), ("MaxA2", 1), ("MaxA3", 2), ("MaxA4", 3), ("MaxA5", 4), ("MaxA6", 5)]),
+    ];
+
+    /// RSI 3.x (KSS < 8.5), 1-based ids. Sources: kroshu/kuka-external-control-sdk,
+    /// krc_setup/kss_under_8.5/Config/User/Common/SensorInterface/rsi_joint_pos.rsi.xml (all
+    /// four objects); ros-industrial/kuka_experimental,
+    /// kuka_rsi_hw_interface/krl/KR_C4/ros_rsi.rsi.xml (ETHERNET, AXISCORR, AXISCORRMON: the
+    /// same ids, Timeout ParamID 1).
+    const REF_3X: [RefObject; 4] = [
+        ("ETHERNET", 64, &[("ConfigFile", 1), ("Timeout", 1), ("Flag", 4), ("Precision", 8)]),
+        ("STOP", 18, &[("Mode", 1), ("Channel", 2)]),
+        (
+            "AXISCORR",
+            33,
+            &[
+                ("LowerLimA1", 1),
+                ("LowerLimA2", 2),
+                ("LowerLimA3", 3),
+                ("LowerLimA4", 4),
+                ("LowerLimA5", 5),
+                ("LowerLimA6", 6),
+                ("UpperLimA1", 13),
+                ("UpperLimA2", 14),
+                ("UpperLimA3", 15),
+                ("UpperLimA4", 16),
+                ("UpperLimA5", 17),
+                ("UpperLimA6", 18),
+            ],
+        ),
+        ("AXISCORRMON", 82, &[("MaxA1", 1), ("MaxA2", 2), ("MaxA3", 3), ("MaxA4", 4), ("MaxA5", 5), ("MaxA6", 6)]),
+    ];
+
+    /// Ethernet configuration element types. Sources: kroshu/kuka-external-control-sdk,
+    /// krc_setup/kss/Config/User/Common/SensorInterface/rsi_ethernet.xml (Stop BOOL INDX 1,
+    /// AK.A1…A6 DOUBLE INDX 2…7, DEF_AIPos DOUBLE, DEF_Delay LONG);
+    /// ros-industrial/kuka_experimental, krl/KR_C4/ros_rsi_ethernet.xml (DEF_RIst, DEF_RSol,
+    /// DEF_ASPos DOUBLE, HOLDON="1" on the corrections).
+    const REF_ETHERNET: [(&str, &str, &str); 11] = [
+        ("DEF_RIst", "DOUBLE", "INTERNAL"),
+        ("DEF_RSol", "DOUBLE", "INTERNAL"),
+        ("DEF_AIPos", "DOUBLE", "INTERNAL"),
+        ("DEF_ASPos", "DOUBLE", "INTERNAL"),
+        ("DEF_Delay", "LONG", "INTERNAL"),
+        ("Stop", "BOOL", "1"),
+        ("AK.A1", "DOUBLE", "2"),
+        ("AK.A2", "DOUBLE", "3"),
+        ("AK.A3", "DOUBLE", "4"),
+        ("AK.A4", "DOUBLE", "5"),
+        ("AK.A5", "DOUBLE", "6"),
+    ];
+
+    /// Every element of `xml` named `tag` (any namespace prefix-free name) with its attributes.
+    #[allow(deprecated)] // unescape_value: the files have no entities, any reading is right
+    fn elements(xml: &str, tag: &str) -> Vec<Vec<(String, String)>> {
+        let mut r = quick_xml::Reader::from_str(xml);
+        let mut out = Vec::new();
+        loop {
+            match r.read_event() {
+                Ok(Event::Start(e)) | Ok(Event::Empty(e)) if e.name().into_inner() == tag => {
+                    out.push(
+                        e.attributes()
+                            .map(|a| {
+                                let a = a.unwrap();
+                                (a.key.into_inner().to_string(), a.unescape_value().unwrap().to_string())
+                            })
+                            .collect(),
+                    );
+                }
+                Ok(Event::Eof) => break,
+                Ok(_) => {}
+                Err(e) => panic!("not well-formed: {e}"),
+            }
+        }
+        out
+    }
+
+    fn attr<'a>(a: &'a [(String, String)], k: &str) -> &'a str {
+        a.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str()).unwrap_or_else(|| panic!("no {k} in {a:?}"))
+    }
+
+    /// The objects of an RSI object file: (type, type id, id, [(param name, param id, value)],
+    /// [(input index, source, source output index)]).
+    #[allow(clippy::type_complexity)]
+    fn objects(xml: &str, rsi4: bool) -> Vec<(String, u32, String, Vec<(String, u32, String)>, Vec<(u32, String, u32)>)> {
+        let (obj, type_id, id, param_id, out_obj) = if rsi4 {
+            ("RsiObject", "ObjTypeId", "ObjId", "ParamId", "OutObjId")
+        } else {
+            ("RSIObject", "ObjTypeID", "ObjID", "ParamID", "OutObjID")
+        };
+        // Split the file per object, then read each one's parameters and inputs.
+        let mut out = Vec::new();
+        let open = format!("<{obj} ");
+        for chunk in xml.split(&open).skip(1) {
+            let text = format!("{open}{chunk}");
+            let text = &text[..text.find(&format!("</{obj}>")).unwrap() + obj.len() + 3];
+            let head = &elements(text, obj)[0];
+            let params = elements(text, "Parameter")
+                .iter()
+                .map(|p| (attr(p, "Name").to_string(), attr(p, param_id).parse().unwrap(), attr(p, "ParamValue").to_string()))
+                .collect();
+            let inputs = elements(text, "Input")
+                .iter()
+                .map(|i| (attr(i, "InIdx").parse().unwrap(), attr(i, out_obj).to_string(), attr(i, "OutIdx").parse().unwrap()))
+                .collect();
+            out.push((attr(head, "ObjType").to_string(), attr(head, type_id).parse().unwrap(), attr(head, id).to_string(), params, inputs));
+        }
+        out
+    }
+
+    fn file(c: Controller, name: &str) -> String {
+        files(&Model::kr500(), c, &RobotConfigOptions::default()).into_iter().find(|(n, _)| *n == name).unwrap().1
+    }
+
+    #[test]
+    fn every_rsi_object_has_kuka_s_type_id_and_parameter_ids() {
+        for (c, name, rsi4, reference, base) in
+            [(Controller::KrC4, "regler_rsi.rsix", true, &REF_4X, 0u32), (Controller::KrC4Rsi3, "regler_rsi.rsi.xml", false, &REF_3X, 1u32)]
+        {
+            let obs = objects(&file(c, name), rsi4);
+            assert_eq!(obs.len(), 4, "{name}");
+            for (kind, type_id, params) in reference {
+                let ob = obs.iter().find(|o| o.0 == *kind).unwrap_or_else(|| panic!("{name}: no {kind}"));
+                assert_eq!(ob.1, *type_id, "{name}: {kind}'s ObjTypeID");
+                let got: Vec<(&str, u32)> = ob.3.iter().map(|(n, i, _)| (n.as_str(), *i)).collect();
+                assert_eq!(&got[..], *params, "{name}: {kind}'s parameter ids");
+            }
+            let ethernet = &obs.iter().find(|o| o.1 == 64).unwrap().2;
+            // Stop: Mode 4 (ExitMoveCorr), fed by the Ethernet object's first output (Stop).
+            let stop = obs.iter().find(|o| o.1 == 18).unwrap();
+            assert!(stop.3.iter().any(|(n, _, v)| n == "Mode" && v == "4"), "{name}");
+            assert_eq!(stop.4, vec![(base, ethernet.clone(), base)], "{name}: Stop's input");
+            // AxisCorr: input k from the Ethernet output after Stop's.
+            let corr = obs.iter().find(|o| o.1 == 33).unwrap();
+            let want: Vec<(u32, String, u32)> = (0..6).map(|k| (base + k, ethernet.clone(), base + k + 1)).collect();
+            assert_eq!(corr.4, want, "{name}: AxisCorr's inputs");
+            // The late-packet limit, and the static correction limits: ± the width of each
+            // range (A1 [-133°, 133°]: 266°; A3 [-30°, 78°]: 108°; A4 [-350°, 350°]: 700°).
+            let eth = obs.iter().find(|o| o.1 == 64).unwrap();
+            assert!(eth.3.iter().any(|(n, _, v)| n == "Timeout" && v == "100"), "{name}");
+            assert!(eth.3.iter().any(|(n, _, v)| n == "ConfigFile" && v == "regler_rsi_ethernet.xml"));
+            let value = |p: &str| corr.3.iter().find(|(n, _, _)| n == p).unwrap().2.clone();
+            assert_eq!(
+                (value("LowerLimA1"), value("UpperLimA1"), value("UpperLimA3"), value("UpperLimA4")),
+                ("-266".into(), "266".into(), "108".into(), "700".into())
+            );
+        }
+    }
+
+    #[test]
+    fn the_ethernet_configuration_has_kuka_s_element_types() {
+        let eth = file(Controller::KrC4, "regler_rsi_ethernet.xml");
+        assert_eq!(eth, file(Controller::KrC4Rsi3, "regler_rsi_ethernet.xml"), "one Ethernet file for both RSI versions");
+        let els = elements(&eth, "ELEMENT");
+        for (tag, ty, indx) in REF_ETHERNET {
+            let e = els.iter().find(|e| attr(e, "TAG") == tag).unwrap_or_else(|| panic!("no {tag}"));
+            assert_eq!((attr(e, "TYPE"), attr(e, "INDX")), (ty, indx), "{tag}");
+        }
+        let ak6 = els.iter().find(|e| attr(e, "TAG") == "AK.A6").unwrap();
+        assert_eq!((attr(ak6, "TYPE"), attr(ak6, "INDX")), ("DOUBLE", "7"));
+        // Every correction holds its last value when a reply is missing.
+        for i in 1..=6 {
+            let e = els.iter().find(|e| attr(e, "TAG") == format!("AK.A{i}")).unwrap();
+            assert_eq!(attr(e, "HOLDON"), "1");
+        }
+    }
 
     #[test]
     fn files_match_the_daemon_defaults_and_the_model() {
         let m = Model::kr500();
         let o = RobotConfigOptions::default();
         let p = ProtocolConfig::default();
-        for c in [Controller::KrC4, Controller::KrC2] {
+        for c in [Controller::KrC4, Controller::KrC4Rsi3, Controller::KrC2] {
             let f = files(&m, c, &o);
             let eth = &f.iter().find(|(n, _)| *n == "regler_rsi_ethernet.xml").unwrap().1;
             assert!(eth.contains("<PORT>59152</PORT>"));
@@ -230,18 +612,10 @@ mod tests {
                 assert!(eth.contains(&format!("TAG=\"{}.A{i}\"", p.correction_tag)));
             }
             assert!(eth.contains(&format!("TAG=\"{}\"", p.stop_tag.as_deref().unwrap())));
-            assert_eq!(eth.matches("HOLDON=\"1\"").count(), 7);
             // Well-formed XML.
             for (name, text) in &f {
-                if name.ends_with(".xml") {
-                    let mut r = quick_xml::Reader::from_str(text);
-                    loop {
-                        match r.read_event() {
-                            Ok(quick_xml::events::Event::Eof) => break,
-                            Ok(_) => {}
-                            Err(e) => panic!("{name}: {e}"),
-                        }
-                    }
+                if name.ends_with(".xml") || name.ends_with(".rsix") {
+                    elements(text, "none");
                 }
             }
             let krl = &f.iter().find(|(n, _)| *n == "regler_rsi.src").unwrap().1;
@@ -249,19 +623,46 @@ mod tests {
             assert!(m.within_range(&m.centres()));
             assert!(krl.contains("A2 -85"), "{krl}");
         }
-        // Correction limits: A1's range [-133, 133] is 266° wide.
-        let objects = &files(&m, Controller::KrC4, &o)[1].1;
-        assert!(objects.contains("Name=\"UpperLimA1\" ParamID=\"13\" ParamValue=\"266\""));
-        assert!(objects.contains("Name=\"LowerLimA3\" ParamID=\"3\" ParamValue=\"-108\""));
-        assert!(objects.contains("ParamValue=\"100\" />   <!-- late packets"));
-        assert!(files(&m, Controller::KrC4, &o)[2].1.contains("RSI_ON(#ABSOLUTE)"));
+    }
+
+    #[test]
+    fn the_kr_c4_program_narrows_the_limits_at_run_time_and_states_the_cycle() {
+        for (c, corr, mon) in [(Controller::KrC4, "AxisCorr_1", "AxisCorrMon_1"), (Controller::KrC4Rsi3, "AXISCORR1", "AXISCORRMON1")] {
+            let krl = file(c, "regler_rsi.src");
+            // The model's ranges minus the actual start.
+            assert!(krl.contains("lo = -133 - $AXIS_ACT_MEAS.A1\nhi = 133 - $AXIS_ACT_MEAS.A1"), "{krl}");
+            assert!(krl.contains("lo = -30 - $AXIS_ACT_MEAS.A3\nhi = 78 - $AXIS_ACT_MEAS.A3"));
+            assert!(krl.contains("lo = -350 - $AXIS_ACT_MEAS.A4\nhi = 350 - $AXIS_ACT_MEAS.A4"));
+            for a in 1..=6 {
+                for (obj, par) in [(corr, format!("LowerLimA{a}")), (corr, format!("UpperLimA{a}")), (mon, format!("MaxA{a}"))] {
+                    let call = format!("ret = RSI_SETPUBLICPAR(CONTID, \"{obj}\", \"{par}\", ");
+                    let at = krl.find(&call).unwrap_or_else(|| panic!("{c:?}: no {call}"));
+                    // A refused parameter halts the program before RSI is on.
+                    assert!(krl[at..].find("IF (ret <> RSIOK) THEN\n  HALT").unwrap() < krl[at..].find("\n\n").unwrap() + 60);
+                    assert!(at < krl.find("RSI_ON(").unwrap(), "{par} is set before RSI_ON");
+                }
+            }
+            assert!(krl.contains("RSI_ON(#ABSOLUTE, #IPO_FAST)"));
+            assert!(krl.find("RSI_DELETE(CONTID)").unwrap() > krl.find("RSI_OFF()").unwrap());
+        }
+        // The software limit switches where the model has no range.
+        let mut m = Model::kr500();
+        m.joints[5].range = None;
+        let krl = &files(&m, Controller::KrC4, &RobotConfigOptions::default())[2].1;
+        assert!(krl.contains("lo = $SOFTN_END[6] - $AXIS_ACT_MEAS.A6\nhi = $SOFTP_END[6] - $AXIS_ACT_MEAS.A6"), "{krl}");
+        // The 12 ms interpolation.
+        let o = RobotConfigOptions { cycle: Cycle::Ipo, ..Default::default() };
+        let krl = &files(&Model::kr500(), Controller::KrC4, &o)[2].1;
+        assert!(krl.contains("RSI_ON(#ABSOLUTE, #IPO)") && krl.contains("12 ms"));
+        assert!(file(Controller::KrC4, "regler_rsi.src").contains("RSI_CREATE(\"regler_rsi\","));
+        assert!(file(Controller::KrC4Rsi3, "regler_rsi.src").contains("RSI_CREATE(\"regler_rsi.rsi\","));
     }
 
     #[test]
     fn the_shipped_files_are_the_generated_ones() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robot");
         let m = Model::kr500();
-        for (dir, c) in [("kr-c4", Controller::KrC4), ("kr-c2", Controller::KrC2)] {
+        for (dir, c) in [("kr-c4", Controller::KrC4), ("kr-c4-rsi3", Controller::KrC4Rsi3), ("kr-c2", Controller::KrC2)] {
             for (name, text) in files(&m, c, &RobotConfigOptions::default()) {
                 let p = root.join(dir).join(name);
                 let shipped = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
