@@ -178,7 +178,8 @@ pub struct ServeArgs {
     pose_from: Option<String>,
     /// Fraction of the joints' velocity and acceleration limits for each session's first
     /// approach to the desired pose (0.01–1), until the cabin is within 10 mm and 1° of it;
-    /// then the limits ramp up to 100 % in 2 s.
+    /// then the full limits apply; after 1 s without closing in (a path faster than the
+    /// approach), they ramp up to 100 % in 2 s.
     #[arg(long, default_value_t = regler_rsi::daemon::DEFAULT_APPROACH)]
     approach_speed: f64,
     /// Instead of the pose port: play back a trajectory (eq10, eq12, sin:…, or a CSV file) on

@@ -17,7 +17,9 @@
 //!   that instant) is raised only once the set-point stands still.
 //! * **A slow first approach**: each session starts at a fraction of the joints' velocity and
 //!   acceleration limits (`approach`, default 10 %); once the cabin is within 10 mm and 1° of
-//!   the followed pose the limits ramp up to 100 % over 2 s.
+//!   the desired pose the full limits apply. A desired pose that moves faster than the slow
+//!   approach allows is never reached: when the approach has not closed in for 1 s, the limits
+//!   ramp up to 100 % in 2 s instead.
 
 use crate::protocol::CorrectionMode;
 use crate::session::{Dropped, PacketView, Reason, Session, SessionConfig, State, Transition, Verdict};
@@ -31,10 +33,12 @@ use std::time::Instant;
 /// A desired pose and its rate (m, rad; m/s, rad/s).
 pub type Desired = (Vector6<f64>, Vector6<f64>);
 
-/// Position (m) and orientation (rad) error within which the approach counts as arrived
-/// (10 mm, 1°), once the envelope's rate limits no longer shape the desired pose.
+/// Position (m) and orientation (rad) error from the desired pose within which the approach
+/// counts as arrived (10 mm, 1°).
 pub const APPROACH_ARRIVED: (f64, f64) = (0.010, 0.0174533);
-/// Time (s) over which the limits ramp from the approach fraction to 100 % after arrival.
+/// Time (s) without closing in on the desired pose after which the slow approach gives way.
+pub const APPROACH_STALL_S: f64 = 1.0;
+/// Time (s) over which the limits then ramp from the approach fraction to 100 %.
 pub const APPROACH_RAMP_S: f64 = 2.0;
 
 /// The robot packet fields the responder reads.
@@ -130,9 +134,10 @@ impl Applied {
 /// The approach phase of a session.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Approach {
-    /// At the approach fraction until the cabin arrives at the followed pose.
-    Slow,
-    /// Ramping up to full speed.
+    /// At the approach fraction of the limits; `best`: the smallest distance to the desired
+    /// pose so far (m, with 1° counted as 10 mm), `since`: seconds without closing in on it.
+    Slow { best: f64, since: f64 },
+    /// The slow approach stopped closing in: the limits ramp up to 100 %.
     Ramp,
     /// Full speed.
     Done,
@@ -302,7 +307,8 @@ impl Responder {
                 self.q0 = Joints::from_fn(|i, _| reference[i].to_radians());
                 self.ctl.reset(self.q0);
                 self.ctl.set_speed_fraction(self.approach_fraction);
-                self.approach = if self.approach_fraction < 1.0 { Approach::Slow } else { Approach::Done };
+                self.approach =
+                    if self.approach_fraction < 1.0 { Approach::Slow { best: f64::INFINITY, since: 0.0 } } else { Approach::Done };
                 self.prev_set = self.q0;
                 self.applied = Applied::at_rest(self.q0);
                 self.counters.starts += 1;
@@ -328,7 +334,7 @@ impl Responder {
                         if out.out_of_reach {
                             self.counters.out_of_reach += 1;
                         }
-                        self.step_approach(&out.error, out.envelope & regler::envelope::flags::RATE != 0);
+                        self.step_approach(&x, &out.pose);
                         record.desired = Some(x);
                         record.out_of_reach = out.out_of_reach;
                         (out.q_setpoint, AnswerKind::Cycle)
@@ -422,23 +428,33 @@ impl Responder {
         }
     }
 
-    /// The approach: slow until the cabin is at the followed pose, then a ramp to full speed.
-    /// `rate_limited`: the envelope's rate limits still shape the desired pose (the followed
-    /// pose has not caught up with it).
-    fn step_approach(&mut self, error: &Vector6<f64>, rate_limited: bool) {
+    /// The approach: slow until the cabin is at the desired pose, then the full limits; or, if
+    /// the slow approach stops closing in (a path that moves faster than it allows), the
+    /// limits ramp up to 100 % in [`APPROACH_RAMP_S`].
+    fn step_approach(&mut self, desired: &Vector6<f64>, pose: &Vector6<f64>) {
+        let ts = self.ctl.config().ts;
         match self.approach {
             Approach::Done => {}
-            Approach::Slow => {
-                let m = self.ctl.config().task.dim();
-                let pos = error.fixed_rows::<3>(0).norm();
-                let rot = (3..m).map(|i| error[i].abs()).fold(0.0, f64::max);
-                if !rate_limited && pos < APPROACH_ARRIVED.0 && rot < APPROACH_ARRIVED.1 {
-                    self.approach = Approach::Ramp;
+            Approach::Slow { best, since } => {
+                let task = &self.ctl.config().task;
+                let (pos, rot) = task.error_norms(&task.error(desired, pose));
+                if pos < APPROACH_ARRIVED.0 && rot < APPROACH_ARRIVED.1 {
+                    self.approach = Approach::Done;
+                    self.ctl.set_speed_fraction(1.0);
+                    return;
                 }
+                // Closing in: 1 mm (or 0.1°) nearer than the best so far.
+                let d = pos + rot * 0.573;
+                self.approach = if d < best - 1e-3 {
+                    Approach::Slow { best: d, since: 0.0 }
+                } else if since + ts >= APPROACH_STALL_S {
+                    Approach::Ramp
+                } else {
+                    Approach::Slow { best, since: since + ts }
+                };
             }
             Approach::Ramp => {
-                let f0 = self.approach_fraction;
-                let f = self.ctl.speed_fraction() + (1.0 - f0) * self.ctl.config().ts / APPROACH_RAMP_S;
+                let f = self.ctl.speed_fraction() + (1.0 - self.approach_fraction) * ts / APPROACH_RAMP_S;
                 self.ctl.set_speed_fraction(f.min(1.0));
                 if f >= 1.0 {
                     self.approach = Approach::Done;

@@ -359,7 +359,7 @@ fn follow(start: [f64; 6], approach: f64, cycles: usize) -> Vec<[f64; 6]> {
 }
 
 #[test]
-fn the_first_approach_runs_at_a_fraction_of_the_limits_then_ramps_up() {
+fn the_first_approach_runs_at_a_fraction_of_the_limits_then_at_full_speed() {
     // ROS-Industrial's start: the cabin pitched 90°; eq. 12 wants it level.
     let start = [0.0, -90.0, 90.0, 0.0, 90.0, 0.0];
     let l = JointLimits::of(&Model::kr500());
@@ -387,6 +387,27 @@ fn the_first_approach_runs_at_a_fraction_of_the_limits_then_ramps_up() {
     // 8 packets at rest before the step is known.
     let worst = (6500..7500).map(|k| err(&slow, k, 8)).fold(0.0, f64::max);
     assert!(worst < 0.005, "after the approach the cabin follows eq. 12: {:.1} mm", worst * 1e3);
-    assert!(peak(&slow, 6500, 7500) > 0.15, "full speed again after the ramp");
+    assert!(peak(&slow, 6500, 7500) > 0.15, "full speed after the arrival");
     assert!((6500..7500).map(|k| err(&fast, k, 8)).fold(0.0, f64::max) < 0.005);
+}
+
+#[test]
+fn a_robot_already_on_the_path_is_at_full_speed_at_once() {
+    // The robot stands at the desired pose when the session starts: the approach has arrived,
+    // and eq. 12 is followed as at full speed (before the arrival rule looked at the desired
+    // pose itself, the slow approach let the moving path run 0.2 m away).
+    let m = Model::kr500();
+    let tr = Trajectory::eq12();
+    let q0 = regler::ik::start_configuration(&m, &Task::five_d(), &tr.sample(0.0).0, None).unwrap();
+    let start: [f64; 6] = std::array::from_fn(|i| q0[i].to_degrees());
+    let steps = follow(start, 0.1, 1500);
+    let pos = |q: &[f64; 6]| {
+        let q: regler::kinematics::Joints = nalgebra::Vector6::from_fn(|i, _| q[i].to_radians());
+        regler::kinematics::tool_pose(&regler::kinematics::forward(&m, &q))
+    };
+    // 8 packets at rest before the step is known; the set-point of cycle k is for t + Ts.
+    let worst = (258..1500)
+        .map(|k| (pos(&steps[k]).fixed_rows::<3>(0) - tr.sample((k - 7) as f64 * 0.004).0.fixed_rows::<3>(0)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.002, "{:.2} mm", worst * 1e3);
 }
