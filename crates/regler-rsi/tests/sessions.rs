@@ -642,3 +642,27 @@ fn idle_exit_fires_when_no_robot_ever_connects() {
     assert!(took >= Duration::from_millis(300) && took < Duration::from_secs(3), "{took:?}");
     assert_eq!(report.cycles, 0);
 }
+
+#[test]
+fn at_shutdown_the_daemon_brakes_to_rest_before_it_tells_the_robot_to_stop() {
+    let _g = serial();
+    let m = Model::kr500();
+    let d = start_daemon(kr_c4_daemon(&m));
+    let start = eq12_start(&m);
+    let mut r = Robot::new(d.addr, start, 0.004, 1_000_000, 4);
+    r.lockstep = true;
+    r.run(400);
+    let moving = max_abs_diff(&r.steps[399].set, &r.steps[398].set);
+    assert!(moving > 1e-3, "moving when Ctrl-C comes: {moving}");
+    // Ctrl-C while the robot runs: braking cycles, then Stop = 1 with the set-point at rest.
+    d.request_stop();
+    r.run(400);
+    let dr = d.finish();
+    assert!(r.stopped, "the robot was told to stop");
+    let at = r.steps.iter().position(|s| s.stop).unwrap();
+    assert!(at > 400 && at < 400 + 250, "stop flag at cycle {at}");
+    assert!(max_abs_diff(&r.steps[at].set, &r.steps[at - 1].set) < 1e-9, "at rest when the stop came");
+    assert_eq!(dr.stop_replies, 1);
+    assert!(dr.transitions.iter().any(|t| t.reason == Reason::Shutdown));
+    assert_within_limits(&m, &r.steps, &start, 0.004);
+}

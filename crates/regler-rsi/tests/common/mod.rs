@@ -42,6 +42,11 @@ pub fn start_daemon(cfg: DaemonConfig) -> Running {
 }
 
 impl Running {
+    /// Ask the daemon to stop (as Ctrl-C does) without waiting for it.
+    #[allow(dead_code)] // used by some of the test files
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
     pub fn finish(self) -> DaemonReport {
         self.stop.store(true, Ordering::Relaxed);
         self.handle.join().unwrap()
