@@ -208,6 +208,12 @@ pub struct ServeArgs {
     /// No status line (printed once per second when stderr is a terminal).
     #[arg(long)]
     no_status: bool,
+    /// A link test with no motion: for this many seconds of session every packet is answered
+    /// with the held correction, while the cycle, the IPOC step, ASPos against AIPos, the late
+    /// replies and the reply latency are checked; then the robot is told to stop and a verdict
+    /// printed (exit status 1 if the link is not fit).
+    #[arg(long)]
+    dry_run: Option<f64>,
 }
 
 fn print_daemon(r: &DaemonReport) {
@@ -332,9 +338,29 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         cfg.protocol.sen_type,
         cfg.approach * 100.0
     );
+    if let Some(secs) = a.dry_run {
+        if !(secs.is_finite() && secs > 0.0) {
+            return Err(format!("--dry-run {secs}: a duration in seconds, above 0"));
+        }
+        cfg.dry_run = Some(Duration::from_secs_f64(secs));
+        println!("regler serve: DRY RUN for {secs} s of session: the robot is answered with its held correction only and does not move");
+    }
     let stop = stop_on_interrupt();
     let r = daemon::run(&cfg, stop).map_err(|e| e.to_string())?;
     print_daemon(&r);
+    if cfg.dry_run.is_some() {
+        let problems = daemon::dry_run_problems(&r, cfg.controller.ts);
+        if !problems.is_empty() {
+            return Err(format!("dry run: the link is NOT fit to move the robot:\n  - {}", problems.join("\n  - ")));
+        }
+        println!(
+            "dry run: the link is fit: {} replies, IPOC step {} per {} ms cycle as configured, no late replies counted, receive→reply p99.9 {:.0} µs",
+            r.replies,
+            cfg.session.ipoc_step,
+            cfg.controller.ts * 1e3,
+            r.latency.p999_us
+        );
+    }
     Ok(())
 }
 

@@ -73,6 +73,9 @@ pub struct DaemonConfig {
     /// socket otherwise. The thread is then running, its caches warm, when the packet comes:
     /// no wake-up on the reply's path. At most half the cycle; None: always block.
     pub spin: Option<Duration>,
+    /// A link test of this long: every packet answered with the held correction (the robot
+    /// does not move), the robot told to stop once the session has run this long.
+    pub dry_run: Option<Duration>,
 }
 
 impl DaemonConfig {
@@ -97,6 +100,7 @@ impl DaemonConfig {
             rt_priority: None,
             status: false,
             spin: None,
+            dry_run: None,
         }
     }
 }
@@ -337,6 +341,11 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         }
     }
     let mut rsp = Responder::new(cfg.model.clone(), cfg.controller, cfg.session.clone(), cfg.protocol.mode, cfg.approach)?;
+    if cfg.dry_run.is_some() {
+        rsp = rsp.hold_only();
+    }
+    // When the session of a dry run began (the first packet).
+    let mut dry_since: Option<Instant> = None;
     // After the controller: its configuration, the cycle Ts among it, is valid.
     let mut waiter = Waiter::new(cfg.spin, cfg.controller.ts);
     let inbox = Arc::new(PoseInbox::new(cfg.pose_from));
@@ -366,6 +375,11 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     let (mut replies, mut short, mut log_dropped, mut recv_errors) = (0u64, 0u64, 0u64, 0u64);
     let mut shutdown: Option<Instant> = None;
     loop {
+        if let (Some(d), Some(t0)) = (cfg.dry_run, dry_since) {
+            if shutdown.is_none() && t0.elapsed() > d {
+                stop.store(true, Ordering::Relaxed);
+            }
+        }
         if shutdown.is_none() && stop.load(Ordering::Relaxed) {
             shutdown = Some(Instant::now());
             if let Some(t) = rsp.shut_down() {
@@ -477,6 +491,9 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             }
         }
         let Some(r) = record else { continue };
+        if cfg.dry_run.is_some() && dry_since.is_none() {
+            dry_since = Some(t_recv);
+        }
         waiter.accepted(t_recv);
         let lat = t_recv.elapsed();
         hist.record(lat.as_nanos() as u64);
@@ -595,6 +612,41 @@ impl Status {
             eprintln!();
         }
     }
+}
+
+/// What a dry run found wrong with the link (empty: fit to run). `cycle_s`: the configured
+/// cycle.
+pub fn dry_run_problems(r: &DaemonReport, cycle_s: f64) -> Vec<String> {
+    use crate::session::Reason;
+    let mut out = Vec::new();
+    if r.replies == 0 {
+        out.push("no robot packet was answered (is the robot sending to this address and port?)".to_string());
+    }
+    for t in &r.transitions {
+        match t.reason {
+            Reason::CycleMismatch { .. } | Reason::Implausible(_) => out.push(t.reason.to_string()),
+            Reason::StepDetected { step, configured } if step != configured => out.push(t.reason.to_string()),
+            _ => {}
+        }
+    }
+    if r.session.sessions > 1 {
+        out.push(format!("{} sessions: the robot restarted RSI or went silent during the test", r.session.sessions));
+    }
+    let cycles = (r.cycles + r.resting).max(1);
+    let late = r.delayed as f64 / cycles as f64;
+    if late > 0.001 {
+        out.push(format!("the robot counted late replies in {:.2} % of the cycles (at most 0.1 %)", late * 100.0));
+    }
+    if r.latency.p999_us > 0.25 * cycle_s * 1e6 {
+        out.push(format!("receive→reply p99.9 {:.0} µs, more than a quarter of the {:.0} ms cycle", r.latency.p999_us, cycle_s * 1e3));
+    }
+    if r.session.skipped > 0 || r.session.stale > 0 || r.session.unconfirmed > 0 {
+        out.push(format!(
+            "IPOC: {} skips, {} stale, {} resets or jumps: packets lost or reordered on the link",
+            r.session.skipped, r.session.stale, r.session.unconfirmed
+        ));
+    }
+    out
 }
 
 impl DaemonReport {

@@ -150,6 +150,8 @@ pub struct Responder {
     mode: CorrectionMode,
     approach_fraction: f64,
     approach: Approach,
+    /// Answer every packet with the session's reference (no motion): a link test.
+    hold_only: bool,
     /// Session reference (rad), last set-point (rad), last correction (deg).
     q0: Joints,
     prev_set: Joints,
@@ -193,6 +195,7 @@ impl Responder {
             mode,
             approach_fraction: regler::controller::speed_fraction(approach),
             approach: Approach::Done,
+            hold_only: false,
             q0: Joints::zeros(),
             prev_set: Joints::zeros(),
             last_ak: [0.0; 6],
@@ -208,6 +211,13 @@ impl Responder {
             resent_as_cycle: false,
             counters: ResponderCounters::default(),
         })
+    }
+
+    /// A link test: every packet is judged by the session's rules as usual but answered with
+    /// the correction of the session's start (the robot does not move).
+    pub fn hold_only(mut self) -> Responder {
+        self.hold_only = true;
+        self
     }
 
     /// The session machine.
@@ -261,7 +271,11 @@ impl Responder {
         mut poses: impl FnMut(f64, Instant) -> Option<Desired>,
         log: impl FnMut(&Transition),
     ) -> Result<(Answer, Option<CycleRecord>), Dropped> {
-        let verdict = self.session.on_packet(now, from, &p.view, log);
+        let verdict = match self.session.on_packet(now, from, &p.view, log) {
+            // A link test: the session's rules run, the robot is only ever told to stay.
+            Verdict::Cycle { .. } | Verdict::Brake { .. } if self.hold_only => Verdict::Rest,
+            v => v,
+        };
         // A packet half a cycle or more after the previous one is a robot cycle of its own (a
         // duplicate or a reordered packet comes in a burst with another).
         let own_cycle = self.last_arrival.is_none_or(|t| now.saturating_duration_since(t).as_secs_f64() >= 0.5 * self.ctl.config().ts);

@@ -666,3 +666,31 @@ fn at_shutdown_the_daemon_brakes_to_rest_before_it_tells_the_robot_to_stop() {
     assert!(dr.transitions.iter().any(|t| t.reason == Reason::Shutdown));
     assert_within_limits(&m, &r.steps, &start, 0.004);
 }
+
+#[test]
+fn a_dry_run_never_moves_the_robot_and_judges_the_link() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let mut cfg = kr_c4_daemon(&m);
+    cfg.dry_run = Some(Duration::from_millis(600));
+    let d = start_daemon(cfg.clone());
+    let mut r = Robot::new(d.addr, start, 0.004, 1_000_000, 4);
+    r.lockstep = true;
+    r.run(300);
+    let dr = d.finish();
+    assert!(r.steps.iter().all(|s| max_abs_diff(&s.set, &start) < 1e-12), "the robot never moved");
+    assert!(r.stopped, "told to stop after the test");
+    let at = r.steps.iter().position(|s| s.stop).unwrap();
+    assert!((140..200).contains(&at), "stop after 0.6 s of session: cycle {at}");
+    assert_eq!(regler_rsi::daemon::dry_run_problems(&dr, 0.004), Vec::<String>::new());
+    // A 12 ms robot (IPOC + 12) under the 4 ms daemon: not fit, and the reason names the flag.
+    let d = start_daemon(cfg);
+    let mut r = Robot::new(d.addr, start, 0.012, 1_000_000, 12);
+    r.lockstep = true;
+    r.run(60);
+    let dr = d.finish();
+    assert!(r.steps.iter().all(|s| max_abs_diff(&s.set, &start) < 1e-12));
+    let problems = regler_rsi::daemon::dry_run_problems(&dr, 0.004);
+    assert!(problems.iter().any(|p| p.contains("--cycle kr-c2")), "{problems:?}");
+}
