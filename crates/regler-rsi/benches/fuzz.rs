@@ -144,10 +144,8 @@ fn main() {
                 }
             }
         }
-        if kind == 9 || reply.is_none() {
-            if std::env::var("DBG").is_ok() {
-                history.push_back(format!("kind {kind}: robot held"));
-            }
+        if (kind == 9 || reply.is_none()) && std::env::var("DBG").is_ok() {
+            history.push_back(format!("kind {kind}: robot held"));
         }
         while history.len() > 30 {
             history.pop_front();
