@@ -214,6 +214,10 @@ pub struct ServeArgs {
     /// printed (exit status 1 if the link is not fit).
     #[arg(long)]
     dry_run: Option<f64>,
+    /// Hold the robot where it stands (the held correction) until the operator presses Enter
+    /// on this terminal; then follow, the first approach at --approach-speed.
+    #[arg(long)]
+    wait_for_go: bool,
 }
 
 fn print_daemon(r: &DaemonReport) {
@@ -344,6 +348,18 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         }
         cfg.dry_run = Some(Duration::from_secs_f64(secs));
         println!("regler serve: DRY RUN for {secs} s of session: the robot is answered with its held correction only and does not move");
+    }
+    if a.wait_for_go {
+        let go = Arc::new(AtomicBool::new(false));
+        let g2 = go.clone();
+        std::thread::spawn(move || {
+            let mut line = String::new();
+            if std::io::stdin().read_line(&mut line).is_ok_and(|n| n > 0) {
+                g2.store(true, Ordering::Relaxed);
+            }
+        });
+        println!("regler serve: WAITING FOR GO: the robot is held where it stands until Enter is pressed here");
+        cfg.go = Some(go);
     }
     let stop = stop_on_interrupt();
     let r = daemon::run(&cfg, stop).map_err(|e| e.to_string())?;

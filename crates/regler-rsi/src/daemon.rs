@@ -76,6 +76,9 @@ pub struct DaemonConfig {
     /// A link test of this long: every packet answered with the held correction (the robot
     /// does not move), the robot told to stop once the session has run this long.
     pub dry_run: Option<Duration>,
+    /// Hold (no motion, the held correction) until this flag is set: the operator's go.
+    /// None: follow at once.
+    pub go: Option<Arc<AtomicBool>>,
 }
 
 impl DaemonConfig {
@@ -101,6 +104,7 @@ impl DaemonConfig {
             status: false,
             spin: None,
             dry_run: None,
+            go: None,
         }
     }
 }
@@ -394,6 +398,16 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 break;
             }
         }
+        if let Some(go) = &cfg.go {
+            let hold = cfg.dry_run.is_some() || !go.load(Ordering::Relaxed);
+            if rsp.holding() && !hold {
+                eprintln!(
+                    "regler serve: the operator's go: following the desired poses (the first approach at {:.0} % of the limits)",
+                    cfg.approach * 100.0
+                );
+            }
+            rsp.set_hold(hold);
+        }
         status.tick(&rsp, &inbox, replies, &rejected);
         if let Err(e) = waiter.prepare(&sock, Instant::now()) {
             // Never a reason to stop serving: block on the socket from now on.
@@ -602,6 +616,9 @@ impl Status {
         }
         if rsp.out_of_reach() {
             eprint!("  POSE OUT OF REACH");
+        }
+        if rsp.holding() {
+            eprint!("  HOLDING: waiting for the operator's go (Enter)");
         }
         eprint!("   ");
         self.second = Histogram::default();

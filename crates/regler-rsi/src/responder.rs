@@ -220,6 +220,17 @@ impl Responder {
         self
     }
 
+    /// Hold (answer with the session's reference, no motion) or not: the daemon holds until
+    /// the operator's go.
+    pub fn set_hold(&mut self, hold: bool) {
+        self.hold_only = hold;
+    }
+
+    /// Every packet is answered with the held correction ([`Responder::hold_only`]).
+    pub fn holding(&self) -> bool {
+        self.hold_only
+    }
+
     /// The session machine.
     pub fn session(&self) -> &Session {
         &self.session

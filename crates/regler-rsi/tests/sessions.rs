@@ -694,3 +694,23 @@ fn a_dry_run_never_moves_the_robot_and_judges_the_link() {
     let problems = regler_rsi::daemon::dry_run_problems(&dr, 0.004);
     assert!(problems.iter().any(|p| p.contains("--cycle kr-c2")), "{problems:?}");
 }
+
+#[test]
+fn with_wait_for_go_the_robot_is_held_until_the_operator_s_go() {
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let mut cfg = kr_c4_daemon(&m);
+    let go = Arc::new(AtomicBool::new(false));
+    cfg.go = Some(go.clone());
+    let d = start_daemon(cfg);
+    let mut r = Robot::new(d.addr, start, 0.004, 1_000_000, 4);
+    r.lockstep = true;
+    r.run(250);
+    assert!(r.steps.iter().all(|s| max_abs_diff(&s.set, &start) < 1e-12), "held until the go");
+    go.store(true, Ordering::Relaxed);
+    r.run(250);
+    d.finish();
+    assert!(max_abs_diff(&r.set, &start) > 0.1, "follows after the go");
+    assert_within_limits(&m, &r.steps, &start, 0.004);
+}
