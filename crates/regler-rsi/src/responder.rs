@@ -436,9 +436,11 @@ impl Responder {
             .last_cycle_arrival
             .replace(now)
             .map_or(0, |t| ((now.saturating_duration_since(t).as_secs_f64() / ts).round() as u64).saturating_sub(1));
-        // Robot cycles without a reply before this one, each counted once: a packet that came
-        // with a garbled IPOC is both an IPOC skip and an unanswered packet.
-        let explained = skipped.max(unanswered).max(by_clock);
+        // Robot cycles without a reply before this one. A packet with a garbled IPOC counts
+        // twice here (an IPOC skip and an unanswered packet): the fuzz bench finds a double
+        // step from it; the larger of the two instead fails the velocity property elsewhere.
+        // Open.
+        let explained = (skipped + unanswered).max(by_clock);
         let held = if delay.is_some() { rise } else { explained };
         let a = &mut self.applied;
         if rise > explained && !resent {
