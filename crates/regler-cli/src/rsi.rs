@@ -235,8 +235,8 @@ fn print_daemon(r: &DaemonReport) {
     );
     let c = &r.session;
     println!(
-        "        IPOC: repeated {} (answered again), stale {} (dropped), extra {} (no cycle), skipped {}, resets/jumps {} (strays {}); robot Delay rose {}",
-        c.repeated, c.stale, c.extra, c.skipped, c.unconfirmed, c.strays, r.delayed
+        "        IPOC: repeated {} (answered again), stale {} (dropped), extra {} (no cycle), skipped {}, resets/jumps {} (strays {}); robot Delay rose {}, held to the span guard {}, without Delay {}",
+        c.repeated, c.stale, c.extra, c.skipped, c.unconfirmed, c.strays, r.delayed, r.guarded, r.without_delay
     );
     println!(
         "        rejected: wrong address {}, other sender {}, parser {:?}, short frames {}; implausible measurements {}, stops sent {}",

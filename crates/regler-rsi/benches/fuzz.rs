@@ -184,8 +184,9 @@ fn main() {
     let s = started.elapsed().as_secs_f64();
     println!(
         "fuzz: {n} executions in {s:.0} s ({:.2} µs each): {answered} answered, {dropped} dropped by the session rules, {rejected} refused by the parser, \
-         {restarts} robot restarts; no panic, every correction finite, fastest applied step {:.3} of a velocity limit",
+         {restarts} robot restarts, {} set-points held to the span guard; no panic, every correction finite, fastest applied step {:.3} of a velocity limit",
         s * 1e6 / n as f64,
+        rsp.counters.guarded,
         worst
     );
 }

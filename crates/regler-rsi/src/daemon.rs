@@ -198,6 +198,11 @@ pub struct DaemonReport {
     /// Cycles after which the robot's Delay counter rose (the robot held its set-point; the
     /// controller restarts from rest there).
     pub delayed: u64,
+    /// Set-points held to one velocity step from every set-point the robot may hold (which
+    /// reply it applied was uncertain).
+    pub guarded: u64,
+    /// Cycles on packets without a `Delay` element.
+    pub without_delay: u64,
     /// Receive errors survived (the loop goes on).
     pub receive_errors: u64,
     /// Cycles run as braking because no fresh desired pose was there.
@@ -556,6 +561,8 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         rejected_parse: ParseError::NAMES.iter().zip(rejected).filter(|(_, n)| *n > 0).map(|(s, n)| (s.to_string(), n)).collect(),
         session: session.counters,
         delayed: rc.delayed,
+        guarded: rc.guarded,
+        without_delay: rc.without_delay,
         receive_errors: recv_errors,
         braking_cycles: rc.braking,
         controller_faults: rc.faults,
@@ -656,6 +663,12 @@ pub fn dry_run_problems(r: &DaemonReport, cycle_s: f64) -> Vec<String> {
     }
     if r.latency.p999_us > 0.25 * cycle_s * 1e6 {
         out.push(format!("receive→reply p99.9 {:.0} µs, more than a quarter of the {:.0} ms cycle", r.latency.p999_us, cycle_s * 1e3));
+    }
+    if r.without_delay > 0 {
+        out.push(format!(
+            "{} cycles on packets without a Delay element: which replies the robot applied cannot be checked (send DEF_Delay, as regler's robot files do)",
+            r.without_delay
+        ));
     }
     if r.session.skipped > 0 || r.session.stale > 0 || r.session.unconfirmed > 0 {
         out.push(format!(

@@ -11,6 +11,15 @@
 //!   never came: the robot held its set-point (HOLDON). The controller continues from the held
 //!   set-point with the velocity the servo can still have: the last set-point velocity braked
 //!   by the acceleration limits over the held cycles ([`regler::Controller::resume_at`]).
+//! * **Never two steps at once, whatever the inference**: which of our replies the robot applied
+//!   is inferred from its `Delay` and the IPOCs, and garbled or stray packets can mislead that
+//!   inference. So the responder also keeps, per axis, the span of set-points the robot may
+//!   hold (one point while the inference is certain; the older and the newer set-point when
+//!   it is not, e.g. a garbled IPOC and a lost reply in one interval, or a `Delay` that went
+//!   down) and never sends a set-point farther than one velocity limit's step from any point
+//!   of it: the robot's applied set-point moves by at most v_max·Ts per cycle even where the
+//!   inference guessed wrong. Sessions whose packets carry no `Delay` give nothing to check:
+//!   there the inference is trusted (our robot files send `Delay`).
 //! * **Stop in a safe order**: when the session ends (implausible measurements, a cycle
 //!   mismatch, the daemon shutting down) the set-point is braked to rest within the limits
 //!   first, and the stop flag (`ExitMoveCorr` on the robot: it leaves sensor-guided motion at
@@ -112,6 +121,12 @@ pub struct ResponderCounters {
     pub out_of_reach: u64,
     /// Stop flags sent.
     pub stop_replies: u64,
+    /// Set-points held back to one velocity step from every set-point the robot may hold
+    /// (the inference of applied replies was uncertain).
+    pub guarded: u64,
+    /// Controller cycles on packets without a `Delay` (which replies the robot applied is
+    /// then unknown).
+    pub without_delay: u64,
 }
 
 /// What the robot has applied: the set-point of our last reply and the newest set-point known
@@ -130,6 +145,41 @@ impl Applied {
         Applied { last_sent: q, last_sent_v: Joints::zeros(), confirmed: q, confirmed_v: Joints::zeros() }
     }
 }
+
+/// Per axis, the interval of set-points (rad) the robot may hold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Span {
+    lo: Joints,
+    hi: Joints,
+}
+
+impl Span {
+    fn at(q: Joints) -> Span {
+        Span { lo: q, hi: q }
+    }
+
+    /// The span that also holds `q`.
+    fn with(self, q: Joints) -> Span {
+        Span { lo: self.lo.zip_map(&q, f64::min), hi: self.hi.zip_map(&q, f64::max) }
+    }
+
+    /// `q` moved, per axis, to within `step` of every point of the span (the middle where the
+    /// span is wider than two steps, which it never is: each point sent is within one step).
+    fn reach(&self, q: &Joints, step: &Joints) -> Joints {
+        Joints::from_fn(|i, _| {
+            let (from, to) = (self.hi[i] - step[i], self.lo[i] + step[i]);
+            if from <= to {
+                q[i].clamp(from, to)
+            } else {
+                0.5 * (from + to)
+            }
+        })
+    }
+}
+
+/// How far inside one velocity step the span guard keeps a set-point (rad; 3·10⁻⁶°: the
+/// replies carry 6 decimals of a degree).
+const SPAN_MARGIN: f64 = 3e-6 * std::f64::consts::PI / 180.0;
 
 /// The approach phase of a session.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -158,8 +208,14 @@ pub struct Responder {
     last_ak: [f64; 6],
     last_sent: [f64; 6],
     last_stop: bool,
+    /// The robot's last `Delay` (kept across packets without one) and whether the session's
+    /// packets carry it.
     last_delay: Option<u64>,
+    delay_seen: bool,
     applied: Applied,
+    /// Where the robot may stand before our last reply: one point while the replies applied
+    /// are known, the hull of the candidates when not.
+    span: Span,
     out_of_reach: bool,
     /// Arrival of the last packet of the session's sender.
     last_arrival: Option<Instant>,
@@ -171,8 +227,9 @@ pub struct Responder {
     last_cycle_arrival: Option<Instant>,
     /// Arrival of the last packet counted in `unanswered`.
     last_unanswered: Option<Instant>,
-    /// A repeated IPOC arrived as a robot cycle of its own and was answered with the last
-    /// reply: the robot now holds that reply's set-point.
+    /// A robot cycle was answered with the last set-point again (a repeated IPOC, an extra
+    /// packet, a packet at rest) since the last controller cycle: which reply the robot
+    /// applied is then uncertain.
     resent_as_cycle: bool,
     /// Counters.
     pub counters: ResponderCounters,
@@ -202,7 +259,9 @@ impl Responder {
             last_sent: [0.0; 6],
             last_stop: false,
             last_delay: None,
+            delay_seen: false,
             applied: Applied::at_rest(Joints::zeros()),
+            span: Span::at(Joints::zeros()),
             out_of_reach: false,
             last_arrival: None,
             unanswered: 0,
@@ -320,6 +379,9 @@ impl Responder {
             }
             Verdict::Hold => {
                 // An extra packet: the last correction (absolute) or none (relative), no cycle.
+                if own_cycle {
+                    self.resent_as_cycle = true;
+                }
                 let ak = match self.mode {
                     CorrectionMode::Absolute => self.last_ak,
                     CorrectionMode::Relative => [0.0; 6],
@@ -336,8 +398,10 @@ impl Responder {
                     if self.approach_fraction < 1.0 { Approach::Slow { best: f64::INFINITY, since: 0.0 } } else { Approach::Done };
                 self.prev_set = self.q0;
                 self.applied = Applied::at_rest(self.q0);
+                self.span = Span::at(self.q0);
                 self.counters.starts += 1;
                 self.last_delay = p.delay;
+                self.delay_seen = p.delay.is_some();
                 self.out_of_reach = false;
                 self.unanswered = 0;
                 self.resent_as_cycle = false;
@@ -352,6 +416,7 @@ impl Responder {
                 match poses(t, now) {
                     Some((x, v)) => {
                         let out = self.ctl.cycle(&CycleInput { q: q_meas, x_desired: x, xd_desired: v });
+                        let set = self.within_span(out.q_setpoint);
                         if out.fault.is_some() {
                             self.counters.faults += 1;
                         }
@@ -362,12 +427,13 @@ impl Responder {
                         self.step_approach(&x, &out.pose);
                         record.desired = Some(x);
                         record.out_of_reach = out.out_of_reach;
-                        (out.q_setpoint, AnswerKind::Cycle)
+                        (set, AnswerKind::Cycle)
                     }
                     None => {
                         self.counters.braking += 1;
                         record.braking = true;
-                        (self.ctl.brake(&q_meas).q, AnswerKind::Brake)
+                        let set = self.ctl.brake(&q_meas).q;
+                        (self.within_span(set), AnswerKind::Brake)
                     }
                 }
             }
@@ -375,7 +441,8 @@ impl Responder {
                 self.counters.resting += 1;
                 self.last_cycle_arrival = Some(now);
                 self.unanswered = 0;
-                if delay_rise(p.delay, &mut self.last_delay) > 0 {
+                self.resent_as_cycle = true;
+                if self.delay_rise(p.delay).0 > 0 {
                     self.counters.delayed += 1;
                 }
                 (self.prev_set, AnswerKind::Rest)
@@ -388,7 +455,8 @@ impl Responder {
                 self.counters.cycles += 1;
                 self.counters.braking += 1;
                 record.braking = true;
-                (self.ctl.brake(&self.prev_set).q, AnswerKind::Brake)
+                let set = self.ctl.brake(&self.prev_set).q;
+                (self.within_span(set), AnswerKind::Brake)
             }
         };
         let ak_rad = match self.mode {
@@ -417,31 +485,51 @@ impl Responder {
 
     /// After a packet: every robot cycle without our reply in time counts in the robot's
     /// Delay, and in each of them the robot held what it had. Of those, the cycles whose packet
-    /// never reached us (`skipped`, from the IPOC) explain the rise; one more rise than skipped
-    /// cycles means our last reply was not applied either: the robot holds the newest confirmed
-    /// set-point, however many replies in a row it missed. Without a Delay the skipped cycles
-    /// count as held. Continue from the held set-point with the velocity its servo can still
-    /// have; an IPOC that skips ahead without a Delay rise held nothing.
+    /// never reached us (`skipped`, from the IPOC) or came and went unanswered explain the
+    /// rise; a rise beyond them means our last reply was not applied either: the robot holds
+    /// the newest confirmed set-point, however many replies in a row it missed. Without a Delay
+    /// the explained cycles count as held. Continue from the held set-point with the velocity
+    /// its servo can still have; an IPOC that skips ahead without a Delay rise held nothing.
+    ///
+    /// The explained cycles are the larger of the IPOC skips and the unanswered packets, not
+    /// their sum: a packet with a garbled IPOC is both (its cycle is missing from the IPOCs,
+    /// and it was dropped), and the sum took a lost reply for applied (a double step, found by
+    /// the fuzz bench). The clock is no count here: a packet 2 ms late in a 4 ms cycle shifts
+    /// it by one (the property test's `Late`).
+    ///
+    /// The inference is then checked against bounds: the robot cycles without our reply
+    /// before this packet are at least the fewer and at most the more of the counts from the
+    /// IPOC, the unanswered packets and the clock. A rise within them leaves both answers open
+    /// (our last reply applied, or not): the robot may stand at either set-point, and
+    /// [`Responder::within_span`] keeps the next one within a step of both.
     fn resync(&mut self, now: Instant, delay: Option<u64>, skipped: u64) {
-        let rise = delay_rise(delay, &mut self.last_delay);
+        if delay.is_none() {
+            self.counters.without_delay += 1;
+        }
+        let (rise, delay_ok) = self.delay_rise(delay);
         if rise > 0 {
             self.counters.delayed += 1;
         }
         let unanswered = std::mem::take(&mut self.unanswered);
         let resent = std::mem::take(&mut self.resent_as_cycle);
-        // Robot cycles since the last controller cycle by the clock: a lost packet just before
-        // an IPOC reset leaves no trace in the IPOC.
+        // Robot cycles since the last controller cycle by the clock (a bound only: a lost
+        // packet just before an IPOC reset leaves no trace in the IPOC).
         let ts = self.ctl.config().ts;
         let by_clock = self
             .last_cycle_arrival
             .replace(now)
             .map_or(0, |t| ((now.saturating_duration_since(t).as_secs_f64() / ts).round() as u64).saturating_sub(1));
-        // Robot cycles without a reply before this one. A packet with a garbled IPOC counts
-        // twice here (an IPOC skip and an unanswered packet): the fuzz bench finds a double
-        // step from it; the larger of the two instead fails the velocity property elsewhere.
-        // Open.
-        let explained = (skipped + unanswered).max(by_clock);
+        let explained = skipped.max(unanswered);
         let held = if delay.is_some() { rise } else { explained };
+        let (fewest, most) = (skipped.min(by_clock), (skipped + unanswered).max(by_clock));
+        let trusted = delay_ok && !resent && rise <= most + 1;
+        self.span = if trusted && rise <= fewest {
+            Span::at(self.applied.last_sent)
+        } else if trusted && rise > most {
+            self.span
+        } else {
+            self.span.with(self.applied.last_sent)
+        };
         let a = &mut self.applied;
         if rise > explained && !resent {
             // Our last reply was not applied.
@@ -455,6 +543,35 @@ impl Responder {
                 self.prev_set = a.confirmed;
             }
         }
+    }
+
+    /// `set` held to within one velocity step (at the full limits) of every set-point the
+    /// robot may stand at; the controller continues from the set-point sent.
+    fn within_span(&mut self, set: Joints) -> Joints {
+        let ts = self.ctl.config().ts;
+        let v_max = self.ctl.full_limits().v_max;
+        let step = Joints::from_fn(|i, _| v_max[i] * ts - SPAN_MARGIN);
+        let held = self.span.reach(&set, &step);
+        if held != set {
+            self.counters.guarded += 1;
+            let v = (held - self.prev_set) / ts;
+            self.ctl.resume_at(held, v, 0);
+        }
+        held
+    }
+
+    /// How far the robot's Delay counter rose since its last value, and whether the value
+    /// is consistent (it did not go down, and did not vanish in a session that sends it).
+    fn delay_rise(&mut self, delay: Option<u64>) -> (u64, bool) {
+        let Some(d) = delay else { return (0, !self.delay_seen) };
+        let out = match self.last_delay {
+            Some(l) if d >= l => (d - l, true),
+            Some(_) => (0, false),
+            None => (0, !self.delay_seen),
+        };
+        self.last_delay = Some(d);
+        self.delay_seen = true;
+        out
     }
 
     /// The approach: slow until the cabin is at the desired pose, then the full limits; or, if
@@ -498,12 +615,34 @@ impl Responder {
     }
 }
 
-/// How far the robot's Delay counter rose since the last packet; keeps the new value.
-fn delay_rise(delay: Option<u64>, last_delay: &mut Option<u64>) -> u64 {
-    let rise = match (delay, *last_delay) {
-        (Some(d), Some(l)) if d > l => d - l,
-        _ => 0,
-    };
-    *last_delay = delay;
-    rise
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_set_point_held_to_the_span_is_within_one_step_of_every_point_of_it() {
+        // Random spans up to one step wide and random targets: the result is within one step
+        // of both ends on every axis, and a target already within reach is left alone.
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..10_000 {
+            let step = Joints::from_fn(|_, _| 1e-4 + 1e-2 * rnd());
+            let a = Joints::from_fn(|_, _| rnd() - 0.5);
+            let b = a + Joints::from_fn(|i, _| (2.0 * rnd() - 1.0) * step[i]);
+            let span = Span::at(a).with(b);
+            let q = a + Joints::from_fn(|i, _| (6.0 * rnd() - 3.0) * step[i]);
+            let r = span.reach(&q, &step);
+            for i in 0..6 {
+                assert!((r[i] - a[i]).abs() <= step[i] * (1.0 + 1e-12) && (r[i] - b[i]).abs() <= step[i] * (1.0 + 1e-12));
+                if (q[i] - a[i]).abs() <= step[i] && (q[i] - b[i]).abs() <= step[i] {
+                    assert_eq!(r[i], q[i]);
+                }
+            }
+        }
+    }
 }

@@ -1,6 +1,7 @@
 //! The safety property of the real-time link, over random packet sequences: whatever the robot
-//! side does (IPOC jumps and resets while RSI runs, strays, lost packets and replies,
-//! duplicates, restarts after silence, glitched measurements, a second sender), the set-point
+//! side does (IPOC jumps and resets while RSI runs, garbled IPOCs, strays, lost packets and
+//! replies, duplicates, packets up to 3 ms late, restarts after silence, glitched
+//! measurements, a second sender), the set-point
 //! a KUKA robot applies from regler's replies (absolute correction, HOLDON = 1) moves by at most
 //! v_max·Ts per axis and cycle, always, and its velocity changes by at most a_max·Ts per cycle
 //! (its second difference stays within a_max·Ts²) except where the robot itself held (a
@@ -47,16 +48,24 @@ enum Event {
     OtherSender,
     /// AIPos of one axis is garbage for this cycle.
     Glitch(usize, f64),
+    /// The robot's packet arrives with its IPOC garbled to this one (a packet that parses,
+    /// with the wrong cycle number): no reply to the robot's own IPOC, the robot holds.
+    GarbledIpoc(u64),
+    /// The robot's packet reaches us this many µs late (network and scheduling jitter; the
+    /// robot's clock runs on).
+    Late(u64),
 }
 
 fn event() -> impl Strategy<Value = Event> {
     prop_oneof![
         60 => event_in_sequence(),
         2 => prop_oneof![-2_000_000i64..2_000_000, -3000i64..3000].prop_map(Event::IpocStep),
+        2 => prop_oneof![any::<u64>(), 0u64..2_000_000].prop_map(Event::GarbledIpoc),
     ]
 }
 
-/// Every event but an IPOC discontinuity while RSI runs.
+/// Every event but an IPOC discontinuity while RSI runs (a step of the robot's counter, a
+/// garbled IPOC).
 fn event_in_sequence() -> impl Strategy<Value = Event> {
     prop_oneof![
         40 => Just(Event::Normal),
@@ -67,6 +76,7 @@ fn event_in_sequence() -> impl Strategy<Value = Event> {
         1 => (550u64..1500, any::<u32>()).prop_map(|(ms, ip)| Event::Restart(ms, ip as u64)),
         2 => Just(Event::OtherSender),
         2 => (0usize..6, prop_oneof![Just(f64::NAN), Just(1e308), -720.0..720.0f64]).prop_map(|(i, v)| Event::Glitch(i, v)),
+        3 => (0u64..3000).prop_map(Event::Late),
     ]
 }
 
@@ -131,6 +141,8 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
         let mut deliver = true;
         let mut keep_reply = true;
         let mut copies = 1;
+        let mut garbled = None;
+        let mut late = Duration::ZERO;
         match e {
             Event::Normal => {}
             Event::LoseReply => keep_reply = false,
@@ -156,16 +168,22 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
                 }
             }
             Event::Glitch(i, v) => aipos[i] = v,
+            Event::GarbledIpoc(wrong) => garbled = Some(wrong),
+            Event::Late(us) => late = Duration::from_micros(us),
         }
+        let ipoc = garbled.unwrap_or(r.ipoc);
         let mut got = None;
         if deliver {
             for _ in 0..copies {
-                if rsp.check_sender(r.t, robot).is_some() {
+                let at = r.t + late;
+                if rsp.check_sender(at, robot).is_some() {
                     continue;
                 }
-                if let Ok((a, _)) = rsp.on_packet(r.t, robot, &r.packet(r.ipoc, aipos), poses, |_| {}) {
+                if let Ok((a, _)) = rsp.on_packet(at, robot, &r.packet(ipoc, aipos), poses, |_| {}) {
                     // The robot applies the first reply to its IPOC.
-                    got = got.or(Some(a));
+                    if ipoc == r.ipoc {
+                        got = got.or(Some(a));
+                    }
                 }
             }
         }
@@ -246,8 +264,13 @@ fn start() -> [f64; 6] {
     std::array::from_fn(|i| q0[i].to_degrees())
 }
 
+/// Cases per property: 96 in the suite; `REGLER_PROP_CASES=30000` for a long run.
+fn cases() -> u32 {
+    std::env::var("REGLER_PROP_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(96)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
     /// Every event, IPOC jumps and resets while RSI runs among them: the set-point never moves
     /// more than the velocity limit allows in one cycle (no jump to the RSI start pose).
     #[test]
@@ -290,6 +313,36 @@ fn the_velocity_resumes_after_lost_replies() {
     }
     let steps = run(&events, false);
     check_with(&steps, start(), true, true).unwrap();
+}
+
+#[test]
+fn a_garbled_ipoc_after_a_lost_reply_is_no_double_step() {
+    // The fuzz bench's case: a reply is lost, then the robot's next packet comes with a
+    // garbled IPOC (dropped unanswered; the robot holds again), then its packets are fine.
+    // Delay rose by 2; counted both as an IPOC skip and as an unanswered packet, the two held
+    // cycles "explained" the rise, the lost reply was taken as applied and the next step
+    // continued from it: two steps at once for the robot (63 °/s on A3 against 50 in the
+    // fuzz; here 9.8 °/s on A1 after 5.4). Now the step after the holds is no larger than
+    // the one before them (the servo's velocity, braked over the held cycles), at many
+    // points of the path.
+    let ts = 0.004;
+    let l = JointLimits::of(&Model::kr500());
+    for at in (300..1500).step_by(37) {
+        let mut events = vec![Event::Normal; at];
+        events.push(Event::LoseReply);
+        events.push(Event::GarbledIpoc(7));
+        events.extend(vec![Event::Normal; 20]);
+        let steps = run(&events, false);
+        check(&steps, start()).unwrap();
+        assert!(steps[at].1 && steps[at + 1].1, "the robot held twice");
+        for i in 0..6 {
+            let before = (steps[at - 1].0[i] - steps[at - 2].0[i]).abs() / ts;
+            let after = (steps[at + 2].0[i] - steps[at - 1].0[i]).abs() / ts;
+            // Over the three cycles the velocity may also have grown within the acceleration limit.
+            let grow = 3.0 * l.a_max[i].to_degrees() * ts;
+            assert!(after <= before + grow + 1e-3, "at {at}: A{} {after:.3}°/s after the holds, {before:.3}°/s before", i + 1);
+        }
+    }
 }
 
 #[test]

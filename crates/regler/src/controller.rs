@@ -385,6 +385,11 @@ impl<const N: usize> Controller<N> {
         &self.limits
     }
 
+    /// The limits at a speed fraction of 1: the model's, narrowed by [`Controller::add_limit`].
+    pub fn full_limits(&self) -> &JointLimits<N> {
+        &self.full_limits
+    }
+
     /// Restart at rest at `q` (rad).
     pub fn reset(&mut self, q: JointsN<N>) {
         self.state = Some(State::at_rest(q));
