@@ -48,12 +48,18 @@ version before use. -->
   </RSIObject>
   <RSIObject ObjType="AXISCORRMON" ObjTypeID="82" ObjID="AXISCORRMON1">
     <Parameters>
-      <Parameter Name="MaxA1" ParamID="1" ParamValue="266" IsPublic="true" />
-      <Parameter Name="MaxA2" ParamID="2" ParamValue="86" IsPublic="true" />
-      <Parameter Name="MaxA3" ParamID="3" ParamValue="108" IsPublic="true" />
-      <Parameter Name="MaxA4" ParamID="4" ParamValue="700" IsPublic="true" />
-      <Parameter Name="MaxA5" ParamID="5" ParamValue="116" IsPublic="true" />
-      <Parameter Name="MaxA6" ParamID="6" ParamValue="700" IsPublic="true" />
+      <Parameter Name="MaxA1" ParamID="1" ParamValue="266" />
+      <Parameter Name="MaxA2" ParamID="2" ParamValue="86" />
+      <Parameter Name="MaxA3" ParamID="3" ParamValue="108" />
+      <Parameter Name="MaxA4" ParamID="4" ParamValue="700" />
+      <Parameter Name="MaxA5" ParamID="5" ParamValue="116" />
+      <Parameter Name="MaxA6" ParamID="6" ParamValue="700" />
+      <Parameter Name="MaxE1" ParamID="7" ParamValue="6" />
+      <Parameter Name="MaxE2" ParamID="8" ParamValue="6" />
+      <Parameter Name="MaxE3" ParamID="9" ParamValue="6" />
+      <Parameter Name="MaxE4" ParamID="10" ParamValue="6" />
+      <Parameter Name="MaxE5" ParamID="11" ParamValue="6" />
+      <Parameter Name="MaxE6" ParamID="12" ParamValue="6" />
     </Parameters>
   </RSIObject>
 </RSIObjects>

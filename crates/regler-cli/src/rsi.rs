@@ -625,7 +625,7 @@ pub fn cmd_demo(a: &DemoArgs) -> Result<(), String> {
 pub enum ControllerArg {
     /// KR C4 with KSS 8.5 or later, RSI 4.x (an .rsix context).
     KrC4,
-    /// KR C4 with KSS 8.2/8.3, RSI 3.x (an .rsi.xml object file).
+    /// KR C4 with KSS 8.2/8.3, RSI 3.x (.rsi.xml object file, .rsi and .rsi.diagram for RSI Visual).
     KrC4Rsi3,
     /// KR C2, RSI 2.x (12 ms).
     KrC2,

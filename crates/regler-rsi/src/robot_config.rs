@@ -4,7 +4,8 @@
 //! * KR C4 with KSS 8.5 or later, RSI 4.x: an RSI context `regler_rsi.rsix` (RsiContext
 //!   schema, 0-based parameter ids), the Ethernet configuration and `regler_rsi.src`;
 //! * KR C4 with KSS 8.2/8.3, RSI 3.x: `regler_rsi.rsi.xml` (RSIObjects, 1-based ids) in place
-//!   of the context;
+//!   of the context, with RSI Visual's model `regler_rsi.rsi` and drawing
+//!   `regler_rsi.rsi.diagram` of it (the unit RSI Visual saves);
 //! * KR C2 with RSI 2.x: the Ethernet configuration and a KRL program of `ST_…` calls.
 //!
 //! What they fix, and why (the daemon's side in parentheses):
@@ -201,7 +202,13 @@ fn signal_flow(
             type_id: 82,
             id: mon,
             inputs: vec![],
-            params: (0..6).map(|i| p(format!("MaxA{}", i + 1), i as u32 + 1, fmt_deg(lim[i]), true)).collect(),
+            // Not public: KUKA's RSIVisual blueprint has CanBeSetAtRuntime="false" on every
+            // AxisCorrMon bound, so the file's bounds (each range's width) stay in force. The
+            // external axes' bounds at the blueprint's default, 6 (no external axis is corrected).
+            params: (0..6)
+                .map(|i| p(format!("MaxA{}", i + 1), i as u32 + 1, fmt_deg(lim[i]), false))
+                .chain((0..6).map(|i| p(format!("MaxE{}", i + 1), i as u32 + 7, "6".into(), false)))
+                .collect(),
         },
     ]
 }
@@ -242,6 +249,173 @@ fn rsi_objects_xml(model: &Model, o: &RobotConfigOptions) -> String {
         s.push_str("    </Parameters>\n  </RSIObject>\n");
     }
     s.push_str("</RSIObjects>\n");
+    s
+}
+
+/// Ports of an RSI 3.x object in RSI Visual's model: (inputs, outputs), as KUKA's RSIVisual
+/// blueprint names them (Ethernet In1/Out1…, Stop In1, AxisCorr CorrA1…6 and Stat, A1…6,
+/// AxisCorrMon A1…6 and E1…6) and ros-industrial's `ros_rsi.rsi` lists them.
+fn ports(type_id: u32) -> (Vec<String>, Vec<String>) {
+    let n = |p: &str, k: std::ops::RangeInclusive<u32>| k.map(|i| format!("{p}{i}")).collect::<Vec<_>>();
+    match type_id {
+        64 => (vec!["In1".into()], n("Out", 1..=7)),
+        18 => (vec!["In1".into()], vec![]),
+        33 => (n("CorrA", 1..=6), std::iter::once("Stat".to_string()).chain(n("A", 1..=6)).collect()),
+        _ => (vec![], n("A", 1..=6).into_iter().chain(n("E", 1..=6)).collect()),
+    }
+}
+
+/// A parameter's type in RSI Visual's model: (paramType, minVal, maxVal, isEnum). Ranges from
+/// KUKA's RSIVisual blueprint (Timeout ≥ 0, Flag −1…999, Precision 1…32, Channel ≥ 0, lower
+/// limits ≤ 0, upper limits and monitor bounds ≥ 0; Stop's Mode an enumeration), unbounded
+/// ends as ros-industrial's `ros_rsi.rsi` writes them.
+fn param_type(name: &str) -> (&'static str, &'static str, &'static str, bool) {
+    const MIN: &str = "-2147483648";
+    const MAX: &str = "2147483647";
+    match name {
+        "ConfigFile" => ("System.FileName", MIN, MAX, false),
+        "Timeout" | "Channel" => ("System.Int32", "0", MAX, false),
+        "Flag" => ("System.Int32", "-1", "999", false),
+        "Precision" => ("System.Int32", "1", "32", false),
+        "Mode" => ("System.Int32", "0", "4", true),
+        n if n.starts_with("LowerLim") => ("System.Double", MIN, "0", false),
+        _ => ("System.Double", "0", MAX, false),
+    }
+}
+
+/// A fixed GUID-shaped id for a diagram shape, from its name (RSI Visual keeps whatever ids
+/// a diagram has; fixed ones keep the generated file reproducible).
+fn shape_id(name: &str) -> String {
+    // FNV-1a, 128 bits.
+    let mut h: u128 = 0x6c62272e07bb014262b821756295c58d;
+    for b in name.bytes() {
+        h ^= b as u128;
+        h = h.wrapping_mul(0x0000000001000000000000000000013B);
+    }
+    let x = format!("{h:032x}");
+    format!("{}-{}-{}-{}-{}", &x[..8], &x[8..12], &x[12..16], &x[16..20], &x[20..])
+}
+
+/// RSI 3.x: RSI Visual's model of the signal flow (`regler_rsi.rsi`), the same objects,
+/// parameters and links as `regler_rsi.rsi.xml`, in the RSIVisual DSL that
+/// ros-industrial's `krl/KR_C4/ros_rsi.rsi` uses.
+fn rsi_model(model: &Model, o: &RobotConfigOptions) -> String {
+    let [eth, corr, mon, stop] = NAMES_3X;
+    let mut s = String::from(
+        "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n\
+<rSIModel dslVersion=\"1.0.0.0\" name=\"\" xmlns=\"http://schemas.microsoft.com/dsltools/RSIVisual\">\n  <rSIObjects>\n",
+    );
+    for ob in signal_flow(model, o, eth, corr, mon, stop) {
+        let (ins, outs) = ports(ob.type_id);
+        let max_ports = if ob.type_id == 64 { 64 } else { 0 };
+        s.push_str(&format!(
+            "    <rSIElement name=\"{}\" objType=\"{}\" objTypeID=\"{}\" maxInputs=\"{max_ports}\" maxOutputs=\"{max_ports}\">\n",
+            ob.id, ob.kind.0, ob.type_id
+        ));
+        if !ins.is_empty() {
+            s.push_str("      <rSIInPorts>\n");
+            for (k, name) in ins.iter().enumerate() {
+                match ob.inputs.iter().find(|(i, _, _)| *i as usize == k + 1) {
+                    Some((_, src, out)) => s.push_str(&format!(
+                        "        <rSIInPort name=\"{name}\" mandatory=\"false\">\n          <source>\n            <rSIOutPortMoniker name=\"//{src}/{}\" />\n          </source>\n        </rSIInPort>\n",
+                        ports(64).1[*out as usize - 1]
+                    )),
+                    None => s.push_str(&format!("        <rSIInPort name=\"{name}\" mandatory=\"false\" />\n")),
+                }
+            }
+            s.push_str("      </rSIInPorts>\n");
+        }
+        if !outs.is_empty() {
+            s.push_str("      <rSIOutPorts>\n");
+            for name in &outs {
+                let int = if name == "Stat" { " signalType=\"Int\"" } else { "" };
+                s.push_str(&format!("        <rSIOutPort name=\"{name}\"{int} />\n"));
+            }
+            s.push_str("      </rSIOutPorts>\n");
+        }
+        s.push_str("      <rSIParameters>\n");
+        for (n, id, v, _) in &ob.params {
+            let (ty, min, max, is_enum) = param_type(n);
+            let runtime = if n == "ConfigFile" { " isRuntime=\"false\"" } else { "" };
+            s.push_str(&format!(
+                "        <rSIParameter name=\"{n}\" value=\"{v}\" paramType=\"{ty}\" minVal=\"{min}\" maxVal=\"{max}\" isEnum=\"{is_enum}\"{runtime} index=\"{id}\" />\n"
+            ));
+        }
+        s.push_str("      </rSIParameters>\n    </rSIElement>\n");
+    }
+    s.push_str("  </rSIObjects>\n</rSIModel>\n");
+    s
+}
+
+/// RSI 3.x: RSI Visual's drawing of the signal flow (`regler_rsi.rsi.diagram`): one shape per
+/// object and port, one connector per link, laid out as ros-industrial's
+/// `krl/KR_C4/ros_rsi.rsi.diagram` (Ethernet left, AxisCorr and Stop in the middle, the
+/// monitor right; ports 0.4 apart).
+fn rsi_diagram(model: &Model, o: &RobotConfigOptions) -> String {
+    let [eth, corr, mon, stop] = NAMES_3X;
+    let flow = signal_flow(model, o, eth, corr, mon, stop);
+    // Top-left corner of each object's shape.
+    let at = |type_id: u32| match type_id {
+        64 => (7.125, 2.25),
+        33 => (10.625, 2.25),
+        82 => (13.75, 2.25),
+        _ => (10.625, 6.0),
+    };
+    // Port shapes: inputs left of the shape, outputs right, from 0.25 below its top.
+    let port = |type_id: u32, input: bool, k: usize| {
+        let (x, y) = at(type_id);
+        (if input { x - 0.4 } else { x + 1.5 }, y + 0.25 + 0.4 * k as f64)
+    };
+    let mut s = String::from(
+        "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n\
+<rSIObjectDiagram dslVersion=\"1.0.0.0\" absoluteBounds=\"0, 0, 15.875, 8.5\" name=\"regler_rsi\">\n  <rSIModelMoniker name=\"/\" />\n  <nestedChildShapes>\n",
+    );
+    for ob in &flow {
+        let (ins, outs) = ports(ob.type_id);
+        let (x, y) = at(ob.type_id);
+        let rows = ins.len().max(outs.len()).max(ob.params.len() / 2 + 1);
+        s.push_str(&format!(
+            "    <rSIElementShape Id=\"{}\" absoluteBounds=\"{x}, {y}, 1.5, {}\" fillColor=\"BlanchedAlmond\">\n      <rSIElementMoniker name=\"//{}\" />\n      <relativeChildShapes>\n",
+            shape_id(ob.id),
+            0.5 + 0.4 * rows as f64,
+            ob.id
+        ));
+        for (input, names) in [(true, &ins), (false, &outs)] {
+            let (tag, moniker) = if input { ("rSIInPortShape", "rSIInPortMoniker") } else { ("rSIOutPortShape", "rSIOutPortMoniker") };
+            for (k, name) in names.iter().enumerate() {
+                let (px, py) = port(ob.type_id, input, k);
+                s.push_str(&format!(
+                    "        <{tag} Id=\"{}\" absoluteBounds=\"{px}, {py}, 0.4, 0.075\" fillColor=\"White\">\n          <{moniker} name=\"//{}/{name}\" />\n          <relativeChildShapes />\n        </{tag}>\n",
+                    shape_id(&format!("{}/{name}", ob.id)),
+                    ob.id
+                ));
+            }
+        }
+        s.push_str(&format!(
+            "      </relativeChildShapes>\n      <nestedChildShapes>\n        <elementListCompartment Id=\"{}\" absoluteBounds=\"{}, {}, 1.47, {}\" name=\"RSIParameters\" titleTextColor=\"Black\" itemTextColor=\"Black\" />\n      </nestedChildShapes>\n    </rSIElementShape>\n",
+            shape_id(&format!("{}/RSIParameters", ob.id)),
+            x + 0.015,
+            y + 0.51,
+            0.2 * ob.params.len() as f64
+        ));
+    }
+    for ob in &flow {
+        let (ins, _) = ports(ob.type_id);
+        for (i, src, out) in &ob.inputs {
+            let src_type = flow.iter().find(|f| f.id == *src).map_or(64, |f| f.type_id);
+            let (x0, y0) = port(ob.type_id, true, *i as usize - 1);
+            let (x1, y1) = port(src_type, false, *out as usize - 1);
+            s.push_str(&format!(
+                "    <rSISignalConnector edgePoints=\"[({x0} : {}); ({} : {})]\" fixedFrom=\"Caller\" fixedTo=\"Caller\" TargetRelationshipDomainClassId=\"e3f2b7da-330d-4daf-bd29-4d4ed734c0af\">\n      <nodes>\n        <rSIInPortShapeMoniker Id=\"{}\" />\n        <rSIOutPortShapeMoniker Id=\"{}\" />\n      </nodes>\n    </rSISignalConnector>\n",
+                y0 + 0.0375,
+                x1 + 0.4,
+                y1 + 0.0375,
+                shape_id(&format!("{}/{}", ob.id, ins[*i as usize - 1])),
+                shape_id(&format!("{src}/{}", ports(src_type).1[*out as usize - 1]))
+            ));
+        }
+    }
+    s.push_str("  </nestedChildShapes>\n</rSIObjectDiagram>\n");
     s
 }
 
@@ -292,7 +466,7 @@ fn rsix(model: &Model, o: &RobotConfigOptions) -> String {
 /// narrows them to the software limit switches in rsi_helper.src), RSI on (absolute, the
 /// cycle's interpolation), sensor-guided motion, RSI off and deleted.
 fn krl_c4(model: &Model, o: &RobotConfigOptions, rsi3: bool) -> String {
-    let (context, [_, corr, mon, _], version) =
+    let (context, [_, corr, _, _], version) =
         if rsi3 { ("regler_rsi.rsi", NAMES_3X, "RSI 3.x, KSS 8.2/8.3") } else { ("regler_rsi", NAMES_4X, "RSI 4.x, KSS 8.5 or later") };
     let (ipo, ms) = match o.cycle {
         Cycle::IpoFast => ("#IPO_FAST", 4),
@@ -311,8 +485,7 @@ fn krl_c4(model: &Model, o: &RobotConfigOptions, rsi3: bool) -> String {
 IF (lo > 0) OR (hi < 0) THEN\n  HALT\nENDIF\n\
 ret = RSI_SETPUBLICPAR(CONTID, \"{corr}\", \"LowerLimA{a}\", lo)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\
 ret = RSI_SETPUBLICPAR(CONTID, \"{corr}\", \"UpperLimA{a}\", hi)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\
-IF ABS(lo) > ABS(hi) THEN\n  hi = ABS(lo)\nELSE\n  hi = ABS(hi)\nENDIF\n\
-ret = RSI_SETPUBLICPAR(CONTID, \"{mon}\", \"MaxA{a}\", hi)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n"
+\n"
         ));
     }
     format!(
@@ -326,7 +499,8 @@ DECL INT ret\nDECL INT CONTID\nDECL REAL lo, hi\n\n\
 PTP {{{start}}}\n\n\
 ret = RSI_CREATE(\"{context}\",CONTID,TRUE)\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
 ; The robot itself refuses a correction that leaves the simulator's ranges: each axis's\n\
-; correction limits become its range minus the actual start; the monitor's bound the larger.\n\
+; correction limits become its range minus the actual start. The monitor's bounds (each\n\
+; range's width) cannot be set at run time and stay those of the signal flow file.\n\
 {limits}\
 ; Corrections relative to this pose, every {ms} ms.\nret = RSI_ON(#ABSOLUTE, {ipo})\nIF (ret <> RSIOK) THEN\n  HALT\nENDIF\n\n\
 RSI_MOVECORR()\n\n\
@@ -392,6 +566,8 @@ pub fn files(model: &Model, controller: Controller, o: &RobotConfigOptions) -> V
         ],
         Controller::KrC4Rsi3 => vec![
             ("regler_rsi_ethernet.xml", ethernet_xml(o, false)),
+            ("regler_rsi.rsi", rsi_model(model, o)),
+            ("regler_rsi.rsi.diagram", rsi_diagram(model, o)),
             ("regler_rsi.rsi.xml", rsi_objects_xml(model, o)),
             ("regler_rsi.src", krl_c4(model, o, true)),
         ],
@@ -431,7 +607,24 @@ mod tests {
                 ("UpperLimA6", 11),
             ],
         ),
-        ("AxisCorrMon", 82, &[("MaxA1", 0), ("MaxA2", 1), ("MaxA3", 2), ("MaxA4", 3), ("MaxA5", 4), ("MaxA6", 5)]),
+        (
+            "AxisCorrMon",
+            82,
+            &[
+                ("MaxA1", 0),
+                ("MaxA2", 1),
+                ("MaxA3", 2),
+                ("MaxA4", 3),
+                ("MaxA5", 4),
+                ("MaxA6", 5),
+                ("MaxE1", 6),
+                ("MaxE2", 7),
+                ("MaxE3", 8),
+                ("MaxE4", 9),
+                ("MaxE5", 10),
+                ("MaxE6", 11),
+            ],
+        ),
     ];
 
     /// RSI 3.x (KSS < 8.5), 1-based ids. Sources: kroshu/kuka-external-control-sdk,
@@ -460,7 +653,24 @@ mod tests {
                 ("UpperLimA6", 18),
             ],
         ),
-        ("AXISCORRMON", 82, &[("MaxA1", 1), ("MaxA2", 2), ("MaxA3", 3), ("MaxA4", 4), ("MaxA5", 5), ("MaxA6", 6)]),
+        (
+            "AXISCORRMON",
+            82,
+            &[
+                ("MaxA1", 1),
+                ("MaxA2", 2),
+                ("MaxA3", 3),
+                ("MaxA4", 4),
+                ("MaxA5", 5),
+                ("MaxA6", 6),
+                ("MaxE1", 7),
+                ("MaxE2", 8),
+                ("MaxE3", 9),
+                ("MaxE4", 10),
+                ("MaxE5", 11),
+                ("MaxE6", 12),
+            ],
+        ),
     ];
 
     /// Ethernet configuration element types. Sources: kroshu/kuka-external-control-sdk,
@@ -580,6 +790,60 @@ mod tests {
     }
 
     #[test]
+    fn the_rsi_3_editor_files_hold_the_signal_flow_of_the_object_file() {
+        // regler_rsi.rsi (RSI Visual's model) has the objects, parameters (value and id) and
+        // links of regler_rsi.rsi.xml, with the ports KUKA's blueprint names; every connector
+        // of regler_rsi.rsi.diagram joins two port shapes drawn there, one per link.
+        let xml = objects(&file(Controller::KrC4Rsi3, "regler_rsi.rsi.xml"), false);
+        let rsi = file(Controller::KrC4Rsi3, "regler_rsi.rsi");
+        let diagram = file(Controller::KrC4Rsi3, "regler_rsi.rsi.diagram");
+        let els = elements(&rsi, "rSIElement");
+        assert_eq!(els.len(), xml.len());
+        let mut links = 0;
+        for (kind, type_id, id, params, inputs) in &xml {
+            let e = els.iter().find(|e| attr(e, "name") == id).unwrap_or_else(|| panic!("no {id} in the .rsi"));
+            assert_eq!((attr(e, "objType"), attr(e, "objTypeID")), (kind.as_str(), type_id.to_string().as_str()));
+            let text = &rsi[rsi.find(&format!("name=\"{id}\"")).unwrap()..];
+            let text = &text[..text.find("</rSIElement>").unwrap()];
+            let ps = elements(text, "rSIParameter");
+            assert_eq!(ps.len(), params.len(), "{id}");
+            for (n, pid, v) in params {
+                let q = ps.iter().find(|q| attr(q, "name") == n).unwrap_or_else(|| panic!("{id}: no {n}"));
+                assert_eq!((attr(q, "value"), attr(q, "index")), (v.as_str(), pid.to_string().as_str()), "{id}.{n}");
+            }
+            let sources: Vec<String> = elements(text, "rSIOutPortMoniker").iter().map(|m| attr(m, "name").to_string()).collect();
+            let want: Vec<String> = inputs.iter().map(|(_, src, out)| format!("//{src}/Out{out}")).collect();
+            assert_eq!(sources, want, "{id}: links");
+            links += inputs.len();
+        }
+        // Stop's one input, and AxisCorr's six.
+        assert_eq!(links, 7);
+        assert!(rsi.contains(
+            "<rSIInPort name=\"In1\" mandatory=\"false\">\n          <source>\n            <rSIOutPortMoniker name=\"//ETHERNET1/Out1\" />"
+        ));
+        let shapes: Vec<String> =
+            ["rSIInPortShape", "rSIOutPortShape"].iter().flat_map(|t| elements(&diagram, t)).map(|s| attr(&s, "Id").to_string()).collect();
+        let connectors = elements(&diagram, "rSISignalConnector");
+        assert_eq!(connectors.len(), links);
+        let ends: Vec<String> = ["rSIInPortShapeMoniker", "rSIOutPortShapeMoniker"]
+            .iter()
+            .flat_map(|t| elements(&diagram, t))
+            .map(|s| attr(&s, "Id").to_string())
+            .collect();
+        assert_eq!(ends.len(), 2 * links);
+        for e in &ends {
+            assert!(shapes.contains(e), "a connector end {e} with no port shape");
+        }
+        let mut unique = shapes.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), shapes.len(), "shape ids are unique");
+        for ob in ["ETHERNET1", "STOP1", "AXISCORR1", "AXISCORRMON1"] {
+            assert!(diagram.contains(&format!("<rSIElementMoniker name=\"//{ob}\" />")), "{ob}");
+        }
+    }
+
+    #[test]
     fn the_ethernet_configuration_has_kuka_s_element_types() {
         let eth = file(Controller::KrC4, "regler_rsi_ethernet.xml");
         assert_eq!(eth, file(Controller::KrC4Rsi3, "regler_rsi_ethernet.xml"), "one Ethernet file for both RSI versions");
@@ -614,7 +878,7 @@ mod tests {
             assert!(eth.contains(&format!("TAG=\"{}\"", p.stop_tag.as_deref().unwrap())));
             // Well-formed XML.
             for (name, text) in &f {
-                if name.ends_with(".xml") || name.ends_with(".rsix") {
+                if name.ends_with(".xml") || name.ends_with(".rsix") || name.ends_with(".rsi") || name.ends_with(".diagram") {
                     elements(text, "none");
                 }
             }
@@ -627,14 +891,14 @@ mod tests {
 
     #[test]
     fn the_kr_c4_program_narrows_the_limits_at_run_time_and_states_the_cycle() {
-        for (c, corr, mon) in [(Controller::KrC4, "AxisCorr_1", "AxisCorrMon_1"), (Controller::KrC4Rsi3, "AXISCORR1", "AXISCORRMON1")] {
+        for (c, corr) in [(Controller::KrC4, "AxisCorr_1"), (Controller::KrC4Rsi3, "AXISCORR1")] {
             let krl = file(c, "regler_rsi.src");
             // The model's ranges minus the actual start.
             assert!(krl.contains("lo = -133 - $AXIS_ACT_MEAS.A1\nhi = 133 - $AXIS_ACT_MEAS.A1"), "{krl}");
             assert!(krl.contains("lo = -30 - $AXIS_ACT_MEAS.A3\nhi = 78 - $AXIS_ACT_MEAS.A3"));
             assert!(krl.contains("lo = -350 - $AXIS_ACT_MEAS.A4\nhi = 350 - $AXIS_ACT_MEAS.A4"));
             for a in 1..=6 {
-                for (obj, par) in [(corr, format!("LowerLimA{a}")), (corr, format!("UpperLimA{a}")), (mon, format!("MaxA{a}"))] {
+                for (obj, par) in [(corr, format!("LowerLimA{a}")), (corr, format!("UpperLimA{a}"))] {
                     let call = format!("ret = RSI_SETPUBLICPAR(CONTID, \"{obj}\", \"{par}\", ");
                     let at = krl.find(&call).unwrap_or_else(|| panic!("{c:?}: no {call}"));
                     // A refused parameter halts the program before RSI is on.
@@ -642,6 +906,10 @@ mod tests {
                     assert!(at < krl.find("RSI_ON(").unwrap(), "{par} is set before RSI_ON");
                 }
             }
+            // The monitor's bounds are not settable at run time (KUKA's RSIVisual blueprint,
+            // kroshu/kuka-external-control-sdk rsi_ext_axis_example.rsix: AxisCorrMon MaxA1…
+            // CanBeSetAtRuntime="false"; its rsi_helper.src sets only AxisCorr's limits).
+            assert!(!krl.contains("\"MaxA"), "{c:?} sets a monitor bound at run time");
             assert!(krl.contains("RSI_ON(#ABSOLUTE, #IPO_FAST)"));
             assert!(krl.find("RSI_DELETE(CONTID)").unwrap() > krl.find("RSI_OFF()").unwrap());
         }
