@@ -223,6 +223,8 @@ pub struct DaemonReport {
     pub poses_invalid: u64,
     /// Pose messages refused from another sender than the stream's.
     pub poses_wrong_sender: u64,
+    /// Pose messages refused for a `seq` absurdly far ahead.
+    pub poses_absurd: u64,
     /// Pose senders accepted in turn (the first, and each after a silence or a new session).
     pub pose_senders: u64,
     /// Receive-to-reply latency.
@@ -573,6 +575,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         poses_stale: c.stale.load(Ordering::Relaxed),
         poses_invalid: c.invalid.load(Ordering::Relaxed),
         poses_wrong_sender: c.wrong_sender.load(Ordering::Relaxed),
+        poses_absurd: c.absurd.load(Ordering::Relaxed),
         pose_senders: c.senders.load(Ordering::Relaxed),
         latency: hist.percentiles(),
         robot: session.last_sender().map(|r| r.to_string()),

@@ -550,7 +550,10 @@ impl Responder {
     fn within_span(&mut self, set: Joints) -> Joints {
         let ts = self.ctl.config().ts;
         let v_max = self.ctl.full_limits().v_max;
-        let step = Joints::from_fn(|i, _| v_max[i] * ts - SPAN_MARGIN);
+        // Where the robot's set-point is known, the controller's own steps are within the
+        // limits already: only a span of candidates needs the margin (and the guard).
+        let point = self.span.lo == self.span.hi;
+        let step = Joints::from_fn(|i, _| if point { v_max[i] * ts * (1.0 + 1e-9) } else { v_max[i] * ts - SPAN_MARGIN });
         let held = self.span.reach(&set, &step);
         if held != set {
             self.counters.guarded += 1;

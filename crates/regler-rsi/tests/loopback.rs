@@ -351,3 +351,36 @@ fn emulator_stops_after_too_many_late_replies_and_refuses_wild_corrections() {
     assert!(er.stopped.as_deref().unwrap().contains("correction refused"), "{:?}", er.stopped);
     assert_eq!(er.cycles, 0);
 }
+
+#[test]
+fn a_second_pose_sender_is_refused_and_counted_and_never_followed() {
+    // The first sender locks the pose stream: it asks for the start pose (the cabin stands).
+    // A second sender, starting 0.2 s later, asks for a pose 1 m away with sequence numbers
+    // far ahead of the first's: every message of it is refused and counted, the first keeps
+    // the stream, and the cabin never moves toward the intruder's pose.
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let pose_addr = free_port();
+    let d = start_daemon(daemon_config(&m, PoseSource::Udp(pose_addr)));
+    let x0 = Trajectory::eq12().sample(0.0).0;
+    let mut far = x0;
+    far[0] -= 1.0;
+    let owner = stream_poses(pose_addr, (0..400).map(|k| (k + 1, x0)), Duration::from_millis(4));
+    std::thread::sleep(Duration::from_millis(200));
+    let intruder = stream_poses(pose_addr, (0..200).map(|k| (1_000 + k, far)), Duration::from_millis(4));
+    let mut ec = EmulatorConfig::kr_c4(d.addr, m.clone(), start, 350);
+    ec.lockstep = true;
+    let er = emulate(ec);
+    owner.join().unwrap();
+    intruder.join().unwrap();
+    let dr = d.finish();
+    assert!(er.stopped.is_none(), "{:?}", er.stopped);
+    assert_eq!(dr.pose_senders, 1, "{dr:?}");
+    assert!(dr.poses_wrong_sender >= 150, "refused {} of the intruder's 200", dr.poses_wrong_sender);
+    assert!(dr.poses_accepted >= 250, "{dr:?}");
+    assert_within_limits(&m, &start, &er, 0.004);
+    let x_start = start_x(&m, &start);
+    let moved = er.samples.iter().map(|s| (s.pose[0] - x_start).abs()).fold(0.0, f64::max);
+    assert!(moved < 0.005, "the cabin moved {:.1} mm in x", moved * 1e3);
+}
