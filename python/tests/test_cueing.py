@@ -19,7 +19,12 @@ def test_washout_and_score_from_python_agree_with_the_expected_physics():
     assert np.linalg.norm(poses[-1, :3] - [1.74, -0.01, 3.95]) < 0.01
     s = regler.cue_score(v["acc"], v["omega"], poses)
     fx = s["channels"][0]
-    assert fx["name"] == "f_x" and fx["rms_error"] < 0.5 * fx["rms_vehicle"] and fx["correlation"] > 0.3 and s["combined"] < 0.3
+    assert fx["name"] == "f_x" and fx["rms_error"] < 0.5 * fx["rms_vehicle"] and fx["correlation"] > 0.3
+    assert fx["relative"] == pytest.approx(fx["rms_error"] / fx["rms_vehicle"]) and fx["active"]
+    # Anchored: a cabin that never moves scores exactly 1, and the washout beats it.
+    still = regler.cue_score(v["acc"], v["omega"], np.repeat(poses[:1], len(poses), axis=0))
+    assert still["combined"] == pytest.approx(1.0, abs=1e-12) and s["combined"] < 1.0
+    assert [c["name"] for c in s["channels"]] == ["f_x", "f_y", "f_z", "w_x", "w_y", "w_z"]
     with pytest.raises(TypeError, match="unknown field `tilt`"):
         regler.washout(v["acc"], v["omega"], tilt=1.0)
     with pytest.raises(ValueError, match=r"acc must have shape \(N, 3\)"):

@@ -6,6 +6,7 @@ use crate::{load_model, output, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::cueing::mpc::{self, MpcParams};
 use regler::cueing::score::{self, cabin_motion};
+use regler::cueing::tuning;
 use regler::cueing::vehicle::VehicleMotion;
 use regler::cueing::vestibular::{Canals, Otoliths};
 use regler::cueing::washout::{self, WashoutParams};
@@ -23,6 +24,15 @@ pub enum Algorithm {
     /// through the otolith model and the tilt's felt rotation through the canal model, within
     /// travel, tilt, tilt-rate and acceleration bounds.
     Mpc,
+}
+
+/// What the MPC knows of the vehicle's future.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum PreviewArg {
+    /// The recorded future over the horizon.
+    Perfect,
+    /// None: the present motion held over the horizon.
+    Constant,
 }
 
 #[derive(Args)]
@@ -45,16 +55,24 @@ pub struct CueArgs {
     /// MPC parameters (TOML; any subset of the fields of regler::cueing::mpc::MpcParams).
     #[arg(long)]
     pub mpc: Option<PathBuf>,
+    /// What the MPC knows of the vehicle's future: `perfect` (the recorded future over its
+    /// horizon, a scripted run) or `constant` (none: the present motion held, as live). Default:
+    /// the parameter file's, else perfect.
+    #[arg(long, value_enum)]
+    pub preview: Option<PreviewArg>,
     /// Plant: a lagging KUKA-like servo (3 cycles dead time, 12 ms lag) instead of an ideal one.
     #[arg(long)]
     pub lag: bool,
-    /// Tune the algorithm for this vehicle motion first, for the best perceived-motion score
-    /// with the cabin within `--max-travel` of the neutral pose, in parallel. Washout: a grid
-    /// over the scales, the translational high-pass and the tilt low-pass (384 combinations),
-    /// written to washout_tuned.toml. MPC: the weights of the tilt's perceived rotation and of
-    /// the travel (8 combinations), written to mpc_tuned.toml. The tuned parameters are run.
+    /// Tune the algorithm for this vehicle motion first, on level terms: every parameter that
+    /// matters (regler::cueing::tuning's WASHOUT_SPACE and MPC_SPACE), `--tune-points`
+    /// closed-loop runs for either algorithm, each scored on the cabin's actual path through
+    /// the controller, off every joint range and within `--max-travel`; in parallel. Written to
+    /// washout_tuned.toml or mpc_tuned.toml, and run.
     #[arg(long)]
     pub tune: bool,
+    /// Closed-loop evaluations of `--tune` (the same for every algorithm).
+    #[arg(long, default_value_t = 64)]
+    pub tune_points: usize,
     /// Largest cabin travel from the neutral pose allowed while tuning (m).
     #[arg(long, default_value_t = 0.5)]
     pub max_travel: f64,
@@ -151,6 +169,23 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
     Ok(())
 }
 
+/// The seed of `--tune`'s Latin hypercube (the same points for every run).
+const TUNE_SEED: u64 = 2026;
+
+/// One tuning evaluation: the closed-loop score of `poses`, None where the cabin touches a
+/// joint range or travels beyond `max_travel`.
+fn level(
+    model: &regler::Model,
+    cfg: &regler::controller::ControllerConfig,
+    v: &VehicleMotion,
+    poses: &[Pose],
+    neutral: &Pose,
+    max_travel: f64,
+) -> Option<f64> {
+    let e = tuning::closed_loop(model, cfg, v, poses, neutral).ok()?;
+    (e.contact_cycles == 0 && e.travel <= max_travel && e.score.is_finite()).then_some(e.score)
+}
+
 /// Parameters from `file` (TOML; errors name the file and line), or the defaults.
 fn params_from<P: serde::de::DeserializeOwned + Default>(file: &Option<PathBuf>) -> Result<P, String> {
     match file {
@@ -171,7 +206,7 @@ fn washout_params(a: &CueArgs) -> Result<WashoutParams, String> {
 /// what they were tuned on, and used.
 fn tuned<P: serde::Serialize>(a: &CueArgs, what: &str, t: regler::cueing::score::Tuned<P>, file: &str, name: &str) -> Result<P, String> {
     println!(
-        "regler cue: tuned the {name} on {what}: combined score {:.3} (defaults {:.3}), {} of {} combinations within {} m",
+        "regler cue: tuned the {name} on {what}, scored on the cabin's closed-loop path: combined {:.3} (defaults {:.3}; a still cabin 1); {} of {} points off the ranges and within {} m",
         t.score, t.default_score, t.feasible, t.tried, a.max_travel
     );
     let text = toml::to_string(&t.params).map_err(|e| e.to_string())?;
@@ -184,8 +219,14 @@ fn tuned<P: serde::Serialize>(a: &CueArgs, what: &str, t: regler::cueing::score:
 pub struct CueOutcome {
     /// The score table (markdown).
     pub markdown: String,
-    /// The combined score.
+    /// The combined score (1: a still cabin, 0: perfect).
     pub combined: f64,
+    /// A still cabin's combined score, computed (1 by construction).
+    pub still: f64,
+    /// What the algorithm sees of the future.
+    pub preview: String,
+    /// The main channel (the active one the vehicle uses most).
+    pub main: &'static str,
     /// The perceived-motion pictures, one per channel.
     pub pictures: Vec<PathBuf>,
 }
@@ -200,8 +241,10 @@ impl CueArgs {
             algorithm: Algorithm::Washout,
             washout: None,
             mpc: None,
+            preview: None,
             lag: false,
             tune: false,
+            tune_points: 64,
             max_travel: 0.5,
             out,
             input: None,
@@ -229,7 +272,14 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
             return Err("--input with --algorithm mpc: live cueing runs the washout so far (the MPC needs the vehicle's future)".into());
         }
         cue_live(a, spec, &washout_params(a)?)?;
-        return Ok(CueOutcome { markdown: String::new(), combined: f64::NAN, pictures: vec![] });
+        return Ok(CueOutcome {
+            markdown: String::new(),
+            combined: f64::NAN,
+            still: f64::NAN,
+            preview: "none".into(),
+            main: "f_x",
+            pictures: vec![],
+        });
     }
     crate::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.control.model)?;
@@ -250,23 +300,37 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         None => (VehicleMotion::scenario(&a.scenario, dt).map_err(|e| e.to_string())?, a.scenario.clone()),
     };
     let params = washout_params(a)?;
-    let mpc_params: MpcParams = params_from(&a.mpc)?;
+    let mut mpc_params: MpcParams = params_from(&a.mpc)?;
+    match (a.preview, a.algorithm) {
+        (Some(_), Algorithm::Washout) => return Err("--preview is the MPC's (the washout sees no future): add --algorithm mpc".into()),
+        (Some(PreviewArg::Perfect), _) => mpc_params.preview = mpc::Preview::Perfect,
+        (Some(PreviewArg::Constant), _) => mpc_params.preview = mpc::Preview::Constant,
+        (None, _) => {}
+    }
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let neutral = centre_pose();
-    let (poses, algorithm, used) = match a.algorithm {
+    let (poses, algorithm, preview, used) = match a.algorithm {
         Algorithm::Washout => {
             let params = if a.tune {
-                let t = washout::tune(&vehicle, &params, &washout::TuneGrid::default(), a.max_travel);
-                tuned(a, &what, t, "washout_tuned.toml", "washout")?
+                let points = tuning::sample(&params, &tuning::WASHOUT_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
+                let eval =
+                    |p: &WashoutParams| level(&model, &cfg, &vehicle, &washout::classical(&vehicle, p, &neutral), &neutral, a.max_travel);
+                tuned(a, &what, score::search(&points, &params, eval), "washout_tuned.toml", "washout")?
             } else {
                 params
             };
-            (washout::classical(&vehicle, &params, &neutral), "classical washout".to_string(), serde_json::json!({"washout": params}))
+            (
+                washout::classical(&vehicle, &params, &neutral),
+                "classical washout".to_string(),
+                "none".to_string(),
+                serde_json::json!({"washout": params}),
+            )
         }
         Algorithm::Mpc => {
             let mp = if a.tune {
-                let t = mpc::tune(&vehicle, &mpc_params, &mpc::TuneGrid::default(), a.max_travel);
-                tuned(a, &what, t, "mpc_tuned.toml", "MPC weights")?
+                let points = tuning::sample(&mpc_params, &tuning::MPC_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
+                let eval = |p: &MpcParams| level(&model, &cfg, &vehicle, &mpc::cue(&vehicle, p, &neutral).poses, &neutral, a.max_travel);
+                tuned(a, &what, score::search(&points, &mpc_params, eval), "mpc_tuned.toml", "MPC")?
             } else {
                 mpc_params
             };
@@ -282,7 +346,8 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
                 at(0.5),
                 at(1.0)
             );
-            (run.poses, format!("MPC (horizon {:.1} s)", mp.horizon as f64 * mp.step), serde_json::json!({"mpc": mp}))
+            let h = mp.horizon as f64 * mp.step;
+            (run.poses, format!("MPC (horizon {h:.1} s)"), mp.preview.describe(h), serde_json::json!({"mpc": mp}))
         }
     };
     let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * vehicle.dt).collect();
@@ -313,32 +378,56 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     let cabin = cabin_motion(&actual[..n], dt);
     let (oto, canals) = (Otoliths::default(), Canals::default());
     let sc = score::score(&v, &cabin, &oto, &canals);
-    let mut table =
-        String::from("| channel | vehicle RMS | error RMS | error max | correlation | false cues (s) |\n|---|---|---|---|---|---|\n");
+    // The anchor: a cabin that never moves (its combined figure is 1 by construction).
+    let still = score::score(&v, &cabin_motion(&vec![neutral; n], dt), &oto, &canals);
+    let main = main_channel(&sc);
+    let mut table = String::from(
+        "| cabin | sees the future | combined (still = 1, perfect = 0) | main channel | its error / still's | correlation | delay (s) | false cues (s) | missed cues (s) |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (who, pre, s) in [("still (never moves)", "—", &still), (algorithm.as_str(), preview.as_str(), &sc)] {
+        let c = s.channel(main).expect("channel");
+        let _ = writeln!(
+            table,
+            "| {who} | {pre} | {:.3} | {main} | {:.3} | {} | {} | {:.2} | {:.2} |",
+            s.combined,
+            c.relative,
+            finite(c.correlation, 3),
+            finite(c.delay_s, 2),
+            c.false_cue_s,
+            c.missed_cue_s
+        );
+    }
+    table.push_str(
+        "\n| channel | active | vehicle RMS | error RMS | error / still's | error max | correlation | delay (s) | false cues (s) | missed cues (s) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
     for c in &sc.channels {
         let _ = writeln!(
             table,
-            "| {} | {:.3} | {:.3} | {:.3} | {} | {:.2} |",
+            "| {} | {} | {:.3} | {:.3} | {} | {:.3} | {} | {} | {:.2} | {:.2} |",
             c.name,
+            if c.active { "yes" } else { "no" },
             c.rms_vehicle,
             c.rms_error,
+            finite(c.relative, 3),
             c.max_error,
-            if c.correlation.is_finite() { format!("{:.3}", c.correlation) } else { "—".into() },
-            c.false_cue_s
+            finite(c.correlation, 3),
+            finite(c.delay_s, 2),
+            c.false_cue_s,
+            c.missed_cue_s
         );
     }
     let s = &r.summary;
-    let envelope = envelope_use(&poses, &neutral, &model);
+    let envelope = envelope_use(&actual[..n], &neutral, &model);
     let _ = writeln!(
         table,
-        "\nCombined score {:.3} (mean RMS error over the vehicle's RMS, 0 perfect). Limit contacts {} cycles; cabin within {:.3} m of the desired after 1 s; envelope used: {envelope}.",
+        "\nCombined {:.3}: the active channels' perceived RMS error plus the silent channels' perceived motion above threshold, over a still cabin's error (each channel in units of its threshold). Limit contacts {} cycles; cabin within {:.3} m of the desired after 1 s; envelope used by the cabin's actual path: {envelope}.",
         sc.combined,
         s.contact_cycles,
         s.max_pos_error_after_1s
     );
     print!("{table}");
-    crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, {algorithm}\n\nf in m/s², w in rad/s, perceived through the vestibular models (Telban & Cardullo 2005).\n\n{table}"))?;
-    let mut json = serde_json::json!({"vehicle": what, "algorithm": algorithm, "score": sc, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
+    crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, {algorithm}\n\nf in m/s², w in rad/s, perceived through the vestibular models (canals of Telban & Cardullo 2005, otoliths of Young & Meiry 1968), as deviations from rest.\n\n{table}"))?;
+    let mut json = serde_json::json!({"vehicle": what, "algorithm": algorithm, "preview": preview, "score": sc, "still_cabin": still, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
     for (k, v) in used.as_object().into_iter().flatten() {
         json[k] = v.clone();
     }
@@ -356,7 +445,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         pictures.push(crate::plot::with_ext(&base, "png"));
     }
     println!("wrote {}/cue.md, cue.json, perceived_*.png and the cabin run (cabin.csv, .json, pictures)", a.out.display());
-    Ok(CueOutcome { markdown: table, combined: sc.combined, pictures })
+    Ok(CueOutcome { markdown: table, combined: sc.combined, still: still.combined, preview, main, pictures })
 }
 
 /// The vehicle motion resampled at step `dt` (linear interpolation).
@@ -379,8 +468,27 @@ fn resampled(v: &VehicleMotion, dt: f64) -> VehicleMotion {
     }
 }
 
-/// How much of the cabin envelope the desired poses use: largest roll and pitch against
-/// their bounds, and the largest travel from the neutral pose.
+/// The active channel the vehicle uses most (its perceived RMS in units of the threshold);
+/// f_x where none is active.
+pub fn main_channel(s: &score::Score) -> &'static str {
+    s.channels
+        .iter()
+        .filter(|c| c.active)
+        .max_by(|a, b| (a.rms_vehicle / a.threshold).total_cmp(&(b.rms_vehicle / b.threshold)))
+        .map_or("f_x", |c| c.name)
+}
+
+/// `x` with `digits` decimals, or a dash where it is not finite.
+fn finite(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "—".into()
+    }
+}
+
+/// How much of the cabin envelope the poses use: largest roll and pitch against their
+/// bounds, and the largest travel from the neutral pose.
 fn envelope_use(poses: &[Pose], neutral: &Pose, model: &regler::Model) -> String {
     let max = |i: usize| poses.iter().map(|p| (p[i] - neutral[i]).abs()).fold(0.0, f64::max);
     let travel = poses.iter().map(|p| (p.fixed_rows::<3>(0) - neutral.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);

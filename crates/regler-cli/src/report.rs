@@ -192,18 +192,26 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     for p in &lp.pictures {
         h.push_str(&embed(p)?);
     }
-    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, MPC)</h2>\n<p>Each scenario through the classical washout and through the MPC cueing (default parameters), the controller (closed loop, full pose) and the vestibular models; the combined score is the mean RMS perceived error over the vehicle's RMS (0 perfect). The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>washout</th><th>MPC</th></tr>\n");
+    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, MPC)</h2>\n<p>Each scenario through the classical washout and through the MPC cueing (default parameters, neither tuned), the controller (closed loop, full pose) and the vestibular models, scored on the cabin's actual path. The combined figure is anchored at both ends: 1 for a cabin that never moves, 0 for one felt exactly as the vehicle; above 1 is worse than standing still. The washout sees no future; the MPC here sees the recorded future over its horizon (a scripted run). The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>still cabin</th><th>washout (no preview)</th><th>MPC (perfect preview)</th></tr>\n");
     for (sc, w, m) in &cues {
-        let _ = writeln!(h, "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td></tr>", w.combined, m.combined);
+        let _ = writeln!(
+            h,
+            "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr>",
+            w.still, w.combined, m.combined
+        );
     }
     h.push_str("</table>\n");
     for (sc, w, m) in &cues {
-        // The main channel: f_x for braking, the sweep and the take-off, f_y for the lateral ones.
-        let main = if ["lane-change", "slalom"].contains(sc) { "perceived_f_y" } else { "perceived_f_x" };
+        let main = format!("perceived_{}", w.main);
         for (c, name) in [(w, "washout"), (m, "MPC")] {
-            let _ = writeln!(h, "<h3 id=\"cue-{sc}{}\">{sc}, {name}</h3>", if name == "MPC" { "-mpc" } else { "" });
+            let _ = writeln!(
+                h,
+                "<h3 id=\"cue-{sc}{}\">{sc}, {name} (sees the future: {})</h3>",
+                if name == "MPC" { "-mpc" } else { "" },
+                c.preview
+            );
             h.push_str(&md_to_html(&c.markdown));
-            if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(main)) {
+            if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(&main)) {
                 h.push_str(&embed(p)?);
             }
         }

@@ -1060,8 +1060,9 @@ fn mpc_cue<'py>(
 }
 
 /// The perceived-motion score of cabin poses (N, 6) against the vehicle's motion (both every
-/// `dt` s): a dict with `combined` and per channel (f_x, f_y, w_x, w_y, w_z) rms_vehicle,
-/// rms_error, max_error, correlation, false_cue_s.
+/// `dt` s): a dict with `combined` (1: a still cabin, 0: perfect) and per channel (f_x, f_y,
+/// f_z, w_x, w_y, w_z) threshold, active, rms_vehicle, rms_error, relative (to a still
+/// cabin's), max_error, correlation, delay_s, false_cue_s, missed_cue_s, rms_excess.
 #[pyfunction]
 #[pyo3(signature = (acc, omega, poses, dt=0.004))]
 fn cue_score<'py>(

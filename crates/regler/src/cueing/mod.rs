@@ -7,6 +7,7 @@
 //! * [`vehicle`] — vehicle motion (CSV, built-in scenarios)
 //! * [`washout`] — the classical washout with tilt coordination
 //! * [`score`] — perceived-motion error of a cabin motion against the vehicle's
+//! * [`tuning`] — the same search for every algorithm, scored on the closed-loop path
 //!
 //! Frames: the vehicle frame is x forward, y left, z up; the cabin's is the tool frame of the
 //! model at the neutral pose (the KR 500's is aligned with the base: x forward, z up). Units
@@ -15,6 +16,7 @@
 pub mod filters;
 pub mod mpc;
 pub mod score;
+pub mod tuning;
 pub mod vehicle;
 pub mod vestibular;
 pub mod washout;

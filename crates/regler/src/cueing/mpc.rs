@@ -24,6 +24,28 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
 use nalgebra::Vector6;
 
+/// What the MPC knows of the vehicle's future over its horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preview {
+    /// The recorded future, exactly (a scripted run: the "oracle" of Grottoli et al. 2019).
+    #[default]
+    Perfect,
+    /// None: the vehicle's present motion held over the horizon (the "constant" prediction
+    /// of Grottoli et al. 2019), what a live stream allows.
+    Constant,
+}
+
+impl Preview {
+    /// For tables: what the algorithm sees of the future.
+    pub fn describe(&self, horizon_s: f64) -> String {
+        match self {
+            Preview::Perfect => format!("perfect, {horizon_s:.1} s"),
+            Preview::Constant => "none (present held)".into(),
+        }
+    }
+}
+
 /// MPC parameters (s, m, rad, weights).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -59,6 +81,8 @@ pub struct MpcParams {
     pub rotation_scale: f64,
     /// Break frequency of the rotational high-pass (rad/s).
     pub rotation_hp_omega: f64,
+    /// What the MPC knows of the vehicle's future.
+    pub preview: Preview,
 }
 
 impl Default for MpcParams {
@@ -79,6 +103,7 @@ impl Default for MpcParams {
             max_tilt_rate_deg_s: 2.5,
             rotation_scale: 1.0,
             rotation_hp_omega: 1.0,
+            preview: Preview::Perfect,
         }
     }
 }
@@ -466,7 +491,10 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
             for (ax, mpc) in axes.iter_mut().enumerate() {
                 // The vehicle's specific force at the MPC steps ahead (the tilt's sign: x is
                 // reproduced by −pitch, which the model's +gθ stands for).
-                let at = |s: usize| (k + (s + 1) * per_step).min(v.len() - 1);
+                let at = |s: usize| match p.preview {
+                    Preview::Perfect => (k + (s + 1) * per_step).min(v.len() - 1),
+                    Preview::Constant => k,
+                };
                 let future: Vec<f64> = (0..p.horizon).map(|s| fv[at(s)][ax]).collect();
                 // The vehicle's rotation about the tilt axis that the rotational channel leaves
                 // to the tilt, in the axis's θ (x: −pitch rate, y: roll rate).
@@ -574,7 +602,9 @@ mod tests {
     #[test]
     fn the_rotation_weight_takes_the_felt_rotation_out_of_the_tilt() {
         // Braking: the tilt that renders the sustained deceleration is felt by the canals as a
-        // pitch rotation the car does not make. Weighting it lowers that error and the score.
+        // pitch rotation the car does not make. Weighting it lowers that error and its false
+        // cues. (Not the combined score: that charges the silent pitch channel only above its
+        // threshold, and the weight also costs rendered force.)
         let v = VehicleMotion::scenario("braking", 0.012).unwrap();
         let run = |w_rotation| {
             let p = MpcParams { w_rotation, ..MpcParams::default() };
@@ -584,7 +614,8 @@ mod tests {
         let (without, with) = (run(0.0), run(MpcParams::default().w_rotation));
         let w_y = |s: &crate::cueing::score::Score| s.channels.iter().find(|c| c.name == "w_y").unwrap().rms_error;
         assert!(w_y(&with) < 0.8 * w_y(&without), "w_y error {} against {}", w_y(&with), w_y(&without));
-        assert!(with.combined < without.combined, "{} against {}", with.combined, without.combined);
+        let false_w_y = |s: &crate::cueing::score::Score| s.channel("w_y").unwrap().false_cue_s;
+        assert!(false_w_y(&with) < false_w_y(&without), "false w_y cues {} s against {} s", false_w_y(&with), false_w_y(&without));
     }
 
     #[test]
