@@ -97,9 +97,13 @@ pub struct CueArgs {
 
 /// `regler cue --input udp:PORT`: vehicle samples in, cabin poses out, one per sample.
 ///
-/// A sample whose `seq` is not above the last accepted one is stale and dropped, a malformed
-/// or non-finite one is dropped; both are counted and reported (1st, 10th, 100th …). Without
-/// samples nothing is sent: the daemon's pose-stream timeout then holds the cabin.
+/// Samples are judged by [`regler::cueing::live::Gate`]: stale ones (a `seq` not above the
+/// last) and absurd ones (a `seq` more than 10⁶ ahead) are dropped and counted, a restarted
+/// sender is taken again after 0.5 s of silence or a new `session`, and a gap in `seq` or `t`
+/// is stepped over in time (the washout runs through the lost steps on the last sample).
+/// Malformed or non-finite samples are dropped and counted. Each is reported (1st, 10th,
+/// 100th …). Without samples nothing is sent: the daemon's pose-stream timeout then holds the
+/// cabin.
 fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), String> {
     use regler::cueing::vehicle::VehicleSample;
     use regler_rsi::pose_stream::PoseMessage;
@@ -115,10 +119,13 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
     let out = std::net::UdpSocket::bind("0.0.0.0:0").map_err(|e| e.to_string())?;
     let neutral = centre_pose();
     let mut washout = washout::Washout::new(params, a.dt, &neutral);
-    let (mut last_seq, mut last_pose) = (None::<u64>, neutral);
+    let mut last_pose = neutral;
+    let mut gate = regler::cueing::live::Gate::new(a.dt);
+    let mut held: Option<VehicleSample> = None;
+    let t0 = std::time::Instant::now();
     // A new stream for the daemon each time this runs: it accepts a restarted cue at once.
     let session = regler_rsi::pose_stream::new_session_id();
-    let (mut accepted, mut stale, mut invalid) = (0u64, 0u64, 0u64);
+    let (mut invalid, mut gaps) = (0u64, 0u64);
     let mut last_heard = std::time::Instant::now();
     let report = |what: &str, n: u64, why: &str| {
         if [1, 10, 100, 1000, 10000].contains(&n) || n % 100_000 == 0 {
@@ -152,20 +159,55 @@ fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), Strin
                 continue;
             }
         };
-        if last_seq.is_some_and(|l| sample.seq <= l) {
-            stale += 1;
-            report("stale", stale, &format!("seq {} after {}", sample.seq, last_seq.unwrap_or(0)));
-            continue;
+        use regler::cueing::live::{Restart, Verdict};
+        let steps = match gate.offer(&sample, t0.elapsed().as_secs_f64()) {
+            Verdict::Stale => {
+                report("stale", gate.stale, &format!("seq {} not above the last accepted", sample.seq));
+                continue;
+            }
+            Verdict::Absurd => {
+                report("absurd", gate.absurd, &format!("seq {} more than 10⁶ ahead of the last accepted", sample.seq));
+                continue;
+            }
+            Verdict::Accept { steps, restart } => {
+                match restart {
+                    Some(Restart::Silence(ms)) => {
+                        eprintln!("regler cue: the vehicle stream started again after {ms} ms of silence (seq {})", sample.seq)
+                    }
+                    Some(Restart::Session) => eprintln!("regler cue: the vehicle stream started again: a new session (seq {})", sample.seq),
+                    _ => {}
+                }
+                if steps > 1 {
+                    gaps += 1;
+                    if [1, 10, 100, 1000, 10000].contains(&gaps) {
+                        eprintln!(
+                            "regler cue: gap #{gaps}: {} vehicle samples lost before seq {}, stepped over in time",
+                            steps - 1,
+                            sample.seq
+                        );
+                    }
+                }
+                steps
+            }
+        };
+        // Lost samples: the washout runs on through them with the last sample held.
+        if let Some(h) = &held {
+            for _ in 1..steps {
+                washout.step(&h.acc, &h.omega);
+            }
         }
-        last_seq = Some(sample.seq);
-        accepted += 1;
+        held = Some(sample);
         let pose = washout.step(&sample.acc, &sample.omega);
-        let vel = (pose - last_pose) / a.dt;
+        let vel = (pose - last_pose) / (a.dt * steps as f64);
         last_pose = pose;
-        let msg = PoseMessage { seq: sample.seq, t: sample.t, pose: pose.into(), vel: vel.into(), session: Some(session) };
+        // Our own seq: the vehicle sender's may start again, the cabin stream does not.
+        let msg = PoseMessage { seq: gate.accepted, t: sample.t, pose: pose.into(), vel: vel.into(), session: Some(session) };
         out.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to).map_err(|e| format!("sending to {}: {e}", a.to))?;
     }
-    println!("regler cue: {accepted} vehicle samples accepted and sent as cabin poses, {stale} stale, {invalid} invalid");
+    println!(
+        "regler cue: {} vehicle samples accepted and sent as cabin poses, {} stale, {} absurd, {invalid} invalid; {} restarts, {} lost samples stepped over",
+        gate.accepted, gate.stale, gate.absurd, gate.restarts, gate.stepped_over
+    );
     Ok(())
 }
 

@@ -604,7 +604,12 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
     }
     let out = child.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("50 vehicle samples accepted and sent as cabin poses, 1 stale, 1 invalid"), "{text}");
+    assert!(
+        text.contains(
+            "50 vehicle samples accepted and sent as cabin poses, 1 stale, 0 absurd, 1 invalid; 0 restarts, 0 lost samples stepped over"
+        ),
+        "{text}"
+    );
     assert!(got.windows(2).all(|w| w[1].seq > w[0].seq));
     // Braking: the cabin starts backwards from the paper's centre.
     assert!(got[49].pose[0] < got[0].pose[0] && (got[0].pose[0] - 1.74).abs() < 0.01, "{:?} {:?}", got[0], got[49]);
@@ -695,4 +700,65 @@ fn the_eight_axis_rail_model_runs_in_simulate_reach_view_paper_amplitude_and_swe
         "{}",
         stderr(&o)
     );
+}
+
+#[test]
+fn live_cueing_survives_an_absurd_seq_a_restarted_sender_and_lost_samples() {
+    // One datagram with seq 10^15, then the stream goes on; a gap of one sample is stepped
+    // over; after 0.7 s of silence the sender starts again at seq 1 and is taken; then a new
+    // session field restarts it at once.
+    use std::net::UdpSocket;
+    let free = || UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let inp = free();
+    let poses = UdpSocket::bind("127.0.0.1:0").unwrap();
+    poses.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+    let to = poses.local_addr().unwrap().to_string();
+    let child = Command::new(env!("CARGO_BIN_EXE_regler"))
+        .args(["cue", "--input", &format!("udp:{inp}"), "--to", &to, "--idle-exit", "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let send = |seq: u64, session: u64| {
+        let s = format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [-6.0, 0.0, 0.0], \"session\": {session}}}", seq as f64 * 0.004);
+        tx.send_to(s.as_bytes(), ("127.0.0.1", inp)).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
+    for seq in 1..=30 {
+        send(seq, 1);
+    }
+    send(1_000_000_000_000_000, 1);
+    for seq in (31..=50).filter(|&s| s != 41) {
+        send(seq, 1);
+    }
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    for seq in 1..=10 {
+        send(seq, 1);
+    }
+    for seq in 1..=10 {
+        send(seq, 2);
+    }
+    let mut buf = [0u8; 2048];
+    let mut got = Vec::new();
+    while got.len() < 69 {
+        let (n, _) = poses.recv_from(&mut buf).expect("a pose for every accepted sample");
+        got.push(regler_rsi::pose_stream::parse_pose(&buf[..n]).unwrap());
+    }
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        text.contains(
+            "69 vehicle samples accepted and sent as cabin poses, 0 stale, 1 absurd, 0 invalid; 2 restarts, 1 lost samples stepped over"
+        ),
+        "{text}\n{err}"
+    );
+    assert!(
+        err.contains("started again after") && err.contains("a new session") && err.contains("1 vehicle samples lost before seq 42"),
+        "{err}"
+    );
+    // The cabin stream's own seq never steps back, across the sender's restarts.
+    assert!(got.windows(2).all(|w| w[1].seq == w[0].seq + 1), "{:?}", got.iter().map(|p| p.seq).collect::<Vec<_>>());
 }

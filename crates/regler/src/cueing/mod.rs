@@ -5,6 +5,7 @@
 //! * [`vestibular`] — otolith and semicircular-canal models (perceived specific force and
 //!   angular velocity)
 //! * [`vehicle`] — vehicle motion (CSV, built-in scenarios)
+//! * [`live`] — which live vehicle samples to take, and the time each stands for
 //! * [`washout`] — the classical washout with tilt coordination
 //! * [`score`] — perceived-motion error of a cabin motion against the vehicle's
 //! * [`tuning`] — the same search for every algorithm, scored on the closed-loop path
@@ -14,6 +15,7 @@
 //! m, s, rad; specific force f = a − g (m/s², (0, 0, 9.81) at rest).
 
 pub mod filters;
+pub mod live;
 pub mod mpc;
 pub mod score;
 pub mod tuning;

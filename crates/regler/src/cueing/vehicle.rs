@@ -48,6 +48,9 @@ pub struct VehicleSample {
     /// Angular velocity (rad/s).
     #[serde(default)]
     pub omega: [f64; 3],
+    /// The sender's session (optional): a new value starts the stream again at once.
+    #[serde(default)]
+    pub session: Option<u64>,
 }
 
 impl VehicleSample {

@@ -1,19 +1,24 @@
 //! The vestibular system as linear models: what a person perceives of a specific force
-//! (otoliths) and of an angular velocity (semicircular canals).
-//!
-//! Telban & Cardullo (2005), "Motion Cueing Algorithm Development: Human-Centered Linear and
-//! Nonlinear Approaches", NASA CR-2005-213747, sect. 2:
+//! (otoliths) and of an angular velocity (semicircular canals). Each constant's source:
 //!
 //! * semicircular canals, with adaptation:
-//!   ω̂/ω = τ_L τ_a s² / ((τ_L s + 1)(τ_S s + 1)(τ_a s + 1)), τ_L = 5.73 s, τ_S = 0.005 s,
-//!   τ_a = 80 s;
-//! * otoliths (the form of Young & Meiry, 1968): f̂/f = K (τ_a s + 1) / ((τ_L s + 1)(τ_S s + 1)),
-//!   τ_a = 13.2 s, τ_L = 5.33 s, τ_S = 0.66 s, K = 0.4: a gain of 0.8–0.9 over the band of
-//!   vehicle manoeuvres (0.3–1 rad/s, where the lead–lag alone gives about τ_a/τ_L ≈ 2.5), a
-//!   sustained specific force perceived at 0.4 of its size once adapted. The same model is applied to the
-//!   vehicle and to the cabin, so K scales both alike.
+//!   ω̂/ω = τ_L τ_a s² / ((τ_L s + 1)(τ_S s + 1)(τ_a s + 1)). τ_L = 5.73 s (the long time
+//!   constant of the torsion-pendulum model) and τ_a = 80 s (adaptation): Telban & Cardullo
+//!   (2005), "Motion Cueing Algorithm Development: Human-Centered Linear and Nonlinear
+//!   Approaches", NASA CR-2005-213747, sect. 2, after Zacharias (1978). τ_S = 0.005 s: the
+//!   pendulum's short time constant (Fernandez & Goldberg 1971, 0.003–0.005 s), which only
+//!   matters above 50 rad/s;
+//! * otoliths: f̂/f = K (τ_a s + 1) / ((τ_L s + 1)(τ_S s + 1)), τ_a = 13.2 s, τ_L = 5.33 s,
+//!   τ_S = 0.66 s, K = 0.4: Young & Meiry (1968), "A revised dynamic otolith model",
+//!   Aerospace Medicine 39, 606–608 (Telban & Cardullo use the same form with their own
+//!   constants). A gain of 0.8–0.9 over the band of vehicle manoeuvres (0.3–1 rad/s, where the
+//!   lead–lag alone gives about τ_a/τ_L ≈ 2.5), a sustained specific force perceived at 0.4 of
+//!   its size once adapted. The same model is applied to the vehicle and to the cabin, so K
+//!   scales both alike.
 //!
-//! Both act per axis of the head frame (here the cabin frame, x forward, y left, z up).
+//! The references are named as the literature of motion cueing cites them; the constants were
+//! not checked against the original papers here. Both models act per axis of the head frame
+//! (here the cabin frame, x forward, y left, z up).
 
 use super::filters::{Filter, Section};
 
