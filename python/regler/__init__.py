@@ -38,6 +38,7 @@ from ._regler import (  # noqa: F401  (re-exported)
     vehicle_scenario,
     washout,
     cue_score,
+    cue_closed_loop,
     mpc_cue,
 )
 
@@ -55,6 +56,7 @@ __all__ = [
     "vehicle_scenario",
     "washout",
     "cue_score",
+    "cue_closed_loop",
     "mpc_cue",
     "tune_washout",
     "tune_mpc",
@@ -128,9 +130,9 @@ def sweep(
 def _cue_cell(point: dict, algorithm: str, scenarios: list, dt: float, max_travel: float) -> float:
     """Mean combined score of one parameter set of the cueing ``algorithm`` ("washout" or
     "mpc") over the built-in scenarios (made again where this runs: deterministic, and nothing
-    large to ship to a worker); NaN if the cabin leaves ``max_travel`` of the neutral pose in
-    any of them."""
-    centre = np.array([1.74, -0.01, 3.95])
+    large to ship to a worker), each scored on the cabin's actual path through the controller
+    in closed loop (:func:`cue_closed_loop`); NaN if that path touches a joint range or leaves
+    ``max_travel`` of the neutral pose in any of them."""
     total = 0.0
     for s in scenarios:
         v = vehicle_scenario(s, dt)
@@ -138,9 +140,10 @@ def _cue_cell(point: dict, algorithm: str, scenarios: list, dt: float, max_trave
             poses = mpc_cue(v["acc"], v["omega"], dt, **point)[0]
         else:
             poses = washout(v["acc"], v["omega"], dt, **point)
-        if np.linalg.norm(poses[:, :3] - centre, axis=1).max() > max_travel:
+        e = cue_closed_loop(v["acc"], v["omega"], poses, dt)
+        if e["contact_cycles"] > 0 or e["travel"] > max_travel:
             return float("nan")
-        total += cue_score(v["acc"], v["omega"], poses, dt)["combined"]
+        total += e["score"]
     return total / len(scenarios)
 
 
@@ -168,12 +171,13 @@ def tune_washout(
     client: Any = None,
 ) -> Dict[str, Any]:
     """Search washout parameters (``grid``: WashoutParams field → values, every combination)
-    for the best mean perceived-motion score over ``scenarios``, with the cabin within
-    ``max_travel`` m of the neutral pose in every scenario. Locally, or on a Dask cluster with
-    ``client`` (one task per parameter set; the same numbers either way).
+    for the best mean perceived-motion score over ``scenarios``, each scored on the cabin's
+    actual closed-loop path (1: a still cabin, 0: perfect), with that path off every joint
+    range and within ``max_travel`` m of the neutral pose in every scenario. Locally, or on a
+    Dask cluster with ``client`` (one task per parameter set; the same numbers either way).
 
-    Returns ``best`` (the parameters), ``score``, and ``scores`` per tried point (NaN: out of
-    the travel bound)."""
+    Returns ``best`` (the parameters), ``score``, and ``scores`` per tried point (NaN: on a
+    joint range or out of the travel bound)."""
     return _tune("washout", grid, scenarios, dt, max_travel, client)
 
 

@@ -39,11 +39,13 @@ pub enum PreviewArg {
 pub struct CueArgs {
     #[command(flatten)]
     pub control: ControlArgs,
-    /// Built-in vehicle motion: braking, lane-change, slalom, sweep, take-off.
+    /// Built-in vehicle motion: braking, lane-change, slalom, sweep, take-off, emergency-stop,
+    /// city, roundabout, lane-change-120, turbulence.
     #[arg(long, default_value = "braking")]
     pub scenario: String,
-    /// Vehicle motion from a CSV file instead (t_s, ax/ay/az_m_s2 gravity excluded,
-    /// wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced).
+    /// Vehicle motion from a CSV file instead: t_s; the specific force as an IMU measures it
+    /// (fx/fy/fz_m_s2, gravity included) or a level vehicle's acceleration (ax/ay/az_m_s2,
+    /// gravity excluded); wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced.
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
     /// Cueing algorithm.

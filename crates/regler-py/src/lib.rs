@@ -1085,6 +1085,33 @@ fn cue_score<'py>(
     json_to_py(py, &serde_json::to_value(&s).map_err(err)?)
 }
 
+/// Cabin poses (N, 6) followed by the controller on the embedded KR 500 in closed loop (full
+/// pose, ideal servo, step `dt`), the actual path scored against the vehicle's motion: a dict
+/// with `score` (the combined figure: 1 a still cabin, 0 perfect), `travel` (m, the actual
+/// path's largest distance from the paper's centre) and `contact_cycles` (cycles on a joint
+/// range). What tuning scores.
+#[pyfunction]
+#[pyo3(signature = (acc, omega, poses, dt=0.004))]
+fn cue_closed_loop<'py>(
+    py: Python<'py>,
+    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    poses: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    dt: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let v = vehicle_of(&acc, &omega, dt)?;
+    let pa = poses.as_array();
+    if pa.ndim() != 2 || pa.shape()[1] != 6 || pa.shape()[0] != v.len() {
+        return Err(PyValueError::new_err(format!("poses must have shape ({}, 6), got {:?}", v.len(), pa.shape())));
+    }
+    let poses: Vec<nalgebra::Vector6<f64>> = pa.outer_iter().map(|r| nalgebra::Vector6::from_iterator(r.iter().copied())).collect();
+    let cfg = regler::controller::ControllerConfig { task: regler::task::Task::full(), ts: dt, ..Default::default() };
+    let e = py
+        .detach(|| regler::cueing::tuning::closed_loop(&regler::Model::kr500(), &cfg, &v, &poses, &regler::trajectory::centre_pose()))
+        .map_err(PyValueError::new_err)?;
+    json_to_py(py, &serde_json::to_value(e).map_err(err)?)
+}
+
 /// The names a sweep can vary.
 #[pyfunction]
 fn sweep_parameters() -> Vec<&'static str> {
@@ -1105,6 +1132,7 @@ fn _regler(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicle_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(washout, m)?)?;
     m.add_function(wrap_pyfunction!(cue_score, m)?)?;
+    m.add_function(wrap_pyfunction!(cue_closed_loop, m)?)?;
     m.add_function(wrap_pyfunction!(mpc_cue, m)?)?;
     m.add("ReglerError", m.py().get_type::<ReglerError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -24,8 +24,9 @@ pub type Range = (&'static str, f64, f64, bool);
 
 /// The classical washout's parameters that matter, every one searched: the scales, the
 /// translational high-pass (frequency, damping, its first-order break), the tilt low-pass
-/// (frequency, damping), the tilt-rate limit, the rotational high-pass.
-pub const WASHOUT_SPACE: [Range; 10] = [
+/// (frequency, damping), the tilt-rate limit and the limit of the rotation the tilt makes felt,
+/// the rotational high-pass.
+pub const WASHOUT_SPACE: [Range; 11] = [
     ("translation_scale", 0.2, 1.0, false),
     ("translation_hp_omega", 0.5, 5.0, true),
     ("translation_hp_zeta", 0.5, 1.5, false),
@@ -34,6 +35,7 @@ pub const WASHOUT_SPACE: [Range; 10] = [
     ("tilt_lp_omega", 0.5, 8.0, true),
     ("tilt_lp_zeta", 0.5, 1.5, false),
     ("tilt_rate_max_deg_s", 1.0, 6.0, false),
+    ("tilt_felt_max_deg_s", 1.0, 6.0, false),
     ("rotation_scale", 0.3, 1.0, false),
     ("rotation_hp_omega", 0.1, 2.0, true),
 ];

@@ -13,7 +13,9 @@ use std::f64::consts::PI;
 pub struct VehicleMotion {
     /// Sample step (s).
     pub dt: f64,
-    /// Linear acceleration, gravity excluded (m/s², vehicle frame).
+    /// Specific force less gravity's (0, 0, g) at rest (m/s², vehicle frame): for a level
+    /// vehicle its linear acceleration; from an IMU's specific force, also the gravity a grade,
+    /// a bank or an aircraft's attitude makes felt.
     pub acc: Vec<[f64; 3]>,
     /// Angular velocity (rad/s, vehicle frame).
     pub omega: Vec<[f64; 3]>,
@@ -26,7 +28,7 @@ pub enum VehicleError {
     #[error("{0}:{1}: {2}")]
     Line(String, usize, String),
     /// A scenario name nobody knows.
-    #[error("scenario `{0}` is not one of braking, lane-change, slalom, sweep, take-off")]
+    #[error("scenario `{0}` is not one of braking, lane-change, slalom, sweep, take-off, emergency-stop, city, roundabout, lane-change-120, turbulence")]
     Scenario(String),
 }
 
@@ -61,7 +63,8 @@ impl VehicleSample {
 }
 
 /// Names of the built-in scenarios.
-pub const SCENARIOS: [&str; 5] = ["braking", "lane-change", "slalom", "sweep", "take-off"];
+pub const SCENARIOS: [&str; 10] =
+    ["braking", "lane-change", "slalom", "sweep", "take-off", "emergency-stop", "city", "roundabout", "lane-change-120", "turbulence"];
 
 impl VehicleMotion {
     /// Number of samples.
@@ -81,16 +84,31 @@ impl VehicleMotion {
         self.acc.iter().map(|a| [a[0], a[1], a[2] + G]).collect()
     }
 
-    /// From a CSV file's text (`file` for messages).
+    /// From a CSV file's text (`file` for messages): t_s, then either the specific force as
+    /// an IMU measures it (fx_m_s2, fy_m_s2, fz_m_s2, gravity included: (0, 0, 9.81) at rest)
+    /// or the linear acceleration of a level vehicle (ax_m_s2, ay_m_s2, az_m_s2, gravity
+    /// excluded), and wx_rad_s, wy_rad_s, wz_rad_s; vehicle frame (x forward, y left, z up).
     pub fn from_csv_str(text: &str, file: &str) -> Result<VehicleMotion, VehicleError> {
         let err = |line: usize, m: String| VehicleError::Line(file.to_string(), line, m);
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         let (_, header) = lines.next().ok_or_else(|| err(1, "empty file".into()))?;
-        let want = ["t_s", "ax_m_s2", "ay_m_s2", "az_m_s2", "wx_rad_s", "wy_rad_s", "wz_rad_s"];
         let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+        let imu = cols.contains(&"fx_m_s2");
+        if imu && cols.contains(&"ax_m_s2") {
+            return Err(err(1, "both fx_m_s2 (specific force) and ax_m_s2 (acceleration) columns: give one of them".into()));
+        }
+        let want = if imu {
+            ["t_s", "fx_m_s2", "fy_m_s2", "fz_m_s2", "wx_rad_s", "wy_rad_s", "wz_rad_s"]
+        } else {
+            ["t_s", "ax_m_s2", "ay_m_s2", "az_m_s2", "wx_rad_s", "wy_rad_s", "wz_rad_s"]
+        };
         let at: Vec<usize> = want
             .iter()
-            .map(|w| cols.iter().position(|c| c == w).ok_or_else(|| err(1, format!("no column `{w}` (columns: {})", want.join(",")))))
+            .map(|w| {
+                cols.iter()
+                    .position(|c| c == w)
+                    .ok_or_else(|| err(1, format!("no column `{w}` (columns: t_s, fx/fy/fz_m_s2 or ax/ay/az_m_s2, wx/wy/wz_rad_s)")))
+            })
             .collect::<Result<_, _>>()?;
         let mut t = Vec::new();
         let (mut acc, mut omega) = (Vec::new(), Vec::new());
@@ -108,7 +126,8 @@ impl VehicleMotion {
                 })
                 .collect::<Result<_, _>>()?;
             t.push((i + 1, v[0]));
-            acc.push([v[1], v[2], v[3]]);
+            // Specific force: less gravity at rest, as the acceleration columns are.
+            acc.push([v[1], v[2], v[3] - if imu { G } else { 0.0 }]);
             omega.push([v[4], v[5], v[6]]);
         }
         if t.len() < 2 {
@@ -185,6 +204,74 @@ impl VehicleMotion {
             }
             // Take-off roll: 2.5 m/s² forward for 30 s after a 1 s start.
             "take-off" => Ok(build(32.0, &|t| ([2.5 * ramp(t, 1.0, 1.0), 0.0, 0.0], [0.0; 3]))),
+            // Emergency stop from 100 km/h at 9 m/s² (onset 0.3 s) with the body's pitch: the
+            // nose dives 1.5° at the onset and springs back 1.5° when the car stops (pitch
+            // rate pulses of 0.3 s, +y nose down in the vehicle frame), then 2 s at rest.
+            "emergency-stop" => {
+                let (v0, a, t0) = (100.0 / 3.6, 9.0, 1.0);
+                let stop = t0 + v0 / a;
+                let dive = 1.5f64.to_radians();
+                // A half-sine rate pulse of length 0.3 s turning the body by `dive`.
+                let pulse = |t: f64, at: f64| if t >= at && t <= at + 0.3 { dive * PI / 0.6 * (PI * (t - at) / 0.3).sin() } else { 0.0 };
+                Ok(build(stop + 2.5, &|t| {
+                    ([-a * (ramp(t, t0, 0.3) - ramp(t, stop, 0.3)), 0.0, 0.0], [0.0, pulse(t, t0) - pulse(t, stop), 0.0])
+                }))
+            }
+            // City drive: from rest to 50 km/h at 2 m/s², 5 s at 50 km/h, braking at 2.5 m/s²
+            // to 20 km/h, a 90° right turn at R = 12 m (v²/R = 2.6 m/s², yaw rate −v/R), then
+            // away again at 2 m/s² to 50 km/h.
+            "city" => {
+                let (v1, v2, r) = (50.0 / 3.6, 20.0 / 3.6, 12.0);
+                let t_acc = v1 / 2.0;
+                let t_cruise = 1.0 + t_acc + 5.0;
+                let t_turn = t_cruise + (v1 - v2) / 2.5;
+                let turn_len = (PI / 2.0) * r / v2;
+                let t_away = t_turn + turn_len;
+                Ok(build(t_away + (v1 - v2) / 2.0 + 3.0, &|t| {
+                    let ax = 2.0 * (ramp(t, 1.0, 0.5) - ramp(t, 1.0 + t_acc, 0.5)) - 2.5 * (ramp(t, t_cruise, 0.5) - ramp(t, t_turn, 0.5))
+                        + 2.0 * (ramp(t, t_away, 0.5) - ramp(t, t_away + (v1 - v2) / 2.0, 0.5));
+                    let turning = ramp(t, t_turn, 0.5) - ramp(t, t_away, 0.5);
+                    ([ax, -v2 * v2 / r * turning, 0.0], [0.0, 0.0, -v2 / r * turning])
+                }))
+            }
+            // Roundabout at 30 km/h: a right flick at the entry (1.5 m/s² for 1 s), 3 m/s² to
+            // the left held 8 s (R = 23 m, yaw rate a/v), a right flick at the exit.
+            "roundabout" => {
+                let v = 30.0 / 3.6;
+                Ok(build(16.0, &|t| {
+                    let ay = -1.5 * (ramp(t, 1.0, 0.4) - ramp(t, 2.0, 0.4)) + 3.0 * (ramp(t, 2.4, 0.8) - ramp(t, 11.2, 0.8))
+                        - 1.5 * (ramp(t, 12.0, 0.4) - ramp(t, 13.0, 0.4));
+                    ([0.0, ay, 0.0], [0.0, 0.0, ay / v])
+                }))
+            }
+            // Double lane change at 120 km/h: 3.5 m to the left and back, each a full sine of
+            // lateral acceleration over 2 s (peak 5.5 m/s²), yaw rate a_y / v.
+            "lane-change-120" => {
+                let (v, len) = (120.0 / 3.6, 2.0);
+                let peak = 3.5 * 2.0 * PI / (len * len);
+                Ok(build(9.0, &|t| {
+                    let pulse = |t0: f64| if t >= t0 && t <= t0 + len { (2.0 * PI * (t - t0) / len).sin() } else { 0.0 };
+                    let ay = peak * (pulse(1.0) - pulse(1.0 + len + 1.0));
+                    ([0.0, ay, 0.0], [0.0, 0.0, ay / v])
+                }))
+            }
+            // Turbulence (an aircraft in light turbulence): band-limited 0.2–2 Hz, vertical
+            // 0.6 m/s² RMS and lateral 0.3 m/s² RMS, with a roll rate of 1.5°/s RMS; 24
+            // sines per channel at log-spaced frequencies and fixed pseudo-random phases, 30 s.
+            "turbulence" => {
+                let band = |seed: u64, rms: f64| {
+                    let mut rng = crate::rng::XorShift::new(seed);
+                    let comps: Vec<(f64, f64)> =
+                        (0..24).map(|i| (2.0 * PI * 0.2 * 10f64.powf(i as f64 / 23.0), 2.0 * PI * rng.next_f64())).collect();
+                    let amp = rms * (2.0 / 24.0f64).sqrt();
+                    move |t: f64| comps.iter().map(|(w, ph)| amp * (w * t + ph).sin()).sum::<f64>()
+                };
+                let (z, y, roll) = (band(11, 0.6), band(12, 0.3), band(13, 1.5f64.to_radians()));
+                Ok(build(30.0, &|t| {
+                    let on = ramp(t, 0.0, 2.0);
+                    ([0.0, on * y(t), on * z(t)], [on * roll(t), 0.0, 0.0])
+                }))
+            }
             other => Err(VehicleError::Scenario(other.to_string())),
         }
     }
@@ -217,6 +304,62 @@ mod tests {
             assert!(VehicleMotion::scenario(s, dt).unwrap().len() > 100);
         }
         assert!(matches!(VehicleMotion::scenario("drift", dt), Err(VehicleError::Scenario(_))));
+    }
+
+    #[test]
+    fn the_drives_and_the_turbulence_do_what_their_names_say() {
+        let dt = 0.004;
+        let integral =
+            |v: &VehicleMotion, f: &dyn Fn(&[f64; 3], &[f64; 3]) -> f64| v.acc.iter().zip(&v.omega).map(|(a, w)| f(a, w) * dt).sum::<f64>();
+        // Emergency stop: 100 km/h lost at 9 m/s², the nose dives 1.5° and comes back.
+        let e = VehicleMotion::scenario("emergency-stop", dt).unwrap();
+        assert!((integral(&e, &|a, _| a[0]) + 100.0 / 3.6).abs() < 0.1);
+        assert!(e.acc.iter().any(|a| (a[0] + 9.0).abs() < 1e-9));
+        let mut pitch = 0.0f64;
+        let mut dive = 0.0f64;
+        for w in &e.omega {
+            pitch += w[1] * dt;
+            dive = dive.max(pitch);
+        }
+        assert!((dive.to_degrees() - 1.5).abs() < 0.02 && pitch.abs() < 1e-3, "{dive} {pitch}");
+        // City: a 90° right turn, and 50 km/h at the end.
+        let c = VehicleMotion::scenario("city", dt).unwrap();
+        assert!((integral(&c, &|_, w| w[2]).to_degrees() + 90.0).abs() < 1.0);
+        assert!((integral(&c, &|a, _| a[0]) - 50.0 / 3.6).abs() < 0.1);
+        // Roundabout: 3 m/s² to the left held 8 s.
+        let r = VehicleMotion::scenario("roundabout", dt).unwrap();
+        let held = r.acc.iter().filter(|a| a[1] > 2.99).count() as f64 * dt;
+        assert!((7.9..8.1).contains(&held), "{held}");
+        // 120 km/h lane change: 3.5 m over and back.
+        let l = VehicleMotion::scenario("lane-change-120", dt).unwrap();
+        let (mut v, mut y, mut y_max) = (0.0, 0.0, 0.0f64);
+        for a in &l.acc {
+            v += a[1] * dt;
+            y += v * dt;
+            y_max = y_max.max(y);
+        }
+        assert!((y_max - 3.5).abs() < 0.05 && y.abs() < 0.05, "{y_max} {y}");
+        // Turbulence: vertical 0.6 m/s² RMS once on (±15 %).
+        let t = VehicleMotion::scenario("turbulence", dt).unwrap();
+        let on = &t.acc[t.len() / 10..];
+        let rms = (on.iter().map(|a| a[2] * a[2]).sum::<f64>() / on.len() as f64).sqrt();
+        assert!((rms - 0.6).abs() < 0.09, "{rms}");
+    }
+
+    #[test]
+    fn an_imu_s_specific_force_reads_as_the_felt_motion() {
+        // At rest on a 10 % grade, nose up: the IMU measures g sin(5.7°) along −x and g cos
+        // along z; that is what a person feels (pressed back), and what the cueing gets.
+        let (s, c) = (0.1f64.atan().sin() * G, 0.1f64.atan().cos() * G);
+        let text = format!("t_s,fx_m_s2,fy_m_s2,fz_m_s2,wx_rad_s,wy_rad_s,wz_rad_s\n0,{},0,{c},0,0,0\n0.01,{},0,{c},0,0,0\n", -s, -s);
+        let v = VehicleMotion::from_csv_str(&text, "grade.csv").unwrap();
+        let f = v.specific_force();
+        assert!((f[0][0] + s).abs() < 1e-12 && (f[0][2] - c).abs() < 1e-12);
+        // Level and still: (0, 0, g) reads as no motion.
+        let still = "t_s,fx_m_s2,fy_m_s2,fz_m_s2,wx_rad_s,wy_rad_s,wz_rad_s\n0,0,0,9.81,0,0,0\n0.01,0,0,9.81,0,0,0\n";
+        assert_eq!(VehicleMotion::from_csv_str(still, "s.csv").unwrap().acc[1], [0.0; 3]);
+        let both = "t_s,fx_m_s2,ax_m_s2,fy_m_s2,fz_m_s2,wx_rad_s,wy_rad_s,wz_rad_s\n";
+        assert!(VehicleMotion::from_csv_str(both, "b.csv").unwrap_err().to_string().starts_with("b.csv:1: both fx_m_s2"));
     }
 
     #[test]

@@ -38,6 +38,10 @@ pub struct WashoutParams {
     pub tilt_lp_zeta: f64,
     /// Largest tilt rate (deg/s).
     pub tilt_rate_max_deg_s: f64,
+    /// Largest rotation the tilt makes felt (deg/s; 0: not limited): the tilt rate through the
+    /// canal model's long time constant (τ_L s/(τ_L s + 1), τ_L = 5.73 s), so that a reversal
+    /// of the tilt (the car stops) is not felt above threshold although each rate is below it.
+    pub tilt_felt_max_deg_s: f64,
     /// Largest tilt (deg).
     pub tilt_max_deg: f64,
     /// Scale of the vehicle's angular velocity.
@@ -57,6 +61,7 @@ impl Default for WashoutParams {
             tilt_lp_omega: 3.0,
             tilt_lp_zeta: 1.0,
             tilt_rate_max_deg_s: 2.5,
+            tilt_felt_max_deg_s: 2.5,
             tilt_max_deg: 20.0,
             rotation_scale: 0.5,
             rotation_hp_omega: 1.0,
@@ -102,7 +107,13 @@ pub struct Washout {
     vel: [f64; 3],
     pos: [f64; 3],
     tilt: [f64; 2],
+    /// The canal model's low-passed tilt rate per tilt axis (rad/s): the felt rotation is the
+    /// rate less this.
+    felt_lp: [f64; 2],
 }
+
+/// The canals' long time constant (s) the felt-rotation limit uses ([`super::vestibular::Canals`]).
+const CANAL_TAU_LONG: f64 = 5.73;
 
 impl Washout {
     /// A washout at step `dt` (s) around the cabin pose `neutral` (base frame), at rest.
@@ -122,6 +133,7 @@ impl Washout {
             vel: [0.0; 3],
             pos: [0.0; 3],
             tilt: [0.0; 2],
+            felt_lp: [0.0; 2],
         }
     }
 
@@ -144,8 +156,16 @@ impl Washout {
         let fy = self.lp[1].step(p.tilt_scale * a[1]);
         let want =
             [(fy / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt), (-fx / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt)];
-        for (t, w) in self.tilt.iter_mut().zip(want) {
-            *t += (w - *t).clamp(-rate, rate);
+        let felt = p.tilt_felt_max_deg_s.to_radians();
+        for ((t, w), lp) in self.tilt.iter_mut().zip(want).zip(&mut self.felt_lp) {
+            let mut omega = ((w - *t) / dt).clamp(-rate / dt, rate / dt);
+            if felt > 0.0 {
+                // The felt rotation ω − lp within ±felt (the low-pass state is within the rate
+                // limit, so the two bounds always meet).
+                omega = omega.clamp(*lp - felt, *lp + felt);
+            }
+            *t += omega * dt;
+            *lp += (omega - *lp) * dt / CANAL_TAU_LONG;
         }
         let (pos, tilt) = (self.pos, self.tilt);
         self.neutral + Vector6::new(pos[0], pos[1], pos[2], tilt[0] + turn[0], tilt[1] + turn[1], turn[2])
@@ -179,6 +199,26 @@ mod tests {
         assert!(poses[end].fixed_rows::<3>(0).norm() < 0.01, "{:?}", poses[end]);
         // Nose up for a forward acceleration: negative pitch.
         assert!(poses[end][4] < 0.0);
+    }
+
+    #[test]
+    fn the_tilt_is_never_felt_above_threshold_not_even_when_it_reverses() {
+        // Braking: the tilt builds at 2.5°/s and reverses when the car stops. Each rate is
+        // below the canals' threshold, but the reversal from +2.5 to −2.5°/s is felt, through
+        // the canal model, well above it; the felt-rotation limit keeps it at 2.5°/s.
+        let v = VehicleMotion::scenario("braking", 0.004).unwrap();
+        let felt_peak = |p: &WashoutParams| {
+            let poses = classical(&v, p, &Vector6::zeros());
+            let rate: Vec<f64> = poses.windows(2).map(|w| (w[1][4] - w[0][4]) / v.dt).collect();
+            let felt = crate::cueing::vestibular::Canals::default().filter(v.dt).run(&rate);
+            felt.iter().fold(0.0f64, |m, x| m.max(x.abs())).to_degrees()
+        };
+        let unlimited = felt_peak(&WashoutParams { tilt_felt_max_deg_s: 0.0, ..Default::default() });
+        let limited = felt_peak(&WashoutParams::default());
+        assert!(unlimited > 3.6, "without the limit the reversal is felt at {unlimited:.2}°/s");
+        // Within 5 % of the limit through the full canal model (the limit uses its long time
+        // constant only), below every rotation threshold (3.0°/s roll, 3.6°/s pitch).
+        assert!(limited <= 2.5 * 1.05, "felt at {limited:.2}°/s (unlimited {unlimited:.2}°/s)");
     }
 
     #[test]
