@@ -77,6 +77,10 @@ pub struct MpcParams {
     pub max_tilt_deg: f64,
     /// Largest tilt rate (deg/s), below the canals' threshold.
     pub max_tilt_rate_deg_s: f64,
+    /// Largest rotation the tilt makes felt (deg/s; 0: not limited): the planned tilt rate is
+    /// held, causally, to within this of its own low-pass through the canals' long time
+    /// constant, as the washout's ([`super::washout::WashoutParams::tilt_felt_max_deg_s`]).
+    pub max_felt_tilt_deg_s: f64,
     /// Scale of the vehicle's angular velocity (rotational channel).
     pub rotation_scale: f64,
     /// Break frequency of the rotational high-pass (rad/s).
@@ -101,6 +105,7 @@ impl Default for MpcParams {
             max_acceleration: 2.0,
             max_tilt_deg: 20.0,
             max_tilt_rate_deg_s: 2.5,
+            max_felt_tilt_deg_s: 2.5,
             rotation_scale: 1.0,
             rotation_hp_omega: 1.0,
             preview: Preview::Perfect,
@@ -482,7 +487,10 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
     let mut rot = RotationalChannel::new(p.rotation_scale, p.rotation_hp_omega, v.dt);
     let (_, [a1, a0]) = otolith_continuous(&oto);
     let (mut pos, mut vel, mut tilt) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-    let mut u = [[0.0; 2]; 2];
+    let (mut u, mut planned) = ([[0.0; 2]; 2], [[0.0; 2]; 2]);
+    // The felt-rotation limit of the tilt rate, per axis.
+    let mut felt = [super::vestibular::FeltRateLimit::new(&canals, p.max_felt_tilt_deg_s.to_radians()); 2];
+    let rate_max = p.max_tilt_rate_deg_s.to_radians();
     let mut poses = Vec::with_capacity(v.len());
     let mut solve_times = Vec::new();
     for k in 0..v.len() {
@@ -502,11 +510,15 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
                 mpc.x[0] = pos[ax];
                 mpc.x[1] = vel[ax];
                 mpc.x[2] = tilt[ax];
-                u[ax] = mpc.solve(&future, &rot);
+                planned[ax] = mpc.solve(&future, &rot);
             }
+
             solve_times.push(t0.elapsed().as_secs_f64());
         }
         for ax in 0..2 {
+            // The planned input, its tilt rate held to the felt-rotation limit each step (the
+            // limit's state moves while an input is held).
+            u[ax] = [planned[ax][0], felt[ax].step(planned[ax][1], rate_max, v.dt)];
             // The otolith states advance with the true error (for the next solve).
             let e = u[ax][0] + G * tilt[ax] - fv[k][ax];
             let x = &mut axes[ax].x;
@@ -607,7 +619,8 @@ mod tests {
         // threshold, and the weight also costs rendered force.)
         let v = VehicleMotion::scenario("braking", 0.012).unwrap();
         let run = |w_rotation| {
-            let p = MpcParams { w_rotation, ..MpcParams::default() };
+            // The weight alone (the felt-rotation limit off).
+            let p = MpcParams { w_rotation, max_felt_tilt_deg_s: 0.0, ..MpcParams::default() };
             let poses = cue(&v, &p, &Vector6::zeros()).poses;
             score(&v, &cabin_motion(&poses, v.dt), &Default::default(), &Default::default())
         };
@@ -616,6 +629,24 @@ mod tests {
         assert!(w_y(&with) < 0.8 * w_y(&without), "w_y error {} against {}", w_y(&with), w_y(&without));
         let false_w_y = |s: &crate::cueing::score::Score| s.channel("w_y").unwrap().false_cue_s;
         assert!(false_w_y(&with) < false_w_y(&without), "false w_y cues {} s against {} s", false_w_y(&with), false_w_y(&without));
+    }
+
+    #[test]
+    fn the_tilt_is_never_felt_above_its_limit_even_with_aggressive_weights() {
+        // Braking with a fast tilt allowed and its felt rotation hardly weighted: without the
+        // felt-rotation limit the tilt is felt well above threshold; with it, at its 2.5°/s
+        // (within 5 %: the limit uses the canals' long time constant only).
+        let v = VehicleMotion::scenario("braking", 0.004).unwrap();
+        let felt_peak = |max_felt: f64| {
+            let p = MpcParams { max_tilt_rate_deg_s: 6.0, w_rotation: 50.0, max_felt_tilt_deg_s: max_felt, ..Default::default() };
+            let poses = cue(&v, &p, &Vector6::zeros()).poses;
+            let rate: Vec<f64> = poses.windows(2).map(|w| (w[1][4] - w[0][4]) / v.dt).collect();
+            let felt = Canals::default().filter(v.dt).run(&rate);
+            felt.iter().fold(0.0f64, |m, x| m.max(x.abs())).to_degrees()
+        };
+        let (free, held) = (felt_peak(0.0), felt_peak(2.5));
+        assert!(free > 3.6, "unlimited: felt at {free:.2}°/s");
+        assert!(held <= 2.5 * 1.05, "felt at {held:.2}°/s (unlimited {free:.2}°/s)");
     }
 
     #[test]

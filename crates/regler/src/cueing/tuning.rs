@@ -35,14 +35,16 @@ pub const WASHOUT_SPACE: [Range; 11] = [
     ("tilt_lp_omega", 0.5, 8.0, true),
     ("tilt_lp_zeta", 0.5, 1.5, false),
     ("tilt_rate_max_deg_s", 1.0, 6.0, false),
-    ("tilt_felt_max_deg_s", 1.0, 6.0, false),
+    // Up to the lowest rotation threshold (2.6°/s, yaw): the tilt is never felt.
+    ("tilt_felt_max_deg_s", 1.0, 2.5, false),
     ("rotation_scale", 0.3, 1.0, false),
     ("rotation_hp_omega", 0.1, 2.0, true),
 ];
 
-/// The MPC's parameters that matter, every one searched: the weights of its cost and its
-/// rotational channel (its bounds are the envelope's, not tuning).
-pub const MPC_SPACE: [Range; 9] = [
+/// The MPC's parameters that matter, every one searched: the weights of its cost, its tilt-rate
+/// and felt-rotation limits and its rotational channel (its other bounds are the envelope's,
+/// not tuning). Neither algorithm may make its tilt felt above 2.5°/s.
+pub const MPC_SPACE: [Range; 10] = [
     ("w_position", 0.2, 10.0, true),
     ("w_velocity", 0.05, 5.0, true),
     ("w_tilt", 0.01, 1.0, true),
@@ -50,6 +52,7 @@ pub const MPC_SPACE: [Range; 9] = [
     ("w_tilt_rate", 0.01, 1.0, true),
     ("w_rotation", 50.0, 10_000.0, true),
     ("max_tilt_rate_deg_s", 1.0, 6.0, false),
+    ("max_felt_tilt_deg_s", 1.0, 2.5, false),
     ("rotation_scale", 0.3, 1.0, false),
     ("rotation_hp_omega", 0.1, 2.0, true),
 ];

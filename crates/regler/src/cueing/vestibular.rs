@@ -81,6 +81,44 @@ impl Otoliths {
     }
 }
 
+/// Holds an angular rate so that the canals never feel it above a limit: the rate through the
+/// canal model's adaptation and long time constant (two first-order high-passes, τ_a and τ_L;
+/// τ_S, which only matters above 50 rad/s, left out) stays within ±`max`. Causal, one step at
+/// a time: the tilt rate of a cueing algorithm goes through it.
+#[derive(Clone, Copy, Debug)]
+pub struct FeltRateLimit {
+    tau_long: f64,
+    tau_adapt: f64,
+    /// Limit (rad/s); 0: none.
+    max: f64,
+    /// The adaptation's low-pass of the rate, and the long time constant's low-pass of the
+    /// adapted rate: the felt rate is the rate less both.
+    z_adapt: f64,
+    z_long: f64,
+}
+
+impl FeltRateLimit {
+    /// A limit of `max` rad/s (0: none) for the canals `c`.
+    pub fn new(c: &Canals, max: f64) -> FeltRateLimit {
+        FeltRateLimit { tau_long: c.tau_long, tau_adapt: c.tau_adapt, max, z_adapt: 0.0, z_long: 0.0 }
+    }
+
+    /// The rate `w` (rad/s) held to the limit, then within ±`w_max`; the state advanced by
+    /// `dt` s with the rate returned.
+    pub fn step(&mut self, w: f64, w_max: f64, dt: f64) -> f64 {
+        let mut w = w;
+        if self.max > 0.0 {
+            let centre = self.z_adapt + self.z_long;
+            w = w.clamp(centre - self.max, centre + self.max);
+        }
+        let w = w.clamp(-w_max, w_max);
+        let adapted = w - self.z_adapt;
+        self.z_adapt += adapted * dt / self.tau_adapt;
+        self.z_long += (adapted - self.z_long) * dt / self.tau_long;
+        w
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,6 +14,7 @@
 //! to 20°, rotational high-pass at 1 rad/s.
 
 use super::filters::{Filter, Section};
+use super::vestibular::{Canals, FeltRateLimit};
 use super::vehicle::VehicleMotion;
 use super::G;
 use nalgebra::Vector6;
@@ -107,13 +108,9 @@ pub struct Washout {
     vel: [f64; 3],
     pos: [f64; 3],
     tilt: [f64; 2],
-    /// The canal model's low-passed tilt rate per tilt axis (rad/s): the felt rotation is the
-    /// rate less this.
-    felt_lp: [f64; 2],
+    /// The felt-rotation limit of the tilt rate, per tilt axis.
+    felt: [FeltRateLimit; 2],
 }
-
-/// The canals' long time constant (s) the felt-rotation limit uses ([`super::vestibular::Canals`]).
-const CANAL_TAU_LONG: f64 = 5.73;
 
 impl Washout {
     /// A washout at step `dt` (s) around the cabin pose `neutral` (base frame), at rest.
@@ -133,7 +130,7 @@ impl Washout {
             vel: [0.0; 3],
             pos: [0.0; 3],
             tilt: [0.0; 2],
-            felt_lp: [0.0; 2],
+            felt: [FeltRateLimit::new(&Canals::default(), p.tilt_felt_max_deg_s.to_radians()); 2],
         }
     }
 
@@ -156,16 +153,8 @@ impl Washout {
         let fy = self.lp[1].step(p.tilt_scale * a[1]);
         let want =
             [(fy / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt), (-fx / G).clamp(-1.0, 1.0).asin().clamp(-max_tilt, max_tilt)];
-        let felt = p.tilt_felt_max_deg_s.to_radians();
-        for ((t, w), lp) in self.tilt.iter_mut().zip(want).zip(&mut self.felt_lp) {
-            let mut omega = ((w - *t) / dt).clamp(-rate / dt, rate / dt);
-            if felt > 0.0 {
-                // The felt rotation ω − lp within ±felt (the low-pass state is within the rate
-                // limit, so the two bounds always meet).
-                omega = omega.clamp(*lp - felt, *lp + felt);
-            }
-            *t += omega * dt;
-            *lp += (omega - *lp) * dt / CANAL_TAU_LONG;
+        for ((t, w), felt) in self.tilt.iter_mut().zip(want).zip(&mut self.felt) {
+            *t += felt.step((w - *t) / dt, rate / dt, dt) * dt;
         }
         let (pos, tilt) = (self.pos, self.tilt);
         self.neutral + Vector6::new(pos[0], pos[1], pos[2], tilt[0] + turn[0], tilt[1] + turn[1], turn[2])
