@@ -571,11 +571,11 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     assert!(!o.status.success() && stderr(&o).contains("bad_mpc.toml") && stderr(&o).contains("weights"), "{}", stderr(&o));
 }
 
-#[test]
-fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() {
+/// `regler cue --input` on a free port, its poses to a socket of ours: (input port, the pose
+/// socket, the child).
+fn live_cue() -> (u16, std::net::UdpSocket, std::process::Child) {
     use std::net::UdpSocket;
-    let free = || UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let inp = free();
+    let inp = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let poses = UdpSocket::bind("127.0.0.1:0").unwrap();
     poses.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
     let to = poses.local_addr().unwrap().to_string();
@@ -586,7 +586,24 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    (inp, poses, child)
+}
+
+/// The first `n` poses that come to `poses`.
+fn poses_received(poses: &std::net::UdpSocket, n: usize) -> Vec<regler_rsi::pose_stream::PoseMessage> {
+    let mut buf = [0u8; 2048];
+    (0..n)
+        .map(|_| {
+            let (len, _) = poses.recv_from(&mut buf).expect("a pose for every accepted sample");
+            regler_rsi::pose_stream::parse_pose(&buf[..len]).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() {
+    let (inp, poses, child) = live_cue();
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let send = |s: &str| tx.send_to(s.as_bytes(), ("127.0.0.1", inp)).unwrap();
     for seq in 1..=50u64 {
         send(&format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [-6.0, 0.0, 0.0], \"omega\": [0.0, 0.0, 0.0]}}", seq as f64 * 0.004));
@@ -596,12 +613,7 @@ fn live_cueing_turns_vehicle_datagrams_into_pose_datagrams_and_drops_bad_ones() 
         }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
-    let mut buf = [0u8; 2048];
-    let mut got = Vec::new();
-    while got.len() < 50 {
-        let (n, _) = poses.recv_from(&mut buf).expect("a pose for every accepted sample");
-        got.push(regler_rsi::pose_stream::parse_pose(&buf[..n]).unwrap());
-    }
+    let got = poses_received(&poses, 50);
     let out = child.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -707,20 +719,8 @@ fn live_cueing_survives_an_absurd_seq_a_restarted_sender_and_lost_samples() {
     // One datagram with seq 10^15, then the stream goes on; a gap of one sample is stepped
     // over; after 0.7 s of silence the sender starts again at seq 1 and is taken; then a new
     // session field restarts it at once.
-    use std::net::UdpSocket;
-    let free = || UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let inp = free();
-    let poses = UdpSocket::bind("127.0.0.1:0").unwrap();
-    poses.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
-    let to = poses.local_addr().unwrap().to_string();
-    let child = Command::new(env!("CARGO_BIN_EXE_regler"))
-        .args(["cue", "--input", &format!("udp:{inp}"), "--to", &to, "--idle-exit", "1"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (inp, poses, child) = live_cue();
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let send = |seq: u64, session: u64| {
         let s = format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [-6.0, 0.0, 0.0], \"session\": {session}}}", seq as f64 * 0.004);
         tx.send_to(s.as_bytes(), ("127.0.0.1", inp)).unwrap();
@@ -740,12 +740,7 @@ fn live_cueing_survives_an_absurd_seq_a_restarted_sender_and_lost_samples() {
     for seq in 1..=10 {
         send(seq, 2);
     }
-    let mut buf = [0u8; 2048];
-    let mut got = Vec::new();
-    while got.len() < 69 {
-        let (n, _) = poses.recv_from(&mut buf).expect("a pose for every accepted sample");
-        got.push(regler_rsi::pose_stream::parse_pose(&buf[..n]).unwrap());
-    }
+    let got = poses_received(&poses, 69);
     let out = child.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let err = String::from_utf8_lossy(&out.stderr);

@@ -1059,6 +1059,15 @@ fn mpc_cue<'py>(
     ))
 }
 
+/// Cabin poses, an (n, 6) array.
+fn cabin_poses(poses: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, n: usize) -> PyResult<Vec<nalgebra::Vector6<f64>>> {
+    let pa = poses.as_array();
+    if pa.ndim() != 2 || pa.shape()[1] != 6 || pa.shape()[0] != n {
+        return Err(PyValueError::new_err(format!("poses must have shape ({n}, 6), got {:?}", pa.shape())));
+    }
+    Ok(pa.outer_iter().map(|r| nalgebra::Vector6::from_iterator(r.iter().copied())).collect())
+}
+
 /// The perceived-motion score of cabin poses (N, 6) against the vehicle's motion (both every
 /// `dt` s): a dict with `combined` (1: a still cabin, 0: perfect) and per channel (f_x, f_y,
 /// f_z, w_x, w_y, w_z) threshold, active, rms_vehicle, rms_error, relative (to a still
@@ -1073,11 +1082,7 @@ fn cue_score<'py>(
     dt: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let v = vehicle_of(&acc, &omega, dt)?;
-    let pa = poses.as_array();
-    if pa.ndim() != 2 || pa.shape()[1] != 6 || pa.shape()[0] != v.len() {
-        return Err(PyValueError::new_err(format!("poses must have shape ({}, 6), got {:?}", v.len(), pa.shape())));
-    }
-    let poses: Vec<nalgebra::Vector6<f64>> = pa.outer_iter().map(|r| nalgebra::Vector6::from_iterator(r.iter().copied())).collect();
+    let poses = cabin_poses(&poses, v.len())?;
     let s = py.detach(|| {
         let c = regler::cueing::score::cabin_motion(&poses, dt);
         regler::cueing::score::score(&v, &c, &Default::default(), &Default::default())
@@ -1100,11 +1105,7 @@ fn cue_closed_loop<'py>(
     dt: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let v = vehicle_of(&acc, &omega, dt)?;
-    let pa = poses.as_array();
-    if pa.ndim() != 2 || pa.shape()[1] != 6 || pa.shape()[0] != v.len() {
-        return Err(PyValueError::new_err(format!("poses must have shape ({}, 6), got {:?}", v.len(), pa.shape())));
-    }
-    let poses: Vec<nalgebra::Vector6<f64>> = pa.outer_iter().map(|r| nalgebra::Vector6::from_iterator(r.iter().copied())).collect();
+    let poses = cabin_poses(&poses, v.len())?;
     let cfg = regler::controller::ControllerConfig { task: regler::task::Task::full(), ts: dt, ..Default::default() };
     let e = py
         .detach(|| regler::cueing::tuning::closed_loop(&regler::Model::kr500(), &cfg, &v, &poses, &regler::trajectory::centre_pose()))

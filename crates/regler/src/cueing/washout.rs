@@ -14,8 +14,8 @@
 //! to 20°, rotational high-pass at 1 rad/s.
 
 use super::filters::{Filter, Section};
-use super::vestibular::{Canals, FeltRateLimit};
 use super::vehicle::VehicleMotion;
+use super::vestibular::{Canals, FeltRateLimit};
 use super::G;
 use nalgebra::Vector6;
 
