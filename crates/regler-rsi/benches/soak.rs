@@ -4,7 +4,8 @@
 //!
 //! * The robot runs RSI sessions of `REGLER_SOAK_SEGMENT_S` (default 60 s) each, starting
 //!   where the last one left the arm, with a silence of 0.7 s between them (a robot program
-//!   restarted) and every 101st packet lost on the way.
+//!   restarted) and every 101st packet lost on the way (its late-packet limit off: a stop of
+//!   RSI is a failure here).
 //! * The pose sender streams eq. 12 at 250 Hz from one port. Per message, at random (fixed
 //!   seed): lost (2 %), sent twice (1 %), NaN in the pose (0.5 %), garbage (0.5 %), a `seq`
 //!   2·10⁶ ahead (0.3 %), a pose 1 m away from a second port (0.5 %); about every 4 s a
@@ -136,12 +137,13 @@ fn pose_sender(to: SocketAddr, stop: Arc<AtomicBool>) -> std::thread::JoinHandle
 }
 
 /// The robot's applied set-points against the model's limits (AK's 6 decimals allowed for):
-/// (violations, largest step / velocity limit, largest velocity change / its allowance).
-fn check(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) -> (u64, f64, f64) {
+/// (violations of the ranges, of the velocity limit, of the acceleration limit; largest step /
+/// velocity limit, largest velocity change / its allowance).
+fn check(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) -> ([u64; 3], f64, f64) {
     let l = JointLimits::of(m);
     let round_v = 1e-6f64.to_radians() / ts;
     let round_a = 2.0 * 1e-6f64.to_radians() / (ts * ts);
-    let (mut bad, mut worst_v, mut worst_a) = (0u64, 0.0f64, 0.0f64);
+    let (mut bad, mut kinds, mut worst_v, mut worst_a) = (0u64, [0u64; 3], 0.0f64, 0.0f64);
     let mut v_prev = Joints::zeros();
     let mut prev = *start;
     let mut held = 0u32;
@@ -157,19 +159,20 @@ fn check(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) -> (u64, f64, f
             let a = (v[i] - v_prev[i]) / ts / (held + 1) as f64;
             worst_v = worst_v.max(v[i].abs() / l.v_max[i]);
             worst_a = worst_a.max(a.abs() / l.a_max[i]);
-            if s.setpoint[i] < l.q_min[i] - 1e-6
-                || s.setpoint[i] > l.q_max[i] + 1e-6
-                || v[i].abs() > l.v_max[i] + round_v
-                || a.abs() > l.a_max[i] + round_a
-            {
+            let range = s.setpoint[i] < l.q_min[i] - 1e-6 || s.setpoint[i] > l.q_max[i] + 1e-6;
+            let (fast, jolt) = (v[i].abs() > l.v_max[i] + round_v, a.abs() > l.a_max[i] + round_a);
+            if range || fast || jolt {
                 bad += 1;
-                if bad <= 5 {
+                kinds[if range { 0 } else if fast { 1 } else { 2 }] += 1;
+                if bad <= 20 {
                     eprintln!(
-                        "beyond a limit: A{} at cycle {} (set-point {:.4}°, {:.3}°/s)",
+                        "beyond {}: A{} at cycle {} (set-point {:.4}°, {:.3}°/s, before {:.3}°/s, {held} held before)",
+                        if range { "the range" } else if fast { "the velocity limit" } else { "the acceleration limit" },
                         i + 1,
                         s.k,
                         s.setpoint[i].to_degrees(),
-                        v[i].to_degrees()
+                        v[i].to_degrees(),
+                        v_prev[i].to_degrees()
                     );
                 }
             }
@@ -177,7 +180,7 @@ fn check(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) -> (u64, f64, f
         held = 0;
         v_prev = v;
     }
-    (bad, worst_v, worst_a)
+    (kinds, worst_v, worst_a)
 }
 
 fn main() {
@@ -198,13 +201,16 @@ fn main() {
     let sender_stop = Arc::new(AtomicBool::new(false));
     let sender = pose_sender(pose_addr, sender_stop.clone());
     let started = Instant::now();
-    let (mut sessions, mut sent_packets, mut cycles, mut missed, mut late, mut bad) = (0u64, 0u64, 0u64, 0u64, 0u64, 0u64);
+    let (mut sessions, mut sent_packets, mut cycles, mut missed, mut late, mut bad) = (0u64, 0u64, 0u64, 0u64, 0u64, [0u64; 3]);
     let (mut worst_v, mut worst_a) = (0.0f64, 0.0f64);
     let mut stopped = Vec::new();
     while started.elapsed().as_secs_f64() + 1.0 < total {
         let s = segment.min(total - started.elapsed().as_secs_f64());
         let mut e = EmulatorConfig::kr_c4(addr, m.clone(), start, (s / 0.004).round() as u64);
         e.drop_every = 101;
+        // The robot's late-packet limit is not what this soak tests (every 101st packet lost
+        // would end each session after 10 100 cycles): any stop is then a failure.
+        e.max_late = u64::MAX;
         let r = emulator::run(&e, Arc::new(AtomicBool::new(false))).expect("emulator");
         sessions += 1;
         sent_packets += r.cycles - r.dropped;
@@ -212,7 +218,9 @@ fn main() {
         missed += r.missed;
         late += r.late;
         let (b, v, a) = check(&m, &start, &r, 0.004);
-        bad += b;
+        for (t, b) in bad.iter_mut().zip(b) {
+            *t += b;
+        }
         worst_v = worst_v.max(v);
         worst_a = worst_a.max(a);
         if let Some(why) = &r.stopped {
@@ -222,7 +230,7 @@ fn main() {
             start = last.setpoint;
         }
         eprintln!(
-            "{:>6.0} s: session {sessions}, {} cycles, {} held, {} beyond a limit so far",
+            "{:>6.0} s: session {sessions}, {} cycles, {} held; beyond the ranges / velocity / acceleration limits so far {:?}",
             started.elapsed().as_secs_f64(),
             r.cycles,
             r.missed,
@@ -258,7 +266,10 @@ fn main() {
         dr.guarded
     );
     println!(
-        "applied set-points: {bad} beyond a limit; fastest step {:.3} of a velocity limit, largest velocity change {:.3} of its allowance; RSI stopped by the robot's checks: {}",
+        "applied set-points beyond the ranges / the velocity limit / the acceleration limit: {} / {} / {}; fastest step {:.3} of a velocity limit, largest velocity change {:.3} of its allowance; RSI stopped by the robot's checks: {}",
+        bad[0],
+        bad[1],
+        bad[2],
         worst_v,
         worst_a,
         stopped.len()
@@ -269,6 +280,6 @@ fn main() {
         exact &= got == want;
     }
     println!("daemon receive→reply: p50 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs", dr.latency.p50_us, dr.latency.p999_us, dr.latency.max_us);
-    assert!(bad == 0 && stopped.is_empty(), "limits: {bad} beyond, RSI stopped: {stopped:?}");
+    assert!(bad == [0; 3] && stopped.is_empty(), "limits: {bad:?} beyond, RSI stopped: {stopped:?}");
     assert!(exact, "the counters are not exact");
 }
