@@ -54,6 +54,10 @@ enum Event {
     /// The robot's packet reaches us this many µs late (network and scheduling jitter; the
     /// robot's clock runs on).
     Late(u64),
+    /// The daemon is busy this many µs from this packet's arrival (descheduled): the packets
+    /// arriving meanwhile are answered at its end, in order, and a reply after its cycle's
+    /// deadline (4 ms) comes too late for the robot, which holds.
+    Stall(u64),
 }
 
 fn event() -> impl Strategy<Value = Event> {
@@ -77,6 +81,7 @@ fn event_in_sequence() -> impl Strategy<Value = Event> {
         2 => Just(Event::OtherSender),
         2 => (0usize..6, prop_oneof![Just(f64::NAN), Just(1e308), -720.0..720.0f64]).prop_map(|(i, v)| Event::Glitch(i, v)),
         3 => (0u64..3000).prop_map(Event::Late),
+        2 => (2000u64..20_000).prop_map(Event::Stall),
     ]
 }
 
@@ -125,6 +130,7 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
     };
     let mut out = Vec::new();
     let mut restarted = true;
+    let mut busy_until = r.t;
     let cycle = Duration::from_millis(4);
     let poses = |t: f64, _: Instant| Some(tr.sample(t));
     for &e in events.iter().chain(std::iter::repeat_n(&Event::Normal, 50)) {
@@ -170,12 +176,17 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
             Event::Glitch(i, v) => aipos[i] = v,
             Event::GarbledIpoc(wrong) => garbled = Some(wrong),
             Event::Late(us) => late = Duration::from_micros(us),
+            Event::Stall(us) => busy_until = busy_until.max(r.t + Duration::from_micros(us)),
         }
         let ipoc = garbled.unwrap_or(r.ipoc);
         let mut got = None;
         if deliver {
             for _ in 0..copies {
-                let at = r.t + late;
+                let at = (r.t + late).max(busy_until);
+                // Answered after the robot's deadline: too late, it holds.
+                if at >= r.t + cycle {
+                    keep_reply = false;
+                }
                 if rsp.check_sender(at, robot).is_some() {
                     continue;
                 }
