@@ -417,9 +417,8 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     let r = crate::run_and_write(&model, &spec, &a.out, "cabin", &files)?;
     // The cabin's actual motion (the plant's poses, not the desired ones), scored.
     let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();
-    let n = actual.len().min(vehicle.len());
-    let v = VehicleMotion { dt, acc: vehicle.acc[..n].to_vec(), omega: vehicle.omega[..n].to_vec() };
-    let cabin = cabin_motion(&actual[..n], dt);
+    let (v, cabin) = score::along_path(&vehicle, &actual);
+    let n = v.len();
     let (oto, canals) = (Otoliths::default(), Canals::default());
     let sc = score::score(&v, &cabin, &oto, &canals);
     // The anchor: a cabin that never moves (its combined figure is 1 by construction).

@@ -5,7 +5,7 @@
 use nalgebra::Vector6;
 use regler::controller::ControllerConfig;
 use regler::cueing::mpc::{self, MpcParams, Preview};
-use regler::cueing::score::{cabin_motion, score};
+use regler::cueing::score::{along_path, score};
 use regler::cueing::tuning;
 use regler::cueing::vehicle::VehicleMotion;
 use regler::cueing::washout::{self, WashoutParams};
@@ -39,9 +39,8 @@ fn every_scenario_closes_the_loop_through_both_algorithms_inside_every_limit() {
             let r = simulate(&model, &spec).unwrap();
             let s = &r.summary;
             let actual: Vec<Vector6<f64>> = r.samples.iter().map(|s| s.actual).collect();
-            let n = actual.len().min(v.len());
-            let vv = VehicleMotion { dt, acc: v.acc[..n].to_vec(), omega: v.omega[..n].to_vec() };
-            let combined = score(&vv, &cabin_motion(&actual[..n], dt), &Default::default(), &Default::default()).combined;
+            let (vv, cabin) = along_path(&v, &actual);
+            let combined = score(&vv, &cabin, &Default::default(), &Default::default()).combined;
             eprintln!(
                 "{sc:<12} {name:<8} contacts {} tilt {:.1}° error after 1 s {:.1} mm score {combined:.3}",
                 s.contact_cycles,

@@ -55,6 +55,13 @@ pub fn cabin_motion(poses: &[Vector6<f64>], dt: f64) -> CabinMotion {
     CabinMotion { dt, f, omega }
 }
 
+/// The vehicle's motion and the cabin's, from the cabin's path `poses` (at the vehicle's
+/// step), both cut to the shorter of the two: what [`score`] compares.
+pub fn along_path(v: &VehicleMotion, poses: &[Vector6<f64>]) -> (VehicleMotion, CabinMotion) {
+    let n = poses.len().min(v.len());
+    (VehicleMotion { dt: v.dt, acc: v.acc[..n].to_vec(), omega: v.omega[..n].to_vec() }, cabin_motion(&poses[..n], v.dt))
+}
+
 /// Perception thresholds per channel (f_x, f_y, f_z in m/s²; ω_x, ω_y, ω_z in rad/s): specific
 /// force 0.17 m/s² fore-aft and sideways, 0.28 m/s² vertically; rotation 3.0°/s in roll,
 /// 3.6°/s in pitch, 2.6°/s in yaw. Source: Reid & Nahon (1985), "Flight simulation motion-base
@@ -155,16 +162,9 @@ pub fn channel(name: &'static str, threshold: f64, v: &[f64], c: &[f64], dt: f64
 
 /// [`channel`] without the delay (NaN): the tuning's many evaluations need only the figures.
 fn channel_without_delay(name: &'static str, threshold: f64, v: &[f64], c: &[f64], dt: f64) -> Channel {
-    let rms = |x: &mut dyn Iterator<Item = f64>| {
-        let (mut s, mut n) = (0.0, 0usize);
-        for x in x {
-            s += x * x;
-            n += 1;
-        }
-        (s / n.max(1) as f64).sqrt()
-    };
     let n = v.len().min(c.len());
     let (v, c) = (&v[..n], &c[..n]);
+    let rms = |x: &mut dyn Iterator<Item = f64>| (x.map(|x| x * x).sum::<f64>() / n.max(1) as f64).sqrt();
     let rms_vehicle = rms(&mut v.iter().copied());
     let rms_error = rms(&mut c.iter().zip(v).map(|(c, v)| c - v));
     let felt = |x: f64| x.abs() > threshold;
@@ -204,13 +204,19 @@ pub fn combined(channels: &[Channel]) -> f64 {
     }
 }
 
-/// Score the cabin's motion against the vehicle's (both at the vehicle's step).
-pub fn score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canals: &Canals) -> Score {
-    let channels: Vec<Channel> = perceived(vehicle, cabin, oto, canals)
+/// Every channel's score, with or without the delays (the slow part).
+fn channels(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canals: &Canals, with_delay: bool) -> Vec<Channel> {
+    let one = if with_delay { channel } else { channel_without_delay };
+    perceived(vehicle, cabin, oto, canals)
         .into_iter()
         .zip(THRESHOLDS)
-        .map(|((name, v, c), thr)| channel(name, thr, &v, &c, vehicle.dt))
-        .collect();
+        .map(|((name, v, c), thr)| one(name, thr, &v, &c, vehicle.dt))
+        .collect()
+}
+
+/// Score the cabin's motion against the vehicle's (both at the vehicle's step).
+pub fn score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canals: &Canals) -> Score {
+    let channels = channels(vehicle, cabin, oto, canals, true);
     let combined = combined(&channels);
     Score { channels, combined }
 }
@@ -223,12 +229,7 @@ pub fn desired_score(v: &VehicleMotion, poses: &[Vector6<f64>]) -> f64 {
 
 /// [`Score::combined`] alone (no delays computed).
 pub fn combined_score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canals: &Canals) -> f64 {
-    let channels: Vec<Channel> = perceived(vehicle, cabin, oto, canals)
-        .into_iter()
-        .zip(THRESHOLDS)
-        .map(|((name, v, c), thr)| channel_without_delay(name, thr, &v, &c, vehicle.dt))
-        .collect();
-    combined(&channels)
+    combined(&channels(vehicle, cabin, oto, canals, false))
 }
 
 /// The result of a parameter [`search`] (the washout's and the MPC's tuning).
@@ -236,7 +237,7 @@ pub fn combined_score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otolit
 pub struct Tuned<P> {
     /// The best parameters found (`base` if none beat it).
     pub params: P,
-    /// Their combined score on the desired cabin motion (lower is better).
+    /// Their combined score by the search's evaluation (lower is better).
     pub score: f64,
     /// The score of `base` (∞ if it is out of bounds).
     pub default_score: f64,

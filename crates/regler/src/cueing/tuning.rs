@@ -9,7 +9,7 @@
 //! actual path must keep off every joint range and within the travel bound, and its
 //! perceived motion is scored against the vehicle's ([`super::score::combined_score`]).
 
-use super::score::{cabin_motion, combined_score};
+use super::score::{along_path, combined_score};
 use super::vehicle::VehicleMotion;
 use super::vestibular::{Canals, Otoliths};
 use crate::controller::ControllerConfig;
@@ -132,9 +132,8 @@ pub fn closed_loop(
     let spec = SimSpec { duration: v.duration(), ..SimSpec::new(cfg, Trajectory::Table { t, x: poses.to_vec() }) };
     let r = simulate(model, &spec).map_err(|e| e.to_string())?;
     let actual: Vec<Vector6<f64>> = r.samples.iter().map(|s| s.actual).collect();
-    let n = actual.len().min(v.len());
-    let vv = VehicleMotion { dt: v.dt, acc: v.acc[..n].to_vec(), omega: v.omega[..n].to_vec() };
-    let score = combined_score(&vv, &cabin_motion(&actual[..n], v.dt), &Otoliths::default(), &Canals::default());
+    let (vv, cabin) = along_path(v, &actual);
+    let score = combined_score(&vv, &cabin, &Otoliths::default(), &Canals::default());
     let travel = actual.iter().map(|p| (p.fixed_rows::<3>(0) - neutral.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);
     Ok(Evaluation { score, travel, contact_cycles: r.summary.contact_cycles })
 }
