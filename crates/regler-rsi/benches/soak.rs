@@ -163,11 +163,23 @@ fn check(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) -> ([u64; 3], f
             let (fast, jolt) = (v[i].abs() > l.v_max[i] + round_v, a.abs() > l.a_max[i] + round_a);
             if range || fast || jolt {
                 bad += 1;
-                kinds[if range { 0 } else if fast { 1 } else { 2 }] += 1;
+                kinds[if range {
+                    0
+                } else if fast {
+                    1
+                } else {
+                    2
+                }] += 1;
                 if bad <= 20 {
                     eprintln!(
                         "beyond {}: A{} at cycle {} (set-point {:.4}°, {:.3}°/s, before {:.3}°/s, {held} held before)",
-                        if range { "the range" } else if fast { "the velocity limit" } else { "the acceleration limit" },
+                        if range {
+                            "the range"
+                        } else if fast {
+                            "the velocity limit"
+                        } else {
+                            "the acceleration limit"
+                        },
                         i + 1,
                         s.k,
                         s.setpoint[i].to_degrees(),

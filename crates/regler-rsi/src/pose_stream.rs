@@ -23,6 +23,7 @@
 //! [`SENDER_SILENCE`] without an accepted message, or at once when the sender's `session`
 //! changes. Each change is printed.
 
+use regler::stream::Step;
 use std::net::{IpAddr, SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -31,12 +32,11 @@ use std::time::{Duration, Instant};
 /// Largest pose datagram accepted (bytes).
 pub const MAX_POSE_MESSAGE: usize = 1024;
 
-/// Largest step of `seq` accepted from one message to the next (a million messages lost is
-/// no stream: 17 min at 1 kHz); a larger one is refused, never obeyed.
-pub const MAX_SEQ_JUMP: u64 = 1_000_000;
+pub use regler::stream::MAX_SEQ_JUMP;
 
-/// Silence after which the stream may pass to another sender, or start again from any `seq`.
-pub const SENDER_SILENCE: Duration = Duration::from_millis(500);
+/// Silence after which the stream may pass to another sender, or start again from any `seq`
+/// ([`regler::stream`]'s rule).
+pub const SENDER_SILENCE: Duration = Duration::from_millis(regler::stream::RESTART_SILENCE_MS);
 
 /// A `session` value for a sender starting now (ms since the Unix epoch): a restarted sender
 /// gets a new one, so the daemon accepts it at once.
@@ -205,19 +205,14 @@ impl PoseInbox {
         let quiet = silence.is_none_or(|s| s > SENDER_SILENCE);
         let new_session = g.latest.is_some_and(|l| g.sender == Some(from) && msg.session != l.msg.session);
         let verdict = match (g.sender, g.latest) {
-            (Some(s), Some(l)) if s == from && !new_session => {
-                if msg.seq > l.msg.seq && msg.seq - l.msg.seq <= MAX_SEQ_JUMP {
-                    Offer::Accepted
-                } else if quiet {
-                    // A restarted sender: its seq starts again after a silence.
-                    Offer::NewSender { to: from, from: Some(s), silence_ms: silence.map(|d| d.as_millis() as u64) }
-                } else if msg.seq > l.msg.seq {
-                    Offer::Absurd
-                } else {
-                    Offer::Stale
-                }
-            }
-            (Some(s), Some(_)) if s == from => Offer::NewSender { to: from, from: Some(s), silence_ms: None },
+            (Some(s), Some(l)) if s == from => match regler::stream::judge(l.msg.seq, msg.seq, new_session, quiet) {
+                Step::Next => Offer::Accepted,
+                Step::Restart if new_session => Offer::NewSender { to: from, from: Some(s), silence_ms: None },
+                // A restarted sender: its seq starts again after a silence.
+                Step::Restart => Offer::NewSender { to: from, from: Some(s), silence_ms: silence.map(|d| d.as_millis() as u64) },
+                Step::Absurd => Offer::Absurd,
+                Step::Stale => Offer::Stale,
+            },
             (Some(_), _) if !quiet => Offer::WrongSender,
             (old, _) => Offer::NewSender { to: from, from: old, silence_ms: silence.map(|d| d.as_millis() as u64) },
         };

@@ -12,6 +12,7 @@
 //! * [`options`] — run options by name (the CLI's flags, the Python keyword arguments)
 //! * [`ik`] — start configuration on a trajectory's first point
 //! * [`trajectory`], [`sim`] — desired motions, plants, closed and open loops
+//! * [`stream`] — which numbered message of a sender to take (pose stream, live input)
 
 pub mod controller;
 pub mod cueing;
@@ -29,6 +30,7 @@ pub mod options;
 pub mod rng;
 pub mod sim;
 pub mod solver;
+pub mod stream;
 pub mod task;
 pub mod trajectory;
 pub mod urdf;

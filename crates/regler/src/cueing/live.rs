@@ -1,19 +1,16 @@
 //! Live vehicle samples: which to accept, and how much time each one stands for.
 //!
-//! A live stream must survive its sender: a sender that restarts (its `seq` back to a small
-//! number) is taken again after a silence of [`RESTART_SILENCE_S`] or at once when its
-//! `session` field changes; one absurd `seq` (more than [`MAX_SEQ_JUMP`] ahead) is refused
-//! and counted, never taken as the new reference (which would make every later sample
-//! stale); and lost samples are not swallowed: a gap in `seq` or in `t` is stepped over in
-//! time (the cueing filters run on through the missing steps with the last sample held, at
-//! most [`MAX_GAP_S`]), so the cabin's motion keeps the vehicle's time base.
+//! A live stream must survive its sender, by the rule of [`crate::stream`] (the daemon's pose
+//! stream follows it too): a sender that restarts (its `seq` back to a small number) is taken
+//! again after a silence or at once when its `session` field changes; one absurd `seq` (more
+//! than [`crate::stream::MAX_SEQ_JUMP`] ahead) is refused and counted, never taken as the new
+//! reference (which would make every later sample stale). And lost samples are not swallowed:
+//! a gap in `seq` or in `t` is stepped over in time (the cueing filters run on through the
+//! missing steps with the last sample held, at most [`MAX_GAP_S`]), so the cabin's motion
+//! keeps the vehicle's time base.
 
 use super::vehicle::VehicleSample;
-
-/// The largest `seq` step taken as samples lost on the way; beyond it, absurd.
-pub const MAX_SEQ_JUMP: u64 = 1_000_000;
-/// Silence (s) after which a sender's `seq` may start again.
-pub const RESTART_SILENCE_S: f64 = 0.5;
+use crate::stream::{judge, Step, RESTART_SILENCE_MS};
 /// The longest gap (s) stepped over; a longer one counts as this long.
 pub const MAX_GAP_S: f64 = 1.0;
 
@@ -73,20 +70,21 @@ impl Gate {
     pub fn offer(&mut self, s: &VehicleSample, now: f64) -> Verdict {
         let verdict = match self.last {
             None => Verdict::Accept { steps: 1, restart: Some(Restart::First) },
-            Some((_, _, session, _)) if s.session.is_some() && s.session != session => {
-                Verdict::Accept { steps: 1, restart: Some(Restart::Session) }
+            Some((seq, t, session, at)) => {
+                let new_session = s.session.is_some() && s.session != session;
+                match judge(seq, s.seq, new_session, (now - at) * 1e3 > RESTART_SILENCE_MS as f64) {
+                    Step::Next => {
+                        let by_seq = s.seq - seq - 1;
+                        let by_t = if s.t.is_finite() && t.is_finite() && s.t > t { ((s.t - t) / self.dt).round() as u64 } else { 1 };
+                        let lost = by_seq.max(by_t.saturating_sub(1)).min((MAX_GAP_S / self.dt).round() as u64);
+                        Verdict::Accept { steps: 1 + lost as usize, restart: None }
+                    }
+                    Step::Restart if new_session => Verdict::Accept { steps: 1, restart: Some(Restart::Session) },
+                    Step::Restart => Verdict::Accept { steps: 1, restart: Some(Restart::Silence(((now - at) * 1e3).round() as u64)) },
+                    Step::Absurd => Verdict::Absurd,
+                    Step::Stale => Verdict::Stale,
+                }
             }
-            Some((seq, t, _, _)) if s.seq > seq && s.seq - seq <= MAX_SEQ_JUMP => {
-                let by_seq = s.seq - seq - 1;
-                let by_t = if s.t.is_finite() && t.is_finite() && s.t > t { ((s.t - t) / self.dt).round() as u64 } else { 1 };
-                let lost = by_seq.max(by_t.saturating_sub(1)).min((MAX_GAP_S / self.dt).round() as u64);
-                Verdict::Accept { steps: 1 + lost as usize, restart: None }
-            }
-            Some((_, _, _, at)) if now - at > RESTART_SILENCE_S => {
-                Verdict::Accept { steps: 1, restart: Some(Restart::Silence(((now - at) * 1e3).round() as u64)) }
-            }
-            Some((seq, ..)) if s.seq > seq => Verdict::Absurd,
-            Some(_) => Verdict::Stale,
         };
         match verdict {
             Verdict::Accept { steps, restart } => {
