@@ -435,7 +435,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
             s.combined,
             c.relative,
             finite(c.correlation, 3),
-            finite(c.delay_s, 2),
+            delay(c.delay_s),
             c.false_cue_s,
             c.missed_cue_s
         );
@@ -454,7 +454,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
             finite(c.relative, 3),
             c.max_error,
             finite(c.correlation, 3),
-            finite(c.delay_s, 2),
+            delay(c.delay_s),
             c.false_cue_s,
             c.missed_cue_s
         );
@@ -522,6 +522,16 @@ pub fn main_channel(s: &score::Score) -> &'static str {
 }
 
 /// `x` with `digits` decimals, or a dash where it is not finite.
+/// A delay, "≥ 1.00" (or "≤ −1.00") where the cross-correlation peaks at the edge of the
+/// search: the delay is that or more.
+fn delay(d: f64) -> String {
+    if d.is_finite() && d.abs() >= score::MAX_DELAY_S - 1e-9 {
+        format!("{} {:.2}", if d > 0.0 { "≥" } else { "≤" }, d)
+    } else {
+        finite(d, 2)
+    }
+}
+
 fn finite(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:.digits$}")

@@ -5,7 +5,10 @@
 //! * The robot runs RSI sessions of `REGLER_SOAK_SEGMENT_S` (default 60 s) each, starting
 //!   where the last one left the arm, with a silence of 0.7 s between them (a robot program
 //!   restarted) and every 101st packet lost on the way (its late-packet limit off: a stop of
-//!   RSI is a failure here).
+//!   RSI is a failure here; `REGLER_SOAK_MAX_LATE=100` turns it on, and a session it ends is
+//!   then allowed). The robot stand-in runs under SCHED_FIFO where it may, as a KR C4's
+//!   controller sends on a real-time clock (`REGLER_SOAK_EMULATOR_RT=0`: not); the daemon
+//!   runs without.
 //! * The pose sender streams eq. 12 at 250 Hz from one port. Per message, at random (fixed
 //!   seed): lost (2 %), sent twice (1 %), NaN in the pose (0.5 %), garbage (0.5 %), a `seq`
 //!   2·10⁶ ahead (0.3 %), a pose 1 m away from a second port (0.5 %); about every 4 s a
@@ -199,6 +202,9 @@ fn main() {
     let env = |k: &str, d: f64| std::env::var(k).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
     let total = env("REGLER_SOAK_S", 120.0);
     let segment = env("REGLER_SOAK_SEGMENT_S", 60.0).min(total);
+    // REGLER_SOAK_MAX_LATE: the robot's late-packet limit (default off).
+    let max_late = std::env::var("REGLER_SOAK_MAX_LATE").ok().and_then(|s| s.parse().ok()).unwrap_or(u64::MAX);
+    let emulator_rt = (env("REGLER_SOAK_EMULATOR_RT", 1.0) != 0.0).then_some(50);
     let m = Model::kr500();
     let mut start = regler::ik::start_configuration(&m, &Task::five_d(), &Trajectory::eq12().sample(0.0).0, None).expect("start");
     let sock = UdpSocket::bind("127.0.0.1:0").expect("bind");
@@ -216,13 +222,18 @@ fn main() {
     let (mut sessions, mut sent_packets, mut cycles, mut missed, mut late, mut bad) = (0u64, 0u64, 0u64, 0u64, 0u64, [0u64; 3]);
     let (mut worst_v, mut worst_a) = (0.0f64, 0.0f64);
     let mut stopped = Vec::new();
+    let mut late_stops = 0u64;
     while started.elapsed().as_secs_f64() + 1.0 < total {
         let s = segment.min(total - started.elapsed().as_secs_f64());
         let mut e = EmulatorConfig::kr_c4(addr, m.clone(), start, (s / 0.004).round() as u64);
         e.drop_every = 101;
         // The robot's late-packet limit is not what this soak tests (every 101st packet lost
         // would end each session after 10 100 cycles): any stop is then a failure.
-        e.max_late = u64::MAX;
+        e.max_late = max_late;
+        // A KR C4 sends on its real-time clock: the stand-in runs under SCHED_FIFO where it
+        // may (REGLER_SOAK_EMULATOR_RT=0: not), so that its own wake-ups on a loaded machine
+        // do not pass for the robot's timing. The daemon runs without.
+        e.rt_priority = emulator_rt;
         let r = emulator::run(&e, Arc::new(AtomicBool::new(false))).expect("emulator");
         sessions += 1;
         sent_packets += r.cycles - r.dropped;
@@ -235,8 +246,11 @@ fn main() {
         }
         worst_v = worst_v.max(v);
         worst_a = worst_a.max(a);
-        if let Some(why) = &r.stopped {
-            stopped.push(why.clone());
+        match &r.stopped {
+            // With REGLER_SOAK_MAX_LATE the robot's own late-packet check may end a session.
+            Some(why) if max_late != u64::MAX && why.contains("late replies") => late_stops += 1,
+            Some(why) => stopped.push(why.clone()),
+            None => {}
         }
         if let Some(last) = r.samples.last() {
             start = last.setpoint;
@@ -278,7 +292,7 @@ fn main() {
         dr.guarded
     );
     println!(
-        "applied set-points beyond the ranges / the velocity limit / the acceleration limit: {} / {} / {}; fastest step {:.3} of a velocity limit, largest velocity change {:.3} of its allowance; RSI stopped by the robot's checks: {}",
+        "applied set-points beyond the ranges / the velocity limit / the acceleration limit: {} / {} / {}; fastest step {:.3} of a velocity limit, largest velocity change {:.3} of its allowance; RSI stopped by the robot's checks: {} (by its late-packet limit, allowed: {late_stops})",
         bad[0],
         bad[1],
         bad[2],

@@ -11,6 +11,7 @@
 //! thread without blocking. Nothing in this path allocates; session transitions (rare) are
 //! printed to stderr.
 
+use crate::arrival::Arrivals;
 use crate::latency::{Histogram, Percentiles};
 use crate::pose_stream::{self, PoseInbox, SenderRule};
 use crate::protocol::{self, ParseError, Parsed, ProtocolConfig, ReplyBuffer};
@@ -351,6 +352,13 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             Err(e) => eprintln!("regler serve: warning: {e}; running without real-time scheduling"),
         }
     }
+    let mut arrivals = match Arrivals::on(&sock) {
+        (a, Ok(())) => a,
+        (a, Err(e)) => {
+            eprintln!("regler serve: warning: {e}; packet arrival taken when read");
+            a
+        }
+    };
     let mut rsp = Responder::new(cfg.model.clone(), cfg.controller, cfg.session.clone(), cfg.protocol.mode, cfg.approach)?;
     if cfg.dry_run.is_some() {
         rsp = rsp.hold_only();
@@ -422,7 +430,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             waiter.block_from_now();
             sock.set_nonblocking(false).and_then(|_| sock.set_read_timeout(Some(RECEIVE_TIMEOUT))).map_err(io("socket timeout"))?;
         }
-        let (n, from) = match sock.recv_from(&mut buf) {
+        let (n, from, t_recv) = match arrivals.recv_from(&sock, &mut buf) {
             Ok(x) => x,
             Err(e)
                 if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted) =>
@@ -448,7 +456,9 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 continue;
             }
         };
-        let t_recv = Instant::now();
+        // t_recv: the packet's arrival (the kernel's stamp), for the session and the clock's
+        // count of robot cycles; the moment of reading for the reply latency.
+        let t_read = Instant::now();
         if cfg.idle_stop.is_some_and(|idle| silent_for(&rsp, t_recv) > idle) {
             break;
         }
@@ -516,7 +526,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
             dry_since = Some(t_recv);
         }
         waiter.accepted(t_recv);
-        let lat = t_recv.elapsed();
+        let lat = t_read.elapsed();
         hist.record(lat.as_nanos() as u64);
         status.record(lat.as_nanos() as u64);
         if let Some((tx, _)) = &logger {

@@ -11,6 +11,7 @@
 //! * [`latency`] — a fixed-size latency histogram;
 //! * [`realtime`] — SCHED_FIFO and locked memory for the control thread.
 
+pub mod arrival;
 pub mod daemon;
 pub mod emulator;
 pub mod latency;

@@ -3,4 +3,6 @@
 gravity included, and angular velocity, vehicle frame x forward, y left, z up).
 
 * :mod:`regler.sources.ulog` — a PX4 flight log (ULog; needs ``pip install pyulog``).
+* :mod:`regler.sources.sensorlog` — a phone's road drive (the CSV of the iOS app SensorLog),
+  the car's axes found in the recording.
 """

@@ -1,0 +1,49 @@
+"""IMU samples at any spacing to vehicle motion at a fixed step: linear interpolation onto a
+grid from the first sample, then a centred moving average (edges held) that takes out the
+vibration no cabin renders and the vestibular models barely pass. Shared by every source."""
+
+from __future__ import annotations
+
+from typing import Dict
+
+import numpy as np
+
+HEADER = "t_s,fx_m_s2,fy_m_s2,fz_m_s2,wx_rad_s,wy_rad_s,wz_rad_s"
+
+
+def to_grid(t_s: np.ndarray, f: np.ndarray, omega: np.ndarray, dt: float, smooth_s: float) -> Dict[str, np.ndarray]:
+    """``t_s`` (N,) strictly increasing seconds, ``f`` and ``omega`` (N, 3) already in the
+    vehicle frame (FLU): ``t`` from 0 every ``dt``, ``f`` and ``omega`` on it."""
+    t = np.asarray(t_s, dtype=float)
+    if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError("the time stamps must be at least two, strictly increasing")
+    f, w = np.asarray(f, dtype=float), np.asarray(omega, dtype=float)
+    if f.shape != (len(t), 3) or w.shape != (len(t), 3):
+        raise ValueError(f"specific force and angular velocity must have shape ({len(t)}, 3), got {f.shape} and {w.shape}")
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(w)) and np.all(np.isfinite(t))):
+        raise ValueError("the samples must be finite")
+    if not (dt > 0 and smooth_s >= 0):
+        raise ValueError(f"dt must be > 0 and smooth_s >= 0, got {dt} and {smooth_s}")
+    t = t - t[0]
+    grid = np.arange(0.0, t[-1] + 1e-12, dt)
+    # (+ 0.0: no negative zeros in the file.)
+    fg = np.column_stack([np.interp(grid, t, f[:, i]) + 0.0 for i in range(3)])
+    wg = np.column_stack([np.interp(grid, t, w[:, i]) + 0.0 for i in range(3)])
+    width = int(round(smooth_s / dt))
+    if width > 1:
+        kernel = np.ones(width) / width
+
+        def smooth(x: np.ndarray) -> np.ndarray:
+            # Edge samples repeated, so that the ends are not pulled toward zero.
+            pad = np.concatenate([np.full(width, x[0]), x, np.full(width, x[-1])])
+            return np.convolve(pad, kernel, mode="same")[width:-width]
+
+        fg = np.column_stack([smooth(fg[:, i]) for i in range(3)])
+        wg = np.column_stack([smooth(wg[:, i]) for i in range(3)])
+    return {"t": grid, "f": fg, "omega": wg}
+
+
+def write_csv(motion: Dict[str, np.ndarray], path: str) -> None:
+    """Write vehicle motion (``t``, ``f``, ``omega``) as the CSV ``regler cue --vehicle`` reads."""
+    data = np.column_stack([motion["t"], motion["f"], motion["omega"]])
+    np.savetxt(path, data, delimiter=",", header=HEADER, comments="", fmt="%.6f")
