@@ -15,6 +15,9 @@ use std::time::{Duration, Instant, SystemTime};
 #[derive(Debug)]
 pub struct Arrivals {
     on: bool,
+    /// Datagrams whose arrival came from the kernel's stamp (the kernel may stamp none for
+    /// the first milliseconds after the stamps are turned on: it switches them on lazily).
+    pub stamped: u64,
     #[cfg(target_os = "linux")]
     cmsg: Vec<u8>,
 }
@@ -31,14 +34,14 @@ impl Arrivals {
             use nix::sys::socket::{setsockopt, sockopt::ReceiveTimestampns};
             let cmsg = nix::cmsg_space!(nix::sys::time::TimeSpec);
             match setsockopt(sock, ReceiveTimestampns, &true) {
-                Ok(()) => (Arrivals { on: true, cmsg }, Ok(())),
-                Err(e) => (Arrivals { on: false, cmsg }, Err(format!("SO_TIMESTAMPNS refused: {e}"))),
+                Ok(()) => (Arrivals { on: true, stamped: 0, cmsg }, Ok(())),
+                Err(e) => (Arrivals { on: false, stamped: 0, cmsg }, Err(format!("SO_TIMESTAMPNS refused: {e}"))),
             }
         }
         #[cfg(not(target_os = "linux"))]
         {
             let _ = sock;
-            (Arrivals { on: false }, Err("kernel receive stamps are only used on Linux".into()))
+            (Arrivals { on: false, stamped: 0 }, Err("kernel receive stamps are only used on Linux".into()))
         }
     }
 
@@ -46,6 +49,7 @@ impl Arrivals {
     pub fn off() -> Arrivals {
         Arrivals {
             on: false,
+            stamped: 0,
             #[cfg(target_os = "linux")]
             cmsg: Vec::new(),
         }
@@ -78,7 +82,10 @@ impl Arrivals {
                         let stamp = SystemTime::UNIX_EPOCH + Duration::from(ts);
                         if let Ok(age) = wall.duration_since(stamp) {
                             if age <= MAX_AGE {
-                                at = read.checked_sub(age).unwrap_or(read);
+                                if let Some(t) = read.checked_sub(age) {
+                                    at = t;
+                                    self.stamped += 1;
+                                }
                             }
                         }
                     }
@@ -100,16 +107,27 @@ mod tests {
         let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
         let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
         let (mut a, r) = Arrivals::on(&rx);
+        let mut buf = [0u8; 4];
+        // The kernel turns its stamps on lazily: datagrams until one is stamped (a second at most).
+        for _ in 0..50 {
+            tx.send_to(b"w", rx.local_addr().unwrap()).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+            a.recv_from(&rx, &mut buf).unwrap();
+            if a.stamped > 0 || r.is_err() {
+                break;
+            }
+        }
         let before = Instant::now();
         tx.send_to(b"x", rx.local_addr().unwrap()).unwrap();
         let sent = Instant::now();
         std::thread::sleep(Duration::from_millis(30));
-        let mut buf = [0u8; 4];
+        let stamped = a.stamped;
         let (n, from, at) = a.recv_from(&rx, &mut buf).unwrap();
         let read = Instant::now();
         assert_eq!((n, from), (1, tx.local_addr().unwrap()));
         if cfg!(target_os = "linux") {
             r.unwrap();
+            assert_eq!(a.stamped, stamped + 1, "the datagram was not stamped by the kernel");
             // Read 30 ms after it came; stamped while it was sent (1 ms for the clocks).
             assert!(read.duration_since(sent) >= Duration::from_millis(30));
             let ms = Duration::from_millis(1);
