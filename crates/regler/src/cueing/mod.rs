@@ -1,6 +1,7 @@
 //! Motion cueing: from a vehicle's motion to cabin poses the controller follows, and how a
 //! person would perceive either.
 //!
+//! * [`arm`] — the cabin's specific force and angular velocity from the arm's joint motion
 //! * [`filters`] — transfer functions run at a fixed step (Tustin), and their exact response
 //! * [`vestibular`] — otolith and semicircular-canal models (perceived specific force and
 //!   angular velocity)
@@ -14,6 +15,7 @@
 //! model at the neutral pose (the KR 500's is aligned with the base: x forward, z up). Units
 //! m, s, rad; specific force f = a − g (m/s², (0, 0, 9.81) at rest).
 
+pub mod arm;
 pub mod filters;
 pub mod live;
 pub mod mpc;
