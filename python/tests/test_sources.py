@@ -117,6 +117,14 @@ def test_a_bad_phone_drive_is_refused_with_its_line_and_column(tmp_path):
     _drive(p, R, rows={100: lambda r: ",".join(c if i != 2 else "999.0" for i, c in enumerate(r.split(",")))})
     with pytest.raises(sensorlog.SensorLogError, match=r"line 101, column 'accelerometerTimestamp_sinceReboot\(s\)': the time does not increase"):
         sensorlog.read(str(p))
+    # Behind a blank line, still the file's own line.
+    _drive(p, R, rows={50: lambda r: "\n" + r, 100: lambda r: ",".join(c if i != 2 else "999.0" for i, c in enumerate(r.split(",")))})
+    with pytest.raises(sensorlog.SensorLogError, match=r"line 102, column 'accelerometerTimestamp_sinceReboot\(s\)': the time does not increase"):
+        sensorlog.read(str(p))
+    # Told a forward that is vertical: the file named.
+    _drive(p, R)
+    with pytest.raises(sensorlog.SensorLogError, match=r"drive.csv: forward \(1.0, 0.0, 0.0\) is not horizontal"):
+        sensorlog.read(str(p), forward=(1.0, 0.0, 0.0))
     # An accelerometer of the other sign (an Android export relabelled) disagrees with gravity.
     q = tmp_path / "flipped.csv"
     _drive(q, R)

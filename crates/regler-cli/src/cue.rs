@@ -521,7 +521,6 @@ pub fn main_channel(s: &score::Score) -> &'static str {
         .map_or("f_x", |c| c.name)
 }
 
-/// `x` with `digits` decimals, or a dash where it is not finite.
 /// A delay, "≥ 1.00" (or "≤ −1.00") where the cross-correlation peaks at the edge of the
 /// search: the delay is that or more.
 fn delay(d: f64) -> String {
@@ -532,6 +531,7 @@ fn delay(d: f64) -> String {
     }
 }
 
+/// `x` with `digits` decimals, or a dash where it is not finite.
 fn finite(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:.digits$}")

@@ -227,8 +227,8 @@ fn main() {
         let s = segment.min(total - started.elapsed().as_secs_f64());
         let mut e = EmulatorConfig::kr_c4(addr, m.clone(), start, (s / 0.004).round() as u64);
         e.drop_every = 101;
-        // The robot's late-packet limit is not what this soak tests (every 101st packet lost
-        // would end each session after 10 100 cycles): any stop is then a failure.
+        // The robot's late-packet limit is not what this soak tests by default (every 101st
+        // packet lost would end each session after 10 100 cycles): off, any stop is a failure.
         e.max_late = max_late;
         // A KR C4 sends on its real-time clock: the stand-in runs under SCHED_FIFO where it
         // may (REGLER_SOAK_EMULATOR_RT=0: not), so that its own wake-ups on a loaded machine

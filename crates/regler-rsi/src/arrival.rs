@@ -75,22 +75,17 @@ impl Arrivals {
                         .or_else(|| a.as_sockaddr_in6().map(|v6| SocketAddr::V6((*v6).into())))
                 })
                 .ok_or_else(|| std::io::Error::other("a datagram without a sender's address"))?;
-            let mut at = read;
-            if let Ok(cmsgs) = msg.cmsgs() {
-                for c in cmsgs {
-                    if let ControlMessageOwned::ScmTimestampns(ts) = c {
-                        let stamp = SystemTime::UNIX_EPOCH + Duration::from(ts);
-                        if let Ok(age) = wall.duration_since(stamp) {
-                            if age <= MAX_AGE {
-                                if let Some(t) = read.checked_sub(age) {
-                                    at = t;
-                                    self.stamped += 1;
-                                }
-                            }
-                        }
-                    }
+            let age = msg.cmsgs().into_iter().flatten().find_map(|c| match c {
+                ControlMessageOwned::ScmTimestampns(ts) => wall.duration_since(SystemTime::UNIX_EPOCH + Duration::from(ts)).ok(),
+                _ => None,
+            });
+            let at = match age.filter(|a| *a <= MAX_AGE).and_then(|a| read.checked_sub(a)) {
+                Some(t) => {
+                    self.stamped += 1;
+                    t
                 }
-            }
+                None => read,
+            };
             return Ok((msg.bytes, from, at));
         }
         let (n, from) = sock.recv_from(buf)?;

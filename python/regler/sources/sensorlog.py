@@ -46,7 +46,7 @@ class SensorLogError(ValueError):
     """A SensorLog file that cannot be read as a drive: the file, line and column named."""
 
 
-def _columns(path: str, header: List[str], names: Sequence[str]) -> Optional[List[int]]:
+def _columns(header: List[str], names: Sequence[str]) -> Optional[List[int]]:
     if all(n in header for n in names):
         return [header.index(n) for n in names]
     return None
@@ -117,21 +117,22 @@ def read(path: str, dt: float = 0.004, smooth_s: float = 0.2, forward: Optional[
             raise SensorLogError(f"{path}, line 1: no column {', '.join(repr(m) for m in missing)} (a SensorLog CSV with the accelerometer logged)")
         cols = {"t": [header.index(TIME)], "a": [header.index(n) for n in ACCEL]}
         for key, names in (("g", GRAVITY), ("w", RATE)):
-            c = _columns(path, header, names)
+            c = _columns(header, names)
             if c is not None:
                 cols[key] = c
         if "w" not in cols:
-            c = _columns(path, header, GYRO)
+            c = _columns(header, GYRO)
             if c is None:
                 raise SensorLogError(f"{path}, line 1: no angular velocity (neither motionRotationRate nor gyroRotation columns)")
             cols["w"] = c
         speed_col = header.index(SPEED) if SPEED in header else None
         data: Dict[str, List[List[float]]] = {k: [] for k in cols}
         speed: List[float] = []
+        lines: List[int] = []  # the file's line of each sample (blank lines skipped)
         for line, row in enumerate(rows, start=2):
             if not row or all(not c.strip() for c in row):
                 continue
-            values = {}
+            lines.append(line)
             for key, idx in cols.items():
                 vals = []
                 for i in idx:
@@ -143,8 +144,6 @@ def read(path: str, dt: float = 0.004, smooth_s: float = 0.2, forward: Optional[
                     if not np.isfinite(x):
                         raise SensorLogError(f"{path}, line {line}, column {header[i]!r}: {cell!r} is not finite")
                     vals.append(x)
-                values[key] = vals
-            for key, vals in values.items():
                 data[key].append(vals)
             if speed_col is not None:
                 try:
@@ -156,7 +155,8 @@ def read(path: str, dt: float = 0.004, smooth_s: float = 0.2, forward: Optional[
     t = np.array(data["t"])[:, 0]
     back = np.nonzero(np.diff(t) <= 0)[0]
     if len(back):
-        raise SensorLogError(f"{path}, line {back[0] + 3}, column {TIME!r}: the time does not increase ({t[back[0] + 1]} after {t[back[0]]})")
+        k = back[0] + 1
+        raise SensorLogError(f"{path}, line {lines[k]}, column {TIME!r}: the time does not increase ({t[k]} after {t[k - 1]})")
     f_dev = -np.array(data["a"]) * G
     w_dev = np.array(data["w"])
     if "g" in data:
@@ -172,11 +172,14 @@ def read(path: str, dt: float = 0.004, smooth_s: float = 0.2, forward: Optional[
     if forward is None:
         s = np.array(speed) if speed else np.zeros(0)
         valid = s >= 0
-        R, gain = mounting(t, f_dev, w_dev, up, t[valid], s[valid])
+        try:
+            R, gain = mounting(t, f_dev, w_dev, up, t[valid], s[valid])
+        except SensorLogError as e:
+            raise SensorLogError(f"{path}: {e}") from None
     else:
         fwd = _horizontal(np.asarray(forward, dtype=float)[None, :], up)[0]
         if np.linalg.norm(fwd) < 0.5:
-            raise SensorLogError(f"forward {tuple(forward)} is not horizontal in this recording (up is {tuple(np.round(up, 3))} in device axes)")
+            raise SensorLogError(f"{path}: forward {tuple(forward)} is not horizontal in this recording (up is {tuple(np.round(up, 3))} in device axes)")
         fwd /= np.linalg.norm(fwd)
         R, gain = np.vstack([fwd, np.cross(up, fwd), up]), None
     m = to_grid(t, f_dev @ R.T, w_dev @ R.T, dt, smooth_s)
