@@ -771,8 +771,11 @@ impl Session {
         if self.n_steps < STEP_SAMPLES {
             return;
         }
-        if elapsed < STEP_SAMPLES as f64 * self.cfg.cycle_s {
-            // Packets faster than the robot's clock (a backlog): wait for more time.
+        if elapsed < (STEP_SAMPLES as f64 - 0.5) * self.cfg.cycle_s {
+            // Packets faster than the robot's clock (a backlog): wait for more time. Half a
+            // cycle short counts as on time: the steps span exactly STEP_SAMPLES cycles, and
+            // the arrivals' jitter (µs with the kernel's stamps) must not decide the cycle
+            // the session starts running in.
             self.n_steps -= 1;
             return;
         }
