@@ -2,8 +2,9 @@
 //! loop) → the cabin's actual motion → perceived-motion score against the vehicle's.
 
 use crate::plot::Chart;
-use crate::{load_model, output, ControlArgs};
+use crate::{output, ControlArgs};
 use clap::{Args, ValueEnum};
+use regler::cueing::joint_mpc::{self, JointMpcParams};
 use regler::cueing::mpc::{self, MpcParams};
 use regler::cueing::score::{self, cabin_motion};
 use regler::cueing::tuning;
@@ -16,13 +17,17 @@ use regler::trajectory::{centre_pose, Trajectory};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Algorithm {
+    /// Model-predictive cueing on the arm's own joints (the default): every 0.1 s a QP over a
+    /// 2 s horizon through the arm's exact kinematics, all six channels through the otolith
+    /// and canal models, within every joint's range, velocity and acceleration limit and the
+    /// cabin envelope (regler::cueing::joint_mpc).
+    JointMpc,
     /// Classical washout with tilt coordination (Reid & Nahon).
     Washout,
-    /// Model-predictive cueing: a QP per axis over a horizon (Clarabel), perceived error
-    /// through the otolith model and the tilt's felt rotation through the canal model, within
-    /// travel, tilt, tilt-rate and acceleration bounds.
+    /// Linear model-predictive cueing: a QP per axis (x with pitch, y with roll) over a
+    /// horizon, within a travel, tilt, tilt-rate and acceleration box around the neutral pose.
     Mpc,
 }
 
@@ -48,9 +53,22 @@ pub struct CueArgs {
     /// gravity excluded); wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced.
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
-    /// Cueing algorithm.
-    #[arg(long, value_enum, default_value = "washout")]
-    pub algorithm: Algorithm,
+    /// Cueing algorithm. Default: joint-mpc; washout with --input (live cueing runs the
+    /// washout so far).
+    #[arg(long, value_enum)]
+    pub algorithm: Option<Algorithm>,
+    /// Joint-space MPC parameters (TOML; any subset of the fields of
+    /// regler::cueing::joint_mpc::JointMpcParams).
+    #[arg(long)]
+    pub joint_mpc: Option<PathBuf>,
+    /// Also find the best-possible bound on this arm (the joint-space MPC's problem over the
+    /// whole manoeuvre, whole future known, its objective the score, iterated to convergence)
+    /// and score it beside the algorithm, through the same controller.
+    #[arg(long)]
+    pub bound: bool,
+    /// Iterations of the bound at most.
+    #[arg(long, default_value_t = 40)]
+    pub bound_iterations: usize,
     /// Washout parameters (TOML; any subset of the fields of regler::cueing::washout::WashoutParams).
     #[arg(long)]
     pub washout: Option<PathBuf>,
@@ -218,8 +236,8 @@ const TUNE_SEED: u64 = 2026;
 
 /// One tuning evaluation: the closed-loop score of `poses`, None where the cabin touches a
 /// joint range or travels beyond `max_travel`.
-fn level(
-    model: &regler::Model,
+fn level<const N: usize>(
+    model: &regler::Model<N>,
     cfg: &regler::controller::ControllerConfig,
     v: &VehicleMotion,
     poses: &[Pose],
@@ -282,7 +300,10 @@ impl CueArgs {
             control,
             scenario: scenario.to_string(),
             vehicle: None,
-            algorithm: Algorithm::Washout,
+            algorithm: Some(Algorithm::Washout),
+            joint_mpc: None,
+            bound: false,
+            bound_iterations: 40,
             washout: None,
             mpc: None,
             preview: None,
@@ -301,19 +322,29 @@ impl CueArgs {
 
 /// `regler cue`.
 pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
-    // A parameter file of the algorithm not run would be read and silently ignored.
-    match (a.algorithm, &a.washout, &a.mpc) {
-        (Algorithm::Washout, _, Some(p)) => {
-            return Err(format!("--mpc {}: the MPC's parameters, but --algorithm is washout (add --algorithm mpc)", p.display()))
+    let algorithm = a.algorithm.unwrap_or(if a.input.is_some() { Algorithm::Washout } else { Algorithm::JointMpc });
+    // A parameter file of an algorithm not run would be read and silently ignored.
+    for (flag, file, owner, name) in [
+        ("--washout", &a.washout, Algorithm::Washout, "washout"),
+        ("--mpc", &a.mpc, Algorithm::Mpc, "mpc"),
+        ("--joint-mpc", &a.joint_mpc, Algorithm::JointMpc, "joint-mpc"),
+    ] {
+        if let Some(p) = file {
+            if algorithm != owner {
+                return Err(format!(
+                    "{flag} {}: the {name} algorithm's parameters, but --algorithm is {} (add --algorithm {name})",
+                    p.display(),
+                    algorithm_name(algorithm)
+                ));
+            }
         }
-        (Algorithm::Mpc, Some(p), _) => {
-            return Err(format!("--washout {}: the washout's parameters, but --algorithm is mpc (drop --washout)", p.display()))
-        }
-        _ => {}
     }
     if let Some(spec) = &a.input {
-        if matches!(a.algorithm, Algorithm::Mpc) {
-            return Err("--input with --algorithm mpc: live cueing runs the washout so far (the MPC needs the vehicle's future)".into());
+        if algorithm != Algorithm::Washout {
+            return Err(format!(
+                "--input with --algorithm {}: live cueing runs the washout so far (add --algorithm washout)",
+                algorithm_name(algorithm)
+            ));
         }
         cue_live(a, spec, &washout_params(a)?)?;
         return Ok(CueOutcome {
@@ -325,8 +356,41 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
             pictures: vec![],
         });
     }
+    with_joint_count!(&a.control.model, cue_with(a, algorithm))
+}
+
+/// The `--algorithm` value of `a`.
+fn algorithm_name(a: Algorithm) -> &'static str {
+    match a {
+        Algorithm::JointMpc => "joint-mpc",
+        Algorithm::Washout => "washout",
+        Algorithm::Mpc => "mpc",
+    }
+}
+
+/// A cabin path through the controller: the run (start at `q0`), and its actual poses.
+fn through_controller<const N: usize>(
+    cfg: &regler::controller::ControllerConfig,
+    vehicle: &VehicleMotion,
+    poses: &[Pose],
+    q0: &regler::kinematics::JointsN<N>,
+    lag: bool,
+) -> SimSpec<N> {
+    let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * vehicle.dt).collect();
+    SimSpec {
+        controller: *cfg,
+        trajectory: Trajectory::Table { t, x: poses.to_vec() },
+        plant: if lag { PlantKind::kuka_like() } else { PlantKind::Ideal },
+        loop_kind: LoopKind::Closed,
+        duration: vehicle.duration(),
+        start: Some(*q0),
+        plant_model: None,
+    }
+}
+
+fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<CueOutcome, String> {
     crate::fresh_dir(&a.out, "--out")?;
-    let model = load_model(&a.control.model)?;
+    let model = crate::load_model_n::<N>(&a.control.model)?;
     // The heading is a cue channel (yaw): the cabin follows the full pose unless a task other
     // than the default 5-D one is asked for.
     let mut control = a.control.clone();
@@ -345,15 +409,30 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     };
     let params = washout_params(a)?;
     let mut mpc_params: MpcParams = params_from(&a.mpc)?;
-    match (a.preview, a.algorithm) {
-        (Some(_), Algorithm::Washout) => return Err("--preview is the MPC's (the washout sees no future): add --algorithm mpc".into()),
-        (Some(PreviewArg::Perfect), _) => mpc_params.preview = mpc::Preview::Perfect,
-        (Some(PreviewArg::Constant), _) => mpc_params.preview = mpc::Preview::Constant,
+    let mut joint_params: JointMpcParams = params_from(&a.joint_mpc)?;
+    match (a.preview, algorithm_kind) {
+        (Some(_), Algorithm::Washout) => {
+            return Err("--preview is the MPCs' (the washout sees no future): add --algorithm joint-mpc or mpc".into())
+        }
+        (Some(pr), _) => {
+            let pr = match pr {
+                PreviewArg::Perfect => mpc::Preview::Perfect,
+                PreviewArg::Constant => mpc::Preview::Constant,
+            };
+            mpc_params.preview = pr;
+            joint_params.preview = pr;
+        }
         (None, _) => {}
     }
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let neutral = centre_pose();
-    let (poses, algorithm, preview, used) = match a.algorithm {
+    // Every algorithm starts from the same joints: the cabin at the neutral pose, level.
+    let q0 = joint_mpc::neutral_joints(&model).map_err(|e| format!("the neutral pose: {e}"))?;
+    // The joint-space MPC plans the joints themselves: they go straight to the plant (the
+    // controller's limits the last line); the other algorithms' poses go through the
+    // controller.
+    let mut joints: Option<Vec<regler::kinematics::JointsN<N>>> = None;
+    let (poses, algorithm, preview, used) = match algorithm_kind {
         Algorithm::Washout => {
             let params = if a.tune {
                 let points = tuning::sample(&params, &tuning::WASHOUT_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
@@ -379,31 +458,34 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
                 mpc_params
             };
             let run = mpc::cue(&vehicle, &mp, &neutral);
-            let mut t = run.solve_times.clone();
-            t.sort_by(f64::total_cmp);
-            let at = |q: f64| t[((t.len() - 1) as f64 * q) as usize] * 1e3;
-            println!(
-                "regler cue: MPC, horizon {} × {} s, {} solves (both axes): median {:.2} ms, max {:.2} ms",
-                mp.horizon,
-                mp.step,
-                t.len(),
-                at(0.5),
-                at(1.0)
-            );
+            println!("regler cue: linear MPC, horizon {} × {} s, {}", mp.horizon, mp.step, solve_summary(&run.solve_times));
             let h = mp.horizon as f64 * mp.step;
-            (run.poses, format!("MPC (horizon {h:.1} s)"), mp.preview.describe(h), serde_json::json!({"mpc": mp}))
+            (run.poses, format!("linear MPC (horizon {h:.1} s)"), mp.preview.describe(h), serde_json::json!({"mpc": mp}))
+        }
+        Algorithm::JointMpc => {
+            let jp = if a.tune {
+                let points =
+                    tuning::sample(&joint_params, &tuning::JOINT_MPC_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
+                let eval = |p: &JointMpcParams| {
+                    level(&model, &cfg, &vehicle, &joint_mpc::cue(&model, &vehicle, p, &q0).poses, &neutral, a.max_travel)
+                };
+                tuned(a, &what, score::search(&points, &joint_params, eval), "joint_mpc_tuned.toml", "joint-space MPC")?
+            } else {
+                joint_params
+            };
+            let run = joint_mpc::cue(&model, &vehicle, &jp, &q0);
+            let h = joint_mpc::schedule(&jp, dt).iter().sum::<f64>();
+            println!(
+                "regler cue: joint-space MPC, horizon {h:.2} s in {} nodes, {}; {} failed (the previous plan ran)",
+                joint_mpc::schedule(&jp, dt).len(),
+                solve_summary(&run.solve_times),
+                run.failures
+            );
+            joints = Some(run.q);
+            (run.poses, format!("joint-space MPC (horizon {h:.1} s)"), jp.preview.describe(h), serde_json::json!({"joint_mpc": jp}))
         }
     };
-    let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * vehicle.dt).collect();
-    let spec = SimSpec {
-        controller: cfg,
-        trajectory: Trajectory::Table { t: t.clone(), x: poses.clone() },
-        plant: if a.lag { PlantKind::kuka_like() } else { PlantKind::Ideal },
-        loop_kind: LoopKind::Closed,
-        duration: vehicle.duration(),
-        start: None,
-        plant_model: None,
-    };
+    let spec = through_controller(&cfg, &vehicle, &poses, &q0, a.lag);
     println!(
         "regler cue: {what} ({:.1} s) through the {algorithm} into {} on {}, task {}",
         vehicle.duration(),
@@ -414,20 +496,51 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     let mut options = used.clone();
     options["vehicle"] = serde_json::json!(what);
     let files = output::RunFiles { digits: output::Digits::Fixed, options };
-    let r = crate::run_and_write(&model, &spec, &a.out, "cabin", &files)?;
+    let plant = spec.plant;
+    let r = match &joints {
+        Some(q) => {
+            crate::run_with_and_write(&model, &spec, &a.out, "cabin", &files, || regler::sim::follow_joints(&model, &cfg, q, plant))?
+        }
+        None => crate::run_and_write(&model, &spec, &a.out, "cabin", &files)?,
+    };
     // The cabin's actual motion (the plant's poses, not the desired ones), scored.
     let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();
     let (v, cabin) = score::along_path(&vehicle, &actual);
     let n = v.len();
     let (oto, canals) = (Otoliths::default(), Canals::default());
     let sc = score::score(&v, &cabin, &oto, &canals);
-    // The anchor: a cabin that never moves (its combined figure is 1 by construction).
+    // The anchors: a cabin that never moves (its combined figure is 1 by construction), and
+    // the best-possible bound on this arm.
     let still = score::score(&v, &cabin_motion(&vec![neutral; n], dt), &oto, &canals);
+    let bound = if a.bound {
+        let t0 = std::time::Instant::now();
+        let b = regler::cueing::bound::bound(&model, &vehicle, &joint_params, &q0, a.bound_iterations);
+        let run = regler::sim::follow_joints(&model, &cfg, &b.q, plant).map_err(|e| format!("the bound: {e}"))?;
+        let actual: Vec<Pose> = run.samples.iter().map(|s| s.actual).collect();
+        let (bv, bc) = score::along_path(&vehicle, &actual);
+        let bs = score::score(&bv, &bc, &oto, &canals);
+        println!(
+            "regler cue: the bound: {} iterations in {:.1} s, combined {:.3} on its own path (the joint-space MPC's {:.3}), {:.3} on the plant's; {} limit-contact cycles",
+            b.scores.len() - 1,
+            t0.elapsed().as_secs_f64(),
+            b.scores.last().copied().unwrap_or(f64::NAN),
+            b.scores[0],
+            bs.combined,
+            run.summary.contact_cycles
+        );
+        Some(bs)
+    } else {
+        None
+    };
     let main = main_channel(&sc);
     let mut table = String::from(
         "| cabin | sees the future | combined (still = 1, perfect = 0) | main channel | its error / still's | correlation | delay (s) | false cues (s) | missed cues (s) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
-    for (who, pre, s) in [("still (never moves)", "—", &still), (algorithm.as_str(), preview.as_str(), &sc)] {
+    let mut rows = vec![("still (never moves)".to_string(), "—".to_string(), &still), (algorithm.clone(), preview.clone(), &sc)];
+    if let Some(b) = &bound {
+        rows.push(("bound (offline optimum on this arm)".into(), "all of it".into(), b));
+    }
+    for (who, pre, s) in rows {
         let c = s.channel(main).expect("channel");
         let _ = writeln!(
             table,
@@ -471,6 +584,9 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     print!("{table}");
     crate::experiments::write(&a.out.join("cue.md"), &format!("# Motion cueing: {what}, {algorithm}\n\nf in m/s², w in rad/s, perceived through the vestibular models (canals of Telban & Cardullo 2005, otoliths of Young & Meiry 1968), as deviations from rest.\n\n{table}"))?;
     let mut json = serde_json::json!({"vehicle": what, "algorithm": algorithm, "preview": preview, "score": sc, "still_cabin": still, "limit_contact_cycles": s.contact_cycles, "envelope_use": envelope});
+    if let Some(b) = &bound {
+        json["bound"] = serde_json::json!(b);
+    }
     for (k, v) in used.as_object().into_iter().flatten() {
         json[k] = v.clone();
     }
@@ -489,6 +605,17 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     }
     println!("wrote {}/cue.md, cue.json, perceived_*.png and the cabin run (cabin.csv, .json, pictures)", a.out.display());
     Ok(CueOutcome { markdown: table, combined: sc.combined, still: still.combined, preview, main, pictures })
+}
+
+/// Solve times as "N solves: median … ms, p99 … ms, max … ms".
+fn solve_summary(times: &[f64]) -> String {
+    let mut t = times.to_vec();
+    t.sort_by(f64::total_cmp);
+    if t.is_empty() {
+        return "no solves".into();
+    }
+    let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize] * 1e3;
+    format!("{} solves: median {:.2} ms, p99 {:.2} ms, max {:.2} ms", t.len(), at(0.5), at(0.99), at(1.0))
 }
 
 /// The vehicle motion resampled at step `dt` (linear interpolation).
@@ -542,7 +669,7 @@ fn finite(x: f64, digits: usize) -> String {
 
 /// How much of the cabin envelope the poses use: largest roll and pitch against their
 /// bounds, and the largest travel from the neutral pose.
-fn envelope_use(poses: &[Pose], neutral: &Pose, model: &regler::Model) -> String {
+fn envelope_use<const N: usize>(poses: &[Pose], neutral: &Pose, model: &regler::Model<N>) -> String {
     let max = |i: usize| poses.iter().map(|p| (p[i] - neutral[i]).abs()).fold(0.0, f64::max);
     let travel = poses.iter().map(|p| (p.fixed_rows::<3>(0) - neutral.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);
     format!(

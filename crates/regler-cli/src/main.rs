@@ -416,8 +416,20 @@ pub(crate) fn run_and_write<const N: usize>(
     name: &str,
     files: &output::RunFiles,
 ) -> Result<regler::sim::SimResult<N>, String> {
+    run_with_and_write(model, spec, dir, name, files, || simulate(model, spec))
+}
+
+/// [`run_and_write`] with the run made by `run` (`spec` describes it in the files).
+pub(crate) fn run_with_and_write<const N: usize>(
+    model: &Model<N>,
+    spec: &SimSpec<N>,
+    dir: &Path,
+    name: &str,
+    files: &output::RunFiles,
+    run: impl FnOnce() -> Result<regler::sim::SimResult<N>, regler::sim::SimError>,
+) -> Result<regler::sim::SimResult<N>, String> {
     let t0 = Instant::now();
-    let r = simulate(model, spec).map_err(|e| format!("{name}: {e}"))?;
+    let r = run().map_err(|e| format!("{name}: {e}"))?;
     let wall = t0.elapsed().as_secs_f64();
     output::write_run(dir, name, spec, &r, model, wall, files)?;
     let s = &r.summary;

@@ -107,7 +107,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         let args = crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.join("cue").join(sc));
         let washout = crate::cue::cmd_cue(&args)?;
         let mpc_args = crate::cue::CueArgs {
-            algorithm: crate::cue::Algorithm::Mpc,
+            algorithm: Some(crate::cue::Algorithm::Mpc),
             out: a.out.join("cue").join(format!("{sc}_mpc")),
             ..crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.clone())
         };

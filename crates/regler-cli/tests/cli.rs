@@ -506,7 +506,7 @@ fn simulate_warns_before_a_run_that_asks_beyond_the_limits() {
 #[test]
 fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     let d = tmp("cue");
-    let o = regler(&["cue", "--scenario", "take-off", "--out", d.to_str().unwrap()]);
+    let o = regler(&["cue", "--scenario", "take-off", "--algorithm", "washout", "--out", d.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("cue.json")).unwrap()).unwrap();
     // No limit contact; the sustained 2.5 m/s² is felt through tilt: f_x correlates.
@@ -522,10 +522,14 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     assert!(!o.status.success() && stderr(&o).contains("scenario `drift` is not one of braking"));
     // A parameter file of the algorithm not run is refused, not ignored.
     let o = regler(&["cue", "--mpc", "m.toml", "--out", tmp("cue2b").to_str().unwrap()]);
-    assert!(!o.status.success() && stderr(&o).contains("--mpc m.toml: the MPC's parameters, but --algorithm is washout"), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("--mpc m.toml: the mpc algorithm's parameters, but --algorithm is joint-mpc"),
+        "{}",
+        stderr(&o)
+    );
     let o = regler(&["cue", "--algorithm", "mpc", "--washout", "w.toml", "--out", tmp("cue2c").to_str().unwrap()]);
     assert!(
-        !o.status.success() && stderr(&o).contains("--washout w.toml: the washout's parameters, but --algorithm is mpc"),
+        !o.status.success() && stderr(&o).contains("--washout w.toml: the washout algorithm's parameters, but --algorithm is mpc"),
         "{}",
         stderr(&o)
     );
@@ -533,7 +537,7 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     let d3 = tmp("cue3");
     let o = regler(&["cue", "--algorithm", "mpc", "--scenario", "take-off", "--out", d3.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("solves (both axes): median"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("linear MPC, horizon 30 × 0.05 s, "));
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d3.join("cue.json")).unwrap()).unwrap();
     assert_eq!(json["limit_contact_cycles"], 0);
     assert_eq!(json["mpc"]["horizon"], 30);

@@ -343,6 +343,69 @@ pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<S
     Ok(SimResult { start, samples, summary })
 }
 
+/// Joint set-points straight to the plant: a cueing that plans the joints themselves (the
+/// joint-space MPC) needs no controller to find them, only its limits as the last line. Each
+/// cycle the set-point moves toward the next planned joints as fast as
+/// [`crate::limits::shape`] allows (the ranges with their barriers, velocity and acceleration
+/// limits); the plant follows the set-points. The samples carry what [`simulate`] records:
+/// the desired pose is the plan's, the actual the plant's, ω and ω′ at the measured joints
+/// (the controller's objective `cfg.objective`, its task `cfg.task`).
+pub fn follow_joints<const N: usize>(
+    model: &Model<N>,
+    cfg: &ControllerConfig,
+    plan: &[JointsN<N>],
+    plant: PlantKind<N>,
+) -> Result<SimResult<N>, SimError> {
+    let Some(start) = plan.first().copied() else {
+        return Err(SimError::Duration(0.0));
+    };
+    let limits = crate::limits::JointLimits::of(model);
+    let mut plant = Plant::new(plant, start);
+    let (mut q_cmd, mut v_cmd) = (start, JointsN::<N>::zeros());
+    let (k1, k2) = monitor_gains(&cfg.objective);
+    let m = cfg.task.dim();
+    let (lo, hi) = model.range_arrays();
+    let mut samples = Vec::with_capacity(plan.len());
+    for (k, q_plan) in plan.iter().enumerate() {
+        let measured = plant.measured();
+        let next = plan.get(k + 1).unwrap_or(q_plan);
+        let wish = (next - q_cmd) / cfg.ts;
+        let shaped = crate::limits::shape(&limits, &q_cmd, &v_cmd, &wish, cfg.ts);
+        let last_line = (shaped.q - next).amax() > 1e-9;
+        (q_cmd, v_cmd) = (shaped.q, shaped.v);
+        let desired = tool_pose(&forward(model, q_plan));
+        let frames = forward(model, &measured);
+        let actual = tool_pose(&frames);
+        let det = crate::objective::gram_det(&cfg.task.jacobian(&frames), m);
+        let p = crate::objective::limit_product(model, &measured).0;
+        let (pos_error, ang_error) = cfg.task.error_norms(&cfg.task.error(&desired, &actual));
+        samples.push(Sample {
+            t: k as f64 * cfg.ts,
+            desired,
+            actual,
+            q: measured,
+            q_cmd,
+            v_cmd,
+            pos_error,
+            ang_error,
+            omega: p * det.sqrt(),
+            omega_prime: (1.0 - (-k1 * p).exp()) * (1.0 - (-k2 * det).exp()),
+            det,
+            active: shaped.active,
+            fault: None,
+            task_scale: 1.0,
+            out_of_reach: false,
+            last_line,
+            tilt_guard: false,
+            envelope: 0,
+        });
+        plant.step(&q_cmd, cfg.ts);
+    }
+    let revolute = std::array::from_fn(|i| model.joints[i].kind == crate::model::JointKind::Revolute);
+    let summary = summarize(&samples, &lo, &hi, &revolute);
+    Ok(SimResult { start, samples, summary })
+}
+
 fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N], revolute: &[bool; N]) -> Summary<N> {
     let mut s = Summary {
         cycles: samples.len(),

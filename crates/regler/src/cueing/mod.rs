@@ -16,9 +16,12 @@
 //! m, s, rad; specific force f = a − g (m/s², (0, 0, 9.81) at rest).
 
 pub mod arm;
+pub mod bound;
 pub mod filters;
+pub mod joint_mpc;
 pub mod live;
 pub mod mpc;
+pub mod ocp;
 pub mod score;
 pub mod tuning;
 pub mod vehicle;

@@ -57,6 +57,18 @@ pub const MPC_SPACE: [Range; 10] = [
     ("rotation_hp_omega", 0.1, 2.0, true),
 ];
 
+/// The joint-space MPC's parameters that matter, every one searched: the weights of its cost
+/// (its bounds are the arm's and the envelope's, not tuning).
+pub const JOINT_MPC_SPACE: [Range; 7] = [
+    ("w_force", 0.2, 5.0, true),
+    ("w_vertical", 0.2, 5.0, true),
+    ("w_rotation", 0.2, 5.0, true),
+    ("w_position", 0.1, 10.0, true),
+    ("w_velocity", 0.01, 1.0, true),
+    ("w_acceleration", 0.001, 0.1, true),
+    ("w_jerk", 0.001, 0.1, true),
+];
+
 /// Why a space does not fit a parameter type.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SpaceError {
@@ -120,8 +132,8 @@ pub struct Evaluation {
 /// The cabin poses `poses` (at the vehicle's step, around `neutral`) followed by the
 /// controller `cfg` on `model` in closed loop (ideal servo, start by IK on the first pose),
 /// and the actual path scored. Err: the controller could not run (no start pose).
-pub fn closed_loop(
-    model: &Model,
+pub fn closed_loop<const N: usize>(
+    model: &Model<N>,
     cfg: &ControllerConfig,
     v: &VehicleMotion,
     poses: &[Vector6<f64>],
@@ -129,7 +141,7 @@ pub fn closed_loop(
 ) -> Result<Evaluation, String> {
     let t: Vec<f64> = (0..poses.len()).map(|k| k as f64 * v.dt).collect();
     let cfg = ControllerConfig { ts: v.dt, ..*cfg };
-    let spec = SimSpec { duration: v.duration(), ..SimSpec::new(cfg, Trajectory::Table { t, x: poses.to_vec() }) };
+    let spec = SimSpec::<N> { duration: v.duration(), ..SimSpec::new(cfg, Trajectory::Table { t, x: poses.to_vec() }) };
     let r = simulate(model, &spec).map_err(|e| e.to_string())?;
     let actual: Vec<Vector6<f64>> = r.samples.iter().map(|s| s.actual).collect();
     let (vv, cabin) = along_path(v, &actual);

@@ -1,0 +1,845 @@
+//! The optimal control problem of cueing on the arm's own joints, as one sparse QP: joint
+//! positions, velocities and accelerations at the nodes of a horizon, the acceleration linear
+//! between nodes (its jerk held over a step, so the cabin's specific force never jumps); the
+//! cabin's specific force and angular velocity through the exact kinematics
+//! ([`output`]), linearised along a nominal path; the otolith and canal models on the error
+//! against the vehicle's; every joint's range (narrowed by its barrier), velocity and
+//! acceleration limit and the cabin envelope as constraints. The model-predictive cueing
+//! ([`super::joint_mpc`]) solves it once per step over a short horizon (real-time iteration);
+//! the bound ([`super::bound`]) over the whole manoeuvre, iterated to convergence.
+//!
+//! Per node k the variables are x_k = (q, q̇, q̈) and the vestibular states s_k of the
+//! perceived error (two per otolith channel, one per canal channel); node 0 is the present,
+//! known. Between nodes, over a step h with q̈ linear:
+//! q_{k+1} = q_k + h q̇_k + h² (q̈_k/3 + q̈_{k+1}/6), q̇_{k+1} = q̇_k + h (q̈_k + q̈_{k+1})/2,
+//! and s_{k+1} = A s_k + B₀ e_k + B₁ e_{k+1} (the vestibular models with the error e linear
+//! over the step), e_k = y(x_k) − y_vehicle,k, y the cabin's (f, ω).
+
+// Index loops read like the formulas they build.
+#![allow(clippy::needless_range_loop)]
+
+use super::vestibular::{Canals, Otoliths};
+use super::G;
+use crate::kinematics::{forward, geometric_jacobian, geometric_jacobian_derivatives, Jacobian, JointsN};
+use crate::model::Model;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+/// The QP's tolerances (Clarabel's gap and feasibility): the plan is needed to about 1e-5 of
+/// its accelerations, and a real-time iteration's own error is larger.
+const TOL: f64 = 1e-5;
+
+/// Number of outputs of [`output`].
+pub const NY: usize = 20;
+/// Output index: the cabin's specific force (cabin frame, m/s², 3).
+pub const Y_F: usize = 0;
+/// Output index: the cabin's angular velocity (cabin frame, rad/s, 3).
+pub const Y_W: usize = 3;
+/// Output index: the cabin point's velocity (base frame, m/s, 3).
+pub const Y_V: usize = 6;
+/// Output index: the cabin point's acceleration (base frame, m/s², 3).
+pub const Y_A: usize = 9;
+/// Output index: the rates of the cabin's Euler angles r, p, h (rad/s, 3), what the
+/// envelope's angular speed limit bounds.
+pub const Y_WB: usize = 12;
+/// Output index: the second derivatives of the Euler angles (rad/s², 3), what the envelope's
+/// angular acceleration limit bounds.
+pub const Y_AB: usize = 15;
+/// Output index: roll and pitch (rad, 2).
+pub const Y_RP: usize = 18;
+
+/// Vestibular states per node: two per otolith channel (x, y, z), one per canal channel.
+pub const NS: usize = 9;
+
+/// One node: joint positions, velocities, accelerations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Node<const N: usize> {
+    /// Positions (rad; m for a prismatic joint).
+    pub q: JointsN<N>,
+    /// Velocities.
+    pub qd: JointsN<N>,
+    /// Accelerations.
+    pub qdd: JointsN<N>,
+}
+
+impl<const N: usize> Node<N> {
+    /// At rest at `q`.
+    pub fn rest(q: JointsN<N>) -> Node<N> {
+        Node { q, qd: JointsN::zeros(), qdd: JointsN::zeros() }
+    }
+
+    /// Where the path from `self` to `next` (q̈ linear over `h`) is `t` s after `self`.
+    pub fn between(&self, next: &Node<N>, h: f64, t: f64) -> Node<N> {
+        let jerk = (next.qdd - self.qdd) / h;
+        Node {
+            q: self.q + self.qd * t + self.qdd * (0.5 * t * t) + jerk * (t * t * t / 6.0),
+            qd: self.qd + self.qdd * t + jerk * (0.5 * t * t),
+            qdd: self.qdd + jerk * t,
+        }
+    }
+}
+
+/// The outputs at one node and their exact derivatives by the velocities and accelerations
+/// (the outputs are quadratic in q̇ and linear in q̈).
+pub struct Output<const N: usize> {
+    /// The outputs ([`Y_F`] … [`Y_RP`]).
+    pub y: [f64; NY],
+    /// ∂y/∂q̇.
+    pub dqd: [[f64; N]; NY],
+    /// ∂y/∂q̈.
+    pub dqdd: [[f64; N]; NY],
+}
+
+/// What the cabin does at node `x`: specific force and angular velocity in the cabin frame
+/// (as [`super::arm::felt`]), its point's velocity and acceleration in the base frame, the
+/// first and second derivatives of its Euler angles, roll and pitch; and their derivatives by
+/// q̇ and q̈. The Euler angles' rates are φ̇ = E ω and φ̈ = E α + Ė ω, ω and α the base-frame
+/// angular velocity and acceleration, E = T⁻¹ ([`crate::euler::rate_map`]), Ė = ∂E/∂p ṗ +
+/// ∂E/∂h ḣ.
+pub fn output<const N: usize>(model: &Model<N>, x: &Node<N>) -> Output<N> {
+    let fr = forward(model, &x.q);
+    let j = geometric_jacobian(&fr);
+    let d = geometric_jacobian_derivatives(&fr, &j);
+    let mut jdot = Jacobian::<N>::zeros();
+    for (k, dk) in d.iter().enumerate() {
+        jdot += dk * x.qd[k];
+    }
+    let acc = j * x.qdd + jdot * x.qd;
+    let vel = j * x.qd;
+    let rt = fr.tool_rot.transpose();
+    let f = rt * (acc.fixed_rows::<3>(0) + nalgebra::Vector3::new(0.0, 0.0, G));
+    let wb = vel.fixed_rows::<3>(3).into_owned();
+    let ab = acc.fixed_rows::<3>(3).into_owned();
+    let w = rt * wb;
+    let (e, dp, dh) = crate::euler::rate_map(&fr.tool_euler);
+    let er = e * wb;
+    let edot = dp * er.y + dh * er.z;
+    let ea = e * ab + edot * wb;
+    let mut y = [0.0; NY];
+    for i in 0..3 {
+        y[Y_F + i] = f[i];
+        y[Y_W + i] = w[i];
+        y[Y_V + i] = vel[i];
+        y[Y_A + i] = acc[i];
+        y[Y_WB + i] = er[i];
+        y[Y_AB + i] = ea[i];
+    }
+    y[Y_RP] = fr.tool_euler.x;
+    y[Y_RP + 1] = fr.tool_euler.y;
+    // ∂(J̇ q̇)/∂q̇_c = ∂J/∂q_c q̇ + J̇[:, c] (J̇ = Σ_k ∂J/∂q_k q̇_k).
+    let mut dqd = [[0.0; N]; NY];
+    let mut dqdd = [[0.0; N]; NY];
+    for c in 0..N {
+        let da = d[c] * x.qd + jdot.column(c);
+        let jc = j.column(c);
+        let (fa, wv) = (rt * da.fixed_rows::<3>(0), rt * jc.fixed_rows::<3>(3));
+        let fq = rt * jc.fixed_rows::<3>(0);
+        let (jw, daw) = (jc.fixed_rows::<3>(3).into_owned(), da.fixed_rows::<3>(3).into_owned());
+        let ejw = e * jw;
+        // φ̈ = E α + Ė ω: α and ω both move with q̇, and Ė through φ̇ = E ω.
+        let ea_qd = e * daw + edot * jw + (dp * ejw.y + dh * ejw.z) * wb;
+        for i in 0..3 {
+            dqd[Y_F + i][c] = fa[i];
+            dqd[Y_W + i][c] = wv[i];
+            dqd[Y_V + i][c] = jc[i];
+            dqd[Y_A + i][c] = da[i];
+            dqd[Y_WB + i][c] = ejw[i];
+            dqd[Y_AB + i][c] = ea_qd[i];
+            dqdd[Y_F + i][c] = fq[i];
+            dqdd[Y_A + i][c] = jc[i];
+            dqdd[Y_AB + i][c] = ejw[i];
+        }
+    }
+    Output { y, dqd, dqdd }
+}
+
+/// The outputs at `x` linearised in all of x: y ≈ y(x̄) + G (x − x̄), G = [∂y/∂q, ∂y/∂q̇,
+/// ∂y/∂q̈]; ∂y/∂q by central differences (step 1e-6), the others exact.
+pub struct Linear<const N: usize> {
+    /// y(x̄).
+    pub y: [f64; NY],
+    /// ∂y/∂q.
+    pub dq: [[f64; N]; NY],
+    /// ∂y/∂q̇.
+    pub dqd: [[f64; N]; NY],
+    /// ∂y/∂q̈.
+    pub dqdd: [[f64; N]; NY],
+}
+
+/// [`output`] linearised at `x`.
+pub fn linearise<const N: usize>(model: &Model<N>, x: &Node<N>) -> Linear<N> {
+    let o = output(model, x);
+    let h = 1e-6;
+    let mut dq = [[0.0; N]; NY];
+    for c in 0..N {
+        let (mut xp, mut xm) = (*x, *x);
+        xp.q[c] += h;
+        xm.q[c] -= h;
+        let (yp, ym) = (output(model, &xp).y, output(model, &xm).y);
+        for i in 0..NY {
+            let mut dy = yp[i] - ym[i];
+            if i == Y_RP || i == Y_RP + 1 {
+                dy = crate::euler::wrap(dy);
+            }
+            dq[i][c] = dy / (2.0 * h);
+        }
+    }
+    Linear { y: o.y, dq, dqd: o.dqd, dqdd: o.dqdd }
+}
+
+/// The otolith model in controllable canonical form, y = (b₁ s + b₀)/(s² + a₁ s + a₀) e:
+/// ([b₁, b₀], [a₁, a₀]).
+pub fn otolith_continuous(o: &Otoliths) -> ([f64; 2], [f64; 2]) {
+    // K (τa s + 1) / (τL τS s² + (τL + τS) s + 1), normalised to a monic denominator.
+    let den = o.tau_long * o.tau_short;
+    ([o.gain * o.tau_lead / den, o.gain / den], [(o.tau_long + o.tau_short) / den, 1.0 / den])
+}
+
+/// The vestibular models over one step with the error linear over it: s' = A s + B₀ e₀ + B₁ e₁
+/// per channel. Otolith (states o₁, o₂, perceived b₀ o₁ + b₁ o₂); canal over the cueing band
+/// as one time constant, ω̂ = τ_L s/(τ_L s + 1) ω (state z, perceived e − z).
+#[derive(Clone, Copy, Debug)]
+pub struct VestibularStep {
+    /// Otolith: A, B₀, B₁.
+    pub oa: [[f64; 2]; 2],
+    /// Otolith: B₀.
+    pub ob0: [f64; 2],
+    /// Otolith: B₁.
+    pub ob1: [f64; 2],
+    /// Otolith: perceived = oc·o.
+    pub oc: [f64; 2],
+    /// Canal: A, B₀, B₁.
+    pub ca: f64,
+    /// Canal: B₀.
+    pub cb0: f64,
+    /// Canal: B₁.
+    pub cb1: f64,
+}
+
+impl VestibularStep {
+    /// Over `h` s, by 200 RK4 sub-steps (exact to rounding for these slow models).
+    pub fn new(oto: &Otoliths, canals: &Canals, h: f64) -> VestibularStep {
+        let ([b1, b0], [a1, a0]) = otolith_continuous(oto);
+        let tau = canals.tau_long;
+        // State (o1, o2, z), input e(t) = e0 (1 − t/h) + e1 t/h for one channel of each kind.
+        let rhs = |s: [f64; 3], e: f64| [s[1], -a0 * s[0] - a1 * s[1] + e, (e - s[2]) / tau];
+        let run = |s0: [f64; 3], e0: f64, e1: f64| {
+            let n = 200;
+            let dt = h / n as f64;
+            let mut s = s0;
+            let e = |t: f64| e0 + (e1 - e0) * t / h;
+            for i in 0..n {
+                let t = i as f64 * dt;
+                let k1 = rhs(s, e(t));
+                let k2 = rhs(std::array::from_fn(|j| s[j] + 0.5 * dt * k1[j]), e(t + 0.5 * dt));
+                let k3 = rhs(std::array::from_fn(|j| s[j] + 0.5 * dt * k2[j]), e(t + 0.5 * dt));
+                let k4 = rhs(std::array::from_fn(|j| s[j] + dt * k3[j]), e(t + dt));
+                s = std::array::from_fn(|j| s[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]));
+            }
+            s
+        };
+        let (c1, c2) = (run([1.0, 0.0, 0.0], 0.0, 0.0), run([0.0, 1.0, 0.0], 0.0, 0.0));
+        let (u0, u1) = (run([0.0; 3], 1.0, 0.0), run([0.0; 3], 0.0, 1.0));
+        let cz = run([0.0, 0.0, 1.0], 0.0, 0.0);
+        VestibularStep {
+            oa: [[c1[0], c2[0]], [c1[1], c2[1]]],
+            ob0: [u0[0], u0[1]],
+            ob1: [u1[0], u1[1]],
+            oc: [b0, b1],
+            ca: cz[2],
+            cb0: u0[2],
+            cb1: u1[2],
+        }
+    }
+
+    /// The states after the step, the error going from `e0` to `e1` (f_x, f_y, f_z, ω_x, ω_y, ω_z).
+    pub fn advance(&self, s: &[f64; NS], e0: &[f64; 6], e1: &[f64; 6]) -> [f64; NS] {
+        let mut out = [0.0; NS];
+        for i in 0..3 {
+            let (o1, o2) = (s[2 * i], s[2 * i + 1]);
+            for m in 0..2 {
+                out[2 * i + m] = self.oa[m][0] * o1 + self.oa[m][1] * o2 + self.ob0[m] * e0[i] + self.ob1[m] * e1[i];
+            }
+            out[6 + i] = self.ca * s[6 + i] + self.cb0 * e0[3 + i] + self.cb1 * e1[3 + i];
+        }
+        out
+    }
+
+    /// The perceived error per channel from the states and the error `e` at the same instant.
+    pub fn perceived(&self, s: &[f64; NS], e: &[f64; 6]) -> [f64; 6] {
+        let mut p = [0.0; 6];
+        for i in 0..3 {
+            p[i] = self.oc[0] * s[2 * i] + self.oc[1] * s[2 * i + 1];
+            p[3 + i] = e[3 + i] - s[6 + i];
+        }
+        p
+    }
+}
+
+/// The bounds the plan keeps (SI).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds<const N: usize> {
+    /// Joint positions: lowest, highest.
+    pub q_lo: [f64; N],
+    /// Joint positions: highest.
+    pub q_hi: [f64; N],
+    /// Joint velocity limits (±).
+    pub qd_max: [f64; N],
+    /// Joint acceleration limits (±).
+    pub qdd_max: [f64; N],
+    /// Limits of the outputs [`Y_V`] … [`Y_RP`] (±; ∞: none), indexed by output.
+    pub y_max: [f64; NY],
+}
+
+/// The cost's weights. The perceived error per channel is charged `perceived[c]·p²` at every
+/// node; a channel with a `deadzone[c]` (its threshold) is charged only for the cabin's
+/// perceived motion beyond it (`perceived[c]·σ²`, σ ≥ |p_cabin| − threshold, σ ≥ 0), the
+/// vehicle's perceived motion `vehicle_perceived` known.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Weights<const N: usize> {
+    /// Per channel (f_x, f_y, f_z, ω_x, ω_y, ω_z).
+    pub perceived: [f64; 6],
+    /// Per channel: charged only beyond this threshold.
+    pub deadzone: [Option<f64>; 6],
+    /// Per joint: (q − q_neutral)².
+    pub position: [f64; N],
+    /// Per joint: q̇².
+    pub velocity: [f64; N],
+    /// Per joint: q̈².
+    pub acceleration: [f64; N],
+    /// Per joint: (q̈_{k+1} − q̈_k)².
+    pub jerk: [f64; N],
+    /// (x − x̄)², all variables of every node: a trust region around the nominal path.
+    pub proximity: f64,
+}
+
+/// One problem: from the present node over `steps` (s) to the horizon's end.
+pub struct Problem<'a, const N: usize> {
+    /// The arm.
+    pub model: &'a Model<N>,
+    /// The step lengths, node k to k + 1 (k = 0 … n − 1).
+    pub steps: &'a [f64],
+    /// The present (node 0).
+    pub x0: Node<N>,
+    /// The vestibular states of the perceived error at node 0.
+    pub s0: [f64; NS],
+    /// The nominal path, nodes 1 … n, the outputs linearised along it.
+    pub nominal: &'a [Node<N>],
+    /// The vehicle's (f, ω) at nodes 0 … n.
+    pub vehicle: &'a [[f64; 6]],
+    /// The vehicle's perceived motion at nodes 1 … n through the same models (for the dead
+    /// zones; may be empty if there are none).
+    pub vehicle_perceived: &'a [[f64; 6]],
+    /// The joints the cabin is washed back to.
+    pub neutral: JointsN<N>,
+    /// The cost's weights.
+    pub weights: &'a Weights<N>,
+    /// The bounds.
+    pub bounds: &'a Bounds<N>,
+    /// Fraction of an output's limit the nominal path must reach near a node for the limit to
+    /// be a constraint there (0: every limit everywhere).
+    pub near_limit: f64,
+    /// The last node at rest (q̇ = q̈ = 0): the plan ends where the arm can stay.
+    pub terminal_rest: bool,
+    /// The vestibular models.
+    pub otoliths: Otoliths,
+    /// The vestibular models.
+    pub canals: Canals,
+}
+
+/// Why a problem has no plan.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum OcpError {
+    /// Sizes of the inputs disagree.
+    #[error("the problem's sizes disagree: {0}")]
+    Size(String),
+    /// The solver found no usable solution.
+    #[error("the QP solver stopped with {0}")]
+    Solver(String),
+}
+
+/// A plan: nodes 1 … n, the solver's iterations.
+#[derive(Clone, Debug)]
+pub struct Plan<const N: usize> {
+    /// Nodes 1 … n.
+    pub nodes: Vec<Node<N>>,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+/// Sparse QP under construction: ½ zᵀPz + qᵀz, A z + s = b (equalities first).
+struct Qp {
+    pi: Vec<usize>,
+    pj: Vec<usize>,
+    pv: Vec<f64>,
+    q: Vec<f64>,
+    eq: Rows,
+    ineq: Rows,
+}
+
+#[derive(Default)]
+struct Rows {
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    /// Σ row · z (+ s) = b.
+    fn push(&mut self, row: &[(usize, f64)], b: f64) {
+        let r = self.b.len();
+        for &(j, v) in row {
+            if v != 0.0 {
+                self.i.push(r);
+                self.j.push(j);
+                self.v.push(v);
+            }
+        }
+        self.b.push(b);
+    }
+}
+
+impl Qp {
+    /// Adds w (row·z + c)² to the cost (½ zᵀPz: P += 2w row rowᵀ).
+    fn square(&mut self, row: &[(usize, f64)], c: f64, w: f64) {
+        if w == 0.0 {
+            return;
+        }
+        for (a, &(i, vi)) in row.iter().enumerate() {
+            if vi == 0.0 {
+                continue;
+            }
+            self.q[i] += 2.0 * w * c * vi;
+            for &(j, vj) in &row[a..] {
+                if vj != 0.0 {
+                    let (r, s) = if i <= j { (i, j) } else { (j, i) };
+                    self.pi.push(r);
+                    self.pj.push(s);
+                    // The upper triangle holds each pair once, at the full matrix's value.
+                    self.pv.push(2.0 * w * vi * vj);
+                }
+            }
+        }
+    }
+}
+
+/// Solves the problem: the plan of nodes 1 … n.
+pub fn solve<const N: usize>(p: &Problem<N>) -> Result<Plan<N>, OcpError> {
+    let n = p.steps.len();
+    if p.nominal.len() != n || p.vehicle.len() != n + 1 {
+        return Err(OcpError::Size(format!(
+            "{} steps, {} nominal nodes, {} vehicle samples (want n, n, n + 1)",
+            n,
+            p.nominal.len(),
+            p.vehicle.len()
+        )));
+    }
+    let dead: Vec<usize> = (0..6).filter(|c| p.weights.deadzone[*c].is_some()).collect();
+    if !dead.is_empty() && p.vehicle_perceived.len() != n {
+        return Err(OcpError::Size(format!("{} perceived vehicle samples for {n} nodes", p.vehicle_perceived.len())));
+    }
+    let stride = 3 * N + NS;
+    let n_main = stride * n;
+    let nz = n_main + dead.len() * n;
+    let base = |k: usize| (k - 1) * stride;
+    let (iq, iqd, iqdd, is) = (
+        |k: usize, j: usize| base(k) + j,
+        |k: usize, j: usize| base(k) + N + j,
+        |k: usize, j: usize| base(k) + 2 * N + j,
+        |k: usize, m: usize| base(k) + 3 * N + m,
+    );
+    let sigma = |k: usize, d: usize| n_main + d * n + (k - 1);
+    let mut qp = Qp { pi: Vec::new(), pj: Vec::new(), pv: Vec::new(), q: vec![0.0; nz], eq: Rows::default(), ineq: Rows::default() };
+    // The linearised outputs at nodes 1 … n: y_k ≈ row·z + constant.
+    let lin: Vec<Linear<N>> = p.nominal.iter().map(|x| linearise(p.model, x)).collect();
+    let y_row = |k: usize, i: usize| -> (Vec<(usize, f64)>, f64) {
+        let l = &lin[k - 1];
+        let x = &p.nominal[k - 1];
+        let mut row = Vec::with_capacity(3 * N);
+        let mut c = l.y[i];
+        for j in 0..N {
+            row.push((iq(k, j), l.dq[i][j]));
+            row.push((iqd(k, j), l.dqd[i][j]));
+            row.push((iqdd(k, j), l.dqdd[i][j]));
+            c -= l.dq[i][j] * x.q[j] + l.dqd[i][j] * x.qd[j] + l.dqdd[i][j] * x.qdd[j];
+        }
+        (row, c)
+    };
+    // The error at node 0, known.
+    let y0 = output(p.model, &p.x0).y;
+    let e0: [f64; 6] = std::array::from_fn(|c| y0[c] - p.vehicle[0][c]);
+    let mut cache: Vec<(f64, VestibularStep)> = Vec::new();
+    let mut vest = |h: f64| -> VestibularStep {
+        if let Some((_, v)) = cache.iter().find(|(hh, _)| (hh - h).abs() < 1e-12) {
+            return *v;
+        }
+        let v = VestibularStep::new(&p.otoliths, &p.canals, h);
+        cache.push((h, v));
+        v
+    };
+    let w = p.weights;
+    let mut terms: Vec<(usize, f64)> = Vec::with_capacity(4 * N + 4);
+    for k in 0..n {
+        let h = p.steps[k];
+        let v = vest(h);
+        let k1 = k + 1;
+        // The joints: q and q̇ from node k to k + 1.
+        for j in 0..N {
+            let (mut rhs_q, mut rhs_qd) = (0.0, 0.0);
+            terms.clear();
+            terms.push((iq(k1, j), 1.0));
+            terms.push((iqdd(k1, j), -h * h / 6.0));
+            if k == 0 {
+                rhs_q = p.x0.q[j] + h * p.x0.qd[j] + h * h / 3.0 * p.x0.qdd[j];
+            } else {
+                terms.extend([(iq(k, j), -1.0), (iqd(k, j), -h), (iqdd(k, j), -h * h / 3.0)]);
+            }
+            qp.eq.push(&terms, rhs_q);
+            terms.clear();
+            terms.push((iqd(k1, j), 1.0));
+            terms.push((iqdd(k1, j), -0.5 * h));
+            if k == 0 {
+                rhs_qd = p.x0.qd[j] + 0.5 * h * p.x0.qdd[j];
+            } else {
+                terms.extend([(iqd(k, j), -1.0), (iqdd(k, j), -0.5 * h)]);
+            }
+            qp.eq.push(&terms, rhs_qd);
+        }
+        // The vestibular states: s_{k+1} − A s_k − B₀ e_k − B₁ e_{k+1} = 0.
+        for m in 0..NS {
+            let ch = if m < 6 { m / 2 } else { m - 3 };
+            let (b0, b1) = if m < 6 { (v.ob0[m % 2], v.ob1[m % 2]) } else { (v.cb0, v.cb1) };
+            let mut row: Vec<(usize, f64)> = vec![(is(k1, m), 1.0)];
+            let mut rhs = 0.0;
+            if m < 6 {
+                let i = m / 2;
+                for l in 0..2 {
+                    let a = v.oa[m % 2][l];
+                    if k == 0 {
+                        rhs += a * p.s0[2 * i + l];
+                    } else {
+                        row.push((is(k, 2 * i + l), -a));
+                    }
+                }
+            } else if k == 0 {
+                rhs += v.ca * p.s0[m];
+            } else {
+                row.push((is(k, m), -v.ca));
+            }
+            if k == 0 {
+                rhs += b0 * e0[ch];
+            } else {
+                let (r, c) = y_row(k, ch);
+                row.extend(r.iter().map(|&(j, x)| (j, -b0 * x)));
+                rhs += b0 * (c - p.vehicle[k][ch]);
+            }
+            let (r, c) = y_row(k1, ch);
+            row.extend(r.iter().map(|&(j, x)| (j, -b1 * x)));
+            rhs += b1 * (c - p.vehicle[k1][ch]);
+            qp.eq.push(&row, rhs);
+        }
+        // The cost at node k + 1.
+        for ch in 0..6 {
+            // The perceived error as row·z + c.
+            let (row, c): (Vec<(usize, f64)>, f64) = if ch < 3 {
+                (vec![(is(k1, 2 * ch), v.oc[0]), (is(k1, 2 * ch + 1), v.oc[1])], 0.0)
+            } else {
+                let (mut r, c) = y_row(k1, ch);
+                r.push((is(k1, 6 + ch - 3), -1.0));
+                (r, c - p.vehicle[k1][ch])
+            };
+            match dead.iter().position(|d| *d == ch) {
+                None => qp.square(&row, c, w.perceived[ch]),
+                Some(d) => {
+                    // σ ≥ ±(p + p_vehicle) − threshold, σ ≥ 0: the cabin's perceived motion
+                    // beyond the threshold.
+                    let thr = w.deadzone[ch].unwrap_or(0.0);
+                    let pv = p.vehicle_perceived[k][ch];
+                    let s = sigma(k1, d);
+                    for sign in [1.0, -1.0] {
+                        let mut r: Vec<(usize, f64)> = row.iter().map(|&(j, x)| (j, sign * x)).collect();
+                        r.push((s, -1.0));
+                        qp.ineq.push(&r, thr - sign * (c + pv));
+                    }
+                    qp.ineq.push(&[(s, -1.0)], 0.0);
+                    qp.square(&[(s, 1.0)], 0.0, w.perceived[ch]);
+                }
+            }
+        }
+        let prev_qdd = |j: usize| if k == 0 { None } else { Some(iqdd(k, j)) };
+        for j in 0..N {
+            qp.square(&[(iq(k1, j), 1.0)], -p.neutral[j], w.position[j]);
+            qp.square(&[(iqd(k1, j), 1.0)], 0.0, w.velocity[j]);
+            qp.square(&[(iqdd(k1, j), 1.0)], 0.0, w.acceleration[j]);
+            match prev_qdd(j) {
+                None => qp.square(&[(iqdd(k1, j), 1.0)], -p.x0.qdd[j], w.jerk[j]),
+                Some(i) => qp.square(&[(iqdd(k1, j), 1.0), (i, -1.0)], 0.0, w.jerk[j]),
+            }
+            if w.proximity > 0.0 {
+                let x = &p.nominal[k];
+                qp.square(&[(iq(k1, j), 1.0)], -x.q[j], w.proximity);
+                qp.square(&[(iqd(k1, j), 1.0)], -x.qd[j], w.proximity);
+                qp.square(&[(iqdd(k1, j), 1.0)], -x.qdd[j], w.proximity);
+            }
+        }
+        // The bounds at node k + 1.
+        let b = p.bounds;
+        for j in 0..N {
+            if b.q_hi[j].is_finite() {
+                qp.ineq.push(&[(iq(k1, j), 1.0)], b.q_hi[j]);
+            }
+            if b.q_lo[j].is_finite() {
+                qp.ineq.push(&[(iq(k1, j), -1.0)], -b.q_lo[j]);
+            }
+            for (col, lim) in [(iqd(k1, j), b.qd_max[j]), (iqdd(k1, j), b.qdd_max[j])] {
+                qp.ineq.push(&[(col, 1.0)], lim);
+                qp.ineq.push(&[(col, -1.0)], lim);
+            }
+        }
+        for i in Y_V..NY {
+            let lim = b.y_max[i];
+            // Only the limits the nominal path comes near (within the step's reach of
+            // `near` of the limit) enter: the others cannot bind within one step of it.
+            let near = |k: usize| lin[k - 1].y[i].abs() >= p.near_limit * lim;
+            if lim.is_finite() && (near(k1) || (k1 > 1 && near(k1 - 1)) || (k1 < n && near(k1 + 1))) {
+                let (row, c) = y_row(k1, i);
+                qp.ineq.push(&row, lim - c);
+                let neg: Vec<(usize, f64)> = row.iter().map(|&(j, x)| (j, -x)).collect();
+                qp.ineq.push(&neg, lim + c);
+            }
+        }
+    }
+    if p.terminal_rest {
+        for j in 0..N {
+            qp.eq.push(&[(iqd(n, j), 1.0)], 0.0);
+            qp.eq.push(&[(iqdd(n, j), 1.0)], 0.0);
+        }
+    }
+    // A tiny weight on every variable keeps P positive definite (the states' own weights
+    // may be zero).
+    for z in 0..nz {
+        qp.pi.push(z);
+        qp.pj.push(z);
+        qp.pv.push(1e-9);
+    }
+    let (n_eq, n_in) = (qp.eq.b.len(), qp.ineq.b.len());
+    let (mut ai, mut aj, mut av, mut b) = (qp.eq.i, qp.eq.j, qp.eq.v, qp.eq.b);
+    ai.extend(qp.ineq.i.iter().map(|r| r + n_eq));
+    aj.extend(qp.ineq.j);
+    av.extend(qp.ineq.v);
+    b.extend(qp.ineq.b);
+    let pcsc = CscMatrix::new_from_triplets(nz, nz, qp.pi, qp.pj, qp.pv);
+    let acsc = CscMatrix::new_from_triplets(n_eq + n_in, nz, ai, aj, av);
+    let cones = [SupportedConeT::ZeroConeT(n_eq), SupportedConeT::NonnegativeConeT(n_in)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(60)
+        .tol_gap_abs(TOL)
+        .tol_gap_rel(TOL)
+        .tol_feas(TOL)
+        .iterative_refinement_enable(false)
+        .build()
+        .map_err(|e| OcpError::Solver(format!("{e:?}")))?;
+    let mut s = DefaultSolver::new(&pcsc, &qp.q, &acsc, &b, &cones, settings).map_err(|e| OcpError::Solver(format!("{e:?}")))?;
+    s.solve();
+    let ok = matches!(s.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+    let z = &s.solution.x;
+    if !ok || z.len() != nz || !z.iter().all(|v| v.is_finite()) {
+        return Err(OcpError::Solver(format!("{:?}", s.solution.status)));
+    }
+    let nodes = (1..=n)
+        .map(|k| Node {
+            q: JointsN::from_fn(|j, _| z[iq(k, j)]),
+            qd: JointsN::from_fn(|j, _| z[iqd(k, j)]),
+            qdd: JointsN::from_fn(|j, _| z[iqdd(k, j)]),
+        })
+        .collect();
+    Ok(Plan { nodes, iterations: s.solution.iterations })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cueing::arm::felt;
+    use crate::testutil::{models_with_rails, random_joints};
+    use nalgebra::Vector6;
+
+    fn nodes(m: &Model, n: usize, seed: u64) -> Vec<Node<6>> {
+        let mut rng = crate::rng::XorShift::new(seed);
+        let mut r = move |s: f64| s * (2.0 * rng.next_f64() - 1.0);
+        random_joints(m, n, seed)
+            .into_iter()
+            .map(|q| Node { q, qd: Vector6::from_fn(|_, _| r(1.0)), qdd: Vector6::from_fn(|_, _| r(2.0)) })
+            .collect()
+    }
+
+    #[test]
+    fn the_outputs_are_the_felt_motion_and_their_derivatives_are_the_finite_differences() {
+        for m in models_with_rails() {
+            for x in nodes(&m, 25, 5) {
+                let o = output(&m, &x);
+                let f = felt(&m, &x.q, &x.qd, &x.qdd);
+                for i in 0..3 {
+                    assert!((o.y[Y_F + i] - f.f[i]).abs() < 1e-12 && (o.y[Y_W + i] - f.omega[i]).abs() < 1e-12, "{}", m.name);
+                }
+                // The Euler angles' rates and accelerations: differences along the path.
+                let e_at = |t: f64| forward(&m, &(x.q + x.qd * t + x.qdd * (0.5 * t * t))).tool_euler;
+                let dt = 1e-4;
+                let (em, e0, ep) = (e_at(-dt), e_at(0.0), e_at(dt));
+                for i in 0..3 {
+                    let rate = crate::euler::wrap(ep[i] - em[i]) / (2.0 * dt);
+                    let acc = crate::euler::wrap(ep[i] - e0[i] - crate::euler::wrap(e0[i] - em[i])) / (dt * dt);
+                    assert!(
+                        (o.y[Y_WB + i] - rate).abs() < 1e-6 * (1.0 + rate.abs()),
+                        "{}: Euler rate {i}: {} against {rate}",
+                        m.name,
+                        o.y[Y_WB + i]
+                    );
+                    assert!(
+                        (o.y[Y_AB + i] - acc).abs() < 1e-3 * (1.0 + acc.abs()),
+                        "{}: Euler acceleration {i}: {} against {acc}",
+                        m.name,
+                        o.y[Y_AB + i]
+                    );
+                }
+                // ∂y/∂q̇ and ∂y/∂q̈ by central differences (y is quadratic in q̇, linear in q̈:
+                // exact up to rounding); ∂y/∂q of `linearise` by central differences too.
+                let h = 1e-5;
+                let lin = linearise(&m, &x);
+                for c in 0..6 {
+                    for (which, exact) in [(0usize, &lin.dq), (1, &o.dqd), (2, &o.dqdd)] {
+                        let at = |s: f64| {
+                            let mut xs = x;
+                            match which {
+                                0 => xs.q[c] += s,
+                                1 => xs.qd[c] += s,
+                                _ => xs.qdd[c] += s,
+                            }
+                            output(&m, &xs).y
+                        };
+                        let (yp, ym) = (at(h), at(-h));
+                        for i in 0..NY {
+                            // The Euler angles' rates near gimbal lock (|p| near 90°, far outside
+                            // any envelope) are too ill-conditioned for differences.
+                            if (Y_WB..Y_AB + 3).contains(&i) && o.y[Y_RP + 1].cos().abs() < 0.5 {
+                                continue;
+                            }
+                            let fd = crate::euler::wrap(yp[i] - ym[i]) / (2.0 * h);
+                            // ∂y/∂q by central differences at 1e-6 against 1e-5 here (to
+                            // 1e-5 of the output's own size).
+                            let tol = if which == 0 { 1e-5 * (1.0 + fd.abs() + o.y[i].abs()) } else { 1e-7 * (1.0 + fd.abs()) };
+                            assert!((exact[i][c] - fd).abs() < tol, "{}: ∂y{i}/∂x{which}{c}: {} against {fd}", m.name, exact[i][c]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_vestibular_step_is_the_scores_vestibular_filters() {
+        // The QP's models over 1 ms steps against the score's filters (Tustin at 1 ms), on a
+        // 0.5 Hz and a 2 Hz specific force and angular velocity: the otoliths agree exactly
+        // (the same model), the canals over the cueing band (one time constant of three).
+        let (oto, canals, dt) = (Otoliths::default(), Canals::default(), 1e-3);
+        let v = VestibularStep::new(&oto, &canals, dt);
+        for hz in [0.5, 2.0] {
+            let sig: Vec<f64> = (0..20_000).map(|k| (2.0 * std::f64::consts::PI * hz * k as f64 * dt).sin()).collect();
+            let (mut s, mut prev) = ([0.0; NS], [0.0; 6]);
+            let mut ours = (Vec::new(), Vec::new());
+            for x in &sig {
+                let e = [*x, 0.0, 0.0, *x, 0.0, 0.0];
+                s = v.advance(&s, &prev, &e);
+                prev = e;
+                let p = v.perceived(&s, &e);
+                ours.0.push(p[0]);
+                ours.1.push(p[3]);
+            }
+            let want_f = oto.filter(dt).run(&sig);
+            let want_w = canals.filter(dt).run(&sig);
+            let tail = |a: &[f64], b: &[f64]| a[10_000..].iter().zip(&b[10_000..]).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(tail(&ours.0, &want_f) < 2e-3, "otolith at {hz} Hz: {}", tail(&ours.0, &want_f));
+            // The QP's canal leaves out τ_S = 5 ms: a phase lag of ωτ_S, 0.016 rad at 0.5 Hz and
+            // 0.063 rad at 2 Hz, is the difference.
+            let allowed = 1.2 * 2.0 * std::f64::consts::PI * hz * canals.tau_short + 0.005;
+            assert!(tail(&ours.1, &want_w) < allowed, "canal at {hz} Hz: {} (allowed {allowed})", tail(&ours.1, &want_w));
+        }
+    }
+
+    #[test]
+    fn a_plan_keeps_every_bound_and_the_dynamics_and_ends_at_rest() {
+        // Braking hard: the vehicle asks for more than the arm gives, so bounds are active.
+        let m = Model::kr500();
+        let q0 = crate::cueing::joint_mpc::neutral_joints(&m).unwrap();
+        let p = crate::cueing::joint_mpc::JointMpcParams::default();
+        let b = crate::cueing::joint_mpc::bounds(&m, &q0, 2.0, 0.9);
+        let w = crate::cueing::joint_mpc::weights(&m, &b, &p);
+        let n = 21;
+        let steps = vec![0.096; n];
+        let vehicle: Vec<[f64; 6]> = (0..=n).map(|k| [if k > 2 { -8.0 } else { 0.0 }, 0.0, G, 0.0, 0.0, 0.0]).collect();
+        let x0 = Node::rest(q0);
+        let nominal = vec![x0; n];
+        let problem = Problem {
+            model: &m,
+            steps: &steps,
+            x0,
+            s0: [0.0; NS],
+            nominal: &nominal,
+            vehicle: &vehicle,
+            vehicle_perceived: &[],
+            neutral: q0,
+            weights: &w,
+            bounds: &b,
+            terminal_rest: true,
+            near_limit: 0.0,
+            otoliths: Otoliths::default(),
+            canals: Canals::default(),
+        };
+        // The constraints hold on the outputs as linearised; the outputs themselves once the
+        // linearisation is along the plan (iterated, as the MPC re-linearises along its last
+        // plan every step).
+        let mut plan = solve(&problem).unwrap();
+        let check = |plan: &Plan<6>, nominal: &[Node<6>]| {
+            let mut worst: f64 = 0.0;
+            for (x, xb) in plan.nodes.iter().zip(nominal) {
+                let l = linearise(&m, xb);
+                for i in Y_A..Y_A + 3 {
+                    let mut pred = l.y[i];
+                    for j in 0..6 {
+                        pred +=
+                            l.dq[i][j] * (x.q[j] - xb.q[j]) + l.dqd[i][j] * (x.qd[j] - xb.qd[j]) + l.dqdd[i][j] * (x.qdd[j] - xb.qdd[j]);
+                    }
+                    assert!(pred.abs() <= b.y_max[i] + 1e-4, "linearised acceleration {pred}");
+                    worst = worst.max(output(&m, x).y[i].abs());
+                }
+            }
+            worst
+        };
+        check(&plan, &nominal);
+        for _ in 0..6 {
+            let next = solve(&Problem { nominal: &plan.nodes, ..problem }).unwrap();
+            check(&next, &plan.nodes);
+            plan = next;
+        }
+        let worst = check(&solve(&Problem { nominal: &plan.nodes, ..problem }).unwrap(), &plan.nodes);
+        assert!(worst <= b.y_max[Y_A] * 1.01, "cabin acceleration {worst} against {}", b.y_max[Y_A]);
+        let mut prev = x0;
+        for (k, x) in plan.nodes.iter().enumerate() {
+            let h = steps[k];
+            let want = prev.between(x, h, h);
+            assert!((want.q - x.q).amax() < 1e-6 && (want.qd - x.qd).amax() < 1e-6, "node {k}: the dynamics");
+            for j in 0..6 {
+                assert!(x.q[j] >= b.q_lo[j] - 1e-6 && x.q[j] <= b.q_hi[j] + 1e-6, "node {k}: A{} at {}", j + 1, x.q[j]);
+                assert!(x.qd[j].abs() <= b.qd_max[j] + 1e-6 && x.qdd[j].abs() <= b.qdd_max[j] + 1e-6, "node {k}: A{}", j + 1);
+            }
+            prev = *x;
+        }
+        let last = plan.nodes.last().unwrap();
+        assert!(last.qd.amax() < 1e-6 && last.qdd.amax() < 1e-6);
+        // It cues: once the vehicle brakes the planned specific force points its way (before
+        // that the plan may move the other way to gain room), within the envelope.
+        let f: Vec<f64> = plan.nodes.iter().map(|x| output(&m, x).y[Y_F]).collect();
+        assert!(f[5..18].iter().all(|fx| *fx < -3.0), "f_x {f:?}");
+    }
+}
