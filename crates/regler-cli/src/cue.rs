@@ -38,6 +38,8 @@ pub enum PreviewArg {
     Perfect,
     /// None: the present motion held over the horizon.
     Constant,
+    /// None: the present motion decaying to rest (time constant 0.5 s) over the horizon.
+    Decaying,
 }
 
 #[derive(Args)]
@@ -418,6 +420,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
             let pr = match pr {
                 PreviewArg::Perfect => mpc::Preview::Perfect,
                 PreviewArg::Constant => mpc::Preview::Constant,
+                PreviewArg::Decaying => mpc::Preview::Decaying,
             };
             mpc_params.preview = pr;
             joint_params.preview = pr;

@@ -112,7 +112,13 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
             ..crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.clone())
         };
         let mpc = crate::cue::cmd_cue(&mpc_args)?;
-        cues.push((sc, washout, mpc));
+        let joint_args = crate::cue::CueArgs {
+            algorithm: Some(crate::cue::Algorithm::JointMpc),
+            out: a.out.join("cue").join(format!("{sc}_joint_mpc")),
+            ..crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.clone())
+        };
+        let joint = crate::cue::cmd_cue(&joint_args)?;
+        cues.push((sc, washout, mpc, joint));
     }
     let mut h = String::from(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>regler report</title><style>\
@@ -134,7 +140,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     }
     h.push_str(
         "</ul></li><li><a href=\"#startpose\">Best start pose</a></li><li><a href=\"#amplitude\">Reachable amplitude</a></li>\
-<li><a href=\"#loops\">Closed vs open loop</a></li>\n<li><a href=\"#cueing\">Motion cueing (classical washout, MPC)</a></li></ol></nav>\n",
+<li><a href=\"#loops\">Closed vs open loop</a></li>\n<li><a href=\"#cueing\">Motion cueing (classical washout, linear and joint-space MPC)</a></li></ol></nav>\n",
     );
     // Parameters as a table: one row per controller field (nested values as JSON).
     let _ = writeln!(
@@ -192,24 +198,19 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     for p in &lp.pictures {
         h.push_str(&embed(p)?);
     }
-    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, MPC)</h2>\n<p>Each scenario through the classical washout and through the MPC cueing (default parameters, neither tuned), the controller (closed loop, full pose) and the vestibular models, scored on the cabin's actual path. The combined figure is anchored at both ends: 1 for a cabin that never moves, 0 for one felt exactly as the vehicle; above 1 is worse than standing still. The washout sees no future; the MPC here sees the recorded future over its horizon (a scripted run). The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>still cabin</th><th>washout (no preview)</th><th>MPC (perfect preview)</th></tr>\n");
-    for (sc, w, m) in &cues {
+    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, linear MPC, joint-space MPC)</h2>\n<p>Each scenario through the classical washout, the linear MPC and the joint-space MPC (default parameters, none tuned) and the vestibular models, scored on the cabin's actual path (the washout's and the linear MPC's poses through the controller, closed loop, full pose; the joint-space MPC's joints straight to the plant, the controller's limits the last line). The combined figure is anchored at both ends: 1 for a cabin that never moves, 0 for one felt exactly as the vehicle; above 1 is worse than standing still. The washout sees no future; both MPCs here see the recorded future over their horizons (a scripted run). <code>regler cue --bound</code> adds the best-possible bound on the arm. The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>still cabin</th><th>washout (no preview)</th><th>linear MPC (perfect preview)</th><th>joint-space MPC (perfect preview)</th></tr>\n");
+    for (sc, w, m, j) in &cues {
         let _ = writeln!(
             h,
-            "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr>",
-            w.still, w.combined, m.combined
+            "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr>",
+            w.still, w.combined, m.combined, j.combined
         );
     }
     h.push_str("</table>\n");
-    for (sc, w, m) in &cues {
+    for (sc, w, m, j) in &cues {
         let main = format!("perceived_{}", w.main);
-        for (c, name) in [(w, "washout"), (m, "MPC")] {
-            let _ = writeln!(
-                h,
-                "<h3 id=\"cue-{sc}{}\">{sc}, {name} (sees the future: {})</h3>",
-                if name == "MPC" { "-mpc" } else { "" },
-                c.preview
-            );
+        for (c, name, id) in [(w, "washout", ""), (m, "linear MPC", "-mpc"), (j, "joint-space MPC", "-joint-mpc")] {
+            let _ = writeln!(h, "<h3 id=\"cue-{sc}{id}\">{sc}, {name} (sees the future: {})</h3>", c.preview);
             h.push_str(&md_to_html(&c.markdown));
             if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(&main)) {
                 h.push_str(&embed(p)?);

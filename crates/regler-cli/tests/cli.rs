@@ -151,12 +151,14 @@ fn report_is_one_self_contained_page() {
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
     // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures and
-    // the main perceived channel of the 5 cueing scenarios by washout and by MPC, all embedded.
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 63);
-    assert_eq!(html.matches("<img").count(), 63);
+    // the main perceived channel of the 5 cueing scenarios by washout, by the linear MPC and
+    // by the joint-space MPC, all embedded.
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 68);
+    assert_eq!(html.matches("<img").count(), 68);
     assert!(
-        html.contains("Motion cueing (classical washout, MPC)")
+        html.contains("Motion cueing (classical washout, linear MPC, joint-space MPC)")
             && html.contains("id=\"cue-slalom-mpc\"")
+            && html.contains("id=\"cue-slalom-joint-mpc\"")
             && html.contains("id=\"cue-slalom\"")
     );
     assert!(html.contains(concat!("regler ", env!("CARGO_PKG_VERSION"))));
@@ -533,6 +535,21 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
         "{}",
         stderr(&o)
     );
+    // The default, the joint-space MPC, with the bound beside it: no contact, the bound not
+    // beaten, braking felt (a still cabin scores 1).
+    let dj = tmp("cue_joint");
+    let o = regler(&["cue", "--scenario", "braking", "--bound", "--bound-iterations", "6", "--out", dj.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("joint-space MPC, horizon 2.02 s in 13 nodes") && out.contains("0 failed"), "{out}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dj.join("cue.json")).unwrap()).unwrap();
+    assert_eq!(json["limit_contact_cycles"], 0);
+    let (mpc, bound) = (json["score"]["combined"].as_f64().unwrap(), json["bound"]["combined"].as_f64().unwrap());
+    assert!(bound <= mpc && mpc < 0.4 && json["still_cabin"]["combined"].as_f64().unwrap() == 1.0, "MPC {mpc}, bound {bound}");
+    assert!(json["joint_mpc"]["horizon"].as_f64().unwrap() >= 2.0);
+    // Live cueing runs the washout: the MPCs are refused by name there.
+    let o = regler(&["cue", "--input", "udp:0", "--algorithm", "joint-mpc"]);
+    assert!(!o.status.success() && stderr(&o).contains("live cueing runs the washout so far"), "{}", stderr(&o));
     // MPC cueing: bounded, no limit contact, its solve times reported.
     let d3 = tmp("cue3");
     let o = regler(&["cue", "--algorithm", "mpc", "--scenario", "take-off", "--out", d3.to_str().unwrap()]);

@@ -1,7 +1,9 @@
-//! Motion cueing: one washout step (criterion), and the MPC's QP solves over every built-in
-//! scenario per horizon (median, p99, max of the wall time of one solve of both axes).
+//! Motion cueing: one washout step (criterion); the linear MPC's QP solves over the built-in
+//! scenarios per horizon; the joint-space MPC's step (linearisation, QP build and solve) over
+//! every built-in scenario on the 6-axis KR 500 and the 8-axis rail model (median, p99, max of
+//! the wall time, one thread).
 //!
-//! `cargo bench -p regler --bench cueing`
+//! `cargo bench -p regler --bench cueing` (`-- --joint-only` for the joint-space MPC alone)
 
 use criterion::{black_box, Criterion};
 use nalgebra::Vector6;
@@ -10,6 +12,10 @@ use regler::cueing::vehicle::VehicleMotion;
 use regler::cueing::washout::{Washout, WashoutParams};
 
 fn main() {
+    if std::env::args().any(|a| a == "--joint-only") {
+        joint_mpc_steps();
+        return;
+    }
     let mut c = Criterion::default().configure_from_args();
     let mut w = Washout::new(&WashoutParams::default(), 0.004, &Vector6::zeros());
     let mut k = 0u64;
@@ -41,4 +47,40 @@ fn main() {
             );
         }
     }
+    joint_mpc_steps();
+}
+
+/// The joint-space MPC on both arms, every scenario at the 4 ms cycle: one step is the
+/// linearisation along the last plan, the QP's build and its solve.
+fn joint_mpc_steps() {
+    use regler::cueing::joint_mpc::{self, JointMpcParams};
+    let p = JointMpcParams::default();
+    let nodes = joint_mpc::schedule(&p, 0.004);
+    println!(
+        "\nJoint-space MPC, one step (linearise, build, solve; Clarabel), horizon {:.2} s in {} nodes, wall time per scenario:",
+        nodes.iter().sum::<f64>(),
+        nodes.len()
+    );
+    println!("| arm | scenario | steps | median | p99 | max | failed |\n|---|---|---|---|---|---|---|");
+    let rail = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/kr500_rail.urdf");
+    let rail = regler::Model::<8>::load(&rail).expect("models/kr500_rail.urdf");
+    let kr = regler::Model::kr500();
+    for sc in
+        ["braking", "lane-change", "slalom", "sweep", "take-off", "emergency-stop", "city", "roundabout", "lane-change-120", "turbulence"]
+    {
+        let v = VehicleMotion::scenario(sc, 0.004).expect("scenario");
+        let q0 = joint_mpc::neutral_joints(&kr).expect("neutral");
+        let r = joint_mpc::cue(&kr, &v, &p, &q0);
+        row("KR 500 (6)", sc, &r.solve_times, r.failures);
+        let q0 = joint_mpc::neutral_joints(&rail).expect("neutral");
+        let r = joint_mpc::cue(&rail, &v, &p, &q0);
+        row("KR 500 on a rail (8)", sc, &r.solve_times, r.failures);
+    }
+}
+
+fn row(arm: &str, sc: &str, times: &[f64], failures: usize) {
+    let mut t = times.to_vec();
+    t.sort_by(f64::total_cmp);
+    let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize] * 1e3;
+    println!("| {arm} | {sc} | {} | {:.2} ms | {:.2} ms | {:.2} ms | {failures} |", t.len(), at(0.5), at(0.99), at(1.0));
 }

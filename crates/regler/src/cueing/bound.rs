@@ -191,7 +191,7 @@ mod tests {
             ("washout", tuning::closed_loop(&m, &cfg, &v, &classical(&v, &WashoutParams::default(), &neutral), &neutral).unwrap().score),
             ("linear MPC", tuning::closed_loop(&m, &cfg, &v, &mpc::cue(&v, &Default::default(), &neutral).poses, &neutral).unwrap().score),
         ];
-        for preview in [mpc::Preview::Perfect, mpc::Preview::Constant] {
+        for preview in [mpc::Preview::Perfect, mpc::Preview::Constant, mpc::Preview::Decaying] {
             let run = joint_mpc::cue(&m, &v, &JointMpcParams { preview, ..p }, &q0);
             let (vv, c) = score::along_path(&v, &run.poses);
             others.push(("joint MPC", score::combined_score(&vv, &c, &Otoliths::default(), &Canals::default())));

@@ -69,7 +69,7 @@ impl Default for JointMpcParams {
         JointMpcParams {
             step: 0.096,
             horizon: 2.0,
-            fine_steps: 100,
+            fine_steps: 6,
             w_force: 1.0,
             w_vertical: 1.0,
             w_rotation: 1.0,
@@ -234,6 +234,7 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
     let dev = |y: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|c| y[c] - rest[c]) };
     let mut sv = [0.0; NS];
     let mut used = [false; 6];
+    let mut trend = super::mpc::Trend::new(rest);
     let mut yv_prev = dev(&vehicle_at(&fv, v, 0));
     let node_models: Vec<VestibularStep> = steps.iter().map(|h| VestibularStep::new(&oto, &canals, *h)).collect();
     let mut plan: Vec<Node<N>> = vec![x; n];
@@ -256,6 +257,7 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
             sv = fine.advance(&sv, &yv_prev, &dev(&yv));
         }
         yv_prev = dev(&yv);
+        trend.step(&yv, v.dt);
         e_prev = e;
         run.q.push(x.q);
         run.nodes.push(x);
@@ -263,11 +265,14 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
         if k % per == 0 {
             // The previous plan shifted by one step: the nominal path, and the fallback.
             let nominal: Vec<Node<N>> = node_t.iter().map(|t| plan_at(&plan_start, &plan, &steps, h + t)).collect();
-            let at = |i: usize| match p.preview {
-                Preview::Perfect => k + if i == 0 { 0 } else { (node_t[i - 1] / v.dt).round() as usize },
-                Preview::Constant => k,
-            };
-            let vehicle: Vec<[f64; 6]> = (0..=n).map(|i| vehicle_at(&fv, v, at(i))).collect();
+            let ahead = |i: usize| if i == 0 { 0.0 } else { node_t[i - 1] };
+            let now = vehicle_at(&fv, v, k);
+            let vehicle: Vec<[f64; 6]> = (0..=n)
+                .map(|i| {
+                    let recorded = vehicle_at(&fv, v, k + (ahead(i) / v.dt).round() as usize);
+                    std::array::from_fn(|c| p.preview.predict(now[c], recorded[c], trend.value[c], ahead(i)))
+                })
+                .collect();
             // The vehicle's perceived motion at the nodes, and the channels it leaves silent
             // over the horizon: those are charged only for the cabin's motion felt beyond
             // their thresholds, as the score charges them.

@@ -34,6 +34,50 @@ pub enum Preview {
     /// None: the vehicle's present motion held over the horizon (the "constant" prediction
     /// of Grottoli et al. 2019), what a live stream allows.
     Constant,
+    /// None: the vehicle's present motion decaying over the horizon, with the time constant
+    /// [`DECAY_S`], to its trend (its own low-pass over [`TREND_S`]: what it has kept doing
+    /// lately) — a quick change seldom lasts, a sustained one does (after the "decaying"
+    /// prediction of Grottoli et al. 2019, which decays to rest); what a live stream allows.
+    Decaying,
+}
+
+/// Time constant (s) of [`Preview::Decaying`]'s decay.
+pub const DECAY_S: f64 = 0.5;
+
+/// Time constant (s) of the vehicle's trend, to which [`Preview::Decaying`] decays.
+pub const TREND_S: f64 = 5.0;
+
+impl Preview {
+    /// What is predicted of the vehicle `t` s ahead of sample `k`, given its value at `k`
+    /// (`now`), at `k + t/dt` (`recorded`, for a perfect preview), and its trend ([`Trend`]).
+    pub fn predict(&self, now: f64, recorded: f64, trend: f64, t: f64) -> f64 {
+        match self {
+            Preview::Perfect => recorded,
+            Preview::Constant => now,
+            Preview::Decaying => trend + (now - trend) * (-t / DECAY_S).exp(),
+        }
+    }
+}
+
+/// The vehicle's trend: a first-order low-pass of its motion over [`TREND_S`], from rest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trend<const K: usize> {
+    /// The trend now.
+    pub value: [f64; K],
+}
+
+impl<const K: usize> Trend<K> {
+    /// At `rest`.
+    pub fn new(rest: [f64; K]) -> Trend<K> {
+        Trend { value: rest }
+    }
+    /// One sample `x`, `dt` s after the last.
+    pub fn step(&mut self, x: &[f64; K], dt: f64) {
+        let a = 1.0 - (-dt / TREND_S).exp();
+        for (v, x) in self.value.iter_mut().zip(x) {
+            *v += a * (x - *v);
+        }
+    }
 }
 
 impl Preview {
@@ -42,6 +86,7 @@ impl Preview {
         match self {
             Preview::Perfect => format!("perfect, {horizon_s:.1} s"),
             Preview::Constant => "none (present held)".into(),
+            Preview::Decaying => format!("none (present decaying, {DECAY_S} s)"),
         }
     }
 }
@@ -493,20 +538,22 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
     let rate_max = p.max_tilt_rate_deg_s.to_radians();
     let mut poses = Vec::with_capacity(v.len());
     let mut solve_times = Vec::new();
+    let mut trend = Trend::new([0.0; 4]);
     for k in 0..v.len() {
+        let r = |ax: usize| tilt_axis_rate(ax, &v.omega[k], p.rotation_scale);
+        trend.step(&[fv[k][0], fv[k][1], r(0), r(1)], v.dt);
         if k % per_step == 0 {
             let t0 = std::time::Instant::now();
             for (ax, mpc) in axes.iter_mut().enumerate() {
                 // The vehicle's specific force at the MPC steps ahead (the tilt's sign: x is
                 // reproduced by −pitch, which the model's +gθ stands for).
-                let at = |s: usize| match p.preview {
-                    Preview::Perfect => (k + (s + 1) * per_step).min(v.len() - 1),
-                    Preview::Constant => k,
-                };
-                let future: Vec<f64> = (0..p.horizon).map(|s| fv[at(s)][ax]).collect();
+                let at = |s: usize| (k + (s + 1) * per_step).min(v.len() - 1);
+                let t = |s: usize| (s + 1) as f64 * p.step;
+                let future: Vec<f64> = (0..p.horizon).map(|s| p.preview.predict(fv[k][ax], fv[at(s)][ax], trend.value[ax], t(s))).collect();
                 // The vehicle's rotation about the tilt axis that the rotational channel leaves
                 // to the tilt, in the axis's θ (x: −pitch rate, y: roll rate).
-                let rot: Vec<f64> = (0..p.horizon).map(|s| tilt_axis_rate(ax, &v.omega[at(s)], p.rotation_scale)).collect();
+                let r = |i: usize| tilt_axis_rate(ax, &v.omega[i], p.rotation_scale);
+                let rot: Vec<f64> = (0..p.horizon).map(|s| p.preview.predict(r(k), r(at(s)), trend.value[2 + ax], t(s))).collect();
                 mpc.x[0] = pos[ax];
                 mpc.x[1] = vel[ax];
                 mpc.x[2] = tilt[ax];
@@ -596,6 +643,22 @@ mod tests {
         let wash = classical(&v, &WashoutParams::default(), &Vector6::zeros());
         let s_wash = score(&v, &cabin_motion(&wash, v.dt), &Default::default(), &Default::default());
         assert!(s_mpc.combined < s_wash.combined, "mpc {} vs washout {}", s_mpc.combined, s_wash.combined);
+    }
+
+    #[test]
+    fn a_prediction_is_the_recording_the_present_or_the_present_decaying_to_rest() {
+        assert_eq!(Preview::Perfect.predict(1.0, 3.0, 0.0, 0.7), 3.0);
+        assert_eq!(Preview::Constant.predict(1.0, 3.0, 0.0, 0.7), 1.0);
+        // Halfway to the trend after τ ln 2.
+        let half = DECAY_S * std::f64::consts::LN_2;
+        assert!((Preview::Decaying.predict(G + 2.0, 0.0, G, half) - (G + 1.0)).abs() < 1e-12);
+        assert_eq!(Preview::Decaying.predict(5.0, 0.0, 1.0, 0.0), 5.0);
+        // The trend of a step is its low-pass: 1 − 1/e of the way after TREND_S.
+        let mut t = Trend::new([0.0]);
+        for _ in 0..2000 {
+            t.step(&[1.0], TREND_S / 2000.0);
+        }
+        assert!((t.value[0] - (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{:?}", t.value);
     }
 
     #[test]
