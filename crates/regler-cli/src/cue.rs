@@ -531,9 +531,16 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
             bs.combined,
             run.summary.contact_cycles
         );
-        Some(bs)
+        // The bound's joints and perceived motion, for the files and pictures.
+        let q_csv = bound_joints_csv(&model, &b.q, dt);
+        crate::experiments::write(&a.out.join("bound_joints.csv"), &q_csv)?;
+        Some((bs, score::perceived(&bv, &bc, &oto, &canals)))
     } else {
         None
+    };
+    let (bound, bound_perceived) = match bound {
+        Some((s, p)) => (Some(s), Some(p)),
+        None => (None, None),
     };
     let main = main_channel(&sc);
     let mut table = String::from(
@@ -598,16 +605,42 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     let per = score::perceived(&v, &cabin, &oto, &canals);
     let tt: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
     let mut pictures = Vec::new();
-    for (name, pv, pc) in per {
+    for (c, (name, pv, pc)) in per.into_iter().enumerate() {
         let unit = if name.starts_with('f') { "m/s²" } else { "rad/s" };
         let title = format!("{what}: perceived {name} ({unit}), vehicle vs cabin");
-        let lines = vec![("vehicle".to_string(), pv), ("cabin".to_string(), pc)];
+        let mut lines = vec![("vehicle".to_string(), pv), ("cabin".to_string(), pc)];
+        if let Some(b) = &bound_perceived {
+            lines.push(("bound".to_string(), b[c].2[..n.min(b[c].2.len())].to_vec()));
+        }
         let base = a.out.join(format!("perceived_{name}"));
         Chart::Series(&title, "t (s)", unit, &tt, &lines).save(&base, (1000, 450))?;
         pictures.push(crate::plot::with_ext(&base, "png"));
     }
-    println!("wrote {}/cue.md, cue.json, perceived_*.png and the cabin run (cabin.csv, .json, pictures)", a.out.display());
+    println!(
+        "wrote {}/cue.md, cue.json, perceived_*.png{} and the cabin run (cabin.csv, .json, pictures)",
+        a.out.display(),
+        if a.bound { ", bound_joints.csv" } else { "" }
+    );
     Ok(CueOutcome { markdown: table, combined: sc.combined, still: still.combined, preview, main, pictures })
+}
+
+/// The bound's joint path as CSV: t_s and one column per joint (deg; m for a prismatic one).
+fn bound_joints_csv<const N: usize>(model: &regler::Model<N>, q: &[regler::kinematics::JointsN<N>], dt: f64) -> String {
+    use regler::model::JointKind;
+    let mut s = String::from("t_s");
+    for j in &model.joints {
+        let _ = write!(s, ",{}_{}", j.name, if j.kind == JointKind::Prismatic { "m" } else { "deg" });
+    }
+    s.push('\n');
+    for (k, x) in q.iter().enumerate() {
+        let _ = write!(s, "{:.4}", k as f64 * dt);
+        for (i, j) in model.joints.iter().enumerate() {
+            let v = if j.kind == JointKind::Prismatic { x[i] } else { x[i].to_degrees() };
+            let _ = write!(s, ",{v:.5}");
+        }
+        s.push('\n');
+    }
+    s
 }
 
 /// Solve times as "N solves: median … ms, p99 … ms, max … ms".

@@ -25,6 +25,11 @@ pub struct ReachArgs {
     /// A run's CSV (from `simulate` or `paper`) to compare with the bound.
     #[arg(long)]
     pub compare: Option<PathBuf>,
+    /// Also the kinodynamic bound: the closest path the joints can drive within their ranges
+    /// and their velocity and acceleration limits (regler::experiments::reach_dynamic; nodes
+    /// 20 ms apart, at most 40 QPs): the best any controller could do is at most its RMS.
+    #[arg(long)]
+    pub dynamic: bool,
     /// Output folder.
     #[arg(long, default_value = "out/reach")]
     pub out: PathBuf,
@@ -80,6 +85,25 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
         t0.elapsed().as_secs_f64()
     );
     println!("  bound after {} s: position {:.1} mm, angle {:.3}°", a.after, bp * 1e3, ba.to_degrees());
+    let dynamic = if a.dynamic {
+        let t1 = std::time::Instant::now();
+        let start = bound.first().map(|b| b.q).ok_or("no bound sample")?;
+        let d = regler::experiments::reach_dynamic::bound(&model, &cfg, &traj, a.duration, 0.02, &start, 40)?;
+        let ((rp, ra), (mp, ma)) = (d.rms_after(a.after), d.max_after(a.after));
+        println!(
+            "  kinodynamic bound after {} s (ranges, velocity and acceleration limits; {} QPs in {:.1} s): the joints can drive a path with RMS position {:.1} mm, angle {:.3}° (the best possible is at most this); that path's largest: {:.1} mm, {:.3}°",
+            a.after,
+            d.objective.len() - 1,
+            t1.elapsed().as_secs_f64(),
+            rp * 1e3,
+            ra.to_degrees(),
+            mp * 1e3,
+            ma.to_degrees()
+        );
+        Some(d)
+    } else {
+        None
+    };
     let matched = run.as_deref().map(|r| at_samples(r, &bound));
     let mut csv = String::from("t_s,bound_pos_error_m,bound_ang_error_deg");
     if matched.is_some() {
@@ -100,6 +124,15 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
     }
     let path = a.out.join("reach.csv");
     std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+    if let Some(d) = &dynamic {
+        let mut csv = String::from("t_s,kinodynamic_pos_error_m,kinodynamic_ang_error_deg\n");
+        for k in 0..d.t.len() {
+            let _ = writeln!(csv, "{:.4},{:.6},{:.5}", d.t[k], d.pos_error[k], d.ang_error[k].to_degrees());
+        }
+        let path = a.out.join("reach_dynamic.csv");
+        std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
     if let (Some(run), Some(file)) = (&run, &a.compare) {
         let (rp, ra) = run.iter().filter(|r| r.0 >= a.after).fold((0.0f64, 0.0f64), |(p, an), r| (p.max(r.1), an.max(r.2)));
         // A ratio to a bound of (nearly) zero says nothing: below 0.1 mm the path is reachable.
@@ -112,6 +145,19 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
             (1.25 * bp + 0.02) * 1e3,
             ra.to_degrees()
         );
+        if let Some(d) = &dynamic {
+            let sel: Vec<&(f64, f64, f64)> = run.iter().filter(|r| r.0 >= a.after).collect();
+            let m = sel.len().max(1) as f64;
+            let (rr, rra) = (sel.iter().map(|r| r.1 * r.1).sum::<f64>() / m, sel.iter().map(|r| r.2 * r.2).sum::<f64>() / m);
+            let (dp, da) = d.rms_after(a.after);
+            println!(
+                "  run RMS: position {:.1} mm, angle {:.3}° against the kinodynamic bound's {:.1} mm, {:.3}°",
+                rr.sqrt() * 1e3,
+                rra.sqrt().to_degrees(),
+                dp * 1e3,
+                da.to_degrees()
+            );
+        }
     }
     println!("wrote {}", path.display());
     Ok(())

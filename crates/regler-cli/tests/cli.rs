@@ -242,6 +242,26 @@ fn reach_judges_a_run_against_the_bound() {
     let at = rows.iter().find(|r| (r[0] - 2.5).abs() < 1e-9).unwrap();
     assert!(at[1] > 0.01, "bound {} m at 2.5 s", at[1]);
     assert!(at[3] >= at[1] - 1e-4, "run {} m beats the bound {} m", at[3], at[1]);
+    // The kinodynamic bound: eq. 10 is slow, so driving it costs (nearly) nothing over the
+    // geometric bound, and the run is no closer than it in RMS.
+    let o = regler(&[
+        "reach",
+        "--trajectory",
+        "eq10",
+        "--duration",
+        "3",
+        "--dynamic",
+        "--compare",
+        run.to_str().unwrap(),
+        "--out",
+        ds,
+        "--force",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("kinodynamic bound after 1 s") && out.contains("against the kinodynamic bound's"), "{out}");
+    let dyn_csv = std::fs::read_to_string(d.join("reach_dynamic.csv")).unwrap();
+    assert!(dyn_csv.starts_with("t_s,kinodynamic_pos_error_m,kinodynamic_ang_error_deg\n") && dyn_csv.lines().count() == 152);
     // A broken run file is named with its line.
     std::fs::write(d.join("bad.csv"), "t_s,pos_error_m,ang_error_deg\n0.0,0.1,0\n0.004,abc,0\n").unwrap();
     let o = regler(&[
@@ -547,6 +567,8 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     let (mpc, bound) = (json["score"]["combined"].as_f64().unwrap(), json["bound"]["combined"].as_f64().unwrap());
     assert!(bound <= mpc && mpc < 0.4 && json["still_cabin"]["combined"].as_f64().unwrap() == 1.0, "MPC {mpc}, bound {bound}");
     assert!(json["joint_mpc"]["horizon"].as_f64().unwrap() >= 2.0);
+    let bound_csv = std::fs::read_to_string(dj.join("bound_joints.csv")).unwrap();
+    assert!(bound_csv.starts_with("t_s,A1_deg,A2_deg,A3_deg,A4_deg,A5_deg,A6_deg\n") && bound_csv.lines().count() > 2000);
     // Live cueing runs the washout: the MPCs are refused by name there.
     let o = regler(&["cue", "--input", "udp:0", "--algorithm", "joint-mpc"]);
     assert!(!o.status.success() && stderr(&o).contains("live cueing runs the washout so far"), "{}", stderr(&o));

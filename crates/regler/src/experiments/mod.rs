@@ -4,5 +4,6 @@
 pub mod amplitude;
 pub mod loops;
 pub mod reach;
+pub mod reach_dynamic;
 pub mod startpose;
 pub mod sweep;
