@@ -13,6 +13,9 @@
 //! (to the local optimum and the step); its largest error is that of the path that minimises
 //! the RMS, a reference, not a bound on the maximum.
 
+// Index loops read like the QP's rows they build.
+#![allow(clippy::needless_range_loop)]
+
 use crate::controller::ControllerConfig;
 use crate::cueing::ocp::Node;
 use crate::kinematics::{forward, geometric_jacobian, tool_pose, JointsN};
