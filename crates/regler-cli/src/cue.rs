@@ -250,6 +250,25 @@ fn level<const N: usize>(
     (e.contact_cycles == 0 && e.travel <= max_travel && e.score.is_finite()).then_some(e.score)
 }
 
+/// [`level`] for planned joints: they go straight to the plant (as the run does), the actual
+/// path scored.
+fn level_joints<const N: usize>(
+    model: &regler::Model<N>,
+    cfg: &regler::controller::ControllerConfig,
+    v: &VehicleMotion,
+    q: &[regler::kinematics::JointsN<N>],
+    neutral: &Pose,
+    max_travel: f64,
+) -> Option<f64> {
+    let cfg = regler::controller::ControllerConfig { ts: v.dt, ..*cfg };
+    let r = regler::sim::follow_joints(model, &cfg, q, PlantKind::Ideal).ok()?;
+    let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();
+    let travel = actual.iter().map(|p| (p.fixed_rows::<3>(0) - neutral.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);
+    let (vv, cabin) = score::along_path(v, &actual);
+    let s = score::combined_score(&vv, &cabin, &Otoliths::default(), &Canals::default());
+    (r.summary.contact_cycles == 0 && travel <= max_travel && s.is_finite()).then_some(s)
+}
+
 /// Parameters from `file` (TOML; errors name the file and line), or the defaults.
 fn params_from<P: serde::de::DeserializeOwned + Default>(file: &Option<PathBuf>) -> Result<P, String> {
     match file {
@@ -470,7 +489,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
                 let points =
                     tuning::sample(&joint_params, &tuning::JOINT_MPC_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
                 let eval = |p: &JointMpcParams| {
-                    level(&model, &cfg, &vehicle, &joint_mpc::cue(&model, &vehicle, p, &q0).poses, &neutral, a.max_travel)
+                    level_joints(&model, &cfg, &vehicle, &joint_mpc::cue(&model, &vehicle, p, &q0).q, &neutral, a.max_travel)
                 };
                 tuned(a, &what, score::search(&points, &joint_params, eval), "joint_mpc_tuned.toml", "joint-space MPC")?
             } else {

@@ -569,6 +569,15 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     assert!(json["joint_mpc"]["horizon"].as_f64().unwrap() >= 2.0);
     let bound_csv = std::fs::read_to_string(dj.join("bound_joints.csv")).unwrap();
     assert!(bound_csv.starts_with("t_s,A1_deg,A2_deg,A3_deg,A4_deg,A5_deg,A6_deg\n") && bound_csv.lines().count() > 2000);
+    // Tuning the joint-space MPC scores each point on the plant's path (the joints straight to
+    // it) and never does worse than the defaults.
+    let dt = tmp("cue_joint_tune");
+    let o = regler(&["cue", "--scenario", "braking", "--tune", "--tune-points", "2", "--max-travel", "3", "--out", dt.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let header = std::fs::read_to_string(dt.join("joint_mpc_tuned.toml")).unwrap();
+    let nums: Vec<f64> =
+        header.lines().next().unwrap().split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|x| x.parse().ok()).collect();
+    assert!(nums.len() >= 2 && nums[0] <= nums[1] && nums[1] < 0.4, "{header}");
     // Live cueing runs the washout: the MPCs are refused by name there.
     let o = regler(&["cue", "--input", "udp:0", "--algorithm", "joint-mpc"]);
     assert!(!o.status.success() && stderr(&o).contains("live cueing runs the washout so far"), "{}", stderr(&o));

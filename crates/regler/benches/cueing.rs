@@ -62,6 +62,11 @@ fn joint_mpc_steps() {
         nodes.len()
     );
     println!("| arm | scenario | steps | median | p99 | max | failed |\n|---|---|---|---|---|---|---|");
+    // The peer in the same run: the linear MPC (two per-axis QPs of 30 steps, 1.5 s).
+    for sc in ["braking", "lane-change", "slalom"] {
+        let v = VehicleMotion::scenario(sc, 0.004).expect("scenario");
+        row("linear MPC (peer)", sc, &cue(&v, &MpcParams::default(), &Vector6::zeros()).solve_times, 0);
+    }
     let rail = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/kr500_rail.urdf");
     let rail = regler::Model::<8>::load(&rail).expect("models/kr500_rail.urdf");
     let kr = regler::Model::kr500();

@@ -160,7 +160,8 @@ pub fn bounds<const N: usize>(model: &Model<N>, q0: &JointsN<N>, margin_deg: f64
     }
 }
 
-/// The cost's weights of `p` on `model` (no dead zones).
+/// The cost's weights of `p` on `model` (no dead zones); each joint's washout, velocity,
+/// acceleration and jerk weights scaled by its step weight ([`crate::model::Joint::step_weight`]).
 pub fn weights<const N: usize>(model: &Model<N>, b: &Bounds<N>, p: &JointMpcParams) -> Weights<N> {
     let half = |i: usize| {
         let (lo, hi) = (b.q_lo[i], b.q_hi[i]);
@@ -170,16 +171,18 @@ pub fn weights<const N: usize>(model: &Model<N>, b: &Bounds<N>, p: &JointMpcPara
             std::f64::consts::PI
         }
     };
-    let _ = model;
+    // A joint the model lets carry more of the motion (a smaller step weight: a rail) costs
+    // that much less to move, as in the controller's minimum-norm step.
+    let w = |i: usize| model.joints[i].step_weight;
     Weights {
         perceived: std::array::from_fn(|c| {
             [p.w_force, p.w_force, p.w_vertical, p.w_rotation, p.w_rotation, p.w_rotation][c] / (THRESHOLDS[c] * THRESHOLDS[c])
         }),
         deadzone: [None; 6],
-        position: std::array::from_fn(|i| p.w_position / half(i).powi(2)),
-        velocity: std::array::from_fn(|i| p.w_velocity / b.qd_max[i].powi(2)),
-        acceleration: std::array::from_fn(|i| p.w_acceleration / b.qdd_max[i].powi(2)),
-        jerk: std::array::from_fn(|i| p.w_jerk / b.qdd_max[i].powi(2)),
+        position: std::array::from_fn(|i| w(i) * p.w_position / half(i).powi(2)),
+        velocity: std::array::from_fn(|i| w(i) * p.w_velocity / b.qd_max[i].powi(2)),
+        acceleration: std::array::from_fn(|i| w(i) * p.w_acceleration / b.qdd_max[i].powi(2)),
+        jerk: std::array::from_fn(|i| w(i) * p.w_jerk / b.qdd_max[i].powi(2)),
         proximity: p.w_trust,
     }
 }
