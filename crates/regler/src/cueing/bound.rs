@@ -74,8 +74,7 @@ pub fn bound<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPa
     let vehicle: Vec<[f64; 6]> = (0..=n).map(|i| joint_mpc::vehicle_at(&fv, v, i * per)).collect();
     // The vehicle's perceived motion at the nodes (through the QP's models) and the score's
     // own view of which channels it uses (through the score's models, at its step).
-    let rest = [0.0, 0.0, super::G, 0.0, 0.0, 0.0];
-    let dev = |y: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|c| y[c] - rest[c]) };
+    let dev = |y: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|c| y[c] - ocp::REST[c]) };
     let vm = VestibularStep::new(&oto, &canals, h);
     let mut st = [0.0; NS];
     let pv: Vec<[f64; 6]> = (0..n)
@@ -131,7 +130,6 @@ pub fn bound<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPa
             weights: &w,
             bounds: &b,
             terminal_rest: false,
-            near_limit: 0.0,
             otoliths: oto,
             canals,
         };

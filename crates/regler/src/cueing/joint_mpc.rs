@@ -46,11 +46,6 @@ pub struct JointMpcParams {
     /// Weight of the plan's change from the last plan (shifted by a step), per variable: a
     /// trust region that keeps the outputs near where they were linearised.
     pub w_trust: f64,
-    /// Fraction of an envelope limit the last plan must reach near a node for the limit to
-    /// enter the QP there ([`ocp::Problem::near_limit`]; 0: every limit at every node): a plan
-    /// moves little from the last one (the trust region), and every limit costs the QP two
-    /// rows per node.
-    pub near_limit: f64,
     /// Distance kept from every joint's range and barrier (deg; m for a prismatic joint: the
     /// value / 100).
     pub range_margin_deg: f64,
@@ -78,7 +73,6 @@ impl Default for JointMpcParams {
             w_acceleration: 0.01,
             w_jerk: 0.01,
             w_trust: 3.0,
-            near_limit: 0.0,
             range_margin_deg: 2.0,
             limit_fraction: 0.9,
             dead_zones: true,
@@ -233,16 +227,15 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
     let mut s = [0.0; NS];
     let mut e_prev = [0.0; 6];
     // The vehicle's own perceived motion (its deviation from rest through the same models).
-    let rest = [0.0, 0.0, super::G, 0.0, 0.0, 0.0];
-    let dev = |y: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|c| y[c] - rest[c]) };
+    let dev = |y: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|c| y[c] - ocp::REST[c]) };
     let mut sv = [0.0; NS];
     let mut used = [false; 6];
-    let mut trend = super::mpc::Trend::new(rest);
+    let mut trend = super::mpc::Trend::new(ocp::REST);
     let mut yv_prev = dev(&vehicle_at(&fv, v, 0));
     let node_models: Vec<VestibularStep> = steps.iter().map(|h| VestibularStep::new(&oto, &canals, *h)).collect();
     let mut plan: Vec<Node<N>> = vec![x; n];
-    let mut plan_start = x;
-    let (mut seg_start, mut seg_end, mut t_in) = (x, x, 0.0);
+    // The running step: from `plan_start`, `t_in` s into the segment to the plan's first node.
+    let (mut plan_start, mut t_in) = (x, 0.0);
     let mut run = JointRun {
         nodes: Vec::with_capacity(v.len()),
         q: Vec::with_capacity(v.len()),
@@ -307,7 +300,6 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
                 weights: &w,
                 bounds: &b,
                 terminal_rest: true,
-                near_limit: p.near_limit,
                 otoliths: oto,
                 canals,
             };
@@ -324,11 +316,10 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
                     nominal
                 }
             };
-            plan_start = x;
-            (seg_start, seg_end, t_in) = (x, plan[0], 0.0);
+            (plan_start, t_in) = (x, 0.0);
         }
         t_in += v.dt;
-        x = seg_start.between(&seg_end, h, t_in);
+        x = plan_start.between(&plan[0], h, t_in);
     }
     run
 }

@@ -48,6 +48,9 @@ pub const Y_AB: usize = 15;
 /// Output index: roll and pitch (rad, 2).
 pub const Y_RP: usize = 18;
 
+/// The outputs [`Y_F`] and [`Y_W`] (f, ω) of a cabin or a vehicle at rest, level.
+pub const REST: [f64; 6] = [0.0, 0.0, G, 0.0, 0.0, 0.0];
+
 /// Vestibular states per node: two per otolith channel (x, y, z), one per canal channel.
 pub const NS: usize = 9;
 
@@ -336,9 +339,6 @@ pub struct Problem<'a, const N: usize> {
     pub weights: &'a Weights<N>,
     /// The bounds.
     pub bounds: &'a Bounds<N>,
-    /// Fraction of an output's limit the nominal path must reach near a node for the limit to
-    /// be a constraint there (0: every limit everywhere).
-    pub near_limit: f64,
     /// The last node at rest (q̇ = q̈ = 0): the plan ends where the arm can stay.
     pub terminal_rest: bool,
     /// The vestibular models.
@@ -599,10 +599,7 @@ pub fn solve<const N: usize>(p: &Problem<N>) -> Result<Plan<N>, OcpError> {
         }
         for i in Y_V..NY {
             let lim = b.y_max[i];
-            // Only the limits the nominal path comes near (within the step's reach of
-            // `near` of the limit) enter: the others cannot bind within one step of it.
-            let near = |k: usize| lin[k - 1].y[i].abs() >= p.near_limit * lim;
-            if lim.is_finite() && (near(k1) || (k1 > 1 && near(k1 - 1)) || (k1 < n && near(k1 + 1))) {
+            if lim.is_finite() {
                 let (row, c) = y_row(k1, i);
                 qp.ineq.push(&row, lim - c);
                 let neg: Vec<(usize, f64)> = row.iter().map(|&(j, x)| (j, -x)).collect();
@@ -792,7 +789,6 @@ mod tests {
             weights: &w,
             bounds: &b,
             terminal_rest: true,
-            near_limit: 0.0,
             otoliths: Otoliths::default(),
             canals: Canals::default(),
         };
