@@ -61,11 +61,13 @@ fn joint_mpc_steps() {
         nodes.iter().sum::<f64>(),
         nodes.len()
     );
-    println!("| arm | scenario | steps | median | p99 | max | failed |\n|---|---|---|---|---|---|---|");
+    println!(
+        "| arm | scenario | steps | median | p99 | max | failed | interior-point iterations per step |\n|---|---|---|---|---|---|---|---|"
+    );
     // The peer in the same run: the linear MPC (two per-axis QPs of 30 steps, 1.5 s).
     for sc in ["braking", "lane-change", "slalom"] {
         let v = VehicleMotion::scenario(sc, 0.004).expect("scenario");
-        row("linear MPC (peer)", sc, &cue(&v, &MpcParams::default(), &Vector6::zeros()).solve_times, 0);
+        row("linear MPC (peer)", sc, &cue(&v, &MpcParams::default(), &Vector6::zeros()).solve_times, 0, None);
     }
     let rail = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/kr500_rail.urdf");
     let rail = regler::Model::<8>::load(&rail).expect("models/kr500_rail.urdf");
@@ -76,16 +78,23 @@ fn joint_mpc_steps() {
         let v = VehicleMotion::scenario(sc, 0.004).expect("scenario");
         let q0 = joint_mpc::neutral_joints(&kr).expect("neutral");
         let r = joint_mpc::cue(&kr, &v, &p, &q0);
-        row("KR 500 (6)", sc, &r.solve_times, r.failures);
+        row("KR 500 (6)", sc, &r.solve_times, r.failures, mean_iterations(&r.iterations));
         let q0 = joint_mpc::neutral_joints(&rail).expect("neutral");
         let r = joint_mpc::cue(&rail, &v, &p, &q0);
-        row("KR 500 on a rail (8)", sc, &r.solve_times, r.failures);
+        row("KR 500 on a rail (8)", sc, &r.solve_times, r.failures, mean_iterations(&r.iterations));
     }
 }
 
-fn row(arm: &str, sc: &str, times: &[f64], failures: usize) {
+/// Mean interior-point iterations per step, the re-solves after a screened-out output broke its
+/// limit included.
+fn mean_iterations(it: &[u32]) -> Option<f64> {
+    (!it.is_empty()).then(|| it.iter().map(|&i| f64::from(i)).sum::<f64>() / it.len() as f64)
+}
+
+fn row(arm: &str, sc: &str, times: &[f64], failures: usize, iterations: Option<f64>) {
     let mut t = times.to_vec();
     t.sort_by(f64::total_cmp);
     let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize] * 1e3;
-    println!("| {arm} | {sc} | {} | {:.2} ms | {:.2} ms | {:.2} ms | {failures} |", t.len(), at(0.5), at(0.99), at(1.0));
+    let it = iterations.map_or("–".to_string(), |i| format!("{i:.1}"));
+    println!("| {arm} | {sc} | {} | {:.2} ms | {:.2} ms | {:.2} ms | {failures} | {it} |", t.len(), at(0.5), at(0.99), at(1.0));
 }

@@ -234,6 +234,7 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
     let mut yv_prev = dev(&vehicle_at(&fv, v, 0));
     let node_models: Vec<VestibularStep> = steps.iter().map(|h| VestibularStep::new(&oto, &canals, *h)).collect();
     let mut plan: Vec<Node<N>> = vec![x; n];
+    let mut qp = ocp::Workspace::default();
     // The running step: from `plan_start`, `t_in` s into the segment to the plan's first node.
     let (mut plan_start, mut t_in) = (x, 0.0);
     let mut run = JointRun {
@@ -304,7 +305,7 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
                 canals,
             };
             let t0 = std::time::Instant::now();
-            let solved = ocp::solve(&problem);
+            let solved = qp.solve(&problem);
             run.solve_times.push(t0.elapsed().as_secs_f64());
             plan = match solved {
                 Ok(pl) => {
