@@ -55,8 +55,7 @@ pub struct CueArgs {
     /// gravity excluded); wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced.
     #[arg(long)]
     pub vehicle: Option<PathBuf>,
-    /// Cueing algorithm. Default: joint-mpc; washout with --input (live cueing runs the
-    /// washout so far).
+    /// Cueing algorithm. Default: joint-mpc (live too, with --input).
     #[arg(long, value_enum)]
     pub algorithm: Option<Algorithm>,
     /// Joint-space MPC parameters (TOML; any subset of the fields of
@@ -103,7 +102,7 @@ pub struct CueArgs {
     pub out: PathBuf,
     /// Live: read vehicle samples from UDP, `udp:PORT` (JSON datagrams
     /// {"seq", "t", "acc": [ax, ay, az], "omega": [wx, wy, wz]}, one per --dt), and send the
-    /// washout's cabin poses to `--to` as the daemon's pose stream.
+    /// cabin poses to `--to` as the daemon's pose stream.
     #[arg(long)]
     pub input: Option<String>,
     /// Live: where the cabin poses go (the daemon's `--poses` address).
@@ -112,125 +111,14 @@ pub struct CueArgs {
     /// Live: the vehicle samples' period (s).
     #[arg(long, default_value_t = 0.004)]
     pub dt: f64,
+    /// Live, the joint-space MPC: how long a solve may take (s); it is asked for this long
+    /// before its plan starts, and a late one is counted (the running plan runs on; three in
+    /// a row hand the cabin to the washout).
+    #[arg(long, default_value_t = crate::live::DEADLINE_S)]
+    pub deadline: f64,
     /// Live: stop after this much silence (s); 0: never.
     #[arg(long, default_value_t = 0.0)]
     pub idle_exit: f64,
-}
-
-/// `regler cue --input udp:PORT`: vehicle samples in, cabin poses out, one per sample.
-///
-/// Samples are judged by [`regler::cueing::live::Gate`]: stale ones (a `seq` not above the
-/// last) and absurd ones (a `seq` more than 10⁶ ahead) are dropped and counted, a restarted
-/// sender is taken again after 0.5 s of silence or a new `session`, and a gap in `seq` or `t`
-/// is stepped over in time (the washout runs through the lost steps on the last sample).
-/// Malformed or non-finite samples are dropped and counted. Each is reported (1st, 10th,
-/// 100th …). Without samples nothing is sent: the daemon's pose-stream timeout then holds the
-/// cabin.
-fn cue_live(a: &CueArgs, spec: &str, params: &WashoutParams) -> Result<(), String> {
-    use regler::cueing::vehicle::VehicleSample;
-    use regler_rsi::pose_stream::PoseMessage;
-    let port: u16 = spec
-        .strip_prefix("udp:")
-        .and_then(|p| p.parse().ok())
-        .ok_or_else(|| format!("--input `{spec}`: expected udp:PORT, e.g. udp:59160"))?;
-    if !(a.dt.is_finite() && a.dt > 0.0) {
-        return Err(format!("--dt must be a positive number of seconds, got {}", a.dt));
-    }
-    let sock = std::net::UdpSocket::bind(("0.0.0.0", port)).map_err(|e| format!("--input udp:{port}: {e}"))?;
-    sock.set_read_timeout(Some(std::time::Duration::from_millis(50))).map_err(|e| e.to_string())?;
-    let out = std::net::UdpSocket::bind("0.0.0.0:0").map_err(|e| e.to_string())?;
-    let neutral = centre_pose();
-    let mut washout = washout::Washout::new(params, a.dt, &neutral);
-    let mut last_pose = neutral;
-    let mut gate = regler::cueing::live::Gate::new(a.dt);
-    let mut held: Option<VehicleSample> = None;
-    let t0 = std::time::Instant::now();
-    // A new stream for the daemon each time this runs: it accepts a restarted cue at once.
-    let session = regler_rsi::pose_stream::new_session_id();
-    let (mut invalid, mut gaps) = (0u64, 0u64);
-    let mut last_heard = std::time::Instant::now();
-    let report = |what: &str, n: u64, why: &str| {
-        if [1, 10, 100, 1000, 10000].contains(&n) || n % 100_000 == 0 {
-            eprintln!("regler cue: dropped {what} vehicle sample #{n}: {why}");
-        }
-    };
-    println!("regler cue: live, vehicle samples on udp:{port} every {} s, cabin poses to {}", a.dt, a.to);
-    let mut buf = [0u8; 2048];
-    loop {
-        let n = match sock.recv_from(&mut buf) {
-            Ok((n, _)) => n,
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
-                if a.idle_exit > 0.0 && last_heard.elapsed().as_secs_f64() > a.idle_exit {
-                    break;
-                }
-                continue;
-            }
-            Err(e) => return Err(format!("--input udp:{port}: {e}")),
-        };
-        last_heard = std::time::Instant::now();
-        let sample = match serde_json::from_slice::<VehicleSample>(&buf[..n.min(1024)]) {
-            Ok(s) if n <= 1024 && s.is_finite() => s,
-            Ok(_) => {
-                invalid += 1;
-                report("invalid", invalid, "a NaN or infinite value, or over 1024 bytes");
-                continue;
-            }
-            Err(e) => {
-                invalid += 1;
-                report("invalid", invalid, &e.to_string());
-                continue;
-            }
-        };
-        use regler::cueing::live::{Restart, Verdict};
-        let steps = match gate.offer(&sample, t0.elapsed().as_secs_f64()) {
-            Verdict::Stale => {
-                report("stale", gate.stale, &format!("seq {} not above the last accepted", sample.seq));
-                continue;
-            }
-            Verdict::Absurd => {
-                report("absurd", gate.absurd, &format!("seq {} more than 10⁶ ahead of the last accepted", sample.seq));
-                continue;
-            }
-            Verdict::Accept { steps, restart } => {
-                match restart {
-                    Some(Restart::Silence(ms)) => {
-                        eprintln!("regler cue: the vehicle stream started again after {ms} ms of silence (seq {})", sample.seq)
-                    }
-                    Some(Restart::Session) => eprintln!("regler cue: the vehicle stream started again: a new session (seq {})", sample.seq),
-                    _ => {}
-                }
-                if steps > 1 {
-                    gaps += 1;
-                    if [1, 10, 100, 1000, 10000].contains(&gaps) {
-                        eprintln!(
-                            "regler cue: gap #{gaps}: {} vehicle samples lost before seq {}, stepped over in time",
-                            steps - 1,
-                            sample.seq
-                        );
-                    }
-                }
-                steps
-            }
-        };
-        // Lost samples: the washout runs on through them with the last sample held.
-        if let Some(h) = &held {
-            for _ in 1..steps {
-                washout.step(&h.acc, &h.omega);
-            }
-        }
-        held = Some(sample);
-        let pose = washout.step(&sample.acc, &sample.omega);
-        let vel = (pose - last_pose) / (a.dt * steps as f64);
-        last_pose = pose;
-        // Our own seq: the vehicle sender's may start again, the cabin stream does not.
-        let msg = PoseMessage { seq: gate.accepted, t: sample.t, pose: pose.into(), vel: vel.into(), session: Some(session) };
-        out.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to).map_err(|e| format!("sending to {}: {e}", a.to))?;
-    }
-    println!(
-        "regler cue: {} vehicle samples accepted and sent as cabin poses, {} stale, {} absurd, {invalid} invalid; {} restarts, {} lost samples stepped over",
-        gate.accepted, gate.stale, gate.absurd, gate.restarts, gate.stepped_over
-    );
-    Ok(())
 }
 
 /// The seed of `--tune`'s Latin hypercube (the same points for every run).
@@ -336,6 +224,7 @@ impl CueArgs {
             input: None,
             to: "127.0.0.1:59153".parse().expect("address"),
             dt: 0.004,
+            deadline: crate::live::DEADLINE_S,
             idle_exit: 0.0,
         }
     }
@@ -343,7 +232,7 @@ impl CueArgs {
 
 /// `regler cue`.
 pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
-    let algorithm = a.algorithm.unwrap_or(if a.input.is_some() { Algorithm::Washout } else { Algorithm::JointMpc });
+    let algorithm = a.algorithm.unwrap_or(Algorithm::JointMpc);
     // A parameter file of an algorithm not run would be read and silently ignored.
     for (flag, file, owner, name) in [
         ("--washout", &a.washout, Algorithm::Washout, "washout"),
@@ -361,13 +250,14 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         }
     }
     if let Some(spec) = &a.input {
-        if algorithm != Algorithm::Washout {
-            return Err(format!(
-                "--input with --algorithm {}: live cueing runs the washout so far (add --algorithm washout)",
-                algorithm_name(algorithm)
-            ));
+        match algorithm {
+            Algorithm::Washout => crate::live::cue_live::<6>(a, spec, &washout_params(a)?, None)?,
+            Algorithm::JointMpc => with_joint_count!(&a.control.model, cue_live_mpc(a, spec))?,
+            Algorithm::Mpc => return Err(
+                "--input with --algorithm mpc: live cueing runs the joint-space MPC or the washout (add --algorithm joint-mpc or washout)"
+                    .into(),
+            ),
         }
-        cue_live(a, spec, &washout_params(a)?)?;
         return Ok(CueOutcome {
             markdown: String::new(),
             combined: f64::NAN,
@@ -378,6 +268,21 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
         });
     }
     with_joint_count!(&a.control.model, cue_with(a, algorithm))
+}
+
+/// `regler cue --input` through the joint-space MPC on an arm of N joints.
+fn cue_live_mpc<const N: usize>(a: &CueArgs, spec: &str) -> Result<(), String> {
+    let model = crate::load_model_n::<N>(&a.control.model)?;
+    let mut p: JointMpcParams = params_from(&a.joint_mpc)?;
+    if let Some(pr) = a.preview {
+        p.preview = match pr {
+            PreviewArg::Perfect => return Err("--preview perfect: live, the future is not known (give constant or decaying)".into()),
+            PreviewArg::Constant => mpc::Preview::Constant,
+            PreviewArg::Decaying => mpc::Preview::Decaying,
+        };
+    }
+    let setup = crate::live::live_setup(&model, &p, a.dt, a.deadline)?;
+    crate::live::cue_live(a, spec, &washout_params(a)?, Some(setup))
 }
 
 /// The `--algorithm` value of `a`.

@@ -16,6 +16,7 @@ macro_rules! with_joint_count {
 mod config;
 mod cue;
 mod experiments;
+mod live;
 mod output;
 mod plot;
 mod reach;

@@ -578,9 +578,14 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     let nums: Vec<f64> =
         header.lines().next().unwrap().split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|x| x.parse().ok()).collect();
     assert!(nums.len() >= 2 && nums[0] <= nums[1] && nums[1] < 0.4, "{header}");
-    // Live cueing runs the washout: the MPCs are refused by name there.
-    let o = regler(&["cue", "--input", "udp:0", "--algorithm", "joint-mpc"]);
-    assert!(!o.status.success() && stderr(&o).contains("live cueing runs the washout so far"), "{}", stderr(&o));
+    // Live cueing runs the joint-space MPC or the washout: the linear MPC and a perfect
+    // preview are refused by name there.
+    let o = regler(&["cue", "--input", "udp:0", "--algorithm", "mpc"]);
+    assert!(!o.status.success() && stderr(&o).contains("live cueing runs the joint-space MPC or the washout"), "{}", stderr(&o));
+    let o = regler(&["cue", "--input", "udp:0", "--preview", "perfect"]);
+    assert!(!o.status.success() && stderr(&o).contains("--preview perfect: live, the future is not known"), "{}", stderr(&o));
+    let o = regler(&["cue", "--input", "udp:0", "--deadline", "0.2"]);
+    assert!(!o.status.success() && stderr(&o).contains("less than the MPC step"), "{}", stderr(&o));
     // MPC cueing: bounded, no limit contact, its solve times reported.
     let d3 = tmp("cue3");
     let o = regler(&["cue", "--algorithm", "mpc", "--scenario", "take-off", "--out", d3.to_str().unwrap()]);
@@ -623,9 +628,14 @@ fn cue_runs_a_scenario_through_washout_and_the_controller_and_scores_it() {
     assert!(!o.status.success() && stderr(&o).contains("bad_mpc.toml") && stderr(&o).contains("weights"), "{}", stderr(&o));
 }
 
-/// `regler cue --input` on a free port, its poses to a socket of ours: (input port, the pose
-/// socket, the child).
+/// `regler cue --input` through the washout on a free port, its poses to a socket of ours:
+/// (input port, the pose socket, the child).
 fn live_cue() -> (u16, std::net::UdpSocket, std::process::Child) {
+    live_cue_with(&["--algorithm", "washout"])
+}
+
+/// As [`live_cue`], with `extra` options.
+fn live_cue_with(extra: &[&str]) -> (u16, std::net::UdpSocket, std::process::Child) {
     use std::net::UdpSocket;
     let inp = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let poses = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -633,6 +643,7 @@ fn live_cue() -> (u16, std::net::UdpSocket, std::process::Child) {
     let to = poses.local_addr().unwrap().to_string();
     let child = Command::new(env!("CARGO_BIN_EXE_regler"))
         .args(["cue", "--input", &format!("udp:{inp}"), "--to", &to, "--idle-exit", "1"])
+        .args(extra)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -764,6 +775,59 @@ fn the_eight_axis_rail_model_runs_in_simulate_reach_view_paper_amplitude_and_swe
         "{}",
         stderr(&o)
     );
+}
+
+/// Sends `n` braking samples (−6 m/s² from the 25th) every 4 ms to `inp` and takes the poses
+/// that come back: (poses, stdout, stderr).
+fn live_braking(extra: &[&str], n: u64) -> (Vec<regler_rsi::pose_stream::PoseMessage>, String, String) {
+    let (inp, poses, child) = live_cue_with(extra);
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let t0 = std::time::Instant::now();
+    let got = std::thread::scope(|s| {
+        let rx = s.spawn(|| poses_received(&poses, n as usize));
+        for seq in 1..=n {
+            let ax = if seq > 25 { -6.0 } else { 0.0 };
+            let msg = format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [{ax}, 0.0, 0.0]}}", seq as f64 * 0.004);
+            tx.send_to(msg.as_bytes(), ("127.0.0.1", inp)).unwrap();
+            let next = std::time::Duration::from_micros(4000 * seq);
+            if let Some(d) = next.checked_sub(t0.elapsed()) {
+                std::thread::sleep(d);
+            }
+        }
+        rx.join().unwrap()
+    });
+    let out = child.wait_with_output().unwrap();
+    (got, String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// The largest per-cycle change of any pose coordinate, and of its per-cycle change (m, rad).
+fn steps_and_jolts(got: &[regler_rsi::pose_stream::PoseMessage]) -> (f64, f64) {
+    let d = |k: usize, i: usize| got[k + 1].pose[i] - got[k].pose[i];
+    let step = (0..got.len() - 1).flat_map(|k| (0..6).map(move |i| d(k, i).abs())).fold(0.0, f64::max);
+    let jolt = (0..got.len() - 2).flat_map(|k| (0..6).map(move |i| (d(k + 1, i) - d(k, i)).abs())).fold(0.0, f64::max);
+    (step, jolt)
+}
+
+#[test]
+fn live_cueing_runs_the_joint_space_mpc_by_default_and_hands_over_to_the_washout_when_solves_are_late() {
+    // Real time, 4 ms samples: the MPC's plans are adopted (its solver has 24 ms), and the
+    // cabin brakes backwards and pitches, smoothly.
+    let (got, out, err) = live_braking(&[], 400);
+    assert!(out.contains("live through the joint-space MPC (horizon 2.02 s, decaying prediction, deadline 24 ms)"), "{out}");
+    assert!(out.contains("400 vehicle samples accepted"), "{out}\n{err}");
+    let answered: usize = out.split("MPC ").nth(2).and_then(|s| s.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
+    assert!(answered >= 14, "{out}");
+    assert!(got[399].pose[0] < got[0].pose[0] - 0.02 && got[399].pose[4] > got[0].pose[4] + 0.01, "{:?} {:?}", got[0], got[399]);
+    let (step, jolt) = steps_and_jolts(&got);
+    // The envelope's 1 m/s and 2 m/s² at 4 ms: 4 mm a cycle, 0.03 mm a cycle².
+    assert!(step < 0.004 && jolt < 1e-4, "step {step}, jolt {jolt}");
+    // Every solve late (a deadline of 0): the running plan runs on, then the washout takes over
+    // where the cabin came to rest; no jump on the way.
+    let (got, out, err) = live_braking(&["--deadline", "0"], 400);
+    assert!(err.contains("3 MPC solves in a row late or failed") && err.contains("the washout runs from here"), "{err}");
+    assert!(out.contains("3 late, 0 failed; handed over to the washout"), "{out}");
+    let (step, jolt) = steps_and_jolts(&got);
+    assert!(step < 0.004 && jolt < 1e-3, "step {step}, jolt {jolt}");
 }
 
 #[test]

@@ -204,39 +204,288 @@ pub struct JointRun<const N: usize> {
     pub failures: usize,
 }
 
-/// Runs the MPC over the vehicle's motion from rest at `q0` (the neutral joints, on the side
-/// of every barrier the plan keeps to).
-pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcParams, q0: &JointsN<N>) -> JointRun<N> {
-    let per = cycles_per_step(p.step, v.dt);
-    let h = per as f64 * v.dt;
-    let steps = schedule(p, v.dt);
-    let n = steps.len();
-    let node_t: Vec<f64> = steps
-        .iter()
-        .scan(0.0, |t, s| {
-            *t += s;
-            Some(*t)
+/// What stays the same from one MPC step to the next: the arm, the schedule of nodes, the
+/// bounds, the weights, the vestibular models. A solver thread holds its own copy.
+#[derive(Clone, Debug)]
+pub struct Setup<const N: usize> {
+    /// The arm.
+    pub model: Model<N>,
+    /// The parameters.
+    pub params: JointMpcParams,
+    /// The cycle (s).
+    pub dt: f64,
+    /// The neutral joints (the washout's goal; the barrier side of every range).
+    pub neutral: JointsN<N>,
+    /// The step lengths from node to node ([`schedule`]).
+    pub steps: Vec<f64>,
+    /// The bounds every plan keeps.
+    pub bounds: Bounds<N>,
+    /// The cost's weights (the dead zones are each request's).
+    pub weights: Weights<N>,
+    otoliths: Otoliths,
+    canals: Canals,
+}
+
+impl<const N: usize> Setup<N> {
+    /// The MPC of `p` on `model` at a cycle of `dt` s from rest at `q0` (the neutral joints).
+    pub fn new(model: &Model<N>, p: &JointMpcParams, dt: f64, q0: &JointsN<N>) -> Setup<N> {
+        let bounds = bounds(model, q0, p.range_margin_deg, p.limit_fraction);
+        let weights = weights(model, &bounds, p);
+        Setup {
+            model: model.clone(),
+            params: *p,
+            dt,
+            neutral: *q0,
+            steps: schedule(p, dt),
+            bounds,
+            weights,
+            otoliths: Otoliths::default(),
+            canals: Canals::default(),
+        }
+    }
+
+    /// Solves one request: the plan of nodes 1 … n.
+    pub fn solve(&self, r: &Request<N>, qp: &mut ocp::Workspace) -> Result<ocp::Plan<N>, ocp::OcpError> {
+        qp.solve(&Problem {
+            model: &self.model,
+            steps: &self.steps,
+            x0: r.x0,
+            s0: r.s0,
+            nominal: &r.nominal,
+            vehicle: &r.vehicle,
+            vehicle_perceived: &r.perceived,
+            neutral: self.neutral,
+            weights: &r.weights,
+            bounds: &self.bounds,
+            terminal_rest: true,
+            otoliths: self.otoliths,
+            canals: self.canals,
         })
-        .collect();
-    let (oto, canals) = (Otoliths::default(), Canals::default());
-    let fine = VestibularStep::new(&oto, &canals, v.dt);
-    let b = bounds(model, q0, p.range_margin_deg, p.limit_fraction);
-    let w = weights(model, &b, p);
+    }
+}
+
+/// One MPC step's QP, asked for `lead` cycles before the plan starts (owned: it may go to a
+/// solver thread).
+#[derive(Clone, Debug)]
+pub struct Request<const N: usize> {
+    /// Which request (the answer names it).
+    pub id: u64,
+    /// The state at the plan's start, along the running plan.
+    pub x0: Node<N>,
+    /// The vestibular states of the perceived error there.
+    pub s0: [f64; NS],
+    /// The running plan shifted by one step: the nominal path, and the fallback.
+    pub nominal: Vec<Node<N>>,
+    /// The vehicle's (f, ω) at nodes 0 … n, recorded or predicted.
+    pub vehicle: Vec<[f64; 6]>,
+    /// The vehicle's perceived motion at nodes 1 … n.
+    pub perceived: Vec<[f64; 6]>,
+    /// The weights, with the dead zones of the channels still silent.
+    pub weights: Weights<N>,
+}
+
+/// The joint-space MPC cycle by cycle. Each cycle: [`Stepper::node`] is where the arm is,
+/// [`Stepper::sense`] takes the vehicle's sample (and may ask for a plan), at a step's start
+/// ([`Stepper::due`]) [`Stepper::adopt`] takes the plan asked for `lead` cycles before, or none
+/// (late or failed: the running plan, shifted, runs on: it ends at rest inside every bound), and
+/// [`Stepper::advance`] goes to the next cycle. With a lead of 0 a plan is asked for and adopted
+/// in the same cycle (an offline run); a live run asks `lead` cycles ahead, from the state the
+/// running plan reaches then, so that a solve has that long and the adopted plan starts
+/// exactly where the arm is.
+pub struct Stepper<const N: usize> {
+    setup: Setup<N>,
+    lead: usize,
+    per: usize,
+    h: f64,
+    node_t: Vec<f64>,
+    fine: VestibularStep,
+    node_models: Vec<VestibularStep>,
+    k: usize,
+    x: Node<N>,
+    s: [f64; NS],
+    e_prev: [f64; 6],
+    sv: [f64; NS],
+    yv_prev: [f64; 6],
+    trend: super::mpc::Trend<6>,
+    used: [bool; 6],
+    plan: Vec<Node<N>>,
+    plan_start: Node<N>,
+    t_in: f64,
+    asked: Option<(u64, Node<N>, Vec<Node<N>>)>,
+    next_id: u64,
+}
+
+/// The vehicle's deviation from rest (what the vestibular models see).
+fn dev(y: &[f64; 6]) -> [f64; 6] {
+    std::array::from_fn(|c| y[c] - ocp::REST[c])
+}
+
+impl<const N: usize> Stepper<N> {
+    /// At rest at the setup's neutral joints; plans asked for `lead` cycles before they start
+    /// (less than a step).
+    pub fn new(setup: Setup<N>, lead: usize) -> Stepper<N> {
+        let per = cycles_per_step(setup.params.step, setup.dt);
+        let h = per as f64 * setup.dt;
+        let node_t: Vec<f64> = setup
+            .steps
+            .iter()
+            .scan(0.0, |t, s| {
+                *t += s;
+                Some(*t)
+            })
+            .collect();
+        let (oto, canals) = (setup.otoliths, setup.canals);
+        let fine = VestibularStep::new(&oto, &canals, setup.dt);
+        let node_models = setup.steps.iter().map(|h| VestibularStep::new(&oto, &canals, *h)).collect();
+        let x = Node::rest(setup.neutral);
+        let n = setup.steps.len();
+        Stepper {
+            lead: lead.min(per - 1),
+            per,
+            h,
+            node_t,
+            fine,
+            node_models,
+            k: 0,
+            x,
+            s: [0.0; NS],
+            e_prev: [0.0; 6],
+            sv: [0.0; NS],
+            yv_prev: [0.0; 6],
+            trend: super::mpc::Trend::new(ocp::REST),
+            used: [false; 6],
+            plan: vec![x; n],
+            plan_start: x,
+            t_in: 0.0,
+            asked: None,
+            next_id: 0,
+            setup,
+        }
+    }
+
+    /// The setup.
+    pub fn setup(&self) -> &Setup<N> {
+        &self.setup
+    }
+
+    /// Where the arm is this cycle.
+    pub fn node(&self) -> Node<N> {
+        self.x
+    }
+
+    /// This cycle's vehicle sample `yv` (f, ω); `recorded(t)`: the vehicle `t` s later where a
+    /// scripted run knows it (only a perfect preview looks). Returns the QP this cycle asks for.
+    pub fn sense(&mut self, yv: [f64; 6], recorded: &dyn Fn(f64) -> [f64; 6]) -> Option<Request<N>> {
+        let dt = self.setup.dt;
+        let y = ocp::output(&self.setup.model, &self.x).y;
+        let e: [f64; 6] = std::array::from_fn(|c| y[c] - yv[c]);
+        if self.k == 0 {
+            self.yv_prev = dev(&yv);
+        } else {
+            self.s = self.fine.advance(&self.s, &self.e_prev, &e);
+            self.sv = self.fine.advance(&self.sv, &self.yv_prev, &dev(&yv));
+        }
+        self.yv_prev = dev(&yv);
+        self.trend.step(&yv, dt);
+        self.e_prev = e;
+        if (self.k + self.lead) % self.per != 0 {
+            return None;
+        }
+        let p = &self.setup.params;
+        let lead_t = self.lead as f64 * dt;
+        let (trend, preview) = (self.trend.value, p.preview);
+        let vehicle_in = |t: f64| -> [f64; 6] {
+            let r = recorded(t);
+            std::array::from_fn(|c| preview.predict(yv[c], r[c], trend[c], t))
+        };
+        let (steps, h) = (&self.setup.steps, self.h);
+        let at = |t: f64| plan_at(&self.plan_start, &self.plan, steps, t);
+        // The state and the vestibular states where the plan will start, `lead` cycles on.
+        let x0 = at(self.t_in + lead_t);
+        let (mut s0, mut sv, mut e_prev, mut yv_prev) = (self.s, self.sv, e, dev(&yv));
+        for j in 1..=self.lead {
+            let (xj, vj) = (at(self.t_in + j as f64 * dt), vehicle_in(j as f64 * dt));
+            let yj = ocp::output(&self.setup.model, &xj).y;
+            let ej: [f64; 6] = std::array::from_fn(|c| yj[c] - vj[c]);
+            s0 = self.fine.advance(&s0, &e_prev, &ej);
+            sv = self.fine.advance(&sv, &yv_prev, &dev(&vj));
+            (e_prev, yv_prev) = (ej, dev(&vj));
+        }
+        // The plan starts a step after the running one did.
+        let nominal: Vec<Node<N>> = self.node_t.iter().map(|t| at(h + t)).collect();
+        let ahead = |i: usize| if i == 0 { 0.0 } else { self.node_t[i - 1] };
+        let n = steps.len();
+        let vehicle: Vec<[f64; 6]> = (0..=n).map(|i| vehicle_in(lead_t + ahead(i))).collect();
+        // The vehicle's perceived motion at the nodes, and the channels it leaves silent over
+        // the horizon: those are charged only for the cabin's motion felt beyond their
+        // thresholds, as the score charges them.
+        let mut perceived = Vec::with_capacity(n);
+        for i in 0..n {
+            let (a, b) = (dev(&vehicle[i]), dev(&vehicle[i + 1]));
+            sv = self.node_models[i].advance(&sv, &a, &b);
+            perceived.push(self.node_models[i].perceived(&sv, &b));
+        }
+        // A channel counts as used from the first time the vehicle is felt in it (as the
+        // score's `active`: felt above threshold anywhere), now or within the horizon.
+        let mut weights = self.setup.weights.clone();
+        for c in 0..6 {
+            self.used[c] |= perceived.iter().any(|x| x[c].abs() >= THRESHOLDS[c]);
+            if p.dead_zones && !self.used[c] {
+                weights.deadzone[c] = Some(THRESHOLDS[c]);
+            }
+        }
+        let id = self.next_id;
+        self.next_id += 1;
+        self.asked = Some((id, x0, nominal.clone()));
+        Some(Request { id, x0, s0, nominal, vehicle, perceived, weights })
+    }
+
+    /// The id of the request waiting for its answer.
+    pub fn asked(&self) -> Option<u64> {
+        self.asked.as_ref().map(|a| a.0)
+    }
+
+    /// Whether this cycle starts a step: a plan asked for is to be adopted ([`Stepper::adopt`]).
+    pub fn due(&self) -> bool {
+        self.k % self.per == 0 && self.asked.is_some()
+    }
+
+    /// The answer to the request asked for (its id and nodes), or None: late, failed, or an
+    /// answer to another request; then the running plan, shifted, runs on. Returns whether the
+    /// answer was adopted.
+    pub fn adopt(&mut self, answer: Option<(u64, Vec<Node<N>>)>) -> bool {
+        let Some((id, x0, nominal)) = self.asked.take() else { return false };
+        let (plan, adopted) = match answer {
+            Some((a, nodes)) if a == id && nodes.len() == nominal.len() => (nodes, true),
+            _ => (nominal, false),
+        };
+        self.plan = plan;
+        self.plan_start = x0;
+        self.x = x0;
+        self.t_in = 0.0;
+        adopted
+    }
+
+    /// To the next cycle.
+    pub fn advance(&mut self) {
+        self.k += 1;
+        self.t_in += self.setup.dt;
+        self.x = self.plan_start.between(&self.plan[0], self.h, self.t_in);
+    }
+}
+
+/// Runs the MPC over the vehicle's motion from rest at `q0` (the neutral joints, on the side
+/// of every barrier the plan keeps to), each plan asked for and adopted in the same cycle.
+pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcParams, q0: &JointsN<N>) -> JointRun<N> {
+    cue_ahead(model, v, p, q0, 0)
+}
+
+/// As [`cue`], each plan asked for `lead` cycles before it starts, from what is known then (as
+/// a live run does).
+pub fn cue_ahead<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcParams, q0: &JointsN<N>, lead: usize) -> JointRun<N> {
     let fv = v.specific_force();
-    let mut x = Node::rest(*q0);
-    let mut s = [0.0; NS];
-    let mut e_prev = [0.0; 6];
-    // The vehicle's own perceived motion (its deviation from rest through the same models).
-    let dev = |y: &[f64; 6]| -> [f64; 6] { std::array::from_fn(|c| y[c] - ocp::REST[c]) };
-    let mut sv = [0.0; NS];
-    let mut used = [false; 6];
-    let mut trend = super::mpc::Trend::new(ocp::REST);
-    let mut yv_prev = dev(&vehicle_at(&fv, v, 0));
-    let node_models: Vec<VestibularStep> = steps.iter().map(|h| VestibularStep::new(&oto, &canals, *h)).collect();
-    let mut plan: Vec<Node<N>> = vec![x; n];
+    let mut st = Stepper::new(Setup::new(model, p, v.dt, q0), lead);
     let mut qp = ocp::Workspace::default();
-    // The running step: from `plan_start`, `t_in` s into the segment to the plan's first node.
-    let (mut plan_start, mut t_in) = (x, 0.0);
     let mut run = JointRun {
         nodes: Vec::with_capacity(v.len()),
         q: Vec::with_capacity(v.len()),
@@ -245,82 +494,32 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
         iterations: Vec::new(),
         failures: 0,
     };
+    let mut answer = None;
     for k in 0..v.len() {
-        let y = ocp::output(model, &x).y;
-        let yv = vehicle_at(&fv, v, k);
-        let e: [f64; 6] = std::array::from_fn(|c| y[c] - yv[c]);
-        if k > 0 {
-            s = fine.advance(&s, &e_prev, &e);
-            sv = fine.advance(&sv, &yv_prev, &dev(&yv));
-        }
-        yv_prev = dev(&yv);
-        trend.step(&yv, v.dt);
-        e_prev = e;
+        let x = st.node();
         run.q.push(x.q);
         run.nodes.push(x);
         run.poses.push(tool_pose(&forward(model, &x.q)));
-        if k % per == 0 {
-            // The previous plan shifted by one step: the nominal path, and the fallback.
-            let nominal: Vec<Node<N>> = node_t.iter().map(|t| plan_at(&plan_start, &plan, &steps, h + t)).collect();
-            let ahead = |i: usize| if i == 0 { 0.0 } else { node_t[i - 1] };
-            let now = vehicle_at(&fv, v, k);
-            let vehicle: Vec<[f64; 6]> = (0..=n)
-                .map(|i| {
-                    let recorded = vehicle_at(&fv, v, k + (ahead(i) / v.dt).round() as usize);
-                    std::array::from_fn(|c| p.preview.predict(now[c], recorded[c], trend.value[c], ahead(i)))
-                })
-                .collect();
-            // The vehicle's perceived motion at the nodes, and the channels it leaves silent
-            // over the horizon: those are charged only for the cabin's motion felt beyond
-            // their thresholds, as the score charges them.
-            let mut pv = Vec::with_capacity(n);
-            let mut st = sv;
-            for i in 0..n {
-                let (a, b) = (dev(&vehicle[i]), dev(&vehicle[i + 1]));
-                st = node_models[i].advance(&st, &a, &b);
-                pv.push(node_models[i].perceived(&st, &b));
-            }
-            // A channel counts as used from the first time the vehicle is felt in it (as the
-            // score's `active`: felt above threshold anywhere), now or within the horizon.
-            let mut w = w.clone();
-            for c in 0..6 {
-                used[c] |= pv.iter().any(|x| x[c].abs() >= THRESHOLDS[c]);
-                if p.dead_zones && !used[c] {
-                    w.deadzone[c] = Some(THRESHOLDS[c]);
-                }
-            }
-            let problem = Problem {
-                model,
-                steps: &steps,
-                x0: x,
-                s0: s,
-                nominal: &nominal,
-                vehicle: &vehicle,
-                vehicle_perceived: &pv,
-                neutral: *q0,
-                weights: &w,
-                bounds: &b,
-                terminal_rest: true,
-                otoliths: oto,
-                canals,
-            };
+        let recorded = |t: f64| vehicle_at(&fv, v, k + (t / v.dt).round() as usize);
+        if let Some(r) = st.sense(vehicle_at(&fv, v, k), &recorded) {
             let t0 = std::time::Instant::now();
-            let solved = qp.solve(&problem);
+            let solved = st.setup().solve(&r, &mut qp);
             run.solve_times.push(t0.elapsed().as_secs_f64());
-            plan = match solved {
+            answer = match solved {
                 Ok(pl) => {
                     run.iterations.push(pl.iterations);
-                    pl.nodes
+                    Some((r.id, pl.nodes))
                 }
                 Err(_) => {
                     run.failures += 1;
-                    nominal
+                    None
                 }
             };
-            (plan_start, t_in) = (x, 0.0);
         }
-        t_in += v.dt;
-        x = plan_start.between(&plan[0], h, t_in);
+        if st.due() {
+            st.adopt(answer.take());
+        }
+        st.advance();
     }
     run
 }
@@ -377,6 +576,27 @@ mod tests {
             wash.score,
             lin.score
         );
+    }
+
+    #[test]
+    fn live_the_mpc_predicting_the_future_beats_the_washout_on_every_scenario() {
+        // As live: no future known (the present decaying to its trend), each plan asked for
+        // 24 ms before it starts; the washout through the controller; both scored on the
+        // cabin's path, the same score.
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let p = JointMpcParams { preview: mpc::Preview::Decaying, ..Default::default() };
+        let neutral = crate::trajectory::centre_pose();
+        for sc in crate::cueing::vehicle::SCENARIOS {
+            let v = VehicleMotion::scenario(sc, 0.012).unwrap();
+            let run = cue_ahead(&m, &v, &p, &q0, 2);
+            assert_eq!(run.failures, 0, "{sc}");
+            let (vv, c) = crate::cueing::score::along_path(&v, &run.poses);
+            let live = crate::cueing::score::combined_score(&vv, &c, &Otoliths::default(), &Canals::default());
+            let cfg = crate::controller::ControllerConfig { ts: v.dt, task: crate::task::Task::full(), ..Default::default() };
+            let wash = tuning::closed_loop(&m, &cfg, &v, &classical(&v, &WashoutParams::default(), &neutral), &neutral).unwrap().score;
+            assert!(live < wash, "{sc}: live MPC {live:.3}, washout {wash:.3}");
+        }
     }
 
     #[test]
