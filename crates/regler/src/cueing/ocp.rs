@@ -954,6 +954,33 @@ mod tests {
         }
     }
 
+    /// A problem from rest at the neutral joints `q0`, no dead zones.
+    fn braking<'a>(
+        m: &'a Model,
+        q0: JointsN<6>,
+        steps: &'a [f64],
+        nominal: &'a [Node<6>],
+        vehicle: &'a [[f64; 6]],
+        w: &'a Weights<6>,
+        b: &'a Bounds<6>,
+    ) -> Problem<'a, 6> {
+        Problem {
+            model: m,
+            steps,
+            x0: Node::rest(q0),
+            s0: [0.0; NS],
+            nominal,
+            vehicle,
+            vehicle_perceived: &[],
+            neutral: q0,
+            weights: w,
+            bounds: b,
+            terminal_rest: true,
+            otoliths: Otoliths::default(),
+            canals: Canals::default(),
+        }
+    }
+
     #[test]
     fn leaving_far_envelope_outputs_out_changes_the_time_not_the_plan() {
         // Braking hard along real-time iterations: the screened QPs (outputs far from their
@@ -971,21 +998,7 @@ mod tests {
         let mut nominal = vec![x0; n];
         let mut left_out = 0;
         for _ in 0..5 {
-            let problem = Problem {
-                model: &m,
-                steps: &steps,
-                x0,
-                s0: [0.0; NS],
-                nominal: &nominal,
-                vehicle: &vehicle,
-                vehicle_perceived: &[],
-                neutral: q0,
-                weights: &w,
-                bounds: &b,
-                terminal_rest: true,
-                otoliths: Otoliths::default(),
-                canals: Canals::default(),
-            };
+            let problem = braking(&m, q0, &steps, &nominal, &vehicle, &w, &b);
             let (a, c) = (screened.solve(&problem).unwrap(), all.solve(&problem).unwrap());
             left_out += (Y_V..NY).filter(|i| !screened.watch[*i]).count();
             assert!((Y_V..NY).all(|i| all.watch[i]));
@@ -1010,21 +1023,7 @@ mod tests {
         let vehicle: Vec<[f64; 6]> = (0..=n).map(|k| [if k > 2 { -8.0 } else { 0.0 }, 0.0, G, 0.0, 0.0, 0.0]).collect();
         let x0 = Node::rest(q0);
         let nominal = vec![x0; n];
-        let problem = Problem {
-            model: &m,
-            steps: &steps,
-            x0,
-            s0: [0.0; NS],
-            nominal: &nominal,
-            vehicle: &vehicle,
-            vehicle_perceived: &[],
-            neutral: q0,
-            weights: &w,
-            bounds: &b,
-            terminal_rest: true,
-            otoliths: Otoliths::default(),
-            canals: Canals::default(),
-        };
+        let problem = braking(&m, q0, &steps, &nominal, &vehicle, &w, &b);
         // The constraints hold on the outputs as linearised; the outputs themselves once the
         // linearisation is along the plan (iterated, as the MPC re-linearises along its last
         // plan every step).
