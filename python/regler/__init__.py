@@ -81,10 +81,19 @@ def _grid_cells(grid: Mapping[str, Iterable[float]]) -> tuple:
     for n in names:
         if n not in known:
             raise ValueError(f"unknown sweep parameter `{n}` (one of {', '.join(known)})")
-    values = [[float(v) for v in grid[n]] for n in names]
-    for n, v in zip(names, values):
+    values = []
+    for n in names:
+        given = grid[n]
+        if isinstance(given, (str, bytes)) or not isinstance(given, Iterable):
+            raise TypeError(f"grid parameter `{n}`: expected a list or array of numbers, got {type(given).__name__} {given!r}")
+        v = []
+        for x in given:
+            if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+                raise TypeError(f"grid parameter `{n}`: expected numbers, got {type(x).__name__} {x!r}")
+            v.append(float(x))
         if not v:
             raise ValueError(f"grid parameter `{n}` has no values")
+        values.append(v)
     cells = np.array(list(itertools.product(*values)), dtype=float).reshape(-1, len(names))
     return names, cells
 
@@ -110,6 +119,8 @@ def sweep(
     Returns one array per parameter and one per numeric field of the run summary
     (``max_pos_error_after_1s`` in m, ``contact_cycles``, ``min_omega_prime``, …).
     """
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
+        raise ValueError(f"chunk must be a positive whole number of cells, got {chunk!r}")
     names, cells = _grid_cells(grid)
     if client is None:
         summaries = _run_chunk(cells, names, model, options)
@@ -122,8 +133,10 @@ def sweep(
     out: Dict[str, np.ndarray] = {n: cells[:, i].copy() for i, n in enumerate(names)}
     for key in summaries[0] if summaries else []:
         column = [s[key] for s in summaries]
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in column):
-            out[key] = np.array(column)
+        # None: nothing to measure in that cell (e.g. no cycle after the first second): NaN.
+        numbers = [v for v in column if v is not None]
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in numbers):
+            out[key] = np.array([np.nan if v is None else v for v in column], dtype=float if len(numbers) < len(column) else None)
     return out
 
 

@@ -65,7 +65,9 @@ class Model:
         self, name: str, q: ArrayLike, task: str = "5d", k1: Optional[float] = None, k2: Optional[float] = None
     ) -> Tuple[Any, Array]:
         """(value, gradient (n,) per rad) of none, omega, omega-nk, omega-prime, yoshikawa,
-        centre, p or det; (values (N,), gradients (N, n)) for (N, n)."""
+        centre, p or det; (values (N,), gradients (N, n)) for (N, n). NaN where q lies outside
+        a range for the objectives of P (p, omega, omega-nk, omega-prime); k1 and k2 must be
+        finite and positive (ValueError)."""
     def within_range(self, q: ArrayLike) -> Any:
         """bool, or (N,) bool array."""
 
@@ -100,17 +102,23 @@ class Cycle:
     def task_scale(self) -> float: ...
     @property
     def fault(self) -> Optional[str]:
-        """"desired_not_finite", "measured_not_finite" or None."""
+        """"desired_not_finite", "measured_not_finite", "measured_far_outside" or None.
+
+        Before any state (no reset, no valid cycle yet) a fed-back q with NaN or ∞, or more
+        than 40° outside a range, has nothing to move from: no set-point (q all NaN)."""
 
 class Controller:
     """A CLIK controller; options are the CLI's (objective, mode, task, k = 50 1/s, kg, kn, k1,
-    k2, lambda_max, w0, sigma0, ts, integrate_from, solver, priorities)."""
+    k2, lambda_max, w0, sigma0, ts, integrate_from, solver, priorities). Pickles and deep-copies
+    with its model, options and running state: the copy continues bit for bit."""
 
     def __init__(self, model: Optional[Model] = None, **config: Any) -> None: ...
     def cycle(self, q: ArrayLike, x_d: ArrayLike, xd_d: Optional[ArrayLike] = None) -> Cycle:
         """One cycle: fed-back q (rad), desired pose (m, rad) and rate (m/s, rad/s)."""
-    def reset(self, q: ArrayLike) -> None:
-        """Start again at rest at q."""
+    def reset(self, q: ArrayLike) -> List[int]:
+        """Start again at rest at q; returns the joints (0-based) outside their range, which
+        the cycles ease in. A non-finite q, or one more than 40° outside a range, raises
+        ValueError and leaves the controller as it was."""
     @property
     def options(self) -> Dict[str, Any]: ...
 

@@ -62,3 +62,27 @@ def test_wrong_shapes_and_names_are_clear_errors():
         m.objective("speed", np.zeros(6))
     with pytest.raises(ValueError, match="task `7d`"):
         m.objective("omega", np.zeros(6), task="7d")
+
+
+def test_outside_a_range_the_limit_objectives_are_nan_and_bad_sharpness_is_refused():
+    m = regler.Model.kr500()
+    lo, hi = m.ranges.T
+    inside = np.radians([0, -60, 60, 0, 30, 0])
+    outside = inside.copy()
+    outside[4] = hi[4] + 0.3  # A5 17° beyond its upper limit
+    for name in ["p", "omega", "omega-nk", "omega-prime"]:
+        v, g = m.objective(name, outside)
+        assert np.isnan(v) and np.isnan(g).all(), name
+        v, g = m.objective(name, inside)
+        assert np.isfinite(v) and np.isfinite(g).all(), name
+    # D and the range-free objectives stay defined; a batch mixes NaN and numbers row by row.
+    for name in ["det", "yoshikawa"]:
+        assert np.isfinite(m.objective(name, outside)[0]), name
+    vs, gs = m.objective("omega-prime", np.stack([inside, outside]))
+    assert np.isfinite(vs[0]) and np.isnan(vs[1]) and np.isfinite(gs[0]).all() and np.isnan(gs[1]).all()
+    # The Controller's checks of k1 and k2.
+    for kw, bad in [({"k2": -5.0}, "k2"), ({"k1": float("inf")}, "k1"), ({"k1": 0.0}, "k1"), ({"k2": float("nan")}, "k2")]:
+        with pytest.raises(ValueError, match=f"{bad} must be a finite positive number"):
+            m.objective("omega-prime", inside, **kw)
+    with pytest.raises(ValueError, match="k1 must be a finite positive number"):
+        m.objective("omega-nk", inside, k1=-1.0)

@@ -284,8 +284,8 @@ impl SimulateArgs {
 
 #[derive(Args)]
 struct PoseArgs {
-    /// Joint angles A1 … A6 (deg).
-    #[arg(num_args = 6, required = true, value_names = ["A1", "A2", "A3", "A4", "A5", "A6"], allow_negative_numbers = true)]
+    /// Joint values A1 … An, one per joint of the model (deg; m for a prismatic joint).
+    #[arg(num_args = 1.., required = true, value_names = ["A1", "A2"], allow_negative_numbers = true)]
     angles: Vec<f64>,
     /// Robot model file (TOML or URDF); default: the embedded KUKA KR 500.
     #[arg(long)]
@@ -435,10 +435,10 @@ pub(crate) fn run_with_and_write<const N: usize>(
     output::write_run(dir, name, spec, &r, model, wall, files)?;
     let s = &r.summary;
     println!(
-        "{name:<28} max err {:8.3} mm (after 1 s), rms {:7.3} mm, max angle err {:6.3}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5} cycles{}, rate-shaped {:5}, slowed {:5}, out of reach {:5}, last-line {}{}, sim {:.1} ms",
-        s.max_pos_error_after_1s * 1e3,
-        s.rms_pos_error_after_1s * 1e3,
-        s.max_ang_error_after_1s.to_degrees(),
+        "{name:<28} max err {:>8} mm (after 1 s), rms {:>7} mm, max angle err {:>6}°, min ω {:.4}, min ω′ {:.4}, limit contacts {:5} cycles{}, rate-shaped {:5}, slowed {:5}, out of reach {:5}, last-line {}{}, sim {:.1} ms",
+        or_dash(s.max_pos_error_after_1s * 1e3, 3),
+        or_dash(s.rms_pos_error_after_1s * 1e3, 3),
+        or_dash(s.max_ang_error_after_1s.to_degrees(), 3),
         s.min_omega,
         s.min_omega_prime,
         s.contact_cycles,
@@ -460,14 +460,23 @@ pub(crate) fn run_with_and_write<const N: usize>(
     let task = spec.controller.task;
     if (0..5).any(|c| !task.components().contains(&c)) {
         println!(
-            "{:<28} the task follows {} only; full pose after 1 s: position {:.3} mm, largest angle {:.3}° (r, p, h)",
+            "{:<28} the task follows {} only; full pose after 1 s: position {} mm, largest angle {}° (r, p, h)",
             "",
             task.name(),
-            s.max_full_pos_error_after_1s * 1e3,
-            s.max_full_ang_error_after_1s.to_degrees()
+            or_dash(s.max_full_pos_error_after_1s * 1e3, 3),
+            or_dash(s.max_full_ang_error_after_1s.to_degrees(), 3)
         );
     }
     Ok(r)
+}
+
+/// `v` with `prec` decimals, or "—" where there was nothing to measure (NaN).
+fn or_dash(v: f64, prec: usize) -> String {
+    if v.is_nan() {
+        "—".to_string()
+    } else {
+        format!("{v:.prec$}")
+    }
 }
 
 fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
@@ -517,17 +526,37 @@ fn gain_warning<const N: usize>(plant: &PlantKind<N>, k: f64, ts: f64) -> Option
 }
 
 fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
-    let model = load_model(&a.model)?;
+    with_joint_count!(&a.model, pose_with(a))
+}
+
+fn pose_with<const N: usize>(a: &PoseArgs) -> Result<(), String> {
+    use regler::model::JointKind;
+    let model: Model<N> = load_model_n(&a.model)?;
     let task = regler::Task::parse(&a.task).map_err(|e| format!("--{e}"))?;
     for (n, v) in [("k1", a.k1), ("k2", a.k2)] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!("--{n} must be a finite positive number, got {v}"));
         }
     }
-    if let Some(bad) = a.angles.iter().find(|v| !v.is_finite()) {
-        return Err(format!("joint angles must be finite numbers, got {bad}"));
+    let names: Vec<&str> = model.joints.iter().map(|j| j.name.as_str()).collect();
+    if a.angles.len() != N {
+        return Err(format!(
+            "{} has {N} joints ({}): give {N} values (deg; m for a prismatic joint), got {}",
+            model.name,
+            names.join(", "),
+            a.angles.len()
+        ));
     }
-    let q = Joints::from_iterator(a.angles.iter().map(|d| d.to_radians()));
+    if let Some(bad) = a.angles.iter().find(|v| !v.is_finite()) {
+        return Err(format!("joint values must be finite numbers, got {bad}"));
+    }
+    let prismatic = |i: usize| model.joints[i].kind == JointKind::Prismatic;
+    // deg → rad for a revolute joint; a prismatic joint's value is in m already.
+    let q = regler::kinematics::JointsN::<N>::from_fn(|i, _| if prismatic(i) { a.angles[i] } else { a.angles[i].to_radians() });
+    // A joint value, its range end or distance in the joint's own unit.
+    let shown = |i: usize, v: f64| if prismatic(i) { v } else { v.to_degrees() };
+    let unit = |i: usize| if prismatic(i) { " m" } else { "°" };
+    let digits = |i: usize| if prismatic(i) { 3 } else { 1 };
     let f = forward(&model, &q);
     let x = tool_pose(&f);
     let tj = task.jacobian_with_derivatives(&f);
@@ -547,8 +576,10 @@ fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
         .enumerate()
         .filter_map(|(i, j)| {
             let (lo, hi) = j.objective_range()?;
+            let u = unit(i);
+            let p = digits(i);
             (q[i] < lo || q[i] > hi)
-                .then(|| format!("{} = {:.1}° beyond [{:.1}, {:.1}]", j.name, a.angles[i], lo.to_degrees(), hi.to_degrees()))
+                .then(|| format!("{} = {:.p$}{u} beyond [{:.p$}, {:.p$}]{u}", j.name, a.angles[i], shown(i, lo), shown(i, hi)))
         })
         .collect();
     if outside.is_empty() {
@@ -562,14 +593,19 @@ fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
         println!("P              {why}");
     }
     for (i, j) in model.joints.iter().enumerate() {
-        let v = a.angles[i];
+        let (v, u) = (a.angles[i], unit(i));
         match j.range {
             Some((lo, hi)) => {
-                let (lo, hi) = (lo.to_degrees(), hi.to_degrees());
+                let (lo, hi, p) = (shown(i, lo), shown(i, hi), digits(i));
                 let state = if v < lo || v > hi { "  OUTSIDE RANGE" } else { "" };
-                println!("{:<3} {v:9.3}°  range [{lo:.1}, {hi:.1}]  to min {:8.3}°  to max {:8.3}°{state}", j.name, v - lo, hi - v);
+                println!(
+                    "{:<3} {v:9.3}{u}  range [{lo:.p$}, {hi:.p$}]{u}  to min {:8.3}{u}  to max {:8.3}{u}{state}",
+                    j.name,
+                    v - lo,
+                    hi - v
+                );
             }
-            None => println!("{:<3} {v:9.3}°  unlimited", j.name),
+            None => println!("{:<3} {v:9.3}{u}  unlimited", j.name),
         }
     }
     Ok(())

@@ -247,8 +247,8 @@ fn print_daemon(r: &DaemonReport) {
         r.braking_cycles, r.controller_faults, r.receive_errors, r.log_dropped, r.poses_accepted, r.poses_stale, r.poses_invalid
     );
     println!(
-        "        pose senders {} (refused from others {}); desired pose out of reach {} cycles; stop flags sent {}",
-        r.pose_senders, r.poses_wrong_sender, r.out_of_reach_cycles, r.stop_replies
+        "        pose senders {} (refused from others {}); desired pose out of reach {} cycles; stop flags sent {}; starts refused (far outside a range, held at rest) {}",
+        r.pose_senders, r.poses_wrong_sender, r.out_of_reach_cycles, r.stop_replies, r.refused_starts
     );
 }
 

@@ -24,7 +24,44 @@ fn pose_at_home_matches_hand_derivation() {
     let out = String::from_utf8_lossy(&o.stdout);
     // Home: flange at (1.815, 0, 2.4), cabin point 0.984 m above it.
     assert!(out.contains("x 1.8150  y 0.0000  z 3.3840 m"), "{out}");
-    assert!(out.contains("A2    -90.000°  range [-128.0, -42.0]  to min   38.000°  to max   48.000°"), "{out}");
+    assert!(out.contains("A2    -90.000°  range [-128.0, -42.0]°  to min   38.000°  to max   48.000°"), "{out}");
+}
+
+#[test]
+fn pose_takes_the_model_s_joint_count_and_a_prismatic_joint_in_metres() {
+    let rail = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/kr500_rail.urdf");
+    let rail = rail.to_str().unwrap();
+    let y = |rail_m: &str| {
+        let o = regler(&["pose", "--model", rail, rail_m, "0", "-90", "60", "0", "0", "0", "0"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let out = String::from_utf8_lossy(&o.stdout).into_owned();
+        let at = out.find(" y ").unwrap();
+        (out[at + 3..].split_whitespace().next().unwrap().parse::<f64>().unwrap(), out)
+    };
+    // The rail runs along y: 1.5 m on the rail moves the cabin 1.5 m, not 1.5° (26 mm).
+    let (y0, _) = y("0");
+    let (y1, out) = y("1.5");
+    assert!((y1 - y0 - 1.5).abs() < 1e-4, "{y0} → {y1}");
+    assert!(out.contains("rail     1.500 m  range [-5.000, 5.000] m"), "{out}");
+    let o = regler(&["pose", "--model", rail, "0", "-90", "90", "0", "0", "0"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("has 8 joints (rail, A1, A2, A3, A4, A5, A6, C): give 8 values"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_urdf_under_another_name_is_read_as_urdf() {
+    let d = tmp("xml-model");
+    std::fs::create_dir_all(&d).unwrap();
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    std::fs::copy(models.join("kr500.urdf"), d.join("arm.xml")).unwrap();
+    std::fs::copy(models.join("kr500.regler.toml"), d.join("arm.regler.toml")).unwrap();
+    let args = ["0", "-90", "60", "0", "30", "0"];
+    let run = |m: &Path| {
+        let o = regler(&[&["pose", "--model", m.to_str().unwrap()][..], &args[..]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).lines().skip(1).collect::<Vec<_>>().join("\n")
+    };
+    assert_eq!(run(&d.join("arm.xml")), run(&models.join("kr500.urdf")));
 }
 
 #[test]
@@ -381,7 +418,7 @@ fn pose_outside_the_ranges_prints_outside_range_not_a_number() {
     let out = String::from_utf8_lossy(&o.stdout);
     for name in ["ω  (eq. 11)", "ω′ (eq. 9)", "P   "] {
         let line = out.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("{name} missing: {out}"));
-        assert!(line.contains("outside range (A3 = 90.0° beyond [-30.0, 78.0])"), "{line}");
+        assert!(line.contains("outside range (A3 = 90.0° beyond [-30.0, 78.0]°)"), "{line}");
     }
     assert!(out.contains("OUTSIDE RANGE"));
     // Inside the ranges the values are numbers.

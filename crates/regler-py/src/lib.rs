@@ -24,6 +24,34 @@ use regler::Model;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// A real-valued array-like argument (ints or floats, any shape), as numpy converts it to
+/// float64. Refused with a TypeError naming the dtype: bools (they would become 0/1 rad),
+/// complex numbers (the imaginary part dropped), objects such as None (NaN) and strings.
+pub struct Reals<'py>(PyArrayLikeDyn<'py, f64, AllowTypeChange>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Reals<'py> {
+    type Error = PyErr;
+
+    fn extract(ob: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if ob.cast::<numpy::PyArrayDyn<f64>>().is_err() {
+            let a = ob.py().import("numpy")?.call_method1("asarray", (ob,))?;
+            let dtype = a.getattr("dtype")?;
+            let kind: String = dtype.getattr("kind")?.extract()?;
+            if !matches!(kind.as_str(), "i" | "u" | "f") {
+                return Err(PyTypeError::new_err(format!("expected real numbers (int or float), got an array of {}", dtype.str()?)));
+            }
+        }
+        Ok(Reals(ob.extract()?))
+    }
+}
+
+impl<'py> std::ops::Deref for Reals<'py> {
+    type Target = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
 pyo3::create_exception!(
     _regler,
     ReglerError,
@@ -282,7 +310,11 @@ fn objective_arg(name: &str, k1: Option<f64>, k2: Option<f64>) -> PyResult<Objec
     }
     let d = ControlOptions::default();
     let o = ControlOptions { objective: name.to_string(), k1: k1.unwrap_or(d.k1), k2: k2.unwrap_or(d.k2), ..d };
-    o.objective().map(ObjectiveArg::Named).map_err(|e| PyValueError::new_err(format!("{e}, p, det")))
+    let obj = o.objective().map_err(|e| PyValueError::new_err(format!("{e}, p, det")))?;
+    if let Some((k, v)) = obj.bad_parameter() {
+        return Err(PyValueError::new_err(format!("{k} must be a finite positive number, got {v}")));
+    }
+    Ok(ObjectiveArg::Named(obj))
 }
 
 #[pymethods]
@@ -392,7 +424,7 @@ impl PyModel {
     /// Homogeneous transform (4, 4) of `frame` ("tool": the cabin point, or "flange") in the
     /// base frame at q (rad); (N, 4, 4) for q of shape (N, n).
     #[pyo3(signature = (q, frame="tool"))]
-    fn fk<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn fk<'py>(&self, py: Python<'py>, q: Reals<'py>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
         let rows = joint_rows(&view, "q", self.n())?;
@@ -401,7 +433,7 @@ impl PyModel {
     }
 
     /// Cabin pose (6,) = (x, y, z m; r, p, h rad, ZYX Euler) at q; (N, 6) for (N, n).
-    fn pose<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
+    fn pose<'py>(&self, py: Python<'py>, q: Reals<'py>) -> PyResult<Bound<'py, PyAny>> {
         let view = q.as_array();
         let rows = joint_rows(&view, "q", self.n())?;
         let out = with_model!(&self.model, m => fill_rows(py, &rows, 6, |q, o| o.copy_from_slice(tool_pose(&forward(&**m, &JointsN::from_column_slice(q))).as_slice())));
@@ -412,7 +444,7 @@ impl PyModel {
     /// the base frame (m/s and rad/s per rad/s, or per m/s for a prismatic joint),
     /// Pinocchio's LOCAL_WORLD_ALIGNED; (N, 6, n) for q of shape (N, n).
     #[pyo3(signature = (q, frame="tool"))]
-    fn jacobian<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn jacobian<'py>(&self, py: Python<'py>, q: Reals<'py>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
         let n = self.n();
@@ -424,12 +456,7 @@ impl PyModel {
     /// Both `fk` and `jacobian` of `frame` from one forward-kinematics pass: (T (4, 4),
     /// J (6, n)), or (N, 4, 4) and (N, 6, n).
     #[pyo3(signature = (q, frame="tool"))]
-    fn fk_jacobian<'py>(
-        &self,
-        py: Python<'py>,
-        q: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-        frame: &str,
-    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    fn fk_jacobian<'py>(&self, py: Python<'py>, q: Reals<'py>, frame: &str) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
         let n = self.n();
@@ -445,13 +472,15 @@ impl PyModel {
     /// Value and exact gradient (rad⁻¹) of an objective at q for `task`: `name` is one of
     /// none, omega, omega-nk, omega-prime, yoshikawa, centre (the CLI's), p (joint-limit
     /// product P) or det (D = det(J·Jᵀ) of the task Jacobian). Returns (value, gradient (n,));
-    /// for q of shape (N, n): (values (N,), gradients (N, n)).
+    /// for q of shape (N, n): (values (N,), gradients (N, n)). Where q lies outside a joint's
+    /// range, the objectives of P (p, omega, omega-nk, omega-prime) are NaN, value and
+    /// gradient; k1 and k2 must be finite and positive.
     #[pyo3(signature = (name, q, task="5d", k1=None, k2=None))]
     fn objective<'py>(
         &self,
         py: Python<'py>,
         name: &str,
-        q: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        q: Reals<'py>,
         task: &str,
         k1: Option<f64>,
         k2: Option<f64>,
@@ -467,6 +496,15 @@ impl PyModel {
             let q = JointsN::from_column_slice(q);
             let tj = task.jacobian_with_derivatives(&forward(&**m, &q));
             let t = Terms::new(&**m, &q, &tj, task.dim());
+            let uses_p = match &which {
+                ObjectiveArg::Named(obj) => obj.uses_limit_product(),
+                ObjectiveArg::LimitProduct => true,
+                ObjectiveArg::Det => false,
+            };
+            if uses_p && !m.within_range(&q) {
+                o.fill(f64::NAN);
+                return;
+            }
             let (v, g) = match &which {
                 ObjectiveArg::Named(obj) => objective::evaluate(obj, &t),
                 ObjectiveArg::LimitProduct => (t.p, t.grad_p),
@@ -482,7 +520,7 @@ impl PyModel {
     }
 
     /// True where q (rad) lies inside every joint's operating range; bool or (N,) array.
-    fn within_range<'py>(&self, py: Python<'py>, q: PyArrayLikeDyn<'py, f64, AllowTypeChange>) -> PyResult<Bound<'py, PyAny>> {
+    fn within_range<'py>(&self, py: Python<'py>, q: Reals<'py>) -> PyResult<Bound<'py, PyAny>> {
         let view = q.as_array();
         let rows = joint_rows(&view, "q", self.n())?;
         let r: Vec<bool> =
@@ -551,9 +589,26 @@ fn split_options(
             return Err(PyTypeError::new_err(format!("unexpected option `{k}`; the options are: {}", known.join(", "))));
         }
     }
-    let c: ControlOptions = serde_json::from_value(serde_json::Value::Object(c)).map_err(err)?;
-    let s: SimOptions = serde_json::from_value(serde_json::Value::Object(s)).map_err(err)?;
-    Ok((c, s, rest))
+    Ok((options_of(c)?, options_of(s)?, rest))
+}
+
+/// An options struct from keyword arguments; an error names the option whose value does not
+/// fit (each is tried alone on top of the defaults).
+fn options_of<T: serde::de::DeserializeOwned + serde::Serialize + Default>(kw: serde_json::Map<String, serde_json::Value>) -> PyResult<T> {
+    match serde_json::from_value(serde_json::Value::Object(kw.clone())) {
+        Ok(t) => Ok(t),
+        Err(e) => {
+            let Ok(serde_json::Value::Object(defaults)) = serde_json::to_value(T::default()) else { return Err(err(e)) };
+            for (k, v) in kw {
+                let mut one = defaults.clone();
+                one.insert(k.clone(), v);
+                if let Err(e) = serde_json::from_value::<T>(serde_json::Value::Object(one)) {
+                    return Err(PyTypeError::new_err(format!("option `{k}`: {e}")));
+                }
+            }
+            Err(err(e))
+        }
+    }
 }
 
 /// The given model, whatever its joint count, or the KR 500.
@@ -667,7 +722,8 @@ impl PyCycle {
     fn task_scale(&self) -> f64 {
         self.out.task_scale
     }
-    /// Fault the cycle detected ("desired_not_finite", "measured_not_finite") or None.
+    /// Fault the cycle detected ("desired_not_finite", "measured_not_finite",
+    /// "measured_far_outside": before any state, no set-point, q NaN) or None.
     #[getter]
     fn fault(&self) -> Option<String> {
         self.out.fault.map(|f| serde_json::to_value(f).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default())
@@ -686,6 +742,8 @@ impl PyCycle {
 struct PyController {
     inner: AnyController,
     options: ControlOptions,
+    /// The model it was built with (None: the embedded KR 500), for pickling.
+    model: Option<Py<PyModel>>,
 }
 
 /// A controller of 6, 7 or 8 joints.
@@ -719,27 +777,48 @@ fn joints_of<const N: usize>(v: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Jo
 impl PyController {
     #[new]
     #[pyo3(signature = (model=None, **config))]
-    fn new(model: Option<&PyModel>, config: Option<&Bound<'_, PyDict>>) -> PyResult<PyController> {
+    fn new(model: Option<Bound<'_, PyModel>>, config: Option<&Bound<'_, PyDict>>) -> PyResult<PyController> {
         let (options, _, _) = split_options(kwargs_json(config)?, false, &[])?;
         let cfg = options.config(50.0).map_err(err)?;
-        let inner = match any_or_default(model) {
+        let inner = match any_or_default(model.as_ref().map(|m| m.get())) {
             AnyModel::M6(m) => AnyController::C6(Controller::new(m, cfg).map_err(err)?),
             AnyModel::M7(m) => AnyController::C7(Controller::new(m, cfg).map_err(err)?),
             AnyModel::M8(m) => AnyController::C8(Controller::new(m, cfg).map_err(err)?),
         };
-        Ok(PyController { inner, options })
+        Ok(PyController { inner, options, model: model.map(Bound::unbind) })
+    }
+
+    /// Rebuild from `__reduce__`'s parts: the model, the options and the running state.
+    #[staticmethod]
+    fn _restore(model: Option<Bound<'_, PyModel>>, options: &Bound<'_, PyDict>, state: Vec<f64>) -> PyResult<PyController> {
+        let mut c = PyController::new(model, Some(options))?;
+        with_controller!(&mut c.inner, ctl => {
+            let s = regler::controller::ControllerState::from_numbers(&state).map_err(err)?;
+            ctl.restore(&s).map_err(err)?;
+        });
+        Ok(c)
+    }
+
+    /// Pickling and copy.deepcopy: the model, the options and the running state (the last
+    /// set-point, its velocity, the envelope's reference); the copy continues bit for bit.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let py = slf.py();
+        let me = slf.borrow();
+        let ctor = slf.get_type().getattr("_restore")?;
+        let model = match &me.model {
+            Some(m) => m.bind(py).clone().into_any(),
+            None => py.None().into_bound(py),
+        };
+        let options = json_to_py(py, &serde_json::to_value(&me.options).map_err(err)?)?;
+        let state: Vec<f64> = with_controller!(&me.inner, c => c.running_state().to_numbers());
+        Ok((ctor, (model, options, state).into_pyobject(py)?.into_any()))
     }
 
     /// One cycle: fed-back joints q (rad), desired pose x_d (m, rad) and its rate xd_d
     /// (default zeros). NaN or ∞ in the input give a braking set-point and a fault, never an
     /// exception.
     #[pyo3(signature = (q, x_d, xd_d=None))]
-    fn cycle(
-        &mut self,
-        q: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-        x_d: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-        xd_d: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
-    ) -> PyResult<PyCycle> {
+    fn cycle(&mut self, q: Reals<'_>, x_d: Reals<'_>, xd_d: Option<Reals<'_>>) -> PyResult<PyCycle> {
         let x_desired = six(&x_d.as_array(), "x_d")?;
         let xd_desired = match xd_d {
             Some(v) => six(&v.as_array(), "xd_d")?,
@@ -751,11 +830,13 @@ impl PyController {
         Ok(PyCycle { out })
     }
 
-    /// Forget the last set-point: the next cycle starts at rest at q (rad).
-    fn reset(&mut self, q: PyArrayLikeDyn<'_, f64, AllowTypeChange>) -> PyResult<()> {
+    /// Restart at rest at `q`: returns the joints (0-based) that start outside their range
+    /// (the cycles ease them in); a non-finite q, or one more than 40° outside a range, raises
+    /// ValueError and leaves the controller as it was.
+    fn reset(&mut self, q: Reals<'_>) -> PyResult<Vec<usize>> {
         let q = q.as_array();
-        with_controller!(&mut self.inner, c => c.reset(joints_of(&q, "q")?));
-        Ok(())
+        let outside: Vec<bool> = with_controller!(&mut self.inner, c => c.reset(joints_of(&q, "q")?).map_err(|e| PyValueError::new_err(format!("reset: {e}")))?.to_vec());
+        Ok(outside.iter().enumerate().filter(|(_, o)| **o).map(|(i, _)| i).collect())
     }
 
     /// The options this controller was built with (the CLI's names), as a dict.
@@ -926,7 +1007,7 @@ fn amplitude_table<'py>(
 fn sweep_cells<'py>(
     py: Python<'py>,
     names: Vec<String>,
-    cells: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    cells: Reals<'py>,
     model: Option<&PyModel>,
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyList>> {
@@ -956,13 +1037,12 @@ fn sweep_cells<'py>(
 /// Sample a trajectory (eq10, eq12, centre, sin:AXIS:AMPLITUDE:FREQ_HZ, or a CSV file path,
 /// as for `simulate`) at times `t` (s): (poses (N, 6), pose rates (N, 6)) in m, rad, m/s, rad/s.
 #[pyfunction]
-fn trajectory<'py>(
-    py: Python<'py>,
-    name: &str,
-    t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+fn trajectory<'py>(py: Python<'py>, name: &str, t: Reals<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let tr = regler::trajectory::Trajectory::parse(name).map_err(err)?;
     let t = t.as_array();
+    if t.ndim() > 1 {
+        return Err(PyValueError::new_err(format!("t must be a number or a 1-D array of times (s), got shape {:?}", t.shape())));
+    }
     let (mut x, mut xd) = (Vec::with_capacity(6 * t.len()), Vec::with_capacity(6 * t.len()));
     for &ti in t.iter() {
         let (p, v) = tr.sample(ti);
@@ -982,11 +1062,7 @@ fn rows3(a: &ArrayViewD<'_, f64>, what: &str) -> PyResult<Vec<[f64; 3]>> {
     Ok(a.outer_iter().map(|r| [r[0], r[1], r[2]]).collect())
 }
 
-fn vehicle_of(
-    acc: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-    omega: &PyArrayLikeDyn<'_, f64, AllowTypeChange>,
-    dt: f64,
-) -> PyResult<regler::cueing::vehicle::VehicleMotion> {
+fn vehicle_of(acc: &Reals<'_>, omega: &Reals<'_>, dt: f64) -> PyResult<regler::cueing::vehicle::VehicleMotion> {
     let (acc, omega) = (rows3(&acc.as_array(), "acc")?, rows3(&omega.as_array(), "omega")?);
     if acc.len() != omega.len() || !(dt.is_finite() && dt > 0.0) {
         return Err(PyValueError::new_err(format!(
@@ -1025,8 +1101,8 @@ fn vehicle_scenario<'py>(py: Python<'py>, name: &str, dt: f64) -> PyResult<Bound
 #[pyo3(signature = (acc, omega, dt=0.004, **params))]
 fn washout<'py>(
     py: Python<'py>,
-    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    acc: Reals<'py>,
+    omega: Reals<'py>,
     dt: f64,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
@@ -1044,8 +1120,8 @@ fn washout<'py>(
 #[pyo3(signature = (acc, omega, dt=0.004, **params))]
 fn mpc_cue<'py>(
     py: Python<'py>,
-    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    acc: Reals<'py>,
+    omega: Reals<'py>,
     dt: f64,
     params: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
@@ -1060,7 +1136,7 @@ fn mpc_cue<'py>(
 }
 
 /// Cabin poses, an (n, 6) array.
-fn cabin_poses(poses: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, n: usize) -> PyResult<Vec<nalgebra::Vector6<f64>>> {
+fn cabin_poses(poses: &Reals<'_>, n: usize) -> PyResult<Vec<nalgebra::Vector6<f64>>> {
     let pa = poses.as_array();
     if pa.ndim() != 2 || pa.shape()[1] != 6 || pa.shape()[0] != n {
         return Err(PyValueError::new_err(format!("poses must have shape ({n}, 6), got {:?}", pa.shape())));
@@ -1074,13 +1150,7 @@ fn cabin_poses(poses: &PyArrayLikeDyn<'_, f64, AllowTypeChange>, n: usize) -> Py
 /// cabin's), max_error, correlation, delay_s, false_cue_s, missed_cue_s, rms_excess.
 #[pyfunction]
 #[pyo3(signature = (acc, omega, poses, dt=0.004))]
-fn cue_score<'py>(
-    py: Python<'py>,
-    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    poses: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    dt: f64,
-) -> PyResult<Bound<'py, PyAny>> {
+fn cue_score<'py>(py: Python<'py>, acc: Reals<'py>, omega: Reals<'py>, poses: Reals<'py>, dt: f64) -> PyResult<Bound<'py, PyAny>> {
     let v = vehicle_of(&acc, &omega, dt)?;
     let poses = cabin_poses(&poses, v.len())?;
     let s = py.detach(|| {
@@ -1097,13 +1167,7 @@ fn cue_score<'py>(
 /// range). What tuning scores.
 #[pyfunction]
 #[pyo3(signature = (acc, omega, poses, dt=0.004))]
-fn cue_closed_loop<'py>(
-    py: Python<'py>,
-    acc: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    omega: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    poses: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
-    dt: f64,
-) -> PyResult<Bound<'py, PyAny>> {
+fn cue_closed_loop<'py>(py: Python<'py>, acc: Reals<'py>, omega: Reals<'py>, poses: Reals<'py>, dt: f64) -> PyResult<Bound<'py, PyAny>> {
     let v = vehicle_of(&acc, &omega, dt)?;
     let poses = cabin_poses(&poses, v.len())?;
     let cfg = regler::controller::ControllerConfig { task: regler::task::Task::full(), ts: dt, ..Default::default() };
@@ -1121,6 +1185,9 @@ fn sweep_parameters() -> Vec<&'static str> {
 
 #[pymodule]
 fn _regler(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Load numpy's C API now, with the GIL held and no signal pending: loaded lazily by the
+    // first array call, a Ctrl-C during that call's run made the load fail with a panic.
+    drop(numpy::PyArray1::<f64>::zeros(m.py(), 0, false));
     m.add_class::<PyModel>()?;
     m.add_class::<PyController>()?;
     m.add_class::<PyCycle>()?;

@@ -189,6 +189,9 @@ pub struct DaemonReport {
     pub resting: u64,
     /// Sessions started (each answered with a zero correction, no cycle).
     pub starts: u64,
+    /// Sessions whose start the controller refused (beyond its margin outside a range):
+    /// answered at rest throughout.
+    pub refused_starts: u64,
     /// Short/empty frames ignored.
     pub ignored_short: u64,
     /// Datagrams rejected by the parser, per reason.
@@ -569,6 +572,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         cycles: rc.cycles,
         resting: rc.resting,
         starts: rc.starts,
+        refused_starts: rc.refused_starts,
         ignored_short: short,
         rejected_parse: ParseError::NAMES.iter().zip(rejected).filter(|(_, n)| *n > 0).map(|(s, n)| (s.to_string(), n)).collect(),
         session: session.counters,

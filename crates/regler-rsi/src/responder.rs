@@ -111,6 +111,8 @@ pub struct ResponderCounters {
     pub resting: u64,
     /// Sessions started.
     pub starts: u64,
+    /// Sessions whose reference the controller refused (answered at rest throughout).
+    pub refused_starts: u64,
     /// Cycles after which the robot's Delay counter rose (the robot held its set-point).
     pub delayed: u64,
     /// Cycles run as braking.
@@ -202,6 +204,9 @@ pub struct Responder {
     approach: Approach,
     /// Answer every packet with the session's reference (no motion): a link test.
     hold_only: bool,
+    /// The controller refused this session's reference (beyond its margin outside a range,
+    /// with a session margin wider than it): every cycle is answered at rest.
+    start_refused: bool,
     /// Session reference (rad), last set-point (rad), last correction (deg).
     q0: Joints,
     prev_set: Joints,
@@ -253,6 +258,7 @@ impl Responder {
             approach_fraction: regler::controller::speed_fraction(approach),
             approach: Approach::Done,
             hold_only: false,
+            start_refused: false,
             q0: Joints::zeros(),
             prev_set: Joints::zeros(),
             last_ak: [0.0; 6],
@@ -342,8 +348,9 @@ impl Responder {
         log: impl FnMut(&Transition),
     ) -> Result<(Answer, Option<CycleRecord>), Dropped> {
         let verdict = match self.session.on_packet(now, from, &p.view, log) {
-            // A link test: the session's rules run, the robot is only ever told to stay.
-            Verdict::Cycle { .. } | Verdict::Brake { .. } if self.hold_only => Verdict::Rest,
+            // A link test, or a start the controller refused: the session's rules run, the
+            // robot is only ever told to stay.
+            Verdict::Cycle { .. } | Verdict::Brake { .. } if self.hold_only || self.start_refused => Verdict::Rest,
             v => v,
         };
         // A packet half a cycle or more after the previous one is a robot cycle of its own (a
@@ -392,7 +399,12 @@ impl Responder {
             }
             Verdict::Start { reference } => {
                 self.q0 = Joints::from_fn(|i, _| reference[i].to_radians());
-                self.ctl.reset(self.q0);
+                // Beyond the controller's margin: the arm stays at rest for the whole session
+                // (the session's own margin, by default the same, then stops the robot).
+                self.start_refused = self.ctl.reset(self.q0).is_err();
+                if self.start_refused {
+                    self.counters.refused_starts += 1;
+                }
                 self.ctl.set_speed_fraction(self.approach_fraction);
                 self.approach =
                     if self.approach_fraction < 1.0 { Approach::Slow { best: f64::INFINITY, since: 0.0 } } else { Approach::Done };

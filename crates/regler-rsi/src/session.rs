@@ -306,7 +306,7 @@ impl SessionConfig {
             robot: None,
             range_deg: std::array::from_fn(|i| (lo[i].to_degrees(), hi[i].to_degrees())),
             v_max_deg: std::array::from_fn(|i| model.joints[i].max_velocity.to_degrees()),
-            range_margin_deg: 40.0,
+            range_margin_deg: regler::controller::RESET_MARGIN_DEG,
             jump_factor: 2.0,
             max_implausible: 25,
             start_tolerance_deg: 2.0,

@@ -326,6 +326,7 @@ fn starts_outside_the_ranges_are_eased_in_or_refused() {
     assert_within_limits(&m, &r.steps, &ros, 0.004);
     assert!(r.set[2] < 78.0 + 1e-6 && r.set[4] < 58.0 + 1e-6, "eased into the ranges in 3 s: {:?}", r.set);
     assert_eq!(dr.session.stops, 0);
+    assert_eq!(dr.refused_starts, 0);
     assert!(r.steps.iter().all(|s| !s.stop));
     // A5 = 150°: beyond the 40° margin. The arm stays at rest and the robot is told to stop.
     let far = [0.0, -90.0, 60.0, 0.0, 150.0, 0.0];
@@ -337,6 +338,7 @@ fn starts_outside_the_ranges_are_eased_in_or_refused() {
     let stop_at = r.steps.iter().position(|s| s.stop).unwrap();
     assert!((24..=27).contains(&stop_at), "stop after 25 implausible cycles, got {stop_at}");
     assert!(r.steps.iter().all(|s| max_abs_diff(&s.set, &far) < 1e-9), "the arm never moved");
+    assert_eq!(dr.refused_starts, 1, "the controller refused the start");
     assert!(dr.transitions.iter().any(|t| matches!(t.reason, Reason::StopSent { .. })));
     assert_eq!(dr.state, State::Ended);
     assert!(dr.transitions.iter().any(|t| matches!(t.reason, Reason::Implausible(_))));

@@ -31,7 +31,7 @@ fn bench(c: &mut Criterion) {
     let (x, xd) = Trajectory::eq12().sample(0.3);
     c.bench_function("clik_cycle_5d_omega_prime_shaped", |b| {
         let mut ctl = Controller::new(m.clone(), cfg).unwrap();
-        ctl.reset(q);
+        ctl.reset(q).unwrap();
         let mut qm = q;
         b.iter(|| {
             let out = ctl.cycle(black_box(&CycleInput { q: qm, x_desired: x, xd_desired: xd }));
@@ -45,7 +45,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("clik_cycle_5d_omega_prime_near_singularity", |b| {
         let mut ctl = Controller::new(m.clone(), cfg).unwrap();
         b.iter(|| {
-            ctl.reset(q_near);
+            ctl.reset(q_near).unwrap();
             ctl.cycle(black_box(&CycleInput { q: q_near, x_desired: x10, xd_desired: xd10 }))
         })
     });
@@ -55,7 +55,7 @@ fn bench(c: &mut Criterion) {
         let traj = Trajectory::sinusoid(4, 40f64.to_radians(), 0.2);
         let start = regler::ik::start_configuration(&m, &cfg.task, &traj.sample(0.0).0, None).unwrap();
         let mut ctl = Controller::new(m.clone(), cfg).unwrap();
-        ctl.reset(start);
+        ctl.reset(start).unwrap();
         let mut q = start;
         let mut found = None;
         for k in 0..5000 {

@@ -172,6 +172,36 @@ impl Default for ControllerConfig {
     }
 }
 
+/// How far outside a range (deg) [`Controller::reset`] still takes a joint, to ease it in:
+/// KUKA's home A3 = 90° and ROS-Industrial's start A5 = 90° lie 12° and 32° outside the KR 500
+/// simulator's ranges. The daemon's default plausibility margin is the same.
+pub const RESET_MARGIN_DEG: f64 = 40.0;
+
+/// Why [`Controller::reset`] refuses a q.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum ResetError {
+    /// NaN or ∞.
+    #[error("joint {} = {value} is not a finite number", joint + 1)]
+    NotFinite {
+        /// 0-based.
+        joint: usize,
+        /// The value.
+        value: f64,
+    },
+    /// Beyond [`RESET_MARGIN_DEG`] outside the range.
+    #[error("joint {} = {value} lies more than {RESET_MARGIN_DEG}° (0.4 m for a prismatic joint) outside its range [{lo}, {hi}]", joint + 1)]
+    FarOutside {
+        /// 0-based.
+        joint: usize,
+        /// The value.
+        value: f64,
+        /// The range.
+        lo: f64,
+        /// The range.
+        hi: f64,
+    },
+}
+
 /// Why a configuration is refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ConfigError {
@@ -198,13 +228,8 @@ impl ControllerConfig {
         nonneg("lambda_max", self.damping.lambda_max)?;
         nonneg("w_threshold", self.damping.w_threshold)?;
         nonneg("sigma_threshold", self.damping.sigma_threshold)?;
-        match self.objective {
-            Objective::NelsonKhosla { k1 } => pos("k1", k1)?,
-            Objective::Modified { k1, k2 } => {
-                pos("k1", k1)?;
-                pos("k2", k2)?;
-            }
-            _ => {}
+        if let Some((name, v)) = self.objective.bad_parameter() {
+            return Err(ConfigError::NotPositive(name, v));
         }
         let kt = self.k * self.ts;
         if kt >= 2.0 {
@@ -231,8 +256,12 @@ pub struct CycleInput<const N: usize = N_JOINTS> {
 pub enum Fault {
     /// The desired pose or rate had NaN or ∞.
     DesiredNotFinite,
-    /// The fed-back joint angles had NaN or ∞ (the last set-point is used instead).
+    /// The fed-back joint angles had NaN or ∞ (the last set-point is used instead; before any
+    /// valid one, there is none: no set-point, see [`Controller::cycle`]).
     MeasuredNotFinite,
+    /// Before any state: the fed-back joint angles lay more than [`RESET_MARGIN_DEG`] outside
+    /// a range (no set-point).
+    MeasuredFarOutside,
 }
 
 /// What one cycle returns.
@@ -276,6 +305,32 @@ pub struct CycleOutput<const N: usize = N_JOINTS> {
     pub x_followed: Vector6<f64>,
 }
 
+impl<const N: usize> CycleOutput<N> {
+    /// No set-point (NaN) and no motion: what a cycle returns with nothing to move from.
+    fn hold(fault: Fault) -> CycleOutput<N> {
+        let nan = Vector6::from_element(f64::NAN);
+        CycleOutput {
+            q_setpoint: JointsN::<N>::from_element(f64::NAN),
+            v_setpoint: JointsN::<N>::zeros(),
+            pose: nan,
+            error: nan,
+            det: f64::NAN,
+            p: f64::NAN,
+            objective: f64::NAN,
+            lambda: f64::NAN,
+            active: [0; N],
+            scale: 0.0,
+            fault: Some(fault),
+            task_scale: 0.0,
+            out_of_reach: false,
+            last_line: false,
+            tilt_guard: false,
+            envelope: 0,
+            x_followed: nan,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct State<const N: usize> {
     q: JointsN<N>,
@@ -290,6 +345,94 @@ impl<const N: usize> State<N> {
     /// At rest at `q`, no desired-pose reference yet, the tilt guard off.
     fn at_rest(q: JointsN<N>) -> State<N> {
         State { q, v: JointsN::<N>::zeros(), reference: None, tilt_guard: false }
+    }
+}
+
+/// A controller's running state, for a checkpoint or a copy: the set-point and its velocity
+/// of the last cycle, the envelope's reference, the tilt guard and the speed fraction. As
+/// plain numbers with [`ControllerState::to_numbers`] (a restored controller continues bit for
+/// bit).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerState<const N: usize = N_JOINTS> {
+    state: Option<State<N>>,
+    speed_fraction: f64,
+}
+
+/// Why [`ControllerState::from_numbers`] or [`Controller::restore`] refuses a state.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum StateError {
+    /// Not the layout [`ControllerState::to_numbers`] writes.
+    #[error("a controller state of {joints} joints is {expected} numbers ({what}), got {got}")]
+    Layout {
+        /// Joints of the controller.
+        joints: usize,
+        /// Numbers expected.
+        expected: usize,
+        /// What was wrong.
+        what: &'static str,
+        /// Numbers given.
+        got: usize,
+    },
+    /// The set-point cannot be started from ([`Controller::reset`]'s rules).
+    #[error("the state's set-point: {0}")]
+    SetPoint(#[from] ResetError),
+    /// A velocity that is not finite or beyond the model's limit.
+    #[error("the state's velocity of joint {} = {value} is not finite or beyond its limit {limit}", joint + 1)]
+    Velocity {
+        /// 0-based.
+        joint: usize,
+        /// The value.
+        value: f64,
+        /// The model's limit.
+        limit: f64,
+    },
+}
+
+impl<const N: usize> ControllerState<N> {
+    /// The numbers: 2 (none / speed fraction) without a state, else 1 + N (q) + N (v) + 1
+    /// (tilt guard 0/1) + 1 (reference given 0/1) + 18 (reference) + 1 (speed fraction).
+    pub fn to_numbers(&self) -> Vec<f64> {
+        match &self.state {
+            None => vec![0.0, self.speed_fraction],
+            Some(s) => {
+                let mut out = vec![1.0];
+                out.extend(s.q.iter().chain(s.v.iter()));
+                out.push(s.tilt_guard as u8 as f64);
+                out.push(s.reference.is_some() as u8 as f64);
+                match &s.reference {
+                    Some(r) => out.extend(r.numbers()),
+                    None => out.extend([0.0; 18]),
+                }
+                out.push(self.speed_fraction);
+                out
+            }
+        }
+    }
+
+    /// From [`ControllerState::to_numbers`]; checked by [`Controller::restore`].
+    pub fn from_numbers(n: &[f64]) -> Result<ControllerState<N>, StateError> {
+        let full = 2 * N + 22;
+        let bad = |what| StateError::Layout { joints: N, expected: if n.first() == Some(&0.0) { 2 } else { full }, what, got: n.len() };
+        let flag = |x: f64| x == 0.0 || x == 1.0;
+        match n.first() {
+            Some(&0.0) if n.len() == 2 => Ok(ControllerState { state: None, speed_fraction: speed_fraction(n[1]) }),
+            Some(&1.0) if n.len() == full => {
+                let (tg, has_ref) = (n[1 + 2 * N], n[2 + 2 * N]);
+                if !flag(tg) || !flag(has_ref) {
+                    return Err(bad("flags 0 or 1"));
+                }
+                let r = &n[3 + 2 * N..21 + 2 * N];
+                let reference = if has_ref == 1.0 { Some(Reference::from_numbers(r).ok_or(bad("a finite reference"))?) } else { None };
+                let state = State {
+                    q: JointsN::<N>::from_column_slice(&n[1..1 + N]),
+                    v: JointsN::<N>::from_column_slice(&n[1 + N..1 + 2 * N]),
+                    reference,
+                    tilt_guard: tg == 1.0,
+                };
+                Ok(ControllerState { state: Some(state), speed_fraction: speed_fraction(n[full - 1]) })
+            }
+            _ => Err(bad("first 0 (no state) or 1")),
+        }
     }
 }
 
@@ -390,9 +533,61 @@ impl<const N: usize> Controller<N> {
         &self.full_limits
     }
 
-    /// Restart at rest at `q` (rad).
-    pub fn reset(&mut self, q: JointsN<N>) {
+    /// The running state, to restore later or in a copy ([`Controller::restore`]).
+    pub fn running_state(&self) -> ControllerState<N> {
+        ControllerState { state: self.state, speed_fraction: self.speed_fraction }
+    }
+
+    /// Continue from a saved running state: the next cycle is the one the saved controller
+    /// would have run. Refused, the state left as it was: a set-point [`Controller::reset`]
+    /// refuses, or a velocity beyond the model's limit.
+    pub fn restore(&mut self, s: &ControllerState<N>) -> Result<(), StateError> {
+        if let Some(st) = &s.state {
+            self.start_at(&st.q)?;
+            for i in 0..N {
+                let limit = self.full_limits.v_max[i];
+                if !(st.v[i].is_finite() && st.v[i].abs() <= limit * (1.0 + 1e-9)) {
+                    return Err(StateError::Velocity { joint: i, value: st.v[i], limit });
+                }
+            }
+        }
+        self.state = s.state;
+        self.set_speed_fraction(s.speed_fraction);
+        Ok(())
+    }
+
+    /// Restart at rest at `q` (rad; m for a prismatic joint). Returns which joints start
+    /// outside their range (the cycles then ease them in, within the velocity and
+    /// acceleration limits, as the daemon does with a robot's start outside a range). Refused,
+    /// the state left as it was: a non-finite value, or one further outside a range than
+    /// [`RESET_MARGIN_DEG`] (a hundredth of it in metres for a prismatic joint).
+    pub fn reset(&mut self, q: JointsN<N>) -> Result<[bool; N], ResetError> {
+        let outside = self.start_at(&q)?;
         self.state = Some(State::at_rest(q));
+        Ok(outside)
+    }
+
+    /// Whether the cycles can start at `q` ([`Controller::reset`]'s rules): which joints lie
+    /// outside their range.
+    fn start_at(&self, q: &JointsN<N>) -> Result<[bool; N], ResetError> {
+        let mut outside = [false; N];
+        for (i, o) in outside.iter_mut().enumerate() {
+            let x = q[i];
+            if !x.is_finite() {
+                return Err(ResetError::NotFinite { joint: i, value: x });
+            }
+            let margin = match self.model.joints[i].kind {
+                crate::model::JointKind::Revolute => RESET_MARGIN_DEG.to_radians(),
+                crate::model::JointKind::Prismatic => RESET_MARGIN_DEG / 100.0,
+            };
+            if let Some((lo, hi)) = self.model.joints[i].range {
+                if x < lo - margin || x > hi + margin {
+                    return Err(ResetError::FarOutside { joint: i, value: x, lo, hi });
+                }
+                *o = x < lo || x > hi;
+            }
+        }
+        Ok(outside)
     }
 
     /// The robot held its set-point `q` for `held_cycles` robot cycles (e.g. after replies it
@@ -404,7 +599,7 @@ impl<const N: usize> Controller<N> {
     /// is faster, none turns.
     pub fn resume_at(&mut self, q: JointsN<N>, v: JointsN<N>, held_cycles: u64) {
         if self.state.is_none() {
-            self.reset(q);
+            self.state = Some(State::at_rest(q));
         }
         let dt = self.config.ts * held_cycles as f64;
         // The full acceleration limits, not a reduced speed fraction's: the servo brakes at
@@ -430,13 +625,22 @@ impl<const N: usize> Controller<N> {
         s
     }
 
-    /// Run one control cycle.
+    /// Run one control cycle. Before any state (no [`Controller::reset`], no cycle yet) a
+    /// fed-back q that [`Controller::reset`] would refuse has nothing to move from: the output
+    /// is no set-point (q NaN, velocity 0) with [`Fault::MeasuredNotFinite`] or
+    /// [`Fault::MeasuredFarOutside`], and the state stays unset.
     pub fn cycle(&mut self, input: &CycleInput<N>) -> CycleOutput<N> {
         let model: &Model<N> = &self.model;
         let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
-            None => State::at_rest(if q_ok { input.q } else { model.centres() }),
+            // No valid measurement yet and nothing to move from: no set-point (NaN), a fault;
+            // the robot holds where it is. The first valid q starts the cycles at rest there.
+            None => match self.start_at(&input.q) {
+                Ok(_) => State::at_rest(input.q),
+                Err(ResetError::NotFinite { .. }) => return CycleOutput::hold(Fault::MeasuredNotFinite),
+                Err(ResetError::FarOutside { .. }) => return CycleOutput::hold(Fault::MeasuredFarOutside),
+            },
         };
         self.state = Some(st);
         let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());

@@ -63,6 +63,23 @@ impl Reference {
         self.x
     }
 
+    /// Its numbers (pose, rate, synced as 0/1): 18, for a controller's checkpoint.
+    pub(crate) fn numbers(&self) -> impl Iterator<Item = f64> + '_ {
+        self.x.iter().chain(self.v.iter()).copied().chain(self.synced.iter().map(|&b| b as u8 as f64))
+    }
+
+    /// From [`Reference::numbers`]; None unless 18 finite numbers with 0/1 flags.
+    pub(crate) fn from_numbers(n: &[f64]) -> Option<Reference> {
+        if n.len() != 18 || !n.iter().all(|x| x.is_finite()) || !n[12..].iter().all(|&b| b == 0.0 || b == 1.0) {
+            return None;
+        }
+        Some(Reference {
+            x: Vector6::from_column_slice(&n[..6]),
+            v: Vector6::from_column_slice(&n[6..12]),
+            synced: std::array::from_fn(|i| n[12 + i] == 1.0),
+        })
+    }
+
     /// One cycle toward the desired pose `xd` with rate `vd` for the components in `mask`
     /// (bit c for pose component c; the others follow `xd` unchanged). Returns the shaped pose,
     /// its rate and whether a limit shaped it.

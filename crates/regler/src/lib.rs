@@ -34,6 +34,7 @@ pub mod stream;
 pub mod task;
 pub mod trajectory;
 pub mod urdf;
+mod urdf_scan;
 
 #[cfg(test)]
 pub(crate) mod testutil;

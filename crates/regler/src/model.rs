@@ -40,6 +40,14 @@ impl JointKind {
             JointKind::Prismatic => v,
         }
     }
+
+    /// The inverse of [`JointKind::to_si`]: SI to the files' unit.
+    pub fn from_si(self, v: f64) -> f64 {
+        match self {
+            JointKind::Revolute => v.to_degrees(),
+            JointKind::Prismatic => v,
+        }
+    }
 }
 
 /// A home configuration given in file units (deg; m for a prismatic joint), in SI; None if it
@@ -397,7 +405,7 @@ impl Model {
     }
 
     /// Load a model file: TOML (format documented in `models/kr500.toml`), or URDF
-    /// (`.urdf`) with its side file `NAME.regler.toml` next to it ([`crate::urdf`]).
+    /// (named `.urdf`, or any file whose text starts with `<`) with its side file `NAME.regler.toml` next to it ([`crate::urdf`]).
     pub fn from_file(path: &Path) -> Result<Model, ModelError> {
         Model::load(path)
     }
@@ -440,7 +448,10 @@ fn read_model_files(path: &Path) -> Result<(String, Option<(String, String)>), M
     let file = path.display().to_string();
     let read = |p: &Path, f: &str| std::fs::read_to_string(p).map_err(|source| ModelError::Io { file: f.to_string(), source });
     let text = read(path, &file)?;
-    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+    // URDF by its name or its content: XML starts with `<` (TOML never does), whatever the
+    // file is called (`arm.xml`, `arm.urdf.xacro` expanded, …).
+    let xml = text.trim_start_matches('\u{feff}').trim_start().starts_with('<');
+    if !(xml || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf"))) {
         return Ok((text, None));
     }
     Ok((text, Some(read_side_file(path)?)))

@@ -69,6 +69,24 @@ impl Objective {
             Objective::StartPose => "startpose",
         }
     }
+
+    /// The first sharpness that is not a finite positive number: its name (`k1`, `k2`) and
+    /// value. The controller refuses such an objective; so does the Python `Model.objective`.
+    pub fn bad_parameter(&self) -> Option<(&'static str, f64)> {
+        let bad = |v: f64| !(v.is_finite() && v > 0.0);
+        match *self {
+            Objective::NelsonKhosla { k1 } if bad(k1) => Some(("k1", k1)),
+            Objective::Modified { k1, .. } if bad(k1) => Some(("k1", k1)),
+            Objective::Modified { k2, .. } if bad(k2) => Some(("k2", k2)),
+            _ => None,
+        }
+    }
+
+    /// Whether the value depends on the joint-limit product P (meaningless outside a range,
+    /// where P turns negative and the exponentials overflow).
+    pub fn uses_limit_product(&self) -> bool {
+        matches!(self, Objective::Classic | Objective::NelsonKhosla { .. } | Objective::Modified { .. })
+    }
 }
 
 /// An objective the controller climbs: value and exact gradient (per rad) at a configuration,

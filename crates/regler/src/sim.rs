@@ -179,7 +179,9 @@ pub struct Summary<const N: usize = N_JOINTS> {
     pub cycles: usize,
     /// Largest position error over the whole run (m).
     pub max_pos_error: f64,
-    /// Largest position error after the first second (m).
+    /// Largest position error after the first second (m). This and the other `_after_1s`
+    /// figures are NaN for a run with no cycle after its first second (None in Python's
+    /// summary, "—" on the command line).
     pub max_pos_error_after_1s: f64,
     /// RMS position error after the first second (m).
     pub rms_pos_error_after_1s: f64,
@@ -250,9 +252,20 @@ pub enum SimError {
     /// No start configuration.
     #[error("start configuration: {0}")]
     Start(#[from] crate::ik::IkError),
+    /// The start joints refused ([`Controller::reset`]).
+    #[error("start joints: {0}")]
+    Reset(#[from] crate::controller::ResetError),
     /// Duration not positive.
     #[error("duration must be a positive number of seconds, got {0}")]
     Duration(f64),
+    /// Shorter than half a cycle: nothing would run.
+    #[error("a duration of {duration} s is less than half a cycle (Ts = {ts} s): no cycle to run")]
+    NoCycle {
+        /// Requested duration (s).
+        duration: f64,
+        /// Cycle time (s).
+        ts: f64,
+    },
     /// More cycles than a run keeps in memory.
     #[error("a duration of {duration} s is {cycles:.3e} cycles at Ts = {ts} s; a run keeps at most {MAX_CYCLES} cycles in memory ({:.1} h at this Ts)", MAX_CYCLES as f64 * ts / 3600.0)]
     TooLong {
@@ -288,12 +301,15 @@ pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<S
     if cycles.is_finite() && cycles > MAX_CYCLES as f64 {
         return Err(SimError::TooLong { duration: spec.duration, cycles, ts: cfg.ts });
     }
+    if (spec.duration / cfg.ts).round() < 1.0 {
+        return Err(SimError::NoCycle { duration: spec.duration, ts: cfg.ts });
+    }
     let mut ctl = Controller::<N>::new(model.clone(), cfg)?;
     let start = match spec.start {
         Some(q) => q,
         None => crate::ik::start_configuration(model, &cfg.task, &spec.trajectory.sample(0.0).0, None)?,
     };
-    ctl.reset(start);
+    ctl.reset(start)?;
     let mut plant = Plant::new(spec.plant, start);
     let mut own = start;
     let (k1, k2) = monitor_gains(&cfg.objective);
@@ -483,6 +499,18 @@ fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N]
     if n1 > 0 {
         s.rms_pos_error_after_1s = (sp / n1 as f64).sqrt();
         s.rms_ang_error_after_1s = (sa / n1 as f64).sqrt();
+    } else {
+        // A run of 1 s or less has nothing after its first second: not 0, unknown.
+        for v in [
+            &mut s.max_pos_error_after_1s,
+            &mut s.rms_pos_error_after_1s,
+            &mut s.max_ang_error_after_1s,
+            &mut s.rms_ang_error_after_1s,
+            &mut s.max_full_pos_error_after_1s,
+            &mut s.max_full_ang_error_after_1s,
+        ] {
+            *v = f64::NAN;
+        }
     }
     s
 }
@@ -548,6 +576,21 @@ mod stability_tests {
             Err(e @ SimError::TooLong { .. }) => assert!(e.to_string().contains("2.500e14 cycles"), "{e}"),
             other => panic!("{:?}", other.map(|r| r.summary.cycles)),
         }
+    }
+
+    #[test]
+    fn a_run_of_no_cycle_is_refused_and_a_short_one_has_nothing_after_its_first_second() {
+        let m = Model::kr500();
+        let spec = SimSpec { duration: 1e-9, ..SimSpec::new(ControllerConfig::default(), Trajectory::eq12()) };
+        assert!(matches!(simulate(&m, &spec), Err(SimError::NoCycle { .. })));
+        let spec = SimSpec { duration: 0.5, ..spec };
+        let s = simulate(&m, &spec).unwrap().summary;
+        assert_eq!(s.cycles, 125);
+        assert!(s.max_pos_error_after_1s.is_nan() && s.rms_pos_error_after_1s.is_nan() && s.max_full_ang_error_after_1s.is_nan());
+        assert!(s.min_omega.is_finite() && s.max_pos_error.is_finite());
+        let spec = SimSpec { duration: 1.5, ..spec };
+        let s = simulate(&m, &spec).unwrap().summary;
+        assert!(s.max_pos_error_after_1s.is_finite() && s.rms_pos_error_after_1s.is_finite());
     }
 
     #[test]

@@ -60,6 +60,24 @@ struct SideFrame {
 }
 
 impl SideJoint {
+    /// The first field given that does not belong to a joint of `kind` (a revolute joint's in
+    /// degrees, a prismatic joint's in metres), and the field it should have been.
+    fn wrong_unit(&self, kind: JointKind) -> Option<(&'static str, &'static str)> {
+        let given = |v: bool, f: &'static str, right: &'static str| v.then_some((f, right));
+        match kind {
+            JointKind::Revolute => given(self.max_acceleration_m_s2.is_some(), "max_acceleration_m_s2", "max_acceleration_deg_s2")
+                .or(given(self.max_velocity_m_s.is_some(), "max_velocity_m_s", "max_velocity_deg_s"))
+                .or(given(self.range_m.is_some(), "range_m", "range_deg"))
+                .or(given(self.centre_m.is_some(), "centre_m", "centre_deg")),
+            JointKind::Prismatic => given(self.max_acceleration_deg_s2.is_some(), "max_acceleration_deg_s2", "max_acceleration_m_s2")
+                .or(given(self.max_velocity_deg_s.is_some(), "max_velocity_deg_s", "max_velocity_m_s"))
+                .or(given(self.range_deg.is_some(), "range_deg", "range_m"))
+                .or(given(self.centre_deg.is_some(), "centre_deg", "centre_m"))
+                .or(given(self.barrier_deg.is_some(), "barrier_deg", "(none: a prismatic joint has no barrier)"))
+                .or(given(self.barrier_margin_deg.is_some(), "barrier_margin_deg", "(none: a prismatic joint has no barrier)")),
+        }
+    }
+
     /// Acceleration, velocity, range and centre in SI units (rad or m) for a joint of `kind`.
     fn si(&self, kind: JointKind) -> (Option<f64>, Option<f64>, Option<[f64; 2]>, Option<f64>) {
         let (acc, vel, range, centre) = match kind {
@@ -74,6 +92,41 @@ impl SideJoint {
 /// 1-based line of the first occurrence of `needle` in `text` (0 if absent).
 fn line_of(text: &str, needle: &str) -> usize {
     text.find(needle).map_or(0, |at| text[..at].bytes().filter(|&b| b == b'\n').count() + 1)
+}
+
+/// One `[[joint]]` entry of a side file: its name, the line of `[[joint]]`, and its lines as
+/// (line number, text).
+type SideEntry<'a> = (String, usize, Vec<(usize, &'a str)>);
+
+/// The side file's `[[joint]]` entries.
+fn side_entries(text: &str) -> Vec<SideEntry<'_>> {
+    let mut out: Vec<SideEntry<'_>> = Vec::new();
+    let mut open = false;
+    for (i, l) in text.lines().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            open = t.starts_with("[[joint]]");
+            if open {
+                out.push((String::new(), i + 1, Vec::new()));
+            }
+            continue;
+        }
+        if let (true, Some(e)) = (open, out.last_mut()) {
+            e.2.push((i + 1, l));
+            if let Some(v) = t.strip_prefix("name").map(str::trim_start).and_then(|r| r.strip_prefix('=')) {
+                e.0 = v.trim().trim_matches('"').trim_matches('\'').to_string();
+            }
+        }
+    }
+    out
+}
+
+/// The line of `field` in the side file's `[[joint]]` entry for `joint` (the entry's line if
+/// the field is not written there; 0 without an entry).
+fn side_line(text: &str, joint: &str, field: &str) -> usize {
+    let entries = side_entries(text);
+    let Some((_, at, lines)) = entries.iter().find(|e| e.0 == joint) else { return 0 };
+    lines.iter().find(|(_, l)| l.trim_start().strip_prefix(field).is_some_and(|r| r.trim_start().starts_with('='))).map_or(*at, |(n, _)| *n)
 }
 
 /// The range of a revolute or prismatic joint's limit (rad or m), or its bounds if they do not
@@ -219,15 +272,26 @@ struct Parts {
 
 fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Parts, ModelError> {
     let invalid = |line: usize, field: String, message: String| ModelError::Invalid { file: file.to_string(), line, field, message };
+    // Our own pass first: the structure urdf-rs lets through, with lines.
+    let scanned = crate::urdf_scan::scan(urdf, file)?;
     let robot = urdf_rs::read_from_string(urdf).map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string() })?;
     let side: Side = toml::from_str(side_text)
         .map_err(|e| ModelError::Parse { file: side_file.to_string(), message: e.to_string().trim_end().replace('\n', "\n    ") })?;
-    let side_invalid = |field: String, message: String| ModelError::Invalid {
-        file: side_file.to_string(),
-        line: line_of(side_text, field.split('.').next_back().unwrap_or(&field)),
-        field,
-        message,
-    };
+    let side_at = |line: usize, field: String, message: String| ModelError::Invalid { file: side_file.to_string(), line, field, message };
+    let side_invalid =
+        |field: String, message: String| side_at(line_of(side_text, field.split('.').next_back().unwrap_or(&field)), field, message);
+    // A joint's field in the side file: its own entry's line.
+    let side_joint = |joint: &str, f: &str, message: String| side_at(side_line(side_text, joint, f), format!("joint.{joint}.{f}"), message);
+    let entries = side_entries(side_text);
+    for (i, (name, line, _)) in entries.iter().enumerate() {
+        if let Some((_, first, _)) = entries[..i].iter().find(|e| e.0 == *name) {
+            return Err(side_at(
+                *line,
+                format!("joint.{name}"),
+                format!("a second [[joint]] entry for `{name}` (the first on line {first})"),
+            ));
+        }
+    }
     // Walk from the flange link up to the base.
     let by_child = |link: &str| robot.joints.iter().find(|j| j.child.link == link);
     if !robot.links.iter().any(|l| l.name == side.flange_link) {
@@ -256,9 +320,23 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
     chain.reverse();
     let mut acc = Isometry3::identity();
     let mut joints = Vec::new();
+    if chain.is_empty() {
+        return Err(side_invalid(
+            "flange_link".into(),
+            format!("no joint leads to `{}`: it is the root of {file}, or not connected to it", side.flange_link),
+        ));
+    }
     for j in &chain {
-        let line = line_of(urdf, &format!("name=\"{}\"", j.name));
+        let seen = scanned.joint(&j.name);
+        let line = seen.map_or(0, |s| s.line);
         let field = |f: &str| format!("joint `{}`: {f}", j.name);
+        if let Some((of, mline)) = seen.and_then(|s| s.mimic.as_ref()) {
+            return Err(invalid(
+                *mline,
+                field("mimic"),
+                format!("mimics joint `{of}`: regler does not couple joints; end the chain before it (the side file's flange_link) or make it fixed"),
+            ));
+        }
         let origin = pose(&j.origin);
         if origin.translation.vector.iter().chain(j.origin.rpy.0.iter()).any(|x| !x.is_finite()) {
             return Err(invalid(line, field("origin"), "not a finite number".into()));
@@ -267,6 +345,8 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
         let kind = if j.joint_type == urdf_rs::JointType::Prismatic { JointKind::Prismatic } else { JointKind::Revolute };
         let range = match j.joint_type {
             urdf_rs::JointType::Fixed => continue,
+            // URDF 1.2: a revolute joint without lower and upper is unlimited.
+            urdf_rs::JointType::Revolute if seen.is_some_and(|s| !s.has_lower && !s.has_upper) => None,
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic => match limit_range(&j.limit) {
                 Ok(r) => Some(r),
                 Err((lo, hi)) => {
@@ -292,27 +372,72 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
             return Err(invalid(line, field("axis xyz"), "must be a finite, non-zero vector".into()));
         }
         let extra = side.joints.iter().find(|s| s.name == j.name);
+        if let Some((wrong, right)) = extra.and_then(|e| e.wrong_unit(kind)) {
+            let k = if kind == JointKind::Prismatic { "prismatic" } else { "revolute" };
+            return Err(side_joint(&j.name, wrong, format!("`{}` is a {k} joint: this field is not its kind's; use {right}", j.name)));
+        }
         let side_si = extra.map(|e| e.si(kind));
-        let velocity = side_si.and_then(|s| s.1).unwrap_or(j.limit.velocity);
+        let (vel_field, acc_field, unit) = match kind {
+            JointKind::Prismatic => ("max_velocity_m_s", "max_acceleration_m_s2", "m/s"),
+            JointKind::Revolute => ("max_velocity_deg_s", "max_acceleration_deg_s2", "deg/s"),
+        };
+        let velocity = match side_si.and_then(|s| s.1) {
+            Some(v) if !(v.is_finite() && v > 0.0) => {
+                return Err(side_joint(&j.name, vel_field, format!("must be a positive number ({unit}), got {}", kind.from_si(v))))
+            }
+            Some(v) => v,
+            None => j.limit.velocity,
+        };
         if !(velocity.is_finite() && velocity > 0.0) {
-            return Err(invalid(line, field("limit velocity"), format!("must be positive (rad/s), got {velocity}")));
+            return Err(invalid(line, field("limit velocity"), format!("must be positive (rad/s, m/s), got {velocity}")));
         }
-        let acceleration = side_si.and_then(|s| s.0).unwrap_or(j.limit.acceleration);
-        if !(acceleration.is_finite() && acceleration > 0.0) {
-            let acc_field = if kind == JointKind::Prismatic { "max_acceleration_m_s2" } else { "max_acceleration_deg_s2" };
-            return Err(side_invalid(
-                format!("joint.{}.{acc_field}", j.name),
-                format!("joint `{}` has no acceleration limit: URDF (before 1.2) has none; give {acc_field} (> 0) in a [[joint]] entry with name = \"{}\"", j.name, j.name),
-            ));
-        }
+        let acceleration = match side_si.and_then(|s| s.0) {
+            Some(a) if !(a.is_finite() && a > 0.0) => {
+                return Err(side_joint(&j.name, acc_field, format!("must be a positive number ({unit}²), got {}", kind.from_si(a))))
+            }
+            Some(a) => a,
+            None if seen.is_some_and(|s| s.has_acceleration) => {
+                let a = j.limit.acceleration;
+                if a == f64::INFINITY && scanned.version.as_deref() != Some("1.2") {
+                    return Err(invalid(
+                        line,
+                        field("limit acceleration"),
+                        "is read from URDF 1.2 on: add version=\"1.2\" to <robot> (or give the side file's acceleration)".into(),
+                    ));
+                }
+                if !(a.is_finite() && a > 0.0) {
+                    return Err(invalid(line, field("limit acceleration"), format!("must be a positive number (rad/s², m/s²), got {a}")));
+                }
+                a
+            }
+            None => {
+                return Err(side_at(
+                    entries.iter().find(|e| e.0 == j.name).map_or(0, |e| e.1),
+                    format!("joint.{}.{acc_field}", j.name),
+                    format!(
+                        "joint `{}` (line {line} of {file}) has no acceleration limit: give URDF 1.2's <limit acceleration=…> or {acc_field} (> 0) in a [[joint]] entry with name = \"{}\"",
+                        j.name, j.name
+                    ),
+                ))
+            }
+        };
         let (origin, rotation) = (acc.translation.vector, acc.rotation);
         acc = Isometry3::identity();
         let joint = movable_joint(j, kind, extra, range, axis, (origin, rotation), velocity, acceleration)
-            .map_err(|(field, why)| side_invalid(format!("joint.{}.{field}", j.name), why.into()))?;
+            .map_err(|(field, why)| side_joint(&j.name, field, why.into()))?;
         joints.push(joint);
     }
     if let Some(s) = side.joints.iter().find(|s| !joints.iter().any(|j| j.name == s.name)) {
-        return Err(side_invalid("joint".into(), format!("`{}` is not a movable joint on the chain to `{}`", s.name, side.flange_link)));
+        let what = if scanned.joint(&s.name).is_some() {
+            "is not a movable joint on the chain"
+        } else {
+            "is no joint of the URDF; the chain runs"
+        };
+        return Err(side_at(
+            entries.iter().find(|e| e.0 == s.name).map_or(0, |e| e.1),
+            format!("joint.{}", s.name),
+            format!("`{}` {what} to `{}`", s.name, side.flange_link),
+        ));
     }
     let t = &side.tool;
     let rpy = t.rpy_deg.unwrap_or([0.0; 3]);

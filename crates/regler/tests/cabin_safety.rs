@@ -151,7 +151,7 @@ fn start_at_kuka_home_outside_the_ranges_eases_in() {
     for start in [[0.0, -90.0, 90.0, 0.0, 0.0, 0.0], [0.0, -90.0, 90.0, 0.0, 90.0, 0.0]] {
         let q0 = Vector6::from_iterator(start.iter().map(|d: &f64| d.to_radians()));
         let mut ctl = Controller::new(m.clone(), ControllerConfig::default()).unwrap();
-        ctl.reset(q0);
+        ctl.reset(q0).unwrap();
         let (mut q, mut v): (Vector6<f64>, Vector6<f64>) = (q0, Vector6::zeros());
         // Asked to level the cabin where it is.
         let mut x = tool_pose(&forward(&m, &q0));
@@ -220,7 +220,7 @@ fn random_infeasible_streams(solver: regler::controller::Solver) {
         let cfg = ControllerConfig { objective: objectives()[case % 4], mode, solver, ..Default::default() };
         let start = regler::ik::start_configuration(&m, &cfg.task, &Trajectory::paper_centre().sample(0.0).0, None).unwrap();
         let mut ctl = Controller::new(m.clone(), cfg).unwrap();
-        ctl.reset(start);
+        ctl.reset(start).unwrap();
         let (mut q, mut v): (Vector6<f64>, Vector6<f64>) = (start, Vector6::zeros());
         let mut x = Trajectory::paper_centre().sample(0.0).0;
         for k in 0..2500 {

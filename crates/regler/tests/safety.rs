@@ -84,8 +84,53 @@ fn at_rest(cfg: ControllerConfig, s: &[f64; 6]) -> (JointLimits, Controller, Vec
     let l = JointLimits::of(&model);
     let q0 = start_joints(&model, s);
     let mut ctl = Controller::new(model, cfg).unwrap();
-    ctl.reset(q0);
+    ctl.reset(q0).unwrap();
     (l, ctl, q0)
+}
+
+/// Check one set-point's velocity and acceleration against the limits; returns its velocity.
+fn check_motion(
+    l: &JointLimits,
+    q_prev: &Vector6<f64>,
+    v_prev: &Vector6<f64>,
+    q: &Vector6<f64>,
+    ts: f64,
+) -> Result<Vector6<f64>, TestCaseError> {
+    let v = (q - q_prev) / ts;
+    for i in 0..6 {
+        prop_assert!(q[i].is_finite(), "joint {i} set-point not finite");
+        prop_assert!(v[i].abs() <= l.v_max[i] * (1.0 + 1e-9) + 1e-12, "joint {i} velocity {} > {}", v[i], l.v_max[i]);
+        let a = (v[i] - v_prev[i]) / ts;
+        prop_assert!(a.abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9, "joint {i} acceleration {a} > {}", l.a_max[i]);
+    }
+    Ok(v)
+}
+
+/// How far `q` lies outside the ranges (rad, summed over the joints).
+fn outside(l: &JointLimits, q: &Vector6<f64>) -> f64 {
+    (0..6).map(|i| (l.q_min[i] - q[i]).max(q[i] - l.q_max[i]).max(0.0)).sum()
+}
+
+/// The first thing a controller hears.
+#[derive(Clone, Debug)]
+enum First {
+    /// A reset at fractions of the ranges from −0.3 to 1.3: some joints up to 30 % of their
+    /// range outside it (within the reset's 40° margin for the KR 500's narrower joints only
+    /// where 30 % of the range is below 40°; beyond it the reset is refused).
+    Reset([f64; 6]),
+    /// A reset with NaN, ±∞ or 1e300 at one joint.
+    BadReset(usize, f64),
+    /// No reset: a first cycle whose fed-back q has NaN, ±∞ or 1e300 at one joint.
+    BrokenCycle(usize, f64),
+}
+
+fn first() -> impl Strategy<Value = First> {
+    let bad = prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY), Just(1e300)];
+    prop_oneof![
+        2 => prop::array::uniform6(-0.3f64..1.3).prop_map(First::Reset),
+        1 => (0usize..6, bad.clone()).prop_map(|(i, v)| First::BadReset(i, v)),
+        1 => (0usize..6, bad).prop_map(|(i, v)| First::BrokenCycle(i, v)),
+    ]
 }
 
 /// Check one set-point against every limit; returns its velocity.
@@ -140,6 +185,134 @@ proptest! {
                 q_prev = out.q_setpoint;
             }
         }
+    }
+
+    #[test]
+    fn a_first_input_or_a_reset_never_jumps(cfg in config(), f in first(), s in start(), bad_reset in (0usize..6, 0usize..40), steps in prop::collection::vec((desired(), feedback(), 1usize..20), 1..8)) {
+        // Whatever comes first (a reset anywhere, a refused one, a broken first measurement),
+        // and a refused reset in the middle: no set-point leaves the velocity and
+        // acceleration limits from the last valid state, none is NaN once there is a state,
+        // and a start outside a range is only ever eased in.
+        let model = Model::kr500();
+        let l = JointLimits::of(&model);
+        let mut ctl = Controller::new(model.clone(), cfg).unwrap();
+        let valid = start_joints(&model, &s);
+        let q_start = match f {
+            First::Reset(fr) => {
+                let q = start_joints(&model, &fr);
+                let far = (0..6).any(|i| {
+                    let (lo, hi) = model.joints[i].range.unwrap();
+                    q[i] < lo - 40f64.to_radians() || q[i] > hi + 40f64.to_radians()
+                });
+                match ctl.reset(q) {
+                    Ok(out) => {
+                        prop_assert!(!far);
+                        for i in 0..6 {
+                            prop_assert_eq!(out[i], q[i] < l.q_min[i] || q[i] > l.q_max[i]);
+                        }
+                        q
+                    }
+                    Err(_) => {
+                        prop_assert!(far);
+                        prop_assert!(ctl.last_setpoint().is_none());
+                        valid
+                    }
+                }
+            }
+            First::BadReset(i, v) => {
+                let mut q = valid;
+                q[i] = v;
+                prop_assert!(ctl.reset(q).is_err());
+                prop_assert!(ctl.last_setpoint().is_none());
+                valid
+            }
+            First::BrokenCycle(i, v) => {
+                let mut q = valid;
+                q[i] = v;
+                let out = ctl.cycle(&CycleInput { q, x_desired: Vector6::new(1.74, -0.01, 3.95, 0.0, 0.0, 0.0), xd_desired: Vector6::zeros() });
+                use regler::controller::Fault;
+                prop_assert_eq!(out.fault, Some(if v.is_finite() { Fault::MeasuredFarOutside } else { Fault::MeasuredNotFinite }));
+                prop_assert!(out.q_setpoint.iter().all(|x| x.is_nan()) && out.v_setpoint.iter().all(|x| *x == 0.0));
+                prop_assert!(ctl.last_setpoint().is_none());
+                valid
+            }
+        };
+        // Where the cycles start: the reset's q, or the first valid measurement.
+        let (mut q_prev, mut v_prev) = (q_start, Vector6::zeros());
+        let mut out_by = outside(&l, &q_prev);
+        let centre = Vector6::new(1.74, -0.01, 3.95, 0.0, 0.0, 0.0);
+        let mut cycle = 0;
+        for (d, fb, hold) in steps {
+            let (x, xd) = match d {
+                Desired::Near(o) => (centre + Vector6::from(o), Vector6::from(o) * 0.5),
+                Desired::Far(o) => (Vector6::from(o), Vector6::zeros()),
+                Desired::Broken(i, v) => {
+                    let mut x = centre;
+                    if i < 6 { x[i] = v }
+                    (x, Vector6::zeros())
+                }
+            };
+            for _ in 0..hold {
+                if cycle == bad_reset.1 {
+                    let mut q = q_prev;
+                    q[bad_reset.0] = f64::NAN;
+                    let before = ctl.last_setpoint();
+                    prop_assert!(ctl.reset(q).is_err());
+                    prop_assert_eq!(ctl.last_setpoint(), before);
+                }
+                let had_state = ctl.last_setpoint().is_some();
+                cycle += 1;
+                let q_fb = match &fb {
+                    Feedback::Exact => q_prev,
+                    Feedback::Jump(j) => q_prev + Vector6::from(*j) * 0.1,
+                    Feedback::Broken(i) => { let mut q = q_prev; q[*i] = f64::NAN; q }
+                };
+                let out = ctl.cycle(&CycleInput { q: q_fb, x_desired: x, xd_desired: xd });
+                if ctl.last_setpoint().is_none() {
+                    // Still no state: a broken measurement before any valid one.
+                    prop_assert!(out.q_setpoint.iter().all(|x| x.is_nan()));
+                    continue;
+                }
+                if !had_state {
+                    // The first valid measurement: the cycles start at rest there.
+                    (q_prev, v_prev) = (q_fb, Vector6::zeros());
+                    out_by = outside(&l, &q_prev);
+                }
+                v_prev = check_motion(&l, &q_prev, &v_prev, &out.q_setpoint, cfg.ts)?;
+                let by = outside(&l, &out.q_setpoint);
+                prop_assert!(by <= out_by + 1e-12, "moved further outside the ranges: {by} after {out_by}");
+                out_by = by;
+                q_prev = out.q_setpoint;
+            }
+        }
+    }
+
+    #[test]
+    fn a_restored_copy_continues_bit_for_bit(cfg in config(), s in start(), before in 0usize..300, o in prop::array::uniform6(-0.3f64..0.3)) {
+        let (_, mut ctl, q0) = at_rest(cfg, &s);
+        ctl.set_speed_fraction(0.7);
+        let x = Vector6::new(1.74, -0.01, 3.95, 0.0, 0.0, 0.0) + Vector6::from(o);
+        let mut q = q0;
+        for _ in 0..before {
+            q = ctl.cycle(&CycleInput { q, x_desired: x, xd_desired: Vector6::zeros() }).q_setpoint;
+        }
+        let numbers = ctl.running_state().to_numbers();
+        let mut copy = Controller::new(ctl.model().clone(), cfg).unwrap();
+        copy.restore(&regler::controller::ControllerState::from_numbers(&numbers).unwrap()).unwrap();
+        prop_assert_eq!(copy.speed_fraction(), 0.7);
+        let mut q2 = q;
+        for _ in 0..50 {
+            q = ctl.cycle(&CycleInput { q, x_desired: -x, xd_desired: Vector6::zeros() }).q_setpoint;
+            q2 = copy.cycle(&CycleInput { q: q2, x_desired: -x, xd_desired: Vector6::zeros() }).q_setpoint;
+            prop_assert_eq!(q.as_slice(), q2.as_slice());
+        }
+        // A state that does not fit is refused, the copy's own left as it was.
+        let mut broken = copy.running_state().to_numbers();
+        broken[1] = f64::NAN;
+        let at = copy.last_setpoint();
+        prop_assert!(copy.restore(&regler::controller::ControllerState::from_numbers(&broken).unwrap()).is_err());
+        prop_assert_eq!(copy.last_setpoint(), at);
+        prop_assert!(regler::controller::ControllerState::<6>::from_numbers(&broken[..10]).is_err());
     }
 
     #[test]

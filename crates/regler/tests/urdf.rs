@@ -147,7 +147,12 @@ fn bad_urdf_and_side_files_name_the_file_the_joint_and_the_field() {
     // A prismatic joint's limits are in m: the side file's degrees do not apply, and the
     // message says which field it needs.
     let e = err(&good.replacen("name=\"A2\" type=\"revolute\"", "name=\"A2\" type=\"prismatic\"", 1), &side);
-    assert!(e.starts_with("arm.regler.toml:") && e.contains("joint.A2.max_acceleration_m_s2"), "{e}");
+    assert!(
+        e.starts_with(&format!("arm.regler.toml:{}:", line(&side, "name = \"A2\"") + 1))
+            && e.contains("joint.A2.max_acceleration_deg_s2")
+            && e.contains("use max_acceleration_m_s2"),
+        "{e}"
+    );
     // An unsupported joint type names the file, line and joint.
     let e = err(&good.replacen("name=\"A2\" type=\"revolute\"", "name=\"A2\" type=\"planar\"", 1), &side);
     assert!(e.starts_with("arm.urdf:") && e.contains("joint `A2`") && e.contains("Planar"), "{e}");
@@ -159,19 +164,22 @@ fn bad_urdf_and_side_files_name_the_file_the_joint_and_the_field() {
     let no_acc = side.replacen("name = \"A5\"\nmax_acceleration_deg_s2 = 150", "name = \"A5\"", 1);
     assert_ne!(no_acc, side);
     let e = err(&good, &no_acc);
-    assert!(e.starts_with("arm.regler.toml") && e.contains("`A5` has no acceleration limit"), "{e}");
+    assert!(e.starts_with("arm.regler.toml") && e.contains("`A5` (line 43 of arm.urdf) has no acceleration limit"), "{e}");
     // A step weight that is not positive.
     let e = err(&good, &side.replacen("name = \"A2\"\n", "name = \"A2\"\nstep_weight = -0.5\n", 1));
     assert!(e.starts_with("arm.regler.toml") && e.contains("A2") && e.contains("step_weight") && e.contains("positive"), "{e}");
     // An unknown flange link, a side entry for no joint, a broken file, a bad cabin value.
     assert!(err(&good, &side.replace("flange_link = \"flange\"", "flange_link = \"hand\"")).contains("no link `hand`"));
-    assert!(err(&good, &format!("{side}\n[[joint]]\nname = \"A7\"\nmax_acceleration_deg_s2 = 1\n")).contains("`A7` is not a movable joint"));
-    assert!(err(&good[..good.len() / 2], &side).starts_with("arm.urdf: "));
+    assert!(
+        err(&good, &format!("{side}\n[[joint]]\nname = \"A7\"\nmax_acceleration_deg_s2 = 1\n")).contains("`A7` is no joint of the URDF")
+    );
+    let e = err(&good[..good.len() / 2], &side);
+    assert!(e.starts_with("arm.urdf:"), "{e}");
     let e = err(&good, &side.replace("max_roll_deg = 40", "max_roll_deg = -4"));
     assert!(e.starts_with("arm.regler.toml:") && e.contains("cabin.max_roll_deg") && e.contains("must be positive"), "{e}");
     // Five movable joints.
     let five = good.replacen("name=\"A6\" type=\"revolute\"", "name=\"A6\" type=\"fixed\"", 1);
-    let e = err(&five, &side.replace("name = \"A6\"\nmax_acceleration_deg_s2 = 200\nin_objectives = false", "name = \"A5\""));
+    let e = err(&five, &side.replace("[[joint]]\nname = \"A6\"\nmax_acceleration_deg_s2 = 200\nin_objectives = false", ""));
     assert!(e.contains("5 movable joints"), "{e}");
     // The side file is missing.
     let dir = std::env::temp_dir().join(format!("regler-urdf-{}", std::process::id()));
@@ -179,6 +187,120 @@ fn bad_urdf_and_side_files_name_the_file_the_joint_and_the_field() {
     std::fs::write(dir.join("lonely.urdf"), &good).unwrap();
     let e = Model::from_file(&dir.join("lonely.urdf")).unwrap_err();
     assert!(matches!(e, ModelError::Io { .. }) && e.to_string().contains("lonely.regler.toml (the side file of"), "{e}");
+}
+
+/// 1-based line of the first line of `text` containing `needle`.
+fn line(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).unwrap_or_else(|| panic!("no `{needle}`")) + 1
+}
+
+#[test]
+fn broken_urdfs_are_refused_with_their_line_and_name() {
+    let good = std::fs::read_to_string(models_dir().join("kr500.urdf")).unwrap();
+    let side = std::fs::read_to_string(models_dir().join("kr500.regler.toml")).unwrap();
+    let a3 = line(&good, "<joint name=\"A3\"");
+    let a4 = line(&good, "<joint name=\"A4\"");
+    let after_a6 = "    <child link=\"link_6\"/>";
+    let extra_joint = |xml: &str| good.replacen("  <joint name=\"A1\"", &format!("{xml}\n  <joint name=\"A1\""), 1);
+    // (broken file, expected "file:line:" prefix, words the message must contain)
+    let cases: Vec<(String, usize, Vec<&str>)> = vec![
+        // A mimic joint on the chain: refused by name (the line of <mimic>).
+        (good.replacen("<child link=\"link_3\"/>", "<child link=\"link_3\"/>\n    <mimic joint=\"A2\"/>", 1), a3 + 4, vec!["joint `A3`: mimic", "mimics joint `A2`"]),
+        // An undeclared link.
+        (good.replacen("<child link=\"link_3\"/>", "<child link=\"link_99\"/>", 1), a3, vec!["joint `A3`: child", "link `link_99` is not declared"]),
+        // A second parent for link_3, closing a loop (the new joint comes after A3).
+        (
+            good.replacen(after_a6, &format!("{after_a6}\n  </joint>\n  <joint name=\"loop\" type=\"fixed\">\n    <parent link=\"link_5\"/>\n    <child link=\"link_3\"/>"), 1),
+            line(&good, after_a6) + 2,
+            vec!["joint `loop`: child", "link `link_3` already has a parent, through joint `A3`"],
+        ),
+        // A joint from a link to itself.
+        (extra_joint("  <joint name=\"self\" type=\"fixed\"><parent link=\"link_5\"/><child link=\"link_5\"/></joint>"), line(&good, "<joint name=\"A1\""), vec!["joint `self`", "joins link `link_5` to itself"]),
+        // Duplicate joint names.
+        (good.replacen("<joint name=\"A4\"", "<joint name=\"A3\"", 1), a4, vec!["joint `A3`", &*Box::leak(format!("a second joint of this name (the first on line {a3})").into_boxed_str())]),
+        // Two roots.
+        (good.replacen("<link name=\"link_1\"/>", "<link name=\"link_1\"/>\n  <link name=\"floating\"/>", 1), line(&good, "<link name=\"link_1\"/>") + 1, vec!["2 links have no parent joint", "`base_link`", "`floating`"]),
+        // Duplicate link names.
+        (good.replacen("<link name=\"link_2\"/>", "<link name=\"link_2\"/>\n  <link name=\"link_2\"/>", 1), line(&good, "<link name=\"link_2\"/>") + 1, vec!["link `link_2`", "a second link of this name"]),
+        // Not a URDF joint type, a vector of two numbers, no <robot>.
+        (good.replacen("name=\"A3\" type=\"revolute\"", "name=\"A3\" type=\"hinge\"", 1), a3, vec!["joint `A3`: type", "`hinge` is not a URDF joint type"]),
+        (good.replacen("<origin xyz=\"1.3 0 0\"", "<origin xyz=\"1.3 0\"", 1), a3 + 1, vec!["joint `A3`: origin xyz", "expected 3 numbers, got `1.3 0`"]),
+        ("<?xml version=\"1.0\"?>\n<model name=\"x\"/>".to_string(), 2, vec!["the root element is <model>, not <robot>"]),
+    ];
+    for (urdf, at, words) in cases {
+        let e = err(&urdf, &side);
+        assert!(e.starts_with(&format!("arm.urdf:{at}:")), "line {at}: {e}");
+        for w in words {
+            assert!(e.contains(w), "`{w}` missing: {e}");
+        }
+    }
+    // A comment mentioning A3 before the joint does not move the line.
+    let commented = good.replacen("<robot ", "<!-- name=\"A3\" is the elbow -->\n<robot ", 1);
+    let e = err(
+        &commented.replacen(
+            "velocity=\"0.8726646259971648\"/>\n  </joint>\n  <joint name=\"A4\"",
+            "velocity=\"0\"/>\n  </joint>\n  <joint name=\"A4\"",
+            1,
+        ),
+        &side,
+    );
+    assert!(e.starts_with(&format!("arm.urdf:{}:", a3 + 1)) && e.contains("joint `A3`: limit velocity"), "{e}");
+}
+
+#[test]
+fn side_file_errors_cite_their_own_entry_and_refuse_fields_of_the_wrong_kind() {
+    let good = std::fs::read_to_string(models_dir().join("kr500.urdf")).unwrap();
+    let side = std::fs::read_to_string(models_dir().join("kr500.regler.toml")).unwrap();
+    let entry = |name: &str| line(&side, &format!("name = \"{name}\""));
+    // A revolute joint's range in metres: refused, not ignored (the URDF's wider limits stayed).
+    let e = err(&good, &side.replacen("name = \"A3\"\n", "name = \"A3\"\nrange_m = [0, 1]\n", 1));
+    assert!(
+        e.starts_with(&format!("arm.regler.toml:{}:", entry("A3") + 1)) && e.contains("joint.A3.range_m") && e.contains("use range_deg"),
+        "{e}"
+    );
+    let e = err(&good, &side.replacen("name = \"A5\"\n", "name = \"A5\"\nmax_velocity_m_s = 0.5\n", 1));
+    assert!(e.contains("joint.A5.max_velocity_m_s") && e.contains("use max_velocity_deg_s"), "{e}");
+    // A5's missing acceleration cites A5's entry, not A1's acceleration line.
+    let e = err(&good, &side.replacen("name = \"A5\"\nmax_acceleration_deg_s2 = 150", "name = \"A5\"", 1));
+    assert!(e.starts_with(&format!("arm.regler.toml:{}:", entry("A5") - 1)) && e.contains("URDF 1.2's <limit acceleration=…>"), "{e}");
+    // A negative one is not "no limit": it says what it got, on its own line.
+    let e = err(&good, &side.replacen("name = \"A5\"\nmax_acceleration_deg_s2 = 150", "name = \"A5\"\nmax_acceleration_deg_s2 = -150", 1));
+    assert!(
+        e.starts_with(&format!("arm.regler.toml:{}:", entry("A5") + 1)) && e.contains("must be a positive number (deg/s²), got -150"),
+        "{e}"
+    );
+    // And in the URDF: the joint's line; before URDF 1.2 the attribute is not read, and the
+    // message says so.
+    let a2 = line(&good, "<joint name=\"A2\"");
+    let no_side_acc = side.replacen("name = \"A2\"\nmax_acceleration_deg_s2 = 100", "name = \"A2\"", 1);
+    let pre12 = good.replacen("velocity=\"0.8726646259971648\"/>", "velocity=\"0.8726646259971648\" acceleration=\"2\"/>", 1);
+    let e = err(&pre12, &no_side_acc);
+    assert!(e.starts_with(&format!("arm.urdf:{a2}:")) && e.contains("limit acceleration") && e.contains("version=\"1.2\""), "{e}");
+    let v12 = pre12.replacen("<robot name=", "<robot version=\"1.2\" name=", 1).replacen("acceleration=\"2\"", "acceleration=\"-1\"", 1);
+    let e = err(&v12, &no_side_acc);
+    let at = line(&v12, "acceleration=\"-1\"");
+    assert!(e.starts_with(&format!("arm.urdf:{at}:")) && e.contains("joint `A2`: limit acceleration") && e.contains("got -1"), "{e}");
+    let ok = v12.replacen("acceleration=\"-1\"", "acceleration=\"2\"", 1);
+    let m = regler::urdf::from_urdf_str(&ok, "arm.urdf", &no_side_acc, "arm.regler.toml").unwrap();
+    assert_eq!(m.joints[1].max_acceleration, 2.0);
+    // A second entry for the same joint.
+    let e = err(&good, &format!("{side}\n[[joint]]\nname = \"A2\"\nmax_acceleration_deg_s2 = 1\n"));
+    assert!(e.contains(&format!("a second [[joint]] entry for `A2` (the first on line {})", entry("A2") - 1)), "{e}");
+}
+
+#[test]
+fn a_revolute_joint_without_lower_and_upper_is_unlimited() {
+    let good = std::fs::read_to_string(models_dir().join("kr500.urdf")).unwrap();
+    let side = std::fs::read_to_string(models_dir().join("kr500.regler.toml")).unwrap();
+    let a4 = "<limit lower=\"-6.1086523819801535\" upper=\"6.1086523819801535\" effort=\"0\"";
+    assert!(good.contains(a4));
+    let m = regler::urdf::from_urdf_str(&good.replacen(a4, "<limit effort=\"0\"", 1), "arm.urdf", &side, "arm.regler.toml").unwrap();
+    assert_eq!(m.joints[3].range, None);
+    assert!(m.joints[2].range.is_some());
+    // One bound alone: the other is 0, as URDF defines (and urdfdom reads it).
+    let m = regler::urdf::from_urdf_str(&good.replacen(a4, "<limit lower=\"-1\" effort=\"0\"", 1), "arm.urdf", &side, "arm.regler.toml")
+        .unwrap();
+    assert_eq!(m.joints[3].range, Some((-1.0, 0.0)));
 }
 
 #[test]
