@@ -207,3 +207,30 @@ def test_a_pickled_or_deep_copied_controller_continues_bit_for_bit():
     fresh = pickle.loads(pickle.dumps(regler.Controller()))
     q0 = np.radians([0, -60, 60, 0, 45, 0])
     assert np.array_equal(fresh.cycle(q0, [1.74, -0.01, 3.95, 0, 0, 0]).q, regler.Controller().cycle(q0, [1.74, -0.01, 3.95, 0, 0, 0]).q)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        "regler.simulate(duration=3000)",
+        "regler.sweep({'k1': np.linspace(1e3, 2e4, 1000)})",
+        "regler.Model.kr500().objective('omega-prime', np.tile(np.radians([0, -60, 60, 0, 30, 0]), (3_000_000, 1)))",
+    ],
+)
+def test_ctrl_c_stops_a_long_call_at_once_with_keyboard_interrupt(call):
+    import signal
+    import sys
+    import time
+
+    # The call is the process's first array call (the numpy API is loaded at import).
+    code = f"import regler, numpy as np, sys\nprint('go', flush=True)\n{call}\nprint('finished', flush=True)"
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "go"
+    time.sleep(1.0)
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, errors = p.communicate(timeout=30)
+    took = time.monotonic() - sent
+    assert "finished" not in out, "the call ran to its end"
+    assert "KeyboardInterrupt" in errors and "PanicException" not in errors and "panicked" not in errors, errors
+    assert took < 2.5, f"{took:.1f} s after Ctrl-C"

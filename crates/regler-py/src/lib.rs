@@ -18,10 +18,11 @@ use regler::experiments::sweep::{self, Grid};
 use regler::kinematics::{forward, placements, point_jacobian, tool_pose, Joints, JointsN, Placements};
 use regler::objective::{self, Objective, Terms};
 use regler::options::{ControlOptions, SimOptions};
-use regler::sim::{simulate as run_simulation, SimResult};
+use regler::sim::SimResult;
 use regler::task::{Task, AXIS_NAMES};
 use regler::Model;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// A real-valued array-like argument (ints or floats, any shape), as numpy converts it to
@@ -204,20 +205,62 @@ fn six(v: &ArrayViewD<'_, f64>, what: &str) -> PyResult<nalgebra::Vector6<f64>> 
     }
 }
 
+/// Run `job` without the GIL on a thread of its own while this one answers signals: on
+/// Ctrl-C (or any signal handler's exception) `stop` turns true, the job is waited for (it
+/// checks `stop` and ends early) and the exception (KeyboardInterrupt) is raised.
+fn interruptible<T: Send>(py: Python<'_>, job: impl FnOnce(&AtomicBool) -> T + Send) -> PyResult<T> {
+    let stop = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let (tx, mut rx) = std::sync::mpsc::channel();
+        let flag = &stop;
+        scope.spawn(move || {
+            let _ = tx.send(job(flag));
+        });
+        loop {
+            let (back, got) = py.detach(move || {
+                let got = rx.recv_timeout(std::time::Duration::from_millis(50));
+                (rx, got)
+            });
+            rx = back;
+            match got {
+                Ok(v) => return Ok(v),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    if let Err(e) = py.check_signals() {
+                        stop.store(true, Ordering::Relaxed);
+                        let _ = py.detach(move || rx.recv());
+                        return Err(e);
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(pyo3::exceptions::PyRuntimeError::new_err("the computation's thread ended without a result"))
+                }
+            }
+        }
+    })
+}
+
 /// Rows fewer than this run on the calling thread, with the GIL held.
 const PARALLEL_ROWS: usize = 256;
 
 /// Outputs of `width` numbers per row, written in place by `f(q, out)`: in parallel without
 /// the GIL when there are many rows (no allocation per row).
-fn fill_rows(py: Python<'_>, rows: &Rows<'_>, width: usize, f: impl Fn(&[f64], &mut [f64]) + Sync + Send) -> Vec<f64> {
+fn fill_rows(py: Python<'_>, rows: &Rows<'_>, width: usize, f: impl Fn(&[f64], &mut [f64]) + Sync + Send) -> PyResult<Vec<f64>> {
     let mut out = vec![0.0; rows.len() * width];
-    let work = |(o, q): (&mut [f64], &[f64])| f(q, o);
     if rows.len() < PARALLEL_ROWS {
-        out.chunks_mut(width).zip(rows.flat.chunks_exact(rows.n)).for_each(work);
+        out.chunks_mut(width).zip(rows.flat.chunks_exact(rows.n)).for_each(|(o, q)| f(q, o));
     } else {
-        py.detach(|| out.par_chunks_mut(width).zip(rows.flat.par_chunks_exact(rows.n)).with_min_len(PARALLEL_ROWS).for_each(work));
+        // Ctrl-C: the rows not yet begun are skipped and KeyboardInterrupt is raised.
+        let out = &mut out;
+        interruptible(py, |stop| {
+            let work = |(o, q): (&mut [f64], &[f64])| {
+                if !stop.load(Ordering::Relaxed) {
+                    f(q, o)
+                }
+            };
+            out.par_chunks_mut(width).zip(rows.flat.par_chunks_exact(rows.n)).with_min_len(PARALLEL_ROWS).for_each(work)
+        })?;
     }
-    out
+    Ok(out)
 }
 
 /// As [`fill_rows`], two outputs per row (`a` and `b` numbers) into two buffers.
@@ -226,21 +269,26 @@ fn fill_rows2(
     rows: &Rows<'_>,
     (a, b): (usize, usize),
     f: impl Fn(&[f64], &mut [f64], &mut [f64]) + Sync + Send,
-) -> (Vec<f64>, Vec<f64>) {
+) -> PyResult<(Vec<f64>, Vec<f64>)> {
     let (mut oa, mut ob) = (vec![0.0; rows.len() * a], vec![0.0; rows.len() * b]);
-    let work = |((x, y), q): ((&mut [f64], &mut [f64]), &[f64])| f(q, x, y);
     if rows.len() < PARALLEL_ROWS {
-        oa.chunks_mut(a).zip(ob.chunks_mut(b)).zip(rows.flat.chunks_exact(rows.n)).for_each(work);
+        oa.chunks_mut(a).zip(ob.chunks_mut(b)).zip(rows.flat.chunks_exact(rows.n)).for_each(|((x, y), q)| f(q, x, y));
     } else {
-        py.detach(|| {
-            oa.par_chunks_mut(a)
-                .zip(ob.par_chunks_mut(b))
+        let (ra, rb) = (&mut oa, &mut ob);
+        interruptible(py, |stop| {
+            let work = |((x, y), q): ((&mut [f64], &mut [f64]), &[f64])| {
+                if !stop.load(Ordering::Relaxed) {
+                    f(q, x, y)
+                }
+            };
+            ra.par_chunks_mut(a)
+                .zip(rb.par_chunks_mut(b))
                 .zip(rows.flat.par_chunks_exact(rows.n))
                 .with_min_len(PARALLEL_ROWS)
                 .for_each(work)
-        });
+        })?;
     }
-    (oa, ob)
+    Ok((oa, ob))
 }
 
 /// Stack per-row outputs of `shape` into an array of `shape` (one row) or (N, *shape).
@@ -428,7 +476,7 @@ impl PyModel {
         let frame = frame_arg(frame)?;
         let view = q.as_array();
         let rows = joint_rows(&view, "q", self.n())?;
-        let out = with_model!(&self.model, m => fill_rows(py, &rows, 16, |q, o| homogeneous(&placements(&**m, &JointsN::from_column_slice(q)), frame, o)));
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 16, |q, o| homogeneous(&placements(&**m, &JointsN::from_column_slice(q)), frame, o)))?;
         Ok(stacked(py, rows.single, &[4, 4], out))
     }
 
@@ -436,7 +484,7 @@ impl PyModel {
     fn pose<'py>(&self, py: Python<'py>, q: Reals<'py>) -> PyResult<Bound<'py, PyAny>> {
         let view = q.as_array();
         let rows = joint_rows(&view, "q", self.n())?;
-        let out = with_model!(&self.model, m => fill_rows(py, &rows, 6, |q, o| o.copy_from_slice(tool_pose(&forward(&**m, &JointsN::from_column_slice(q))).as_slice())));
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 6, |q, o| o.copy_from_slice(tool_pose(&forward(&**m, &JointsN::from_column_slice(q))).as_slice())))?;
         Ok(stacked(py, rows.single, &[6], out))
     }
 
@@ -449,7 +497,7 @@ impl PyModel {
         let view = q.as_array();
         let n = self.n();
         let rows = joint_rows(&view, "q", n)?;
-        let out = with_model!(&self.model, m => fill_rows(py, &rows, 6 * n, |q, o| frame_jacobian(&placements(&**m, &JointsN::from_column_slice(q)), frame, o)));
+        let out = with_model!(&self.model, m => fill_rows(py, &rows, 6 * n, |q, o| frame_jacobian(&placements(&**m, &JointsN::from_column_slice(q)), frame, o)))?;
         Ok(stacked(py, rows.single, &[6, n], out))
     }
 
@@ -465,7 +513,7 @@ impl PyModel {
             let p = placements(&**m, &JointsN::from_column_slice(q));
             homogeneous(&p, frame, t);
             frame_jacobian(&p, frame, j);
-        }));
+        }))?;
         Ok((stacked(py, rows.single, &[4, 4], t), stacked(py, rows.single, &[6, n], j)))
     }
 
@@ -512,7 +560,7 @@ impl PyModel {
             };
             o[0] = v;
             o[1..].copy_from_slice(g.as_slice());
-        }));
+        }))?;
         let values: Vec<f64> = out.chunks_exact(1 + n).map(|c| c[0]).collect();
         let grads: Vec<f64> = out.chunks_exact(1 + n).flat_map(|c| c[1..].iter().copied()).collect();
         let v = if single { values[0].into_pyobject(py)?.into_any() } else { Array1::from(values).into_pyarray(py).into_any() };
@@ -902,7 +950,7 @@ fn simulate<'py>(py: Python<'py>, model: Option<&PyModel>, options: Option<&Boun
     let cfg = c.config(50.0).map_err(err)?;
     with_model!(any_or_default(model), m => {
         let spec = s.spec(cfg).map_err(err)?;
-        let r = py.detach(|| run_simulation(&*m, &spec)).map_err(err)?;
+        let r = interruptible(py, |stop| regler::sim::simulate_until(&*m, &spec, stop))?.map_err(err)?;
         columns(py, &r)
     })
 }
@@ -1025,10 +1073,23 @@ fn sweep_cells<'py>(
     let grids: Vec<Grid> =
         a.outer_iter().map(|row| Grid { axes: names.iter().cloned().zip(row.iter().map(|&v| vec![v])).collect() }).collect();
     let model = model_or_default(model)?;
-    let results = py
-        .detach(|| grids.par_iter().map(|g| sweep::run(&model, &spec, g, &|| {}).map(|mut v| v.remove(0))).collect::<Result<Vec<_>, _>>());
+    // Ctrl-C: the cells not yet begun are skipped (a cell is one run) and KeyboardInterrupt
+    // is raised.
+    let results =
+        interruptible(py, |stop| {
+            grids
+                .par_iter()
+                .map(|g| {
+                    if stop.load(Ordering::Relaxed) {
+                        Ok(None)
+                    } else {
+                        sweep::run(&model, &spec, g, &|| {}).map(|mut v| Some(v.remove(0)))
+                    }
+                })
+                .collect::<Result<Vec<_>, _>>()
+        })?;
     let list = PyList::empty(py);
-    for cell in results.map_err(err)? {
+    for cell in results.map_err(err)?.into_iter().flatten() {
         list.append(json_to_py(py, &serde_json::to_value(&cell.summary).map_err(err)?)?)?;
     }
     Ok(list)

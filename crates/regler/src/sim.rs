@@ -258,6 +258,12 @@ pub enum SimError {
     /// Duration not positive.
     #[error("duration must be a positive number of seconds, got {0}")]
     Duration(f64),
+    /// Stopped on request ([`simulate_until`]).
+    #[error("stopped after {cycles} cycles")]
+    Stopped {
+        /// Cycles run.
+        cycles: usize,
+    },
     /// Shorter than half a cycle: nothing would run.
     #[error("a duration of {duration} s is less than half a cycle (Ts = {ts} s): no cycle to run")]
     NoCycle {
@@ -293,6 +299,16 @@ pub fn monitor_gains(obj: &Objective) -> (f64, f64) {
 
 /// Run a simulation.
 pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<SimResult<N>, SimError> {
+    simulate_until(model, spec, &std::sync::atomic::AtomicBool::new(false))
+}
+
+/// [`simulate`], stopped early when `stop` turns true (Ctrl-C in a front end): checked every
+/// 256 cycles, the run ends with [`SimError::Stopped`].
+pub fn simulate_until<const N: usize>(
+    model: &Model<N>,
+    spec: &SimSpec<N>,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<SimResult<N>, SimError> {
     if !(spec.duration.is_finite() && spec.duration > 0.0) {
         return Err(SimError::Duration(spec.duration));
     }
@@ -317,6 +333,9 @@ pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<S
     let mut samples = Vec::with_capacity(n);
     let (lo, hi) = model.range_arrays();
     for k in 0..n {
+        if k % 256 == 0 && stop.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(SimError::Stopped { cycles: k });
+        }
         let t = k as f64 * cfg.ts;
         let (xd, vd) = spec.trajectory.sample(t);
         let measured = plant.measured();
