@@ -20,7 +20,7 @@ fn mkdir(dir: &Path) -> Result<(), String> {
 }
 
 pub(crate) fn write(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+    crate::output::write_file(path, text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 fn deg(q: &Joints) -> Vec<f64> {
@@ -538,7 +538,7 @@ fn sweep_with<const N: usize>(a: &SweepArgs) -> Result<(), String> {
         }
         pb.inc(1);
     };
-    let cells = sweep::run(&model, &spec, &grid, &progress).map_err(|e| e.to_string())?;
+    let cells = sweep::run_until(&model, &spec, &grid, &progress, crate::interrupt::flag()).map_err(|e| e.to_string())?;
     pb.finish_and_clear();
     let names: Vec<&str> = grid.axes.iter().map(|(n, _)| n.as_str()).collect();
     let mut csv = format!(
@@ -559,6 +559,16 @@ fn sweep_with<const N: usize>(a: &SweepArgs) -> Result<(), String> {
         );
     }
     write(&a.out.join("sweep.csv"), &csv)?;
+    if crate::interrupt::requested() && cells.len() < grid.len() {
+        // Ctrl-C: the finished cells are written (in grid order), the heat maps are not.
+        return Err(format!(
+            "{} of {} cells finished in {:.2} s, written to {}/sweep.csv; no heat maps",
+            cells.len(),
+            grid.len(),
+            t0.elapsed().as_secs_f64(),
+            a.out.display()
+        ));
+    }
     println!("{} cells in {:.2} s; wrote {}/sweep.csv", cells.len(), t0.elapsed().as_secs_f64(), a.out.display());
     if grid.axes.len() >= 2 {
         // One heat map per metric and per value combination of the axes beyond the first two.

@@ -16,6 +16,7 @@ macro_rules! with_joint_count {
 mod config;
 mod cue;
 mod experiments;
+mod interrupt;
 mod live;
 mod output;
 mod plot;
@@ -29,7 +30,7 @@ use regler::controller::ControllerConfig;
 use regler::controller::Solver;
 use regler::kinematics::{forward, tool_pose, Joints};
 use regler::options::{ControlOptions, SimOptions};
-use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
+use regler::sim::{LoopKind, PlantKind, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{Model, Objective};
 use std::path::{Path, PathBuf};
@@ -417,7 +418,7 @@ pub(crate) fn run_and_write<const N: usize>(
     name: &str,
     files: &output::RunFiles,
 ) -> Result<regler::sim::SimResult<N>, String> {
-    run_with_and_write(model, spec, dir, name, files, || simulate(model, spec))
+    run_with_and_write(model, spec, dir, name, files, || regler::sim::simulate_until(model, spec, interrupt::flag()))
 }
 
 /// [`run_and_write`] with the run made by `run` (`spec` describes it in the files).
@@ -430,7 +431,14 @@ pub(crate) fn run_with_and_write<const N: usize>(
     run: impl FnOnce() -> Result<regler::sim::SimResult<N>, regler::sim::SimError>,
 ) -> Result<regler::sim::SimResult<N>, String> {
     let t0 = Instant::now();
-    let r = run().map_err(|e| format!("{name}: {e}"))?;
+    let r = run().map_err(|e| match e {
+        regler::sim::SimError::Stopped { cycles } => format!(
+            "{name}: stopped after {cycles} cycles ({:.1} of {} s); nothing of this run written",
+            cycles as f64 * spec.controller.ts,
+            spec.duration
+        ),
+        e => format!("{name}: {e}"),
+    })?;
     let wall = t0.elapsed().as_secs_f64();
     output::write_run(dir, name, spec, &r, model, wall, files)?;
     let s = &r.summary;
@@ -667,7 +675,19 @@ pub(crate) fn run_paper<const N: usize>(
                     digits: output::Digits::Fixed,
                     options: merged(&[serde_json::to_value(options), serde_json::to_value(sim)]),
                 };
-                let r = run_and_write(model, &spec, a_out, &name, &files)?;
+                let r = match run_and_write(model, &spec, a_out, &name, &files) {
+                    Ok(r) => r,
+                    Err(e) if interrupt::requested() => {
+                        // Ctrl-C: the finished runs stay, whole, and the index lists them.
+                        write_index(a_out, &runs, &base, model).map_err(|e| format!("{}: {e}", a_out.display()))?;
+                        return Err(format!(
+                            "{e}: stopped after {} of 12 runs ({name} not written); {}/index.html lists the finished ones",
+                            runs.len(),
+                            a_out.display()
+                        ));
+                    }
+                    Err(e) => return Err(e),
+                };
                 view::write_beside(&a_out.join(format!("{name}.csv")), model)?;
                 runs.push(PaperRun { name, trajectory: tname, objective: oname, solver: solver.name(), summary: r.summary });
             }
@@ -743,8 +763,8 @@ fn write_index<const N: usize>(dir: &Path, runs: &[PaperRun<N>], cfg: &Controlle
         html.push_str(&format!("<p>Data: <a href=\"{0}.csv\">{0}.csv</a>, summary: <a href=\"{0}.json\">{0}.json</a></p>\n", r.name));
     }
     html.push_str("</body></html>\n");
-    std::fs::write(dir.join("index.md"), md)?;
-    std::fs::write(dir.join("index.html"), html)
+    crate::output::write_file(&dir.join("index.md"), md)?;
+    crate::output::write_file(&dir.join("index.html"), html)
 }
 
 fn main() -> ExitCode {
@@ -769,6 +789,11 @@ fn main() -> ExitCode {
     }
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     FORCE.store(cli.force, std::sync::atomic::Ordering::Relaxed);
+    // The long offline commands stop at their next seam on Ctrl-C, with what is finished
+    // written whole; the others end at once (their files are written whole or not at all).
+    if matches!(cli.cmd, Cmd::Simulate(_) | Cmd::Paper(_) | Cmd::Sweep(_)) {
+        interrupt::catch();
+    }
     let r = match &cli.cmd {
         Cmd::Simulate(a) => cmd_simulate(a),
         Cmd::Pose(a) => cmd_pose(a),
@@ -789,6 +814,10 @@ fn main() -> ExitCode {
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if interrupt::requested() => {
+            eprintln!("regler: stopped (Ctrl-C): {e}");
+            ExitCode::from(interrupt::EXIT_STATUS)
+        }
         Err(e) => {
             eprintln!("regler: error: {e}");
             ExitCode::from(2)

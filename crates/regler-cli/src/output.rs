@@ -7,6 +7,34 @@ use regler::Model;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// Where a file is written before it is renamed to `path`: `.partial-NAME` beside it (the
+/// extension kept, for writers that choose a format by it).
+pub fn partial_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".partial-{name}"))
+}
+
+/// Rename the finished `partial_path(path)` to `path` (the file appears whole, at once); on
+/// failure the partial file is removed.
+pub fn commit(path: &Path) -> std::io::Result<()> {
+    let tmp = partial_path(path);
+    std::fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
+}
+
+/// Write `bytes` to `path` whole or not at all (written beside it, then renamed), so that a
+/// stop, a kill or a full disk never leaves a half-written file, nor spoils an earlier one.
+pub fn write_file(path: &Path, bytes: impl AsRef<[u8]>) -> std::io::Result<()> {
+    match std::fs::write(partial_path(path), bytes) {
+        Ok(()) => commit(path),
+        Err(e) => {
+            let _ = std::fs::remove_file(partial_path(path));
+            Err(e)
+        }
+    }
+}
+
 /// Column header of the time-series CSV (units in the names).
 /// `prismatic[i]`: joint i slides (its columns in m and m/s instead of deg and deg/s).
 pub fn csv_header(prismatic: &[bool]) -> String {
@@ -67,51 +95,60 @@ pub struct RunFiles {
 /// Write the time series (`limitN`: R range, V velocity, A acceleration bound active).
 /// Joint columns in degrees, a prismatic joint's (a rail) in metres.
 pub fn write_csv<const N: usize>(path: &Path, r: &SimResult<N>, model: &Model<N>, digits: Digits) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    let prismatic: [bool; N] = std::array::from_fn(|i| model.joints[i].kind == regler::model::JointKind::Prismatic);
-    writeln!(w, "{}", csv_header(&prismatic))?;
-    let exact = digits == Digits::Exact;
-    // One number with `decimals` (or all digits) and an exponent form if `sci`.
-    let num = |w: &mut std::io::BufWriter<std::fs::File>, v: f64, decimals: usize, sci: bool| -> std::io::Result<()> {
-        match (exact, sci) {
-            (true, _) => write!(w, ",{v:?}"),
-            (false, true) => write!(w, ",{v:.decimals$e}"),
-            (false, false) => write!(w, ",{v:.decimals$}"),
-        }
-    };
-    for s in &r.samples {
-        if exact {
-            write!(w, "{:?}", s.t)?;
-        } else {
-            write!(w, "{:.4}", s.t)?;
-        }
-        for v in [&s.desired, &s.actual] {
-            for i in 0..6 {
-                if i < 3 {
-                    num(&mut w, v[i], 6, false)?;
-                } else {
-                    num(&mut w, v[i].to_degrees(), 5, false)?;
+    let written = (|| -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(partial_path(path))?);
+        let prismatic: [bool; N] = std::array::from_fn(|i| model.joints[i].kind == regler::model::JointKind::Prismatic);
+        writeln!(w, "{}", csv_header(&prismatic))?;
+        let exact = digits == Digits::Exact;
+        // One number with `decimals` (or all digits) and an exponent form if `sci`.
+        let num = |w: &mut std::io::BufWriter<std::fs::File>, v: f64, decimals: usize, sci: bool| -> std::io::Result<()> {
+            match (exact, sci) {
+                (true, _) => write!(w, ",{v:?}"),
+                (false, true) => write!(w, ",{v:.decimals$e}"),
+                (false, false) => write!(w, ",{v:.decimals$}"),
+            }
+        };
+        for s in &r.samples {
+            if exact {
+                write!(w, "{:?}", s.t)?;
+            } else {
+                write!(w, "{:.4}", s.t)?;
+            }
+            for v in [&s.desired, &s.actual] {
+                for i in 0..6 {
+                    if i < 3 {
+                        num(&mut w, v[i], 6, false)?;
+                    } else {
+                        num(&mut w, v[i].to_degrees(), 5, false)?;
+                    }
                 }
             }
-        }
-        for v in [&s.q, &s.q_cmd, &s.v_cmd] {
-            for i in 0..N {
-                num(&mut w, if prismatic[i] { v[i] } else { v[i].to_degrees() }, 5, false)?;
+            for v in [&s.q, &s.q_cmd, &s.v_cmd] {
+                for i in 0..N {
+                    num(&mut w, if prismatic[i] { v[i] } else { v[i].to_degrees() }, 5, false)?;
+                }
+            }
+            for v in [s.omega, s.omega_prime, s.det, s.pos_error] {
+                num(&mut w, v, 6, true)?;
+            }
+            num(&mut w, s.ang_error.to_degrees(), 5, false)?;
+            for f in s.active {
+                write!(w, ",{}", flags(f))?;
+            }
+            match s.fault {
+                Some(f) => writeln!(w, ",{f:?}")?,
+                None => writeln!(w, ",-")?,
             }
         }
-        for v in [s.omega, s.omega_prime, s.det, s.pos_error] {
-            num(&mut w, v, 6, true)?;
-        }
-        num(&mut w, s.ang_error.to_degrees(), 5, false)?;
-        for f in s.active {
-            write!(w, ",{}", flags(f))?;
-        }
-        match s.fault {
-            Some(f) => writeln!(w, ",{f:?}")?,
-            None => writeln!(w, ",-")?,
+        w.flush()
+    })();
+    match written {
+        Ok(()) => commit(path),
+        Err(e) => {
+            let _ = std::fs::remove_file(partial_path(path));
+            Err(e)
         }
     }
-    w.flush()
 }
 
 /// The columns `names` of a run's CSV (as `write_csv` writes it), one vector per line in the
@@ -193,7 +230,7 @@ pub fn write_run<const N: usize>(
     write_csv(&csv, r, model, files.digits).map_err(|e| format!("{}: {e}", csv.display()))?;
     let json = dir.join(format!("{name}.json"));
     let text = serde_json::to_string_pretty(&summary_json(name, spec, r, model, wall_s, &files.options)).expect("summary serialises");
-    std::fs::write(&json, text + "\n").map_err(|e| format!("{}: {e}", json.display()))?;
+    write_file(&json, text + "\n").map_err(|e| format!("{}: {e}", json.display()))?;
     let comps = spec.controller.task.components().to_vec();
     let titles = [
         format!("{name}: cabin path, desired vs actual (m)"),
@@ -214,4 +251,29 @@ pub fn write_run<const N: usize>(
         out.push(crate::plot::with_ext(&base, "png"));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_is_written_whole_or_not_at_all_and_an_earlier_one_survives_a_failed_write() {
+        let dir = std::env::temp_dir().join(format!("regler-write-file-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("run.csv");
+        write_file(&f, "first\n").unwrap();
+        write_file(&f, "second\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&f).unwrap(), "second\n");
+        // A write that cannot finish (its partial file's place is taken by a folder) fails,
+        // leaves the earlier file as it was and no partial file.
+        std::fs::create_dir(partial_path(&f)).unwrap();
+        assert!(write_file(&f, "third\n").is_err());
+        assert_eq!(std::fs::read_to_string(&f).unwrap(), "second\n");
+        std::fs::remove_dir(partial_path(&f)).unwrap();
+        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["run.csv"]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -123,14 +123,14 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
         csv.push('\n');
     }
     let path = a.out.join("reach.csv");
-    std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+    crate::output::write_file(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
     if let Some(d) = &dynamic {
         let mut csv = String::from("t_s,kinodynamic_pos_error_m,kinodynamic_ang_error_deg\n");
         for k in 0..d.t.len() {
             let _ = writeln!(csv, "{:.4},{:.6},{:.5}", d.t[k], d.pos_error[k], d.ang_error[k].to_degrees());
         }
         let path = a.out.join("reach_dynamic.csv");
-        std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+        crate::output::write_file(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
         println!("wrote {}", path.display());
     }
     if let (Some(run), Some(file)) = (&run, &a.compare) {

@@ -220,7 +220,7 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     h.push_str("<p>Data of every run (CSV, JSON) are in the sub-folders paper/, startpose/, amplitude/, loops/ and cue/ next to this page.</p></body></html>\n");
     let h = h.replacen("generated in 0.0 s", &format!("generated in {:.1} s", t0.elapsed().as_secs_f64()), 1);
     let page = a.out.join("report.html");
-    std::fs::write(&page, h).map_err(|e| format!("{}: {e}", page.display()))?;
+    crate::output::write_file(&page, h).map_err(|e| format!("{}: {e}", page.display()))?;
     println!("report: {} ({:.1} s)", page.display(), t0.elapsed().as_secs_f64());
     Ok(())
 }

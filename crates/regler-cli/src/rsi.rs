@@ -380,24 +380,14 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
     Ok(())
 }
 
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::SeqCst);
-}
-
 /// A stop flag set by Ctrl-C or SIGTERM, so that the daemon ends its loop, flushes its log
 /// and prints its counters instead of being killed mid-write.
 fn stop_on_interrupt() -> Arc<AtomicBool> {
+    crate::interrupt::catch();
     let stop = Arc::new(AtomicBool::new(false));
-    // SAFETY: the handler only stores into an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
     let s2 = stop.clone();
     std::thread::spawn(move || loop {
-        if INTERRUPTED.load(Ordering::SeqCst) {
+        if crate::interrupt::requested() {
             s2.store(true, Ordering::SeqCst);
             return;
         }
@@ -688,7 +678,7 @@ pub fn cmd_robot_config(a: &RobotConfigArgs) -> Result<(), String> {
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     for (name, text) in &files {
         let p = a.out.join(name);
-        std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
+        crate::output::write_file(&p, text).map_err(|e| format!("{}: {e}", p.display()))?;
         println!("wrote {}", p.display());
     }
     Ok(())

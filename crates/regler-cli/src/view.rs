@@ -319,7 +319,7 @@ fn view_with<const N: usize>(a: &ViewArgs) -> Result<(), String> {
     let name = stem(&a.run, "run");
     let out = a.out.clone().unwrap_or_else(|| a.run.with_file_name(format!("{name}_view.html")));
     crate::fresh_file(&out, "--out")?;
-    std::fs::write(&out, page(&name, &model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
+    crate::output::write_file(&out, page(&name, &model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {} ({} samples, model {})", out.display(), d.t.len(), model.name);
     Ok(())
 }
@@ -449,11 +449,11 @@ pub fn write_beside<const N: usize>(csv: &Path, model: &Model<N>) -> Result<(), 
     let d = read_run(csv, model)?;
     let name = stem(csv, "run");
     let out = csv.with_file_name(format!("{name}_view.html"));
-    std::fs::write(&out, page(&name, model, &d, Script::Beside, false)).map_err(|e| format!("{}: {e}", out.display()))
+    crate::output::write_file(&out, page(&name, model, &d, Script::Beside, false)).map_err(|e| format!("{}: {e}", out.display()))
 }
 
 /// Write the shared script `viewer.js` into `dir`, once for all the pages of [`write_beside`].
 pub fn write_script(dir: &Path) -> Result<(), String> {
     let js = dir.join(SCRIPT_FILE);
-    std::fs::write(&js, VIEWER_JS).map_err(|e| format!("{}: {e}", js.display()))
+    crate::output::write_file(&js, VIEWER_JS).map_err(|e| format!("{}: {e}", js.display()))
 }

@@ -910,3 +910,59 @@ fn live_cueing_survives_an_absurd_seq_a_restarted_sender_and_lost_samples() {
     // The cabin stream's own seq never steps back, across the sender's restarts.
     assert!(got.windows(2).all(|w| w[1].seq == w[0].seq + 1), "{:?}", got.iter().map(|p| p.seq).collect::<Vec<_>>());
 }
+
+/// `regler ARGS` started, Ctrl-C (SIGINT) sent after `after`; its output and how long it took
+/// to end after the signal.
+fn interrupted(args: &[&str], after: std::time::Duration) -> (Output, std::time::Duration) {
+    let child = Command::new(env!("CARGO_BIN_EXE_regler"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(after);
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) }, 0, "the command ended before Ctrl-C");
+    let t0 = std::time::Instant::now();
+    let out = child.wait_with_output().unwrap();
+    (out, t0.elapsed())
+}
+
+#[test]
+fn ctrl_c_stops_a_long_sweep_at_once_and_writes_the_finished_cells_whole() {
+    let dir = tmp("ctrl-c-sweep");
+    let k1: Vec<String> = (1..=40).map(|i| (1000 * i).to_string()).collect();
+    let grid = format!("k1={}", k1.join(","));
+    // 80 cells of 600 s each: tens of seconds of work on two cores.
+    let (o, took) = interrupted(
+        &["sweep", "--grid", &grid, "--grid", "kg=0.1,0.2", "--duration", "600", "--out", dir.to_str().unwrap()],
+        std::time::Duration::from_millis(1500),
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(took < std::time::Duration::from_secs(3), "ended {took:?} after Ctrl-C");
+    assert!(err.contains("stopped (Ctrl-C)") && err.contains("of 80 cells finished"), "{err}");
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines.len() < 81, "all cells finished: {} lines", lines.len());
+    let columns = lines[0].split(',').count();
+    for l in &lines[1..] {
+        assert_eq!(l.split(',').count(), columns, "a cut row: {l}");
+        assert!(l.split(',').all(|v| v.parse::<f64>().is_ok()), "{l}");
+    }
+    let names: Vec<String> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, ["sweep.csv"], "heat maps or partial files left");
+}
+
+#[test]
+fn ctrl_c_stops_a_long_simulate_and_writes_nothing_half() {
+    let dir = tmp("ctrl-c-simulate");
+    let (o, took) = interrupted(&["simulate", "--duration", "3000", "--out", dir.to_str().unwrap()], std::time::Duration::from_millis(800));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(took < std::time::Duration::from_secs(2), "ended {took:?} after Ctrl-C");
+    assert!(err.contains("stopped (Ctrl-C)") && err.contains("nothing of this run written"), "{err}");
+    let names: Vec<String> =
+        std::fs::read_dir(&dir).map(|d| d.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()).unwrap_or_default();
+    assert!(names.is_empty(), "{names:?}");
+}

@@ -1073,21 +1073,10 @@ fn sweep_cells<'py>(
     let grids: Vec<Grid> =
         a.outer_iter().map(|row| Grid { axes: names.iter().cloned().zip(row.iter().map(|&v| vec![v])).collect() }).collect();
     let model = model_or_default(model)?;
-    // Ctrl-C: the cells not yet begun are skipped (a cell is one run) and KeyboardInterrupt
-    // is raised.
-    let results =
-        interruptible(py, |stop| {
-            grids
-                .par_iter()
-                .map(|g| {
-                    if stop.load(Ordering::Relaxed) {
-                        Ok(None)
-                    } else {
-                        sweep::run(&model, &spec, g, &|| {}).map(|mut v| Some(v.remove(0)))
-                    }
-                })
-                .collect::<Result<Vec<_>, _>>()
-        })?;
+    // Ctrl-C: the cells not finished are left out and KeyboardInterrupt is raised.
+    let results = interruptible(py, |stop| {
+        grids.par_iter().map(|g| sweep::run_until(&model, &spec, g, &|| {}, stop).map(|mut v| v.pop())).collect::<Result<Vec<_>, _>>()
+    })?;
     let list = PyList::empty(py);
     for cell in results.map_err(err)?.into_iter().flatten() {
         list.append(json_to_py(py, &serde_json::to_value(&cell.summary).map_err(err)?)?)?;

@@ -3,8 +3,9 @@
 use crate::controller::ControllerConfig;
 use crate::model::{Model, N_JOINTS};
 use crate::objective::Objective;
-use crate::sim::{simulate, SimError, SimSpec, Summary};
+use crate::sim::{simulate_until, SimError, SimSpec, Summary};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Names of the numeric options a sweep can vary.
 pub const PARAMETERS: [&str; 8] = ["k", "kg", "kn", "k1", "k2", "lambda_max", "w0", "ts"];
@@ -116,16 +117,37 @@ pub fn run<const N: usize>(
     grid: &Grid,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepCell<N>>, SweepError> {
+    run_until(model, spec, grid, progress, &AtomicBool::new(false))
+}
+
+/// [`run`], stopped early when `stop` turns true (Ctrl-C in a front end): the cells finished
+/// by then are returned in grid order, the others (not begun, or stopped part-way) left out.
+pub fn run_until<const N: usize>(
+    model: &Model<N>,
+    spec: &SimSpec<N>,
+    grid: &Grid,
+    progress: &(dyn Fn() + Sync),
+    stop: &AtomicBool,
+) -> Result<Vec<SweepCell<N>>, SweepError> {
     let cfgs: Vec<ControllerConfig> = (0..grid.len()).map(|i| grid.config(&spec.controller, i)).collect::<Result<_, _>>()?;
-    cfgs.par_iter()
+    let cells = cfgs
+        .par_iter()
         .enumerate()
         .map(|(i, cfg)| {
-            let r = simulate(model, &SimSpec { controller: *cfg, ..spec.clone() })
-                .map_err(|source| SweepError::Sim { cell: grid.cell(i), source })?;
-            progress();
-            Ok(SweepCell { values: grid.cell(i), summary: r.summary })
+            if stop.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            match simulate_until(model, &SimSpec { controller: *cfg, ..spec.clone() }, stop) {
+                Ok(r) => {
+                    progress();
+                    Ok(Some(SweepCell { values: grid.cell(i), summary: r.summary }))
+                }
+                Err(SimError::Stopped { .. }) => Ok(None),
+                Err(source) => Err(SweepError::Sim { cell: grid.cell(i), source }),
+            }
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(cells.into_iter().flatten().collect())
 }
 
 #[cfg(test)]
