@@ -274,7 +274,8 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
     let invalid = |line: usize, field: String, message: String| ModelError::Invalid { file: file.to_string(), line, field, message };
     // Our own pass first: the structure urdf-rs lets through, with lines.
     let scanned = crate::urdf_scan::scan(urdf, file)?;
-    let robot = urdf_rs::read_from_string(urdf).map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string() })?;
+    let robot = urdf_rs::read_from_string(&scanned.kinematics_only(urdf))
+        .map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string() })?;
     let side: Side = toml::from_str(side_text)
         .map_err(|e| ModelError::Parse { file: side_file.to_string(), message: e.to_string().trim_end().replace('\n', "\n    ") })?;
     let side_at = |line: usize, field: String, message: String| ModelError::Invalid { file: side_file.to_string(), line, field, message };

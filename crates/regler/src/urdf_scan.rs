@@ -32,9 +32,28 @@ pub(crate) struct Scan {
     pub links: Vec<(String, usize)>,
     /// `<robot version=…>` (URDF 1.2 brings the limits' acceleration).
     pub version: Option<String>,
+    /// Byte ranges of the elements regler does not read (a link's `<visual>`, `<collision>`
+    /// and `<inertial>`; top-level `<material>`, `<gazebo>`, `<transmission>`), which urdfdom
+    /// reads leniently (a `<texture/>` without a file) and `urdf-rs` may refuse.
+    pub unread: Vec<(usize, usize)>,
 }
 
 impl Scan {
+    /// `urdf` with the [`Scan::unread`] elements blanked (spaces; line breaks kept, so lines
+    /// stay where they are), for `urdf-rs`.
+    pub fn kinematics_only(&self, urdf: &str) -> String {
+        let mut bytes = urdf.as_bytes().to_vec();
+        for &(a, b) in &self.unread {
+            for c in &mut bytes[a..b.min(urdf.len())] {
+                if *c != b'\n' {
+                    *c = b' ';
+                }
+            }
+        }
+        // Whole elements of ASCII markup replaced byte by byte: still UTF-8.
+        String::from_utf8(bytes).expect("blanking keeps UTF-8")
+    }
+
     /// The joint named `name`.
     pub fn joint(&self, name: &str) -> Option<&ScannedJoint> {
         self.joints.iter().find(|j| j.name == name)
@@ -70,6 +89,8 @@ pub(crate) fn scan(urdf: &str, file: &str) -> Result<Scan, ModelError> {
     // Element names from the root down to the current one.
     let mut path: Vec<String> = Vec::new();
     let mut seen_robot = false;
+    // An unread element open: its depth in `path` and where it starts.
+    let mut unread: Option<(usize, usize)> = None;
     loop {
         let before = r.buffer_position() as usize;
         let ev = r.read_event().map_err(|e| {
@@ -84,12 +105,36 @@ pub(crate) fn scan(urdf: &str, file: &str) -> Result<Scan, ModelError> {
             Event::Empty(e) => (e, true),
             Event::End(_) => {
                 path.pop();
+                if let Some((_, start)) = unread.filter(|(d, _)| *d == path.len()) {
+                    scan.unread.push((start, r.buffer_position() as usize));
+                    unread = None;
+                }
                 continue;
             }
             Event::Eof => break,
             _ => continue,
         };
         let tag = e.name().into_inner().to_string();
+        if unread.is_some() {
+            if !empty {
+                path.push(tag);
+            }
+            continue;
+        }
+        let not_read = match (path.len(), tag.as_str()) {
+            (2, "visual" | "collision" | "inertial") => path.last().is_some_and(|p| p == "link"),
+            (1, "material" | "gazebo" | "transmission") => true,
+            _ => false,
+        };
+        if not_read {
+            if empty {
+                scan.unread.push((at, r.buffer_position() as usize));
+            } else {
+                unread = Some((path.len(), at));
+                path.push(tag);
+            }
+            continue;
+        }
         let attrs = attributes(e).map_err(|m| invalid(line, tag.clone(), m))?;
         let name_of = |what: &str| match get(&attrs, "name") {
             Some(n) if !n.is_empty() => Ok(n.to_string()),

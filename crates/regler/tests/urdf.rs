@@ -358,3 +358,28 @@ fn the_home_pose_is_model_data() {
         .to_string();
     assert!(e.contains("a.toml:") && e.contains("home_deg") && e.contains("expected 6"), "{e}");
 }
+
+#[test]
+fn what_regler_does_not_read_is_not_parsed_and_lines_stay_true() {
+    // A link's visual with a texture without a file, a top-level material and a <gazebo>
+    // block: urdfdom (and Pinocchio) load such files; regler reads only the kinematics.
+    let good = std::fs::read_to_string(models_dir().join("kr500.urdf")).unwrap();
+    let side = std::fs::read_to_string(models_dir().join("kr500.regler.toml")).unwrap();
+    let link = "<link name=\"link_3\"/>";
+    assert!(good.contains(link), "the KR 500 URDF's third link");
+    let decorated = good.replacen(
+        link,
+        "<link name=\"link_3\">\n  <visual>\n    <geometry><box size=\"1 1 1\"/></geometry>\n    <material name=\"grey\"><texture /></material>\n  </visual>\n  <inertial><mass value=\"x\"/></inertial>\n</link>\n<material name=\"blue\"><texture/></material>\n<gazebo reference=\"link_3\"><anything/></gazebo>",
+        1,
+    );
+    let plain = regler::urdf::from_urdf_str(&good, "arm.urdf", &side, "arm.regler.toml").unwrap();
+    let m = regler::urdf::from_urdf_str(&decorated, "arm.urdf", &side, "arm.regler.toml").unwrap();
+    for (a, b) in plain.joints.iter().zip(&m.joints) {
+        assert_eq!((a.origin, a.axis, a.range), (b.origin, b.axis, b.range), "{}", a.name);
+    }
+    // An error after the blanked elements still names its own line.
+    let a4 = "<joint name=\"A4\"";
+    let broken = decorated.replacen("<joint name=\"A4\" type=\"revolute\"", "<joint name=\"A4\" type=\"hinge\"", 1);
+    let e = err(&broken, &side);
+    assert!(e.contains(&format!("arm.urdf:{}:", line(&broken, a4))) && e.contains("`hinge`"), "{e}");
+}
