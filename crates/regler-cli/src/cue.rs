@@ -194,6 +194,8 @@ pub struct CueOutcome {
     pub combined: f64,
     /// A still cabin's combined score, computed (1 by construction).
     pub still: f64,
+    /// The best-possible bound's combined score (with `--bound`).
+    pub bound: Option<f64>,
     /// What the algorithm sees of the future.
     pub preview: String,
     /// The main channel (the active one the vehicle uses most).
@@ -262,6 +264,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
             markdown: String::new(),
             combined: f64::NAN,
             still: f64::NAN,
+            bound: None,
             preview: "none".into(),
             main: "f_x",
             pictures: vec![],
@@ -540,12 +543,27 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
         Chart::Series(&title, "t (s)", unit, &tt, &lines).save(&base, (1000, 450))?;
         pictures.push(crate::plot::with_ext(&base, "png"));
     }
+    // How much of the arm and the envelope the cabin used.
+    let title = format!("{what}: workspace and envelope used (%)");
+    let names = ["span of the range used".to_string(), "reach toward the nearer end".to_string()];
+    let panels = [("% of the limit".to_string(), use_groups(&model, &r.samples[..n.min(r.samples.len())], &actual[..n], &neutral))];
+    let base = a.out.join("use");
+    Chart::GroupedBars(&title, &names, &panels).save(&base, (1000, 450))?;
+    pictures.push(crate::plot::with_ext(&base, "png"));
     println!(
-        "wrote {}/cue.md, cue.json, perceived_*.png{} and the cabin run (cabin.csv, .json, pictures)",
+        "wrote {}/cue.md, cue.json, perceived_*.png, use.png{} and the cabin run (cabin.csv, .json, pictures)",
         a.out.display(),
         if a.bound { ", bound_joints.csv" } else { "" }
     );
-    Ok(CueOutcome { markdown: table, combined: sc.combined, still: still.combined, preview, main, pictures })
+    Ok(CueOutcome {
+        markdown: table,
+        combined: sc.combined,
+        still: still.combined,
+        bound: bound.map(|b| b.combined),
+        preview,
+        main,
+        pictures,
+    })
 }
 
 /// The bound's joint path as CSV: t_s and one column per joint (deg; m for a prismatic one).
@@ -629,6 +647,30 @@ fn finite(x: f64, digits: usize) -> String {
 
 /// How much of the cabin envelope the poses use: largest roll and pitch against their
 /// bounds, and the largest travel from the neutral pose.
+/// Per joint with a range and for the cabin's roll and pitch (of its tilt limit), in %: the
+/// span used (max − min over the range's width) and the reach toward the nearer end (100 %:
+/// at the end; for the tilt, of the limit either side of level).
+fn use_groups<const N: usize>(
+    model: &regler::Model<N>,
+    samples: &[regler::sim::Sample<N>],
+    poses: &[Pose],
+    neutral: &Pose,
+) -> Vec<(String, Vec<f64>)> {
+    let span = |v: &mut dyn Iterator<Item = f64>| v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    let mut groups = Vec::new();
+    for (i, j) in model.joints.iter().enumerate() {
+        let Some((lo, hi)) = j.range else { continue };
+        let (mn, mx) = span(&mut samples.iter().map(|s| s.q[i]));
+        let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        groups.push((j.name.clone(), vec![100.0 * (mx - mn) / (hi - lo), 100.0 * ((mx - mid).abs().max((mn - mid).abs())) / half]));
+    }
+    for (name, i, limit) in [("roll", 3, model.cabin.max_roll), ("pitch", 4, model.cabin.max_pitch)] {
+        let (mn, mx) = span(&mut poses.iter().map(|p| p[i] - neutral[i]));
+        groups.push((name.to_string(), vec![100.0 * (mx - mn) / (2.0 * limit), 100.0 * mx.abs().max(mn.abs()) / limit]));
+    }
+    groups
+}
+
 fn envelope_use<const N: usize>(poses: &[Pose], neutral: &Pose, model: &regler::Model<N>) -> String {
     let max = |i: usize| poses.iter().map(|p| (p[i] - neutral[i]).abs()).fold(0.0, f64::max);
     let travel = poses.iter().map(|p| (p.fixed_rows::<3>(0) - neutral.fixed_rows::<3>(0)).norm()).fold(0.0, f64::max);

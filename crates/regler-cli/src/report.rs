@@ -19,6 +19,10 @@ pub struct ReportArgs {
     /// Duration of each trajectory run (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     duration: f64,
+    /// Iterations of the best-possible cueing bound at most (as `regler cue --bound-iterations`;
+    /// 0 leaves the bound out).
+    #[arg(long, default_value_t = 40)]
+    bound_iterations: usize,
 }
 
 fn escape(s: &str) -> String {
@@ -114,6 +118,8 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         let mpc = crate::cue::cmd_cue(&mpc_args)?;
         let joint_args = crate::cue::CueArgs {
             algorithm: Some(crate::cue::Algorithm::JointMpc),
+            bound: a.bound_iterations > 0,
+            bound_iterations: a.bound_iterations,
             out: a.out.join("cue").join(format!("{sc}_joint_mpc")),
             ..crate::cue::CueArgs::for_scenario(a.control.clone(), sc, a.out.clone())
         };
@@ -198,11 +204,12 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
     for p in &lp.pictures {
         h.push_str(&embed(p)?);
     }
-    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, linear MPC, joint-space MPC)</h2>\n<p>Each scenario through the classical washout, the linear MPC and the joint-space MPC (default parameters, none tuned) and the vestibular models, scored on the cabin's actual path (the washout's and the linear MPC's poses through the controller, closed loop, full pose; the joint-space MPC's joints straight to the plant, the controller's limits the last line). The combined figure is anchored at both ends: 1 for a cabin that never moves, 0 for one felt exactly as the vehicle; above 1 is worse than standing still. The washout sees no future; both MPCs here see the recorded future over their horizons (a scripted run). <code>regler cue --bound</code> adds the best-possible bound on the arm. The first picture of each is its main channel.</p>\n<table><tr><th>scenario</th><th>still cabin</th><th>washout (no preview)</th><th>linear MPC (perfect preview)</th><th>joint-space MPC (perfect preview)</th></tr>\n");
+    h.push_str("<h2 id=\"cueing\">5. Motion cueing (classical washout, linear MPC, joint-space MPC)</h2>\n<p>Each scenario through the classical washout, the linear MPC and the joint-space MPC (default parameters, none tuned) and the vestibular models, scored on the cabin's actual path (the washout's and the linear MPC's poses through the controller, closed loop, full pose; the joint-space MPC's joints straight to the plant, the controller's limits the last line). The combined figure is anchored at both ends: 1 for a cabin that never moves, 0 for one felt exactly as the vehicle; above 1 is worse than standing still. The washout sees no future; both MPCs here see the recorded future over their horizons (a scripted run). The bound is the best any cueing could do on this arm: the joint-space MPC's problem solved offline over the whole manoeuvre with all of the future known, its objective the score (<code>regler cue --bound</code>); no algorithm can beat it. The pictures of each: its main channel, and how much of the joints' ranges and of the cabin's tilt it used.</p>\n<table><tr><th>scenario</th><th>still cabin</th><th>washout (no preview)</th><th>linear MPC (perfect preview)</th><th>joint-space MPC (perfect preview)</th><th>bound (all of the future)</th></tr>\n");
     for (sc, w, m, j) in &cues {
+        let bound = j.bound.map_or("—".to_string(), |b| format!("{b:.3}"));
         let _ = writeln!(
             h,
-            "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr>",
+            "<tr><td><a href=\"#cue-{sc}\">{sc}</a></td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{bound}</td></tr>",
             w.still, w.combined, m.combined, j.combined
         );
     }
@@ -212,8 +219,10 @@ pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
         for (c, name, id) in [(w, "washout", ""), (m, "linear MPC", "-mpc"), (j, "joint-space MPC", "-joint-mpc")] {
             let _ = writeln!(h, "<h3 id=\"cue-{sc}{id}\">{sc}, {name} (sees the future: {})</h3>", c.preview);
             h.push_str(&md_to_html(&c.markdown));
-            if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(&main)) {
-                h.push_str(&embed(p)?);
+            for want in [main.as_str(), "use.png"] {
+                if let Some(p) = c.pictures.iter().find(|p| p.to_string_lossy().contains(want)) {
+                    h.push_str(&embed(p)?);
+                }
             }
         }
     }

@@ -184,14 +184,22 @@ fn sweep_writes_table_and_heat_maps() {
 #[test]
 fn report_is_one_self_contained_page() {
     let d = tmp("report");
-    let o = regler(&["report", "--duration", "3", "--out", d.to_str().unwrap()]);
+    // Two iterations of the cueing bound: its column, not its convergence, is tested here.
+    let o = regler(&["report", "--duration", "3", "--bound-iterations", "2", "--out", d.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let html = std::fs::read_to_string(d.join("report.html")).unwrap();
-    // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures and
-    // the main perceived channel of the 5 cueing scenarios by washout, by the linear MPC and
-    // by the joint-space MPC, all embedded.
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 68);
-    assert_eq!(html.matches("<img").count(), 68);
+    // 48 paper pictures (both solvers), 1 start pose, 1 amplitude chart, 3 loops pictures and,
+    // for the 5 cueing scenarios by washout, by the linear MPC and by the joint-space MPC, the
+    // main perceived channel and the workspace and envelope use, all embedded.
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 83);
+    assert_eq!(html.matches("<img").count(), 83);
+    // The cueing table: still, washout, linear MPC, joint-space MPC and the bound side by side;
+    // the bound no worse than the joint-space MPC it starts from.
+    assert!(html.contains("<th>bound (all of the future)</th>"), "no bound column");
+    let row = html.split("<tr><td><a href=\"#cue-slalom\">slalom</a></td>").nth(1).unwrap().split("</tr>").next().unwrap();
+    let cells: Vec<f64> = row.split("<td>").skip(1).map(|c| c.trim_end_matches("</td>").parse().unwrap()).collect();
+    assert_eq!(cells.len(), 5, "{row}");
+    assert!((cells[0] - 1.0).abs() < 1e-9 && cells[4] <= cells[3] + 1e-9 && cells[4] < 1.0, "{row}");
     assert!(
         html.contains("Motion cueing (classical washout, linear MPC, joint-space MPC)")
             && html.contains("id=\"cue-slalom-mpc\"")
