@@ -30,6 +30,11 @@ pub struct ReachArgs {
     /// 20 ms apart, at most 40 QPs): the best any controller could do is at most its RMS.
     #[arg(long)]
     pub dynamic: bool,
+    /// The kinodynamic bound's price of an angle error in m per rad: 1 weighs a radian as a
+    /// metre; 100 puts orientation first, as the controller's task priority does (a degree
+    /// costs as much as 1.75 m).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
+    pub angle_weight: f64,
     /// Output folder.
     #[arg(long, default_value = "out/reach")]
     pub out: PathBuf,
@@ -88,7 +93,10 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
     let dynamic = if a.dynamic {
         let t1 = std::time::Instant::now();
         let start = bound.first().map(|b| b.q).ok_or("no bound sample")?;
-        let d = regler::experiments::reach_dynamic::bound(&model, &cfg, &traj, a.duration, 0.02, &start, 40)?;
+        if !(a.angle_weight.is_finite() && a.angle_weight > 0.0) {
+            return Err(format!("--angle-weight must be a positive number of m per rad, got {}", a.angle_weight));
+        }
+        let d = regler::experiments::reach_dynamic::bound(&model, &cfg, &traj, a.duration, 0.02, &start, 40, a.angle_weight)?;
         let ((rp, ra), (mp, ma)) = (d.rms_after(a.after), d.max_after(a.after));
         println!(
             "  kinodynamic bound after {} s (ranges, velocity and acceleration limits; {} QPs in {:.1} s): the joints can drive a path with RMS position {:.1} mm, angle {:.3}° (the best possible is at most this); that path's largest: {:.1} mm, {:.3}°",

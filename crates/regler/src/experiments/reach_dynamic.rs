@@ -6,7 +6,7 @@
 //! Over the whole trajectory at once: the joints at nodes `step` apart, the acceleration linear
 //! between nodes ([`crate::cueing::ocp::Node`]), from rest at the geometric bound's first
 //! configuration. The objective is the sum over the nodes of the squared task error
-//! (position in m, angles in rad, the task's components), linearised along the present path
+//! (position in m, angles in rad times `angle_weight`, the task's components), linearised along the present path
 //! (the pose Jacobian [J_v; E·J_ω]); one QP per iteration (Clarabel) with a trust region, the
 //! step kept as far as it lowers the true error (a line search), iterated to convergence from
 //! the geometric bound's path. The result bounds any controller's RMS error over the nodes
@@ -57,41 +57,55 @@ impl<const N: usize> DynamicReach<N> {
     }
 }
 
-/// The task error at `q` against `target`, the pose's Jacobian there (rows x, y, z, r, p, h).
+/// The angle weight that puts orientation first, as the controller's task priority does: a
+/// degree of angle error costs as much as 1.75 m of position error.
+pub const ORIENTATION_FIRST: f64 = 100.0;
+
+/// The task error at `q` against `target`, the pose's Jacobian there (rows x, y, z, r, p, h),
+/// the angle rows weighted by `w` (m per rad).
 fn linear<const N: usize>(
     model: &Model<N>,
     cfg: &ControllerConfig,
     target: &Vector6<f64>,
     q: &JointsN<N>,
+    w: f64,
 ) -> (Vector6<f64>, SMatrix<f64, 6, N>) {
     let f = forward(model, q);
     let j = geometric_jacobian(&f);
     let (e_map, _, _) = crate::euler::rate_map(&f.tool_euler);
     let mut jp = SMatrix::<f64, 6, N>::zeros();
     jp.fixed_rows_mut::<3>(0).copy_from(&j.fixed_rows::<3>(0));
-    jp.fixed_rows_mut::<3>(3).copy_from(&(e_map * j.fixed_rows::<3>(3)));
-    (cfg.task.error(target, &tool_pose(&f)), jp)
+    jp.fixed_rows_mut::<3>(3).copy_from(&(e_map * j.fixed_rows::<3>(3) * w));
+    let mut e = cfg.task.error(target, &tool_pose(&f));
+    e.fixed_rows_mut::<3>(3).scale_mut(w);
+    (e, jp)
 }
 
-/// Σ over the nodes of the squared task error, and the errors per node.
+/// Σ over the nodes of the squared task error (angles weighted by `w`, m per rad), and the
+/// errors per node.
 fn objective<const N: usize>(
     model: &Model<N>,
     cfg: &ControllerConfig,
     targets: &[Vector6<f64>],
     q: &[JointsN<N>],
+    w: f64,
 ) -> (f64, Vec<(f64, f64)>) {
     let mut sum = 0.0;
     let mut per = Vec::with_capacity(q.len());
     for (x, qk) in targets.iter().zip(q) {
         let e = cfg.task.error(x, &tool_pose(&forward(model, qk)));
-        sum += e.norm_squared();
+        sum += e.fixed_rows::<3>(0).norm_squared() + w * w * e.fixed_rows::<3>(3).norm_squared();
         per.push(cfg.task.error_norms(&e));
     }
     (sum, per)
 }
 
 /// The bound along `trajectory` for `duration` s with nodes `step` apart, the task of `cfg`,
-/// from rest at `start` (the geometric bound's first configuration), at most `iterations` QPs.
+/// from rest at `start` (the geometric bound's first configuration), at most `iterations` QPs;
+/// `angle_weight` (m per rad) prices an angle error against a position error: 1 weighs a
+/// radian as a metre, [`ORIENTATION_FIRST`] puts orientation first as the controller's task
+/// does.
+#[allow(clippy::too_many_arguments)]
 pub fn bound<const N: usize>(
     model: &Model<N>,
     cfg: &ControllerConfig,
@@ -100,6 +114,7 @@ pub fn bound<const N: usize>(
     step: f64,
     start: &JointsN<N>,
     iterations: usize,
+    angle_weight: f64,
 ) -> Result<DynamicReach<N>, String> {
     let n = (duration / step).floor() as usize;
     if n == 0 {
@@ -113,7 +128,7 @@ pub fn bound<const N: usize>(
     // The start: rest at the first configuration (every node there).
     let mut nodes: Vec<Node<N>> = vec![x0; n];
     let qs = |nodes: &[Node<N>]| -> Vec<JointsN<N>> { std::iter::once(*start).chain(nodes.iter().map(|x| x.q)).collect() };
-    let (mut best, _) = objective(model, cfg, &targets, &qs(&nodes));
+    let (mut best, _) = objective(model, cfg, &targets, &qs(&nodes), angle_weight);
     let mut history = vec![best];
     let mut trust = 1e-2;
     let stride = 3 * N;
@@ -158,7 +173,7 @@ pub fn bound<const N: usize>(
             }
             // The cost at node k + 1: |e(q̄) − Jp (q − q̄)|² + the trust region.
             let xb = nodes[k];
-            let (e, jp) = linear(model, cfg, &targets[k1], &xb.q);
+            let (e, jp) = linear(model, cfg, &targets[k1], &xb.q, angle_weight);
             for r in 0..6 {
                 if e[r] == 0.0 && jp.row(r).iter().all(|v| *v == 0.0) {
                     continue;
@@ -235,7 +250,7 @@ pub fn bound<const N: usize>(
                 .zip(&plan)
                 .map(|(a, b)| Node { q: a.q + (b.q - a.q) * alpha, qd: a.qd + (b.qd - a.qd) * alpha, qdd: a.qdd + (b.qdd - a.qdd) * alpha })
                 .collect();
-            let (s, _) = objective(model, cfg, &targets, &qs(&cand));
+            let (s, _) = objective(model, cfg, &targets, &qs(&cand), angle_weight);
             if s < best {
                 (nodes, best, improved) = (cand, s, true);
                 trust = if alpha == 1.0 { trust * 0.3 } else { trust * 3.0 };
@@ -253,7 +268,7 @@ pub fn bound<const N: usize>(
         }
     }
     let q = qs(&nodes);
-    let (_, per) = objective(model, cfg, &targets, &q);
+    let (_, per) = objective(model, cfg, &targets, &q, angle_weight);
     Ok(DynamicReach {
         t,
         q,
@@ -274,7 +289,7 @@ mod tests {
         let start = crate::cueing::joint_mpc::neutral_joints(&m).unwrap();
         // A slow roll sine (5° at 0.1 Hz): the arm follows it to well under a millimetre.
         let slow = Trajectory::parse("sin:r:5:0.1").unwrap();
-        let b = bound(&m, &cfg, &slow, 6.0, 0.02, &start, 20).unwrap();
+        let b = bound(&m, &cfg, &slow, 6.0, 0.02, &start, 20, 1.0).unwrap();
         let (p, a) = b.max_after(1.0);
         assert!(p < 1e-3 && a < 0.1f64.to_radians(), "slow: {p} m, {}°", a.to_degrees());
         assert!(b.objective.windows(2).all(|w| w[1] <= w[0]));
@@ -291,17 +306,32 @@ mod tests {
         // reachable, and the arm can drive it closely; with every joint's velocity limit cut to
         // a quarter it cannot, and the bound says so.
         let fast = Trajectory::parse("sin:r:35:0.25").unwrap();
-        let (_, full) = bound(&m, &cfg, &fast, 6.0, 0.02, &start, 30).unwrap().rms_after(1.0);
+        let (_, full) = bound(&m, &cfg, &fast, 6.0, 0.02, &start, 30, 1.0).unwrap().rms_after(1.0);
         let mut slow_arm = m.clone();
         for j in slow_arm.joints.iter_mut() {
             j.max_velocity *= 0.25;
         }
-        let (_, cut) = bound(&slow_arm, &cfg, &fast, 6.0, 0.02, &start, 30).unwrap().rms_after(1.0);
+        let (_, cut) = bound(&slow_arm, &cfg, &fast, 6.0, 0.02, &start, 30, 1.0).unwrap().rms_after(1.0);
         assert!(
             full < 1f64.to_radians() && cut > 4f64.to_radians() && cut > 5.0 * full,
             "{}° against {}°",
             full.to_degrees(),
             cut.to_degrees()
         );
+    }
+
+    #[test]
+    fn orientation_first_trades_position_for_angle() {
+        // A fast pitch sine the arm cannot follow in full: weighing a radian as a metre, the
+        // drivable path gives up degrees of pitch to stay near in position; orientation first,
+        // it keeps the pitch to hundredths of a degree and pays in position.
+        let m = Model::kr500();
+        let cfg = ControllerConfig::default();
+        let start = crate::cueing::joint_mpc::neutral_joints(&m).unwrap();
+        let fast = Trajectory::parse("sin:p:40:0.2").unwrap();
+        let (p1, a1) = bound(&m, &cfg, &fast, 6.0, 0.02, &start, 20, 1.0).unwrap().rms_after(1.0);
+        let (p100, a100) = bound(&m, &cfg, &fast, 6.0, 0.02, &start, 20, ORIENTATION_FIRST).unwrap().rms_after(1.0);
+        assert!(a1 > 1f64.to_radians() && a100 < 0.05f64.to_radians(), "{}° against {}°", a1.to_degrees(), a100.to_degrees());
+        assert!(p100 > 1.5 * p1, "{p100} m against {p1} m");
     }
 }
