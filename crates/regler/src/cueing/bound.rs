@@ -1,9 +1,14 @@
 //! The best-possible bound of cueing on an arm: the optimal control problem of the joint-space
 //! MPC ([`super::ocp`]) over the whole manoeuvre at once, with the whole future known, its
-//! objective the score itself, iterated to convergence. No cueing that keeps to the same
-//! bounds can come closer to the vehicle on this arm than the path it finds, except by what a
-//! local optimum and its step of [`JointMpcParams::step`] leave (it starts from the MPC's own
-//! path, so it is never worse than the MPC).
+//! objective the score itself, iterated to convergence, within the arm's own limits: every
+//! joint's velocity and acceleration limit and the cabin's envelope at their whole values, not
+//! the fraction the MPC leaves the controller, and every range narrowed by its barrier and the
+//! MPC's range margin (the band where the controller's barrier would bend a path: with none,
+//! the bound's path through the controller touches the ranges for 293 cycles on the slalom
+//! and is felt worse than a still cabin). No cueing on this arm that keeps that margin can
+//! come closer to the vehicle than the path it finds, except by what a local optimum and its
+//! step of [`JointMpcParams::step`] leave (it starts from the MPC's own path, which keeps to
+//! narrower bounds, so it is never worse than the MPC).
 //!
 //! Each iteration linearises the cabin's outputs along the present path and solves one QP
 //! (sequential quadratic programming). The score adds the channels' RMS errors (in units of
@@ -59,8 +64,9 @@ fn path_score<const N: usize>(model: &Model<N>, v: &VehicleMotion, path: &[Node<
     (score::combined_score(&vv, &cabin, &Otoliths::default(), &Canals::default()), poses)
 }
 
-/// The bound for the vehicle's motion on `model` from rest at `q0`, within the bounds of `p`
-/// (its step the QP's; its weights unused), at most `iterations` QPs.
+/// The bound for the vehicle's motion on `model` from rest at `q0`, within the arm's limits
+/// (of `p` its step, the QP's, and its range margin; not its limit fraction, nor its
+/// weights), at most `iterations` QPs.
 pub fn bound<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcParams, q0: &JointsN<N>, iterations: usize) -> BoundRun<N> {
     let per = cycles_per_step(p.step, v.dt);
     let h = per as f64 * v.dt;
@@ -68,7 +74,8 @@ pub fn bound<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPa
     let n = len.div_ceil(per).max(1);
     let steps = vec![h; n];
     let (oto, canals) = (Otoliths::default(), Canals::default());
-    let b = joint_mpc::bounds(model, q0, p.range_margin_deg, p.limit_fraction);
+    // Every limit at its whole value; the ranges keep the MPC's margin.
+    let b = joint_mpc::bounds(model, q0, p.range_margin_deg, 1.0);
     let fv = v.specific_force();
     let x0 = Node::rest(*q0);
     let vehicle: Vec<[f64; 6]> = (0..=n).map(|i| joint_mpc::vehicle_at(&fv, v, i * per)).collect();
@@ -189,8 +196,14 @@ mod tests {
             ("washout", tuning::closed_loop(&m, &cfg, &v, &classical(&v, &WashoutParams::default(), &neutral), &neutral).unwrap().score),
             ("linear MPC", tuning::closed_loop(&m, &cfg, &v, &mpc::cue(&v, &Default::default(), &neutral).poses, &neutral).unwrap().score),
         ];
-        for preview in [mpc::Preview::Perfect, mpc::Preview::Constant, mpc::Preview::Decaying] {
-            let run = joint_mpc::cue(&m, &v, &JointMpcParams { preview, ..p }, &q0);
+        // The MPC with every preview, and with every limit at its whole value (as the bound's).
+        let wide = JointMpcParams { limit_fraction: 1.0, ..p };
+        for params in [mpc::Preview::Perfect, mpc::Preview::Constant, mpc::Preview::Decaying]
+            .map(|preview| JointMpcParams { preview, ..p })
+            .into_iter()
+            .chain([wide])
+        {
+            let run = joint_mpc::cue(&m, &v, &params, &q0);
             let (vv, c) = score::along_path(&v, &run.poses);
             others.push(("joint MPC", score::combined_score(&vv, &c, &Otoliths::default(), &Canals::default())));
         }
