@@ -1,0 +1,106 @@
+"""Flights from JSBSim: the conversion from JSBSim's body axes and units to regler's vehicle
+frame, checked by hand on a level, a climbing and a banked state, and on JSBSim's own trimmed
+flights against the physics of those states; the flights cued through the washout and the
+controller are felt closer to the aircraft than a still cabin."""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+import regler
+from regler.sources import jsbsim as js
+
+G = js.G
+
+
+def test_the_conversion_by_hand_level_climbing_and_banked():
+    # Level, unaccelerated: JSBSim's n-pilot is (0, 0, -1) g (body z down): regler's (0, 0, g).
+    f, w = js.to_vehicle_frame([[0.0, 0.0, -1.0]], [[0.0, 0.0, 0.0]])
+    assert np.allclose(f, [[0, 0, G]]) and np.allclose(w, 0)
+    # Climbing steadily at pitch θ: the specific force is gravity's opposite seen in the body,
+    # (sin θ, 0, -cos θ) g in FRD: forward and up in regler's frame.
+    th = math.radians(6)
+    f, _ = js.to_vehicle_frame([[math.sin(th), 0.0, -math.cos(th)]], [[0, 0, 0]])
+    assert np.allclose(f, [[G * math.sin(th), 0, G * math.cos(th)]])
+    # A coordinated right turn banked 30° at V: no side force, g / cos 30° along body z, the
+    # turn rate ψ̇ = g tan 30° / V split as q = ψ̇ sin 30°, r = ψ̇ cos 30° (FRD): in regler's
+    # frame (y left, z up) the rates change sign, a right turn is a negative yaw.
+    v, phi = 50.0, math.radians(30)
+    psidot = G * math.tan(phi) / v
+    f, w = js.to_vehicle_frame([[0, 0, -1 / math.cos(phi)]], [[0, psidot * math.sin(phi), psidot * math.cos(phi)]])
+    assert np.allclose(f, [[0, 0, G / math.cos(phi)]])
+    assert np.allclose(w, [[0, -psidot * math.sin(phi), -psidot * math.cos(phi)]])
+    # The frames share x (forward): a right roll (p > 0 in FRD, the right wing down) is the
+    # same rotation about regler's x (y left toward z up), while a side force to the right
+    # (y > 0 in FRD) is negative along regler's y (left).
+    f, w = js.to_vehicle_frame([[0, 0.1, -1]], [[0.2, 0, 0]])
+    assert f[0, 1] == pytest.approx(-0.1 * G) and w[0, 0] == pytest.approx(0.2)
+
+
+def test_jsbsim_level_flight_and_climb_feel_gravity_only():
+    level = js.fly("level", 3.0)
+    f = level["f"]
+    assert len(level["t"]) == 751 and np.allclose(np.diff(level["t"]), 0.004)
+    # Unaccelerated: |f| = g, nearly all of it up; no rotation.
+    assert np.allclose(np.linalg.norm(f, axis=1), G, rtol=5e-3)
+    assert np.abs(f[:, 1]).max() < 0.05 and np.abs(level["omega"]).max() < 1e-3
+    climb = js.fly("climb", 3.0)["f"]
+    assert np.allclose(np.linalg.norm(climb, axis=1), G, rtol=5e-3)
+    # The nose above the 3° flight path (the angle of attack on top): f_x = g sin θ forward.
+    pitch = np.degrees(np.arctan2(climb[:, 0], climb[:, 2]))
+    assert np.all(pitch > 3.0) and np.all(pitch < 12.0)
+
+
+@pytest.mark.parametrize("bank", [30, 45])
+def test_jsbsim_banked_turn_has_no_side_force_and_the_turn_rate_of_its_bank(bank):
+    m = js.fly(f"turn-{bank}", 3.0)
+    f, w = m["f"].mean(axis=0), m["omega"].mean(axis=0)
+    phi = math.radians(bank)
+    assert abs(f[1]) < 0.05, f"side force {f[1]} m/s²"
+    assert f[2] == pytest.approx(G / math.cos(phi), rel=0.01)
+    # The turn's rate vector is vertical: its body components in the ratio of the bank.
+    assert w[1] < 0 and w[2] < 0 and w[1] / w[2] == pytest.approx(math.tan(phi), rel=0.01)
+    # Its magnitude g tan φ / V at the true airspeed of 100 kt calibrated at 3000 ft (JSBSim's
+    # trim: 53.76 m/s).
+    assert np.linalg.norm(w) == pytest.approx(G * math.tan(phi) / 53.76, rel=0.01)
+
+
+def test_an_aileron_doublet_rolls_right_first_and_turbulence_is_seeded():
+    m = js.fly("aileron-doublet", 6.0)
+    wx = m["omega"][:, 0]
+    first = np.argmax(np.abs(wx) > 0.1)
+    assert first > 0 and wx[first] > 0, "the right aileron first: a right roll, positive about x forward"
+    assert wx.max() > 0.3 and wx.min() < -0.1
+    a, b, c = (js.fly("turbulence", 2.0, seed=s)["f"] for s in (1, 1, 2))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    with pytest.raises(ValueError, match="unknown flight 'loop'"):
+        js.fly("loop")
+
+
+def regler_binary() -> pathlib.Path:
+    """The `regler` command built by ``cargo test --release`` (./test.sh runs that first)."""
+    b = pathlib.Path(__file__).resolve().parents[2] / "target" / "release" / "regler"
+    assert b.exists(), f"{b} is missing: build it with cargo build --release -p regler-cli"
+    return b
+
+
+@pytest.mark.parametrize("flight", ["aileron-doublet", "elevator-doublet", "take-off", "turbulence"])
+def test_a_jsbsim_flight_cued_on_the_arm_is_felt_closer_than_a_still_cabin(flight, tmp_path):
+    # 20 s of the flight as the vehicle CSV, cued by `regler cue` (the joint-space MPC, the
+    # recorded future over its horizon), scored on the cabin's actual path.
+    csv = tmp_path / f"{flight}.csv"
+    js.write_csv(js.fly(flight, 20.0), str(csv))
+    out = tmp_path / "cue"
+    r = subprocess.run([str(regler_binary()), "cue", "--vehicle", str(csv), "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "cue.json").read_text())
+    assert summary["still_cabin"]["combined"] == pytest.approx(1.0, abs=1e-9)
+    # Measured: 0.20, 0.78, 0.39, 0.62 (the bound: 0.08, 0.69, 0.26, 0.42).
+    assert summary["score"]["combined"] < 0.85, summary["score"]["combined"]
+    assert summary["limit_contact_cycles"] == 0
