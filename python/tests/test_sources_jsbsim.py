@@ -6,9 +6,11 @@ controller are felt closer to the aircraft than a still cabin."""
 from __future__ import annotations
 
 import json
+import os
 import math
 import pathlib
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -104,3 +106,24 @@ def test_a_jsbsim_flight_cued_on_the_arm_is_felt_closer_than_a_still_cabin(fligh
     # Measured: 0.20, 0.78, 0.39, 0.62 (the bound: 0.08, 0.69, 0.26, 0.42).
     assert summary["score"]["combined"] < 0.85, summary["score"]["combined"]
     assert summary["limit_contact_cycles"] == 0
+
+
+def test_regler_cue_flies_jsbsim_itself_and_names_what_is_wrong(tmp_path):
+    env = {**os.environ, "REGLER_PYTHON": sys.executable}
+    out = tmp_path / "cue"
+    r = subprocess.run(
+        [str(regler_binary()), "cue", "--flight", "elevator-doublet", "--flight-seconds", "8", "--out", str(out)], capture_output=True, text=True, env=env
+    )
+    assert r.returncode == 0, r.stderr
+    assert "JSBSim c172p elevator-doublet (8.0 s)" in r.stdout
+    flown = np.loadtxt(out / "flight.csv", delimiter=",", skiprows=1)
+    assert flown.shape == (2001, 7) and json.loads((out / "cue.json").read_text())["score"]["combined"] < 1.0
+    r = subprocess.run([str(regler_binary()), "cue", "--flight", "loop", "--out", str(tmp_path / "x")], capture_output=True, text=True, env=env)
+    assert r.returncode == 2 and "--flight loop: " in r.stderr and "turn-30" in r.stderr, r.stderr
+    r = subprocess.run(
+        [str(regler_binary()), "cue", "--flight", "level", "--out", str(tmp_path / "y")],
+        capture_output=True,
+        text=True,
+        env={**env, "REGLER_PYTHON": str(tmp_path / "no-python")},
+    )
+    assert r.returncode == 2 and "set REGLER_PYTHON" in r.stderr, r.stderr

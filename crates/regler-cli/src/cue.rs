@@ -53,8 +53,17 @@ pub struct CueArgs {
     /// Vehicle motion from a CSV file instead: t_s; the specific force as an IMU measures it
     /// (fx/fy/fz_m_s2, gravity included) or a level vehicle's acceleration (ax/ay/az_m_s2,
     /// gravity excluded); wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "flight")]
     pub vehicle: Option<PathBuf>,
+    /// A flight of JSBSim's Cessna 172 instead (level, climb, turn-30, turn-45,
+    /// aileron-doublet, elevator-doublet, turbulence, take-off): flown by the Python package's
+    /// regler.sources.jsbsim (the Python of $REGLER_PYTHON, else python3, with regler and
+    /// jsbsim installed) and written to OUT/flight.csv before it is cued.
+    #[arg(long, conflicts_with = "input")]
+    pub flight: Option<String>,
+    /// Length of the --flight (s); default: the flight's own (20-30 s).
+    #[arg(long, requires = "flight")]
+    pub flight_seconds: Option<f64>,
     /// Cueing algorithm. Default: joint-mpc (live too, with --input).
     #[arg(long, value_enum)]
     pub algorithm: Option<Algorithm>,
@@ -157,6 +166,28 @@ fn level_joints<const N: usize>(
     (r.summary.contact_cycles == 0 && travel <= max_travel && s.is_finite()).then_some(s)
 }
 
+/// JSBSim's flight `name` as the vehicle CSV `out/flight.csv`, written by the Python package
+/// (`python -m regler.sources.jsbsim`).
+fn fly(name: &str, seconds: Option<f64>, out: &std::path::Path) -> Result<PathBuf, String> {
+    let python = std::env::var("REGLER_PYTHON").unwrap_or_else(|_| "python3".into());
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let csv = out.join("flight.csv");
+    let mut cmd = std::process::Command::new(&python);
+    cmd.args(["-m", "regler.sources.jsbsim", name]).arg(&csv);
+    if let Some(s) = seconds {
+        cmd.arg(s.to_string());
+    }
+    let o = cmd.output().map_err(|e| {
+        format!("--flight: cannot run `{python}` ({e}); set REGLER_PYTHON to a Python with the regler package and jsbsim installed")
+    })?;
+    if !o.status.success() {
+        let err = String::from_utf8_lossy(&o.stderr);
+        return Err(format!("--flight {name}: `{python} -m regler.sources.jsbsim` failed:\n{}", err.trim_end()));
+    }
+    println!("regler cue: JSBSim flew {name}: {}", String::from_utf8_lossy(&o.stdout).trim_end());
+    Ok(csv)
+}
+
 /// Parameters from `file` (TOML; errors name the file and line), or the defaults.
 fn params_from<P: serde::de::DeserializeOwned + Default>(file: &Option<PathBuf>) -> Result<P, String> {
     match file {
@@ -211,6 +242,8 @@ impl CueArgs {
             control,
             scenario: scenario.to_string(),
             vehicle: None,
+            flight: None,
+            flight_seconds: None,
             algorithm: Some(Algorithm::Washout),
             joint_mpc: None,
             bound: false,
@@ -328,7 +361,11 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     }
     let cfg = control.config_with_default_k(if a.lag { 20.0 } else { 50.0 })?;
     let dt = cfg.ts;
-    let (vehicle, what) = match &a.vehicle {
+    let flown = match &a.flight {
+        Some(name) => Some(fly(name, a.flight_seconds, &a.out)?),
+        None => None,
+    };
+    let (vehicle, what) = match flown.as_ref().or(a.vehicle.as_ref()) {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
             let v = VehicleMotion::from_csv_str(&text, &p.display().to_string()).map_err(|e| e.to_string())?;
@@ -336,6 +373,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
         }
         None => (VehicleMotion::scenario(&a.scenario, dt).map_err(|e| e.to_string())?, a.scenario.clone()),
     };
+    let what = a.flight.as_ref().map_or(what, |name| format!("JSBSim c172p {name}"));
     let params = washout_params(a)?;
     let mut mpc_params: MpcParams = params_from(&a.mpc)?;
     let mut joint_params: JointMpcParams = params_from(&a.joint_mpc)?;

@@ -150,10 +150,11 @@ def fly(name: str, seconds: float | None = None, dt: float = 0.004, aircraft: st
             if k.startswith("atmosphere/"):
                 fdm[k] = v
     trimmed = {k: fdm[k] for k in ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm", "fcs/throttle-cmd-norm")}
-    t, n, w = [], [], []
-    rotated = False
     t0 = fdm.get_sim_time()
-    while fdm.get_sim_time() - t0 < seconds:
+    # The trimmed state at t = 0, then every JSBSim step to `seconds` and one beyond it.
+    t, n, w = [0.0], [[fdm[p] for p in FORCE]], [[fdm[p] for p in RATES]]
+    rotated = False
+    while t[-1] < seconds:
         s = fdm.get_sim_time() - t0
         for k, v in schedule(s, trimmed).items():
             fdm[k] = v
@@ -170,7 +171,9 @@ def fly(name: str, seconds: float | None = None, dt: float = 0.004, aircraft: st
         n.append([fdm[p] for p in FORCE])
         w.append([fdm[p] for p in RATES])
     f, omega = to_vehicle_frame(np.array(n), np.array(w))
-    return to_grid(np.array(t), f, omega, dt, 0.0)
+    m = to_grid(np.array(t), f, omega, dt, 0.0)
+    keep = m["t"] <= seconds + 1e-9
+    return {k: v[keep] for k, v in m.items()}
 
 
 if __name__ == "__main__":
