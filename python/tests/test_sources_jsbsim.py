@@ -127,3 +127,49 @@ def test_regler_cue_flies_jsbsim_itself_and_names_what_is_wrong(tmp_path):
         env={**env, "REGLER_PYTHON": str(tmp_path / "no-python")},
     )
     assert r.returncode == 2 and "set REGLER_PYTHON" in r.stderr, r.stderr
+
+
+def test_a_jsbsim_flight_end_to_end_through_the_daemon_and_the_robot_stand_in(tmp_path):
+    # 20 s of JSBSim, cued by `regler cue` (the joint-space MPC), the cabin's cue played to
+    # `regler demo`: the RSI daemon and the robot emulator over loopback in real time.
+    flight = js.fly("aileron-doublet", 20.0)
+    js.write_csv(flight, str(tmp_path / "flight.csv"))
+    r = subprocess.run([str(regler_binary()), "cue", "--vehicle", str(tmp_path / "flight.csv"), "--out", str(tmp_path / "cue")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    cue = np.genfromtxt(tmp_path / "cue" / "cabin.csv", delimiter=",", names=True, dtype=None, encoding=None)
+    cols = ["t_s", "desired_x_m", "desired_y_m", "desired_z_m", "desired_r_deg", "desired_p_deg", "desired_h_deg"]
+    np.savetxt(tmp_path / "cue.csv", np.column_stack([cue[c] for c in cols]), delimiter=",", header="t_s,x_m,y_m,z_m,r_deg,p_deg,h_deg", comments="", fmt="%.7f")
+    demo = tmp_path / "demo"
+    r = subprocess.run(
+        [str(regler_binary()), "demo", "--trajectory", str(tmp_path / "cue.csv"), "--duration", "20", "--task", "6d", "--out", str(demo)], capture_output=True, text=True
+    )
+    assert r.returncode == 0, r.stderr
+    emu = np.genfromtxt(demo / "emulator.csv", delimiter=",", names=True)
+    daemon = np.genfromtxt(demo / "daemon.csv", delimiter=",", names=True, dtype=None, encoding=None)
+    m = regler.Model.kr500()
+    # Every set-point the robot received inside the ranges, away from them, and within the
+    # velocity and acceleration limits (by differences of the logged degrees: 1e-5° rounding).
+    q = np.radians(np.column_stack([emu[f"set{i}_deg"] for i in range(1, 7)]))
+    margin = np.minimum(q - m.ranges[:, 0], m.ranges[:, 1] - q)
+    assert margin.min() > np.radians(1.0), f"a set-point within {np.degrees(margin.min()):.2f}° of a range"
+    rounding = np.radians(2e-5)
+    assert np.all(np.abs(np.diff(q, axis=0)) / 0.004 <= m.max_velocity * (1 + 1e-6) + rounding / 0.004)
+    assert np.all(np.abs(np.diff(q, 2, axis=0)) / 0.004**2 <= m.max_acceleration * (1 + 1e-6) + 2 * rounding / 0.004**2)
+    # The cabin's actual pose at each cycle of the session clock (the daemon's t_s).
+    running = {int(i): t for i, t, s in zip(daemon["ipoc"], daemon["t_s"], daemon["state"]) if s == "running"}
+    rows = [(running[int(i)], k) for k, i in enumerate(emu["ipoc"]) if int(i) in running]
+    k = np.round(np.array([t for t, _ in rows]) / 0.004).astype(int)
+    pose = np.column_stack([emu[c] for c in ["x_m", "y_m", "z_m", "r_rad", "p_rad", "h_rad"]])[[j for _, j in rows]]
+    keep = k < len(flight["t"])
+    k, pose = k[keep], pose[keep]
+    assert len(k) > 0.95 * len(flight["t"]) and np.all(np.diff(k) == 1)
+    cue_xyz = np.column_stack([cue[c] for c in cols[1:4]])[k]
+    after = k * 0.004 >= 1.0
+    err = np.linalg.norm(pose[after, :3] - cue_xyz[after], axis=1)
+    assert err.max() < 0.010, f"the cabin {err.max() * 1e3:.1f} mm off its cue"
+    # What the robot stand-in did, felt against the aircraft: below a still cabin (measured 0.22;
+    # the cue offline 0.20).
+    acc = flight["f"] - [0.0, 0.0, js.G]
+    felt = regler.cue_score(acc[k], flight["omega"][k], pose, 0.004)["combined"]
+    still = regler.cue_score(acc[k], flight["omega"][k], np.repeat(pose[:1], len(k), axis=0), 0.004)["combined"]
+    assert still == pytest.approx(1.0, abs=1e-9) and felt < 0.5, felt

@@ -122,7 +122,9 @@ def _quiet():
 def fly(name: str, seconds: float | None = None, dt: float = 0.004, aircraft: str = "c172p", seed: int = 1) -> Dict[str, np.ndarray]:
     """Fly ``name`` (one of :data:`FLIGHTS`) in JSBSim for ``seconds`` (the flight's default if
     None) and return its vehicle motion every ``dt`` s (``t``, ``f``, ``omega``, regler's frame);
-    ``seed`` is JSBSim's random seed (the turbulence)."""
+    ``seed`` is JSBSim's random seed (the turbulence). ``f`` is the specific force as the CSV
+    holds it, gravity included; the Python cueing functions (``regler.washout``,
+    ``regler.cue_score``) take it less gravity: ``f - (0, 0, G)``."""
     import jsbsim  # an optional dependency: only this function needs it
 
     if name not in FLIGHTS:
