@@ -128,6 +128,12 @@ pub struct CueArgs {
     /// Live: stop after this much silence (s); 0: never.
     #[arg(long, default_value_t = 0.0)]
     pub idle_exit: f64,
+    /// Live: run the cueing on its own clock of this period (s, e.g. 0.004) and send a cabin
+    /// pose every cycle, the latest vehicle sample held between arrivals, for simulators that
+    /// send at their frame rate (5-60 Hz, with jitter) rather than every --dt; their rate,
+    /// late and missing samples are printed. Without it: one pose per sample, every --dt.
+    #[arg(long)]
+    pub clock: Option<f64>,
 }
 
 /// The seed of `--tune`'s Latin hypercube (the same points for every run).
@@ -261,6 +267,7 @@ impl CueArgs {
             dt: 0.004,
             deadline: crate::live::DEADLINE_S,
             idle_exit: 0.0,
+            clock: None,
         }
     }
 }
@@ -317,7 +324,7 @@ fn cue_live_mpc<const N: usize>(a: &CueArgs, spec: &str) -> Result<(), String> {
             PreviewArg::Decaying => mpc::Preview::Decaying,
         };
     }
-    let setup = crate::live::live_setup(&model, &p, a.dt, a.deadline)?;
+    let setup = crate::live::live_setup(&model, &p, a.clock.unwrap_or(a.dt), a.deadline)?;
     crate::live::cue_live(a, spec, &washout_params(a)?, Some(setup))
 }
 

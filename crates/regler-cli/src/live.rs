@@ -1,5 +1,6 @@
 //! `regler cue --input udp:PORT`: live cueing. Vehicle samples in (UDP, JSON), cabin poses out
-//! to the daemon's pose stream, one per sample, through the joint-space MPC (the default) or
+//! to the daemon's pose stream, one per sample (or, with `--clock`, one per cycle of its own
+//! clock from the latest sample: [`clocked`]), through the joint-space MPC (the default) or
 //! the washout.
 //!
 //! Samples are judged by [`regler::cueing::live::Gate`]: stale ones (a `seq` not above the
@@ -233,7 +234,7 @@ pub fn cue_live<const N: usize>(
     };
     let mut engine: Engine<N> = match mpc {
         Some((setup, lead)) => Engine::Mpc(Box::new(LiveMpc::new(setup, lead, washout_params))),
-        None => Engine::Washout(Box::new(Washout::new(washout_params, a.dt, &neutral))),
+        None => Engine::Washout(Box::new(Washout::new(washout_params, a.clock.unwrap_or(a.dt), &neutral))),
     };
     let mut last_pose: Option<Pose> = None;
     let mut gate = Gate::new(a.dt);
@@ -248,6 +249,13 @@ pub fn cue_live<const N: usize>(
             eprintln!("regler cue: dropped {what} vehicle sample #{n}: {why}");
         }
     };
+    if let Some(clock) = a.clock {
+        if !(clock.is_finite() && clock >= 0.001) {
+            return Err(format!("--clock must be a period of at least 0.001 s, got {clock}"));
+        }
+        println!("regler cue: live through {what}, vehicle samples on udp:{port} at any rate, a cabin pose every {clock} s to {}", a.to);
+        return clocked(a, &sock, &out, &mut engine, clock, session);
+    }
     println!("regler cue: live through {what}, vehicle samples on udp:{port} every {} s, cabin poses to {}", a.dt, a.to);
     let mut buf = [0u8; 2048];
     loop {
@@ -342,5 +350,109 @@ pub fn cue_live<const N: usize>(
             }
         );
     }
+    Ok(())
+}
+
+/// Silence after which the clocked cueing stops sending (the daemon's stream timeout then
+/// holds the cabin) until samples come again (s).
+const CLOCKED_SILENCE_S: f64 = 0.5;
+
+/// `--clock`: the cueing on its own clock of `clock` s, a pose every cycle from the latest
+/// vehicle sample (held between arrivals, judged by the same [`Gate`]); the samples' rate,
+/// their late and missing ones and the cycles the loop woke late are printed at the end.
+fn clocked<const N: usize>(
+    a: &CueArgs,
+    sock: &std::net::UdpSocket,
+    out: &std::net::UdpSocket,
+    engine: &mut Engine<N>,
+    clock: f64,
+    session: u64,
+) -> Result<(), String> {
+    let mut gate = Gate::new(a.dt);
+    sock.set_nonblocking(true).map_err(|e| e.to_string())?;
+    let t0 = std::time::Instant::now();
+    let mut held: Option<VehicleSample> = None;
+    // Samples missing by seq (a sender at its frame rate has no fixed --dt to judge t by).
+    let mut missing = 0u64;
+    let (mut heard, mut cycle) = (f64::NEG_INFINITY, 0u64);
+    let (mut sent, mut late_cycles, mut skipped, mut silent, mut invalid) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut arrivals: Vec<f64> = Vec::new();
+    let mut last_pose: Option<Pose> = None;
+    let mut buf = [0u8; 2048];
+    loop {
+        let now = t0.elapsed().as_secs_f64();
+        let due = cycle as f64 * clock;
+        if now >= due {
+            // Woken more than a cycle late: counted; more than 25 behind: skipped ahead.
+            if now - due > clock {
+                late_cycles += 1;
+            }
+            let behind = ((now - due) / clock) as u64;
+            if behind > 25 {
+                skipped += behind;
+                cycle += behind;
+            }
+            match &held {
+                Some(h) if now - heard <= CLOCKED_SILENCE_S => {
+                    let pose = engine.step(&h.acc, &h.omega);
+                    let vel = last_pose.map_or(Pose::zeros(), |l| (pose - l) / clock);
+                    last_pose = Some(pose);
+                    sent += 1;
+                    let msg = PoseMessage { seq: sent, t: due, pose: pose.into(), vel: vel.into(), session: Some(session) };
+                    out.send_to(serde_json::to_string(&msg).expect("json").as_bytes(), a.to)
+                        .map_err(|e| format!("sending to {}: {e}", a.to))?;
+                }
+                Some(_) => silent += 1,
+                None => {}
+            }
+            cycle += 1;
+            continue;
+        }
+        if a.idle_exit > 0.0 && now - heard.max(0.0) > a.idle_exit && (held.is_some() || now > a.idle_exit) {
+            break;
+        }
+        // Samples are read without blocking and the loop sleeps at most 0.5 ms at a time
+        // (nanosleep, to the microsecond): a socket's receive timeout would wake a tick late.
+        let n = match sock.recv_from(&mut buf) {
+            Ok((n, _)) => n,
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
+                std::thread::sleep(std::time::Duration::from_secs_f64((due - now).clamp(0.0, 5e-4)));
+                continue;
+            }
+            Err(e) => return Err(format!("--input: {e}")),
+        };
+        let at = t0.elapsed().as_secs_f64();
+        let sample = match serde_json::from_slice::<VehicleSample>(&buf[..n.min(1024)]) {
+            Ok(s) if n <= 1024 && s.is_finite() => s,
+            _ => {
+                invalid += 1;
+                continue;
+            }
+        };
+        if let Verdict::Accept { restart, .. } = gate.offer(&sample, at) {
+            if let (None, Some(h)) = (restart, &held) {
+                missing += sample.seq.saturating_sub(h.seq + 1);
+            }
+            held = Some(sample);
+            heard = at;
+            arrivals.push(at);
+        }
+    }
+    let mut gaps: Vec<f64> = arrivals.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.sort_by(f64::total_cmp);
+    let at = |q: f64| if gaps.is_empty() { f64::NAN } else { gaps[((gaps.len() - 1) as f64 * q).round() as usize] };
+    let median = at(0.5);
+    let late = gaps.iter().filter(|&&g| g > 1.5 * median).count();
+    println!(
+        "regler cue: {} vehicle samples at {:.1} Hz (between arrivals: median {:.1} ms, p99 {:.1} ms), {late} late (over 1.5 × the median), {} missing (gaps in seq), {} stale, {} absurd, {invalid} invalid; {sent} cabin poses sent every {} s, {late_cycles} cycles woken late, {skipped} skipped, {silent} with no sample for {CLOCKED_SILENCE_S} s (none sent)",
+        gate.accepted,
+        1.0 / median,
+        median * 1e3,
+        at(0.99) * 1e3,
+        missing,
+        gate.stale,
+        gate.absurd,
+        clock
+    );
     Ok(())
 }

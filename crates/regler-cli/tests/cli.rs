@@ -974,3 +974,40 @@ fn ctrl_c_stops_a_long_simulate_and_writes_nothing_half() {
         std::fs::read_dir(&dir).map(|d| d.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()).unwrap_or_default();
     assert!(names.is_empty(), "{names:?}");
 }
+
+#[test]
+fn live_cueing_on_its_own_clock_sends_a_pose_every_cycle_from_samples_at_5_hz() {
+    // A simulator at its frame rate: a sample every 200 ms (seq 6 lost). The cueing holds the
+    // latest one and sends a pose every 4 ms; the rate and the lost sample are printed.
+    let (inp, poses, child) = live_cue_with(&["--algorithm", "washout", "--clock", "0.004"]);
+    poses.set_read_timeout(Some(std::time::Duration::from_millis(20))).unwrap();
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let t0 = std::time::Instant::now();
+    let (mut next, mut seq, mut got) = (0.0, 0u64, Vec::new());
+    let mut buf = [0u8; 2048];
+    while t0.elapsed().as_secs_f64() < 2.0 {
+        if t0.elapsed().as_secs_f64() >= next {
+            seq += 1;
+            if seq != 6 {
+                let s = format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [-3.0, 0.0, 0.0], \"omega\": [0.0, 0.0, 0.0]}}", seq as f64 * 0.2);
+                tx.send_to(s.as_bytes(), ("127.0.0.1", inp)).unwrap();
+            }
+            next += 0.2;
+        }
+        if let Ok((n, _)) = poses.recv_from(&mut buf) {
+            got.push(regler_rsi::pose_stream::parse_pose(&buf[..n]).unwrap());
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    // About 500 in 2 s (a pose every 4 ms from the first sample on), in order, on the 4 ms grid.
+    assert!(got.len() > 400, "{} poses in 2 s\n{text}", got.len());
+    assert!(got.windows(2).all(|w| {
+        let cycles = (w[1].t - w[0].t) / 0.004;
+        w[1].seq == w[0].seq + 1 && cycles > 0.5 && (cycles - cycles.round()).abs() < 1e-6
+    }));
+    // The cabin moves on between samples (the washout's pose changes every cycle).
+    let moved = got.windows(2).filter(|w| w[1].pose != w[0].pose).count();
+    assert!(moved > got.len() / 2, "{moved} of {} poses moved", got.len());
+    assert!(text.contains("9 vehicle samples at 5.0 Hz") && text.contains("1 missing (gaps in seq)"), "{text}");
+}
