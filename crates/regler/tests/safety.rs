@@ -133,7 +133,7 @@ fn first() -> impl Strategy<Value = First> {
     ]
 }
 
-/// Check one set-point against every limit; returns its velocity.
+/// Check one set-point against every limit (the ranges too); returns its velocity.
 fn check_step(
     l: &JointLimits,
     q_prev: &Vector6<f64>,
@@ -141,13 +141,9 @@ fn check_step(
     q: &Vector6<f64>,
     ts: f64,
 ) -> Result<Vector6<f64>, TestCaseError> {
-    let v = (q - q_prev) / ts;
+    let v = check_motion(l, q_prev, v_prev, q, ts)?;
     for i in 0..6 {
-        prop_assert!(q[i].is_finite(), "joint {i} set-point not finite");
         prop_assert!(q[i] >= l.q_min[i] && q[i] <= l.q_max[i], "joint {i} at {} outside [{}, {}]", q[i], l.q_min[i], l.q_max[i]);
-        prop_assert!(v[i].abs() <= l.v_max[i] * (1.0 + 1e-9) + 1e-12, "joint {i} velocity {} > {}", v[i], l.v_max[i]);
-        let a = (v[i] - v_prev[i]) / ts;
-        prop_assert!(a.abs() <= l.a_max[i] * (1.0 + 1e-6) + 1e-9, "joint {i} acceleration {a} > {}", l.a_max[i]);
     }
     Ok(v)
 }
