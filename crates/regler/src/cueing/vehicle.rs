@@ -37,10 +37,13 @@ pub enum VehicleError {
 /// increasing (a smaller or equal one is stale and dropped), `t` the sender's time (s, logged),
 /// `acc` the linear acceleration without gravity (m/s²), `omega` the angular velocity
 /// (rad/s), both in the vehicle frame.
+/// A sender that has no sequence number (a FlightGear generic protocol, whose chunks are
+/// properties only) may leave `seq` out: it is then the sender's time in whole milliseconds,
+/// so that the samples' order is their time's.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "WireSample")]
 pub struct VehicleSample {
-    /// Sequence number.
+    /// Sequence number (or, where the sender gives none, `t` in whole milliseconds).
     pub seq: u64,
     /// Sender time stamp (s).
     #[serde(default)]
@@ -53,6 +56,29 @@ pub struct VehicleSample {
     /// The sender's session (optional): a new value starts the stream again at once.
     #[serde(default)]
     pub session: Option<u64>,
+}
+
+/// [`VehicleSample`] as it comes: `seq` optional.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireSample {
+    seq: Option<u64>,
+    #[serde(default)]
+    t: f64,
+    acc: [f64; 3],
+    #[serde(default)]
+    omega: [f64; 3],
+    #[serde(default)]
+    session: Option<u64>,
+}
+
+impl From<WireSample> for VehicleSample {
+    fn from(w: WireSample) -> VehicleSample {
+        // A time that is not finite or negative gives 0 (a non-finite sample is refused by
+        // `is_finite` in any case).
+        let from_t = if w.t.is_finite() && w.t > 0.0 { (w.t * 1e3).round().min(u64::MAX as f64) as u64 } else { 0 };
+        VehicleSample { seq: w.seq.unwrap_or(from_t), t: w.t, acc: w.acc, omega: w.omega, session: w.session }
+    }
 }
 
 impl VehicleSample {
@@ -280,6 +306,20 @@ impl VehicleMotion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sample_without_seq_is_numbered_by_its_time_and_unknown_fields_are_refused() {
+        let s: VehicleSample = serde_json::from_str(r#"{"t": 12.3456, "acc": [1, 2, 3], "omega": [0.1, 0.2, 0.3]}"#).unwrap();
+        assert_eq!((s.seq, s.acc, s.omega), (12346, [1.0, 2.0, 3.0], [0.1, 0.2, 0.3]));
+        let s: VehicleSample = serde_json::from_str(r#"{"seq": 7, "t": 12.3456, "acc": [1, 2, 3]}"#).unwrap();
+        assert_eq!((s.seq, s.omega), (7, [0.0; 3]));
+        // A later time, a larger number: the gate's order is the time's.
+        let later: VehicleSample = serde_json::from_str(r#"{"t": 12.3656, "acc": [0, 0, 0]}"#).unwrap();
+        assert_eq!(later.seq, 12366);
+        let e = serde_json::from_str::<VehicleSample>(r#"{"t": 1.0, "acc": [0, 0, 0], "speed": 3}"#).unwrap_err().to_string();
+        assert!(e.contains("unknown field `speed`"), "{e}");
+        assert!(serde_json::from_str::<VehicleSample>(r#"{"t": 1.0}"#).unwrap_err().to_string().contains("missing field `acc`"));
+    }
 
     #[test]
     fn scenarios_do_what_their_names_say() {
