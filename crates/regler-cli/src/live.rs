@@ -374,6 +374,7 @@ fn clocked<const N: usize>(
     let mut held: Option<VehicleSample> = None;
     // Samples missing by seq (a sender at its frame rate has no fixed --dt to judge t by).
     let mut missing = 0u64;
+    let mut without_seq = false;
     let (mut heard, mut cycle) = (f64::NEG_INFINITY, 0u64);
     let (mut sent, mut late_cycles, mut skipped, mut silent, mut invalid) = (0u64, 0u64, 0u64, 0u64, 0u64);
     let mut arrivals: Vec<f64> = Vec::new();
@@ -430,9 +431,11 @@ fn clocked<const N: usize>(
             }
         };
         if let Verdict::Accept { restart, .. } = gate.offer(&sample, at) {
-            if let (None, Some(h)) = (restart, &held) {
-                missing += sample.seq.saturating_sub(h.seq + 1);
+            match (restart, &held) {
+                (None, Some(h)) if !sample.seq_from_t => missing += sample.seq.saturating_sub(h.seq + 1),
+                _ => {}
             }
+            without_seq |= sample.seq_from_t;
             held = Some(sample);
             heard = at;
             arrivals.push(at);
@@ -449,7 +452,7 @@ fn clocked<const N: usize>(
         1.0 / median,
         median * 1e3,
         at(0.99) * 1e3,
-        missing,
+        if without_seq { "? (no seq sent: numbered by time)".to_string() } else { missing.to_string() },
         gate.stale,
         gate.absurd,
         clock

@@ -107,7 +107,7 @@ mod tests {
     use super::*;
 
     fn s(seq: u64, t: f64) -> VehicleSample {
-        VehicleSample { seq, t, acc: [0.0; 3], omega: [0.0; 3], session: None }
+        VehicleSample { seq, t, acc: [0.0; 3], omega: [0.0; 3], session: None, seq_from_t: false }
     }
 
     #[test]

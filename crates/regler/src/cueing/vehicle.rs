@@ -56,6 +56,9 @@ pub struct VehicleSample {
     /// The sender's session (optional): a new value starts the stream again at once.
     #[serde(default)]
     pub session: Option<u64>,
+    /// `seq` was not sent but derived from `t` (its gaps are then no lost samples).
+    #[serde(skip_serializing)]
+    pub seq_from_t: bool,
 }
 
 /// [`VehicleSample`] as it comes: `seq` optional.
@@ -77,7 +80,7 @@ impl From<WireSample> for VehicleSample {
         // A time that is not finite or negative gives 0 (a non-finite sample is refused by
         // `is_finite` in any case).
         let from_t = if w.t.is_finite() && w.t > 0.0 { (w.t * 1e3).round().min(u64::MAX as f64) as u64 } else { 0 };
-        VehicleSample { seq: w.seq.unwrap_or(from_t), t: w.t, acc: w.acc, omega: w.omega, session: w.session }
+        VehicleSample { seq: w.seq.unwrap_or(from_t), t: w.t, acc: w.acc, omega: w.omega, session: w.session, seq_from_t: w.seq.is_none() }
     }
 }
 
@@ -310,9 +313,9 @@ mod tests {
     #[test]
     fn a_sample_without_seq_is_numbered_by_its_time_and_unknown_fields_are_refused() {
         let s: VehicleSample = serde_json::from_str(r#"{"t": 12.3456, "acc": [1, 2, 3], "omega": [0.1, 0.2, 0.3]}"#).unwrap();
-        assert_eq!((s.seq, s.acc, s.omega), (12346, [1.0, 2.0, 3.0], [0.1, 0.2, 0.3]));
+        assert_eq!((s.seq, s.seq_from_t, s.acc, s.omega), (12346, true, [1.0, 2.0, 3.0], [0.1, 0.2, 0.3]));
         let s: VehicleSample = serde_json::from_str(r#"{"seq": 7, "t": 12.3456, "acc": [1, 2, 3]}"#).unwrap();
-        assert_eq!((s.seq, s.omega), (7, [0.0; 3]));
+        assert_eq!((s.seq, s.seq_from_t, s.omega), (7, false, [0.0; 3]));
         // A later time, a larger number: the gate's order is the time's.
         let later: VehicleSample = serde_json::from_str(r#"{"t": 12.3656, "acc": [0, 0, 0]}"#).unwrap();
         assert_eq!(later.seq, 12366);
