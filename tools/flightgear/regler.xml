@@ -18,7 +18,9 @@
   (the chunk formats carry the JSON punctuation; FlightGear's generic protocol is described
   in its Docs/README.protocol: chunk, format, factor, offset, var_separator, line_separator).
   The factor multiplies, then the offset adds (as the README's Celsius-to-Fahrenheit example
-  reads). Written from that description; not yet run against a FlightGear of ours.
+  reads). Written from that description and run with FlightGear 2020.3.16 (Debian): its
+  datagrams parse, level flight reads acc near (0, 0, 0); tools/flightgear/chain.py runs the
+  whole chain with it (BENCHMARKS.md).
 -->
 <PropertyList>
   <generic>
