@@ -924,6 +924,8 @@ fn live_cueing_survives_an_absurd_seq_a_restarted_sender_and_lost_samples() {
 fn interrupted(args: &[&str], after: std::time::Duration) -> (Output, std::time::Duration) {
     let child = Command::new(env!("CARGO_BIN_EXE_regler"))
         .args(args)
+        // One worker thread: the real-time tests running beside this one keep a core.
+        .env("RAYON_NUM_THREADS", "1")
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -941,7 +943,7 @@ fn ctrl_c_stops_a_long_sweep_at_once_and_writes_the_finished_cells_whole() {
     let dir = tmp("ctrl-c-sweep");
     let k1: Vec<String> = (1..=40).map(|i| (1000 * i).to_string()).collect();
     let grid = format!("k1={}", k1.join(","));
-    // 80 cells of 600 s each: tens of seconds of work on two cores.
+    // 80 cells of 600 s each: tens of seconds of work on one thread.
     let (o, took) = interrupted(
         &["sweep", "--grid", &grid, "--grid", "kg=0.1,0.2", "--duration", "600", "--out", dir.to_str().unwrap()],
         std::time::Duration::from_millis(1500),
