@@ -270,16 +270,11 @@ pub fn cue_live<const N: usize>(
             Err(e) => return Err(format!("--input udp:{port}: {e}")),
         };
         last_heard = std::time::Instant::now();
-        let sample = match serde_json::from_slice::<VehicleSample>(&buf[..n.min(1024)]) {
-            Ok(s) if n <= 1024 && s.is_finite() => s,
-            Ok(_) => {
+        let sample = match parse_sample(&buf[..n]) {
+            Ok(s) => s,
+            Err(why) => {
                 invalid += 1;
-                report("invalid", invalid, "a NaN or infinite value, or over 1024 bytes");
-                continue;
-            }
-            Err(e) => {
-                invalid += 1;
-                report("invalid", invalid, &e.to_string());
+                report("invalid", invalid, &why);
                 continue;
             }
         };
@@ -353,6 +348,16 @@ pub fn cue_live<const N: usize>(
     Ok(())
 }
 
+/// One vehicle datagram as a sample: at most 1024 bytes of JSON, every number finite; else
+/// why not.
+fn parse_sample(datagram: &[u8]) -> Result<VehicleSample, String> {
+    match serde_json::from_slice::<VehicleSample>(&datagram[..datagram.len().min(1024)]) {
+        Ok(s) if datagram.len() <= 1024 && s.is_finite() => Ok(s),
+        Ok(_) => Err("a NaN or infinite value, or over 1024 bytes".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// Silence after which the clocked cueing stops sending (the daemon's stream timeout then
 /// holds the cabin) until samples come again (s).
 const CLOCKED_SILENCE_S: f64 = 0.5;
@@ -423,12 +428,9 @@ fn clocked<const N: usize>(
             Err(e) => return Err(format!("--input: {e}")),
         };
         let at = t0.elapsed().as_secs_f64();
-        let sample = match serde_json::from_slice::<VehicleSample>(&buf[..n.min(1024)]) {
-            Ok(s) if n <= 1024 && s.is_finite() => s,
-            _ => {
-                invalid += 1;
-                continue;
-            }
+        let Ok(sample) = parse_sample(&buf[..n]) else {
+            invalid += 1;
+            continue;
         };
         if let Verdict::Accept { restart, .. } = gate.offer(&sample, at) {
             match (restart, &held) {

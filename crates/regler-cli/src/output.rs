@@ -14,25 +14,22 @@ pub fn partial_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".partial-{name}"))
 }
 
-/// Rename the finished `partial_path(path)` to `path` (the file appears whole, at once); on
-/// failure the partial file is removed.
-pub fn commit(path: &Path) -> std::io::Result<()> {
-    let tmp = partial_path(path);
-    std::fs::rename(&tmp, path).inspect_err(|_| {
-        let _ = std::fs::remove_file(&tmp);
-    })
+/// Write `path` whole or not at all: `write` writes `partial_path(path)`, which is then
+/// renamed to `path` (the file appears at once); on any failure the partial file is removed,
+/// and an earlier `path` stays as it was. `io` turns a failed rename into `E`.
+pub fn write_whole<E>(path: &Path, write: impl FnOnce(&Path) -> Result<(), E>, io: impl FnOnce(std::io::Error) -> E) -> Result<(), E> {
+    let part = partial_path(path);
+    let done = write(&part).and_then(|()| std::fs::rename(&part, path).map_err(io));
+    if done.is_err() {
+        let _ = std::fs::remove_file(&part);
+    }
+    done
 }
 
-/// Write `bytes` to `path` whole or not at all (written beside it, then renamed), so that a
-/// stop, a kill or a full disk never leaves a half-written file, nor spoils an earlier one.
+/// Write `bytes` to `path` whole or not at all ([`write_whole`]), so that a stop, a kill or a
+/// full disk never leaves a half-written file, nor spoils an earlier one.
 pub fn write_file(path: &Path, bytes: impl AsRef<[u8]>) -> std::io::Result<()> {
-    match std::fs::write(partial_path(path), bytes) {
-        Ok(()) => commit(path),
-        Err(e) => {
-            let _ = std::fs::remove_file(partial_path(path));
-            Err(e)
-        }
-    }
+    write_whole(path, |part| std::fs::write(part, bytes), |e| e)
 }
 
 /// Column header of the time-series CSV (units in the names).
@@ -95,8 +92,8 @@ pub struct RunFiles {
 /// Write the time series (`limitN`: R range, V velocity, A acceleration bound active).
 /// Joint columns in degrees, a prismatic joint's (a rail) in metres.
 pub fn write_csv<const N: usize>(path: &Path, r: &SimResult<N>, model: &Model<N>, digits: Digits) -> std::io::Result<()> {
-    let written = (|| -> std::io::Result<()> {
-        let mut w = std::io::BufWriter::new(std::fs::File::create(partial_path(path))?);
+    let write = |part: &Path| -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(part)?);
         let prismatic: [bool; N] = std::array::from_fn(|i| model.joints[i].kind == regler::model::JointKind::Prismatic);
         writeln!(w, "{}", csv_header(&prismatic))?;
         let exact = digits == Digits::Exact;
@@ -141,14 +138,8 @@ pub fn write_csv<const N: usize>(path: &Path, r: &SimResult<N>, model: &Model<N>
             }
         }
         w.flush()
-    })();
-    match written {
-        Ok(()) => commit(path),
-        Err(e) => {
-            let _ = std::fs::remove_file(partial_path(path));
-            Err(e)
-        }
-    }
+    };
+    write_whole(path, write, |e| e)
 }
 
 /// The columns `names` of a run's CSV (as `write_csv` writes it), one vector per line in the

@@ -83,28 +83,27 @@ impl<const N: usize> Figure<'_, N> {
         register_font();
         let png = with_ext(base, "png");
         let svg = with_ext(base, "svg");
-        // Each picture is drawn beside its name and renamed when whole (output::write_file).
-        let (png_part, svg_part) = (crate::output::partial_path(&png), crate::output::partial_path(&svg));
-        let drawn = (|| {
-            {
-                let root = BitMapBackend::new(&png_part, size).into_drawing_area();
+        // Each picture is drawn beside its name and renamed when whole (output::write_whole).
+        crate::output::write_whole(
+            &png,
+            |part| {
+                let root = BitMapBackend::new(part, size).into_drawing_area();
                 root.fill(&WHITE).map_err(err)?;
                 self.draw(&root)?;
-                root.present().map_err(|e| format!("{}: {e}", png.display()))?;
-            }
-            crate::output::commit(&png).map_err(|e| format!("{}: {e}", png.display()))?;
-            let root = SVGBackend::new(&svg_part, size).into_drawing_area();
-            root.fill(&WHITE).map_err(err)?;
-            self.draw(&root)?;
-            root.present().map_err(|e| format!("{}: {e}", svg.display()))?;
-            drop(root);
-            crate::output::commit(&svg).map_err(|e| format!("{}: {e}", svg.display()))
-        })();
-        if drawn.is_err() {
-            let _ = std::fs::remove_file(&png_part);
-            let _ = std::fs::remove_file(&svg_part);
-        }
-        drawn
+                root.present().map_err(|e| format!("{}: {e}", png.display()))
+            },
+            |e| format!("{}: {e}", png.display()),
+        )?;
+        crate::output::write_whole(
+            &svg,
+            |part| {
+                let root = SVGBackend::new(part, size).into_drawing_area();
+                root.fill(&WHITE).map_err(err)?;
+                self.draw(&root)?;
+                root.present().map_err(|e| format!("{}: {e}", svg.display()))
+            },
+            |e| format!("{}: {e}", svg.display()),
+        )
     }
 }
 
