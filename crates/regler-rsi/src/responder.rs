@@ -378,9 +378,10 @@ impl Responder {
                 return Err(d);
             }
             Verdict::Resend => {
-                if own_cycle {
-                    self.resent_as_cycle = true;
-                }
+                // The robot's IPOC counts its cycles: a repeated IPOC is the same cycle's packet
+                // again (a client that resends when no reply came, however late it reads here),
+                // never a cycle of its own. Its answer is the same set-point: the next packet's
+                // Delay says whether the robot applied it or held.
                 let a = Answer { ak: self.last_sent, stop: self.last_stop, kind: AnswerKind::Resend };
                 return Ok((a, None));
             }

@@ -58,6 +58,10 @@ enum Event {
     /// arriving meanwhile are answered at its end, in order, and a reply after its cycle's
     /// deadline (4 ms) comes too late for the robot, which holds.
     Stall(u64),
+    /// The reply is lost on the way and the robot sends its packet again this many µs after
+    /// the first (a client that resends when no reply came); a reply to the resend before the
+    /// cycle's deadline (4 ms) is applied, a later one is too late and the robot holds.
+    Resend(u64),
 }
 
 fn event() -> impl Strategy<Value = Event> {
@@ -82,6 +86,22 @@ fn event_in_sequence() -> impl Strategy<Value = Event> {
         2 => (0usize..6, prop_oneof![Just(f64::NAN), Just(1e308), -720.0..720.0f64]).prop_map(|(i, v)| Event::Glitch(i, v)),
         3 => (0u64..3000).prop_map(Event::Late),
         2 => (2000u64..20_000).prop_map(Event::Stall),
+        2 => (500u64..5000).prop_map(Event::Resend),
+    ]
+}
+
+/// The robot's own troubles only (lost replies and packets, duplicates, resends, packets late
+/// by less than half a cycle, a descheduled daemon): no IPOC trouble, no restart, no second
+/// sender.
+fn event_of_timing() -> impl Strategy<Value = Event> {
+    prop_oneof![
+        40 => Just(Event::Normal),
+        4 => Just(Event::LoseReply),
+        4 => Just(Event::LosePacket),
+        3 => Just(Event::Duplicate),
+        3 => (0u64..1900).prop_map(Event::Late),
+        2 => (2000u64..20_000).prop_map(Event::Stall),
+        4 => (500u64..5000).prop_map(Event::Resend),
     ]
 }
 
@@ -110,7 +130,15 @@ impl Robot {
 }
 
 /// Runs the events; returns per robot cycle (set-point deg, held, first cycle after a restart).
+/// The responder sees each packet when the daemon reads it (after a stall: at its end), as
+/// without the kernel's receive stamps.
 fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
+    run_with(events, aspos_is_base, false)
+}
+
+/// As [`run`]; `stamped`: the responder sees each packet at its arrival (the kernel's receive
+/// stamp, as the daemon reads them on Linux), whenever a stall lets the daemon read it.
+fn run_with(events: &[Event], aspos_is_base: bool, stamped: bool) -> Vec<([f64; 6], bool, bool)> {
     let m = Model::kr500();
     let tr = Trajectory::eq12();
     let q0 = regler::ik::start_configuration(&m, &Task::five_d(), &tr.sample(0.0).0, None).unwrap();
@@ -149,6 +177,7 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
         let mut copies = 1;
         let mut garbled = None;
         let mut late = Duration::ZERO;
+        let mut resend = None;
         match e {
             Event::Normal => {}
             Event::LoseReply => keep_reply = false,
@@ -177,6 +206,7 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
             Event::GarbledIpoc(wrong) => garbled = Some(wrong),
             Event::Late(us) => late = Duration::from_micros(us),
             Event::Stall(us) => busy_until = busy_until.max(r.t + Duration::from_micros(us)),
+            Event::Resend(us) => resend = Some(Duration::from_micros(us)),
         }
         let ipoc = garbled.unwrap_or(r.ipoc);
         let mut got = None;
@@ -187,13 +217,28 @@ fn run(events: &[Event], aspos_is_base: bool) -> Vec<([f64; 6], bool, bool)> {
                 if at >= r.t + cycle {
                     keep_reply = false;
                 }
-                if rsp.check_sender(at, robot).is_some() {
+                let seen = if stamped { r.t + late } else { at };
+                if rsp.check_sender(seen, robot).is_some() {
                     continue;
                 }
-                if let Ok((a, _)) = rsp.on_packet(at, robot, &r.packet(ipoc, aipos), poses, |_| {}) {
+                if let Ok((a, _)) = rsp.on_packet(seen, robot, &r.packet(ipoc, aipos), poses, |_| {}) {
                     // The robot applies the first reply to its IPOC.
                     if ipoc == r.ipoc {
                         got = got.or(Some(a));
+                    }
+                }
+            }
+            if let Some(after) = resend {
+                // The first reply never came; the robot takes the one to its resend.
+                got = None;
+                let at = (r.t + after).max(busy_until);
+                if at >= r.t + cycle {
+                    keep_reply = false;
+                }
+                let seen = if stamped { r.t + after } else { at };
+                if rsp.check_sender(seen, robot).is_none() {
+                    if let Ok((a, _)) = rsp.on_packet(seen, robot, &r.packet(ipoc, aipos), poses, |_| {}) {
+                        got = Some(a);
                     }
                 }
             }
@@ -307,6 +352,40 @@ proptest! {
             return Err(TestCaseError::fail(e));
         }
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(), ..ProptestConfig::default() })]
+    /// The robot's own timing troubles (lost replies and packets, duplicates, resends, packets
+    /// late by less than half a cycle, a descheduled daemon), with the kernel's receive stamps:
+    /// after n held cycles the velocity is within (n + 1)·a_max·Ts of the one before them,
+    /// whichever replies came too late. (A resend read half a cycle after its first packet was
+    /// once taken for a robot cycle of its own: in 400 random runs of this mix every one broke
+    /// the rule, by up to 125 times, with a double step after the hold.)
+    #[test]
+    fn the_velocity_resumes_after_every_hold(
+        events in proptest::collection::vec(event_of_timing(), 100..700),
+        aspos_is_base in any::<bool>(),
+    ) {
+        let steps = run_with(&events, aspos_is_base, true);
+        if let Err(e) = check_with(&steps, start(), true, true) {
+            return Err(TestCaseError::fail(e));
+        }
+    }
+}
+
+#[test]
+fn a_resend_answered_too_late_is_a_hold_not_a_double_step() {
+    // As a loaded daemon met a KR C2 client that resends after 2 ms of its 12 ms cycle: the
+    // first reply lost, the resend read more than half a cycle later and answered after the
+    // cycle's deadline. The robot held; the next reply resumes from where it stands (it was
+    // sent from the unapplied set-point: 4.0°/s, held, 8.1°/s on A1).
+    let mut events = vec![Event::Normal; 300];
+    events[200] = Event::Resend(4500);
+    let steps = run(&events, false);
+    assert!(steps[200].1, "the resend's reply came too late: the robot held");
+    assert!(!steps[199].1 && !steps[201].1);
+    check_with(&steps, start(), true, true).unwrap();
 }
 
 #[test]
