@@ -53,7 +53,7 @@ pub struct CueArgs {
     /// Vehicle motion from a CSV file instead: t_s; the specific force as an IMU measures it
     /// (fx/fy/fz_m_s2, gravity included) or a level vehicle's acceleration (ax/ay/az_m_s2,
     /// gravity excluded); wx/wy/wz_rad_s; vehicle frame x forward, y left, z up; equally spaced.
-    #[arg(long, conflicts_with = "flight")]
+    #[arg(long, conflicts_with_all = ["flight", "drive"])]
     pub vehicle: Option<PathBuf>,
     /// A flight of JSBSim's Cessna 172 instead (level, climb, turn-30, turn-45,
     /// aileron-doublet, elevator-doublet, turbulence, take-off): flown by the Python package's
@@ -64,6 +64,15 @@ pub struct CueArgs {
     /// Length of the --flight (s); default: the flight's own (20-30 s).
     #[arg(long, requires = "flight")]
     pub flight_seconds: Option<f64>,
+    /// A drive of a vehicle-dynamics model instead (lane-change, slalom, braking, turn-90):
+    /// commonroad-vehicle-models' multi-body model of a BMW 320i, body roll and pitch on its
+    /// suspension and tyre slip included, steered by a driver model (regler.sources.commonroad,
+    /// with commonroad-vehicle-models installed) and written to OUT/drive.csv before it is cued.
+    #[arg(long, conflicts_with_all = ["input", "flight"])]
+    pub drive: Option<String>,
+    /// Length of the --drive (s); default: the drive's own (8-12 s).
+    #[arg(long, requires = "drive")]
+    pub drive_seconds: Option<f64>,
     /// Cueing algorithm. Default: joint-mpc (live too, with --input).
     #[arg(long, value_enum)]
     pub algorithm: Option<Algorithm>,
@@ -172,25 +181,46 @@ fn level_joints<const N: usize>(
     (r.summary.contact_cycles == 0 && travel <= max_travel && s.is_finite()).then_some(s)
 }
 
-/// JSBSim's flight `name` as the vehicle CSV `out/flight.csv`, written by the Python package
-/// (`python -m regler.sources.jsbsim`).
-fn fly(name: &str, seconds: Option<f64>, out: &std::path::Path) -> Result<PathBuf, String> {
+/// A vehicle-motion source of the Python package: a flight of JSBSim or a drive of the
+/// vehicle-dynamics model.
+#[derive(Clone, Copy)]
+enum PythonSource {
+    Flight,
+    Drive,
+}
+
+impl PythonSource {
+    /// (option, module, file written, what it needs installed, who made the motion)
+    fn parts(self) -> (&'static str, &'static str, &'static str, &'static str, &'static str) {
+        match self {
+            PythonSource::Flight => ("--flight", "regler.sources.jsbsim", "flight.csv", "jsbsim", "JSBSim c172p"),
+            PythonSource::Drive => {
+                ("--drive", "regler.sources.commonroad", "drive.csv", "commonroad-vehicle-models", "commonroad MB (BMW 320i)")
+            }
+        }
+    }
+}
+
+/// The source's motion `name` as the vehicle CSV in `out`, written by the Python package
+/// (`python -m MODULE NAME OUT.csv [SECONDS]`, the Python of $REGLER_PYTHON or python3).
+fn from_python(source: PythonSource, name: &str, seconds: Option<f64>, out: &std::path::Path) -> Result<PathBuf, String> {
+    let (option, module, file, needs, who) = source.parts();
     let python = std::env::var("REGLER_PYTHON").unwrap_or_else(|_| "python3".into());
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let csv = out.join("flight.csv");
+    let csv = out.join(file);
     let mut cmd = std::process::Command::new(&python);
-    cmd.args(["-m", "regler.sources.jsbsim", name]).arg(&csv);
+    cmd.args(["-m", module, name]).arg(&csv);
     if let Some(s) = seconds {
         cmd.arg(s.to_string());
     }
     let o = cmd.output().map_err(|e| {
-        format!("--flight: cannot run `{python}` ({e}); set REGLER_PYTHON to a Python with the regler package and jsbsim installed")
+        format!("{option}: cannot run `{python}` ({e}); set REGLER_PYTHON to a Python with the regler package and {needs} installed")
     })?;
     if !o.status.success() {
         let err = String::from_utf8_lossy(&o.stderr);
-        return Err(format!("--flight {name}: `{python} -m regler.sources.jsbsim` failed:\n{}", err.trim_end()));
+        return Err(format!("{option} {name}: `{python} -m {module}` failed:\n{}", err.trim_end()));
     }
-    println!("regler cue: JSBSim flew {name}: {}", String::from_utf8_lossy(&o.stdout).trim_end());
+    println!("regler cue: {who} made {name}: {}", String::from_utf8_lossy(&o.stdout).trim_end());
     Ok(csv)
 }
 
@@ -250,6 +280,8 @@ impl CueArgs {
             vehicle: None,
             flight: None,
             flight_seconds: None,
+            drive: None,
+            drive_seconds: None,
             algorithm: Some(Algorithm::Washout),
             joint_mpc: None,
             bound: false,
@@ -368,11 +400,13 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     }
     let cfg = control.config_with_default_k(if a.lag { 20.0 } else { 50.0 })?;
     let dt = cfg.ts;
-    let flown = match &a.flight {
-        Some(name) => Some(fly(name, a.flight_seconds, &a.out)?),
-        None => None,
+    let sourced = match (&a.flight, &a.drive) {
+        (Some(name), _) => Some((from_python(PythonSource::Flight, name, a.flight_seconds, &a.out)?, PythonSource::Flight, name)),
+        (_, Some(name)) => Some((from_python(PythonSource::Drive, name, a.drive_seconds, &a.out)?, PythonSource::Drive, name)),
+        _ => None,
     };
-    let (vehicle, what) = match flown.as_ref().or(a.vehicle.as_ref()) {
+    let flown = sourced.as_ref().map(|(csv, _, _)| csv);
+    let (vehicle, what) = match flown.or(a.vehicle.as_ref()) {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
             let v = VehicleMotion::from_csv_str(&text, &p.display().to_string()).map_err(|e| e.to_string())?;
@@ -380,7 +414,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
         }
         None => (VehicleMotion::scenario(&a.scenario, dt).map_err(|e| e.to_string())?, a.scenario.clone()),
     };
-    let what = a.flight.as_ref().map_or(what, |name| format!("JSBSim c172p {name}"));
+    let what = sourced.as_ref().map_or(what, |(_, source, name)| format!("{} {name}", source.parts().4));
     let params = washout_params(a)?;
     let mut mpc_params: MpcParams = params_from(&a.mpc)?;
     let mut joint_params: JointMpcParams = params_from(&a.joint_mpc)?;

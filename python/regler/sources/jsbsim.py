@@ -20,16 +20,13 @@ from typing import Callable, Dict, Tuple
 
 import numpy as np
 
-from regler.sources.resample import to_grid, write_csv
+from regler.sources.resample import FRD_TO_FLU, to_grid, write_csv
 
 G = 9.80665
 """JSBSim's g (m/s²), by which its ``n-pilot-*-norm`` are normalised."""
 
 FORCE = ("accelerations/n-pilot-x-norm", "accelerations/n-pilot-y-norm", "accelerations/n-pilot-z-norm")
 RATES = ("velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec")
-
-# JSBSim's body axes (x forward, y right, z down) to regler's (x forward, y left, z up).
-_FRD_TO_FLU = np.array([1.0, -1.0, -1.0])
 
 
 def to_vehicle_frame(n_pilot: np.ndarray, pqr: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -38,7 +35,7 @@ def to_vehicle_frame(n_pilot: np.ndarray, pqr: np.ndarray) -> Tuple[np.ndarray, 
     level flight) and angular velocity (rad/s, FLU)."""
     n = np.asarray(n_pilot, dtype=float)
     w = np.asarray(pqr, dtype=float)
-    return n * G * _FRD_TO_FLU, w * _FRD_TO_FLU
+    return n * G * FRD_TO_FLU, w * FRD_TO_FLU
 
 
 # ----------------------------------------------------------------------------- manoeuvres

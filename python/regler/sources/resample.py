@@ -10,6 +10,10 @@ import numpy as np
 
 HEADER = "t_s,fx_m_s2,fy_m_s2,fz_m_s2,wx_rad_s,wy_rad_s,wz_rad_s"
 
+FRD_TO_FLU = np.array([1.0, -1.0, -1.0])
+"""A vector in body axes x forward, y right, z down (JSBSim's, SAE's) times this is the same
+vector in regler's vehicle frame (x forward, y left, z up)."""
+
 
 def to_grid(t_s: np.ndarray, f: np.ndarray, omega: np.ndarray, dt: float, smooth_s: float) -> Dict[str, np.ndarray]:
     """``t_s`` (N,) strictly increasing seconds, ``f`` and ``omega`` (N, 3) already in the

@@ -13,7 +13,7 @@ from typing import Dict
 
 import numpy as np
 
-from regler.sources.resample import HEADER, to_grid, write_csv  # noqa: F401 (re-exported)
+from regler.sources.resample import FRD_TO_FLU, HEADER, to_grid, write_csv  # noqa: F401 (re-exported)
 
 
 def to_vehicle(t_us: np.ndarray, accel_frd: np.ndarray, gyro_frd: np.ndarray, dt: float = 0.004, smooth_s: float = 0.1) -> Dict[str, np.ndarray]:
@@ -22,9 +22,8 @@ def to_vehicle(t_us: np.ndarray, accel_frd: np.ndarray, gyro_frd: np.ndarray, dt
     vehicle motion in FLU every ``dt`` s from the first sample: ``t``, ``f`` (specific force,
     (0, 0, +9.81) at rest) and ``omega``, smoothed over ``smooth_s`` s
     (:func:`regler.sources.resample.to_grid`)."""
-    flu = np.array([1.0, -1.0, -1.0])
     t = np.asarray(t_us, dtype=float) * 1e-6
-    return to_grid(t, np.asarray(accel_frd, dtype=float) * flu, np.asarray(gyro_frd, dtype=float) * flu, dt, smooth_s)
+    return to_grid(t, np.asarray(accel_frd, dtype=float) * FRD_TO_FLU, np.asarray(gyro_frd, dtype=float) * FRD_TO_FLU, dt, smooth_s)
 
 
 def read(path: str, dt: float = 0.004, smooth_s: float = 0.1) -> Dict[str, np.ndarray]:
