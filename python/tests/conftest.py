@@ -1,10 +1,12 @@
-"""Shared fixtures of the Python tests: the repository, the arms of example-robot-data."""
+"""Shared fixtures of the Python tests: the repository, the `regler` command, the arms of
+example-robot-data."""
 
 from __future__ import annotations
 
 import importlib.metadata
 import pathlib
 import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -13,6 +15,15 @@ import regler
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 MODELS = REPO / "models"
+
+
+def regler_binary() -> pathlib.Path:
+    """The `regler` command of this checkout (``cargo test --release``, which ./test.sh runs
+    first, builds it; built here if it is missing)."""
+    exe = REPO / "target" / "release" / "regler"
+    if not exe.exists():
+        subprocess.run(["cargo", "build", "--release", "-p", "regler-cli"], cwd=REPO, check=True)
+    return exe
 
 
 def example_robot_file(relative: str) -> pathlib.Path:

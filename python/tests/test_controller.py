@@ -4,7 +4,6 @@ errors that say what was wrong."""
 from __future__ import annotations
 
 import csv
-import pathlib
 import pickle
 import subprocess
 
@@ -12,14 +11,7 @@ import numpy as np
 import pytest
 
 import regler
-from conftest import MODELS, REPO
-
-
-def regler_binary() -> pathlib.Path:
-    exe = REPO / "target" / "release" / "regler"
-    if not exe.exists():
-        subprocess.run(["cargo", "build", "--release", "-p", "regler-cli"], cwd=REPO, check=True)
-    return exe
+from conftest import MODELS, REPO, regler_binary
 
 
 OPTIONS = dict(trajectory="eq10", duration=2.0, objective="omega-nk", k1=500.0, kg=0.2, k=40.0, solver="paper")

@@ -19,6 +19,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from conftest import regler_binary
 from regler.sources import jsbsim as js
 
 PROTOCOL = pathlib.Path(__file__).resolve().parents[2] / "tools" / "flightgear" / "regler.xml"
@@ -74,8 +75,7 @@ def test_regler_cue_takes_the_datagrams_without_a_sequence_number():
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
     probe.close()
-    binary = pathlib.Path(__file__).resolve().parents[2] / "target" / "release" / "regler"
-    assert binary.exists(), f"{binary} is missing: build it with cargo build --release -p regler-cli"
+    binary = regler_binary()
     cue = subprocess.Popen(
         [str(binary), "cue", "--input", f"udp:{port}", "--to", f"127.0.0.1:{rx.getsockname()[1]}", "--algorithm", "washout", "--clock", "0.004", "--idle-exit", "1"],
         stdout=subprocess.PIPE,

@@ -8,13 +8,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import pathlib
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
+from conftest import regler_binary
 from regler.sources import commonroad as cr
 
 G = cr.G
@@ -88,12 +88,6 @@ def test_unknown_drives_and_lengths_are_refused():
         cr.drive("drift")
     with pytest.raises(ValueError, match="seconds"):
         cr.drive("slalom", -1.0)
-
-
-def regler_binary() -> pathlib.Path:
-    b = pathlib.Path(__file__).resolve().parents[2] / "target" / "release" / "regler"
-    assert b.exists(), f"{b} is missing: build it with cargo build --release -p regler-cli"
-    return b
 
 
 def test_regler_cue_drives_the_vehicle_model_itself_and_is_felt_closer_than_a_still_cabin(tmp_path):

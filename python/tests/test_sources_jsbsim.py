@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import math
-import pathlib
 import subprocess
 import sys
 
@@ -16,6 +15,7 @@ import numpy as np
 import pytest
 
 import regler
+from conftest import regler_binary
 from regler.sources import jsbsim as js
 
 G = js.G
@@ -83,13 +83,6 @@ def test_an_aileron_doublet_rolls_right_first_and_turbulence_is_seeded():
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     with pytest.raises(ValueError, match="unknown flight 'loop'"):
         js.fly("loop")
-
-
-def regler_binary() -> pathlib.Path:
-    """The `regler` command built by ``cargo test --release`` (./test.sh runs that first)."""
-    b = pathlib.Path(__file__).resolve().parents[2] / "target" / "release" / "regler"
-    assert b.exists(), f"{b} is missing: build it with cargo build --release -p regler-cli"
-    return b
 
 
 @pytest.mark.parametrize("flight", ["aileron-doublet", "elevator-doublet", "take-off", "turbulence"])

@@ -22,12 +22,11 @@ velocity is the body's; both turned into regler's vehicle frame (x forward, y le
 from __future__ import annotations
 
 import math
-import sys
 from typing import Callable, Dict, Tuple
 
 import numpy as np
 
-from regler.sources.resample import FRD_TO_FLU, to_grid, write_csv
+from regler.sources.resample import FRD_TO_FLU, command_line, to_grid
 
 G = 9.81
 """The MB model's g (m/s²)."""
@@ -255,9 +254,5 @@ def drive(name: str, seconds: float | None = None, dt: float = 0.004) -> Dict[st
 
 
 if __name__ == "__main__":
-    if len(sys.argv) not in (3, 4) or sys.argv[1] not in DRIVES:
-        lines = "\n".join(f"  {k:<12} {v[4]} ({v[1]:.0f} s)" for k, v in DRIVES.items())
-        sys.exit(f"usage: python -m regler.sources.commonroad NAME OUT.csv [SECONDS]\nNAME, driven in commonroad-vehicle-models' multi-body model of a BMW 320i:\n{lines}")
-    motion = drive(sys.argv[1], float(sys.argv[3]) if len(sys.argv) == 4 else None)
-    write_csv(motion, sys.argv[2])
-    print(f"wrote {sys.argv[2]}: {sys.argv[1]}, {motion['t'][-1]:.1f} s")
+    catalogue = {k: f"{v[4]} ({v[1]:.0f} s)" for k, v in DRIVES.items()}
+    command_line("regler.sources.commonroad", "driven in commonroad-vehicle-models' multi-body model of a BMW 320i", catalogue, drive)

@@ -20,7 +20,7 @@ from typing import Callable, Dict, Tuple
 
 import numpy as np
 
-from regler.sources.resample import FRD_TO_FLU, to_grid, write_csv
+from regler.sources.resample import FRD_TO_FLU, command_line, to_grid, write_csv  # noqa: F401 (write_csv re-exported)
 
 G = 9.80665
 """JSBSim's g (m/s²), by which its ``n-pilot-*-norm`` are normalised."""
@@ -176,9 +176,5 @@ def fly(name: str, seconds: float | None = None, dt: float = 0.004, aircraft: st
 
 
 if __name__ == "__main__":
-    if len(sys.argv) not in (3, 4) or sys.argv[1] not in FLIGHTS:
-        lines = "\n".join(f"  {k:<17} {v[4]} ({v[2]:.0f} s)" for k, v in FLIGHTS.items())
-        sys.exit(f"usage: python -m regler.sources.jsbsim NAME OUT.csv [SECONDS]\nNAME, flown in JSBSim's Cessna 172 (c172p):\n{lines}")
-    motion = fly(sys.argv[1], float(sys.argv[3]) if len(sys.argv) == 4 else None)
-    write_csv(motion, sys.argv[2])
-    print(f"wrote {sys.argv[2]}: {sys.argv[1]}, {motion['t'][-1]:.1f} s")
+    catalogue = {k: f"{v[4]} ({v[2]:.0f} s)" for k, v in FLIGHTS.items()}
+    command_line("regler.sources.jsbsim", "flown in JSBSim's Cessna 172 (c172p)", catalogue, fly)

@@ -4,7 +4,8 @@ vibration no cabin renders and the vestibular models barely pass. Shared by ever
 
 from __future__ import annotations
 
-from typing import Dict
+import sys
+from typing import Callable, Dict, Optional
 
 import numpy as np
 
@@ -51,3 +52,15 @@ def write_csv(motion: Dict[str, np.ndarray], path: str) -> None:
     """Write vehicle motion (``t``, ``f``, ``omega``) as the CSV ``regler cue --vehicle`` reads."""
     data = np.column_stack([motion["t"], motion["f"], motion["omega"]])
     np.savetxt(path, data, delimiter=",", header=HEADER, comments="", fmt="%.6f")
+
+
+def command_line(module: str, what: str, catalogue: Dict[str, str], make: Callable[[str, Optional[float]], Dict[str, np.ndarray]]) -> None:
+    """``python -m MODULE NAME OUT.csv [SECONDS]`` for a source of named motions: `catalogue`
+    (name → what it is) for the usage, `make(name, seconds or None)` the motion it writes."""
+    if len(sys.argv) not in (3, 4) or sys.argv[1] not in catalogue:
+        width = max(map(len, catalogue)) + 1
+        lines = "\n".join(f"  {k:<{width}}{v}" for k, v in catalogue.items())
+        sys.exit(f"usage: python -m {module} NAME OUT.csv [SECONDS]\nNAME, {what}:\n{lines}")
+    motion = make(sys.argv[1], float(sys.argv[3]) if len(sys.argv) == 4 else None)
+    write_csv(motion, sys.argv[2])
+    print(f"wrote {sys.argv[2]}: {sys.argv[1]}, {motion['t'][-1]:.1f} s")
