@@ -72,8 +72,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--out", default=str(REPO / "out" / "flightgear"))
+    ap.add_argument("--summarize", action="store_true", help="only summarize the run already in --out")
     a = ap.parse_args()
     out = pathlib.Path(a.out)
+    if a.summarize:
+        summarize(out)
+        return
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     shutil.copy(REPO / "tools" / "flightgear" / "regler.xml", FG_ROOT / "Protocol" / "regler.xml")
@@ -172,6 +176,20 @@ def summarize(out: pathlib.Path) -> None:
     om_g = np.column_stack([np.interp(grid[ok], t, om[:, i]) for i in range(3)])
     felt = regler.cue_score(acc_g, om_g, path[ok], 0.004)["combined"]
     print(f"perceived: {felt:.3f} (a still cabin 1, perfect 0), over {ok.sum() * 0.004:.1f} s")
+    # The same for the poses the cueing sent (what the daemon was asked to follow, at the
+    # same cycles; a cycle without one holds the last): the cueing's share apart from the
+    # daemon's braking and the tracking.
+    asked = {int(i): row for i, *row in zip(d["ipoc"], d["x_m"], d["y_m"], d["z_m"], d["r_rad"], d["p_rad"], d["h_rad"])}
+    cue_path, last = [], None
+    for i in e["ipoc"]:
+        row = asked.get(int(i))
+        if row is not None and np.all(np.isfinite(row)):
+            last = row
+        cue_path.append(last if last is not None else [np.nan] * 6)
+    cue_path = np.array(cue_path, dtype=float)
+    ok_cue = ok & np.all(np.isfinite(cue_path), axis=1)
+    felt_cue = regler.cue_score(acc_g[ok_cue[ok]], om_g[ok_cue[ok]], cue_path[ok_cue], 0.004)["combined"]
+    print(f"perceived of the cueing's own poses: {felt_cue:.3f} over {ok_cue.sum() * 0.004:.1f} s")
 
 
 if __name__ == "__main__":
