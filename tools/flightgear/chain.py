@@ -7,8 +7,9 @@ FlightGear flies a Cessna 172 at 3000 ft; after it has started, a scripted fligh
 telnet interface (an aileron doublet, an elevator doublet, a bank and back) for SECONDS; then
 every process is stopped and the summary printed: samples received and their rate, poses
 sent, the daemon's late replies and braking cycles, the cabin's tracking error and the
-perceived-motion score of what the robot stand-in did (against FlightGear's own samples,
-written to a file beside the stream).
+perceived-motion score of what the robot stand-in did, against FlightGear's samples as they
+arrived (a second copy of the stream, time-stamped on arrival: where FlightGear stalls, its
+pilot too sees the aircraft stand still), and of the poses the cueing sent.
 
     python tools/flightgear/chain.py [--seconds 60] [--out out/flightgear]
 
@@ -30,6 +31,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -40,7 +42,20 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 REGLER = REPO / "target" / "release" / "regler"
 FG_ROOT = pathlib.Path("/usr/share/games/flightgear")
 FGFS = shutil.which("fgfs") or "/usr/games/fgfs"
-VEHICLE_PORT, TELNET_PORT = 59160, 5401
+VEHICLE_PORT, TAP_PORT, TELNET_PORT = 59160, 59161, 5401
+
+
+def tap(into: list, stop: threading.Event) -> None:
+    """FlightGear's second copy of the stream, each datagram with its arrival (wall clock)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", TAP_PORT))
+        s.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                data = s.recv(2048)
+            except socket.timeout:
+                continue
+            into.append((time.time(), data.decode()))
 
 
 def telnet(cmds: list[str]) -> None:
@@ -81,7 +96,10 @@ def main() -> None:
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     shutil.copy(REPO / "tools" / "flightgear" / "regler.xml", FG_ROOT / "Protocol" / "regler.xml")
-    fg_file = out / "fg.json"
+    taps: list = []
+    tapping = threading.Event()
+    tapper = threading.Thread(target=tap, args=(taps, tapping), daemon=True)
+    tapper.start()
     logs = {n: open(out / f"{n}.log", "w") for n in ("fgfs", "serve", "emulate", "cue")}
     fg = subprocess.Popen(
         ["dbus-run-session", "--", "xvfb-run", "-a", "-s", "-screen 0 1024x768x24", FGFS, "--fdm=jsb", "--aircraft=c172p", "--in-air",
@@ -91,23 +109,24 @@ def main() -> None:
          "--disable-ai-models", "--disable-ai-traffic", "--disable-random-objects", "--disable-random-buildings",
          "--disable-random-vegetation", "--disable-clouds", "--disable-splash-screen", "--disable-real-weather-fetch",
          "--prop:/sim/rendering/texture-compression=off", "--prop:/sim/rendering/shaders/quality-level=0",
-         f"--generic=socket,out,50,127.0.0.1,{VEHICLE_PORT},udp,regler", f"--generic=file,out,50,{fg_file},regler"],
+         f"--generic=socket,out,50,127.0.0.1,{VEHICLE_PORT},udp,regler", f"--generic=socket,out,50,127.0.0.1,{TAP_PORT},udp,regler"],
         stdout=logs["fgfs"], stderr=subprocess.STDOUT, start_new_session=True,
     )  # fmt: skip
     sim_t0 = wait_for_samples(300.0)
     wall_t0 = time.time()
-    serve = subprocess.Popen([str(REGLER), "serve", "--robot", "127.0.0.1", "--rt-priority", "80", "--log", str(out / "daemon.csv")], stdout=logs["serve"], stderr=subprocess.STDOUT)
+    serve = subprocess.Popen([str(REGLER), "serve", "--robot", "127.0.0.1", "--task", "6d", "--rt-priority", "80", "--log", str(out / "daemon.csv")], stdout=logs["serve"], stderr=subprocess.STDOUT)
     time.sleep(0.5)
     # FlightGear's sim time when the robot stand-in starts its first cycle (it runs in real
     # time, as FlightGear's sim time does): the clock the perceived score aligns by.
-    (out / "start.json").write_text(json.dumps({"sim_t": sim_t0 + time.time() - wall_t0}))
+    start = {"sim_t": sim_t0 + time.time() - wall_t0, "wall_t": time.time()}
+    (out / "start.json").write_text(json.dumps(start))
     emulate = subprocess.Popen(
         [str(REGLER), "emulate", "--target", "127.0.0.1:59152", "--rt-priority", "70", "--duration", str(a.seconds + 5), "--log", str(out / "emulator.csv")],
         stdout=logs["emulate"], stderr=subprocess.STDOUT,
     )  # fmt: skip
     time.sleep(1.0)
     cue = subprocess.Popen(
-        [str(REGLER), "cue", "--input", f"udp:{VEHICLE_PORT}", "--clock", "0.004", "--to", "127.0.0.1:59153", "--idle-exit", "3", "--out", str(out / "cue")],
+        [str(REGLER), "cue", "--input", f"udp:{VEHICLE_PORT}", "--clock", "0.004", "--to", "127.0.0.1:59153", "--idle-exit", "10", "--out", str(out / "cue")],
         stdout=logs["cue"], stderr=subprocess.STDOUT,
     )  # fmt: skip
     # The scripted flight, on the wall clock from the start of the cueing.
@@ -135,6 +154,9 @@ def main() -> None:
     emulate.wait(timeout=30)
     serve.send_signal(signal.SIGINT)
     serve.wait(timeout=30)
+    tapping.set()
+    tapper.join()
+    (out / "taps.jsonl").write_text("".join(json.dumps({"wall": w, "sample": json.loads(d)}) + "\n" for w, d in taps))
     for f in logs.values():
         f.close()
     summarize(out)
@@ -160,20 +182,22 @@ def summarize(out: pathlib.Path) -> None:
     print(
         f"cabin against the daemon's pose from cycle {reached} (its cue reached): max {1e3 * max(err):.1f} mm, p99 {1e3 * np.percentile(err, 99):.1f} mm over {len(err)} cycles; braking cycles {braking} of {len(d)}"
     )
-    # Perceived: FlightGear's own samples (sim time, resampled to 4 ms) against the cabin's
-    # actual path from the first streamed pose on, which starts at the sim time the cueing
-    # started (the chain's delay is felt as such).
-    fg = [json.loads(l) for l in (out / "fg.json").read_text().splitlines() if l.strip()]
-    t = np.array([s["t"] for s in fg])
-    keep = np.concatenate([[True], np.diff(t) > 0])
-    t, acc, om = t[keep], np.array([s["acc"] for s in fg])[keep], np.array([s["omega"] for s in fg])[keep]
+    # Perceived: FlightGear's samples as they arrived (linear between arrivals) against the
+    # stand-in's cycles on the same wall clock (cycle k at its start + 4 ms · k), from when
+    # the cabin first reaches its cue (the session eases it there first) to the last sample.
+    taps = [json.loads(l) for l in (out / "taps.jsonl").read_text().splitlines() if l.strip()]
+    wall = np.array([x["wall"] for x in taps])
+    acc = np.array([x["sample"]["acc"] for x in taps])
+    om = np.array([x["sample"]["omega"] for x in taps])
+    sim = np.array([x["sample"]["t"] for x in taps])
     path = np.column_stack([e[c] for c in ["x_m", "y_m", "z_m", "r_rad", "p_rad", "h_rad"]])
-    # The stand-in's cycle k at FlightGear's sim time start + 4 ms · k, from when the cue's
-    # poses move the cabin (its first 2 s are the session's start) to FlightGear's last sample.
-    grid = json.loads((out / "start.json").read_text())["sim_t"] + 0.004 * e["k"]
-    ok = (e["k"] >= reached) & (grid >= t[0]) & (grid <= t[-1])
-    acc_g = np.column_stack([np.interp(grid[ok], t, acc[:, i]) for i in range(3)])
-    om_g = np.column_stack([np.interp(grid[ok], t, om[:, i]) for i in range(3)])
+    start = json.loads((out / "start.json").read_text())
+    grid = start["wall_t"] + 0.004 * e["k"]
+    ok = (e["k"] >= reached) & (grid >= wall[0]) & (grid <= wall[-1])
+    acc_g = np.column_stack([np.interp(grid[ok], wall, acc[:, i]) for i in range(3)])
+    om_g = np.column_stack([np.interp(grid[ok], wall, om[:, i]) for i in range(3)])
+    stalls = np.diff(wall)[np.diff(wall) > 1.0]
+    print(f"FlightGear: {len(taps)} samples over {wall[-1] - wall[0]:.1f} s of wall time and {sim[-1] - sim[0]:.1f} s of its sim time; {len(stalls)} stalls over 1 s (longest {stalls.max() if len(stalls) else 0:.1f} s)")
     felt = regler.cue_score(acc_g, om_g, path[ok], 0.004)["combined"]
     print(f"perceived: {felt:.3f} (a still cabin 1, perfect 0), over {ok.sum() * 0.004:.1f} s")
     # The same for the poses the cueing sent (what the daemon was asked to follow, at the

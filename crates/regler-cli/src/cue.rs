@@ -138,9 +138,10 @@ pub struct CueArgs {
     #[arg(long, default_value_t = 0.0)]
     pub idle_exit: f64,
     /// Live: run the cueing on its own clock of this period (s, e.g. 0.004) and send a cabin
-    /// pose every cycle, the latest vehicle sample held between arrivals, for simulators that
-    /// send at their frame rate (5-60 Hz, with jitter) rather than every --dt; their rate,
-    /// late and missing samples are printed. Without it: one pose per sample, every --dt.
+    /// pose every cycle, the latest vehicle sample held between arrivals (after 0.5 s without
+    /// one fading to rest, after 5 s none sent), for simulators that send at their frame rate
+    /// (5-60 Hz, with jitter) rather than every --dt; their rate, late and missing samples are
+    /// printed. Without it: one pose per sample, every --dt.
     #[arg(long)]
     pub clock: Option<f64>,
 }

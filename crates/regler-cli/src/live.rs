@@ -358,13 +358,35 @@ fn parse_sample(datagram: &[u8]) -> Result<VehicleSample, String> {
     }
 }
 
-/// Silence after which the clocked cueing stops sending (the daemon's stream timeout then
-/// holds the cabin) until samples come again (s).
-const CLOCKED_SILENCE_S: f64 = 0.5;
+/// Silence (s) up to which the clocked cueing holds the latest sample as it is.
+const CLOCKED_HOLD_S: f64 = 0.5;
+/// Beyond [`CLOCKED_HOLD_S`] the held sample fades to rest (no acceleration, no rotation)
+/// with this time constant (s): the cueing runs on and brings the cabin back toward its
+/// neutral pose within its limits, rather than leaving a simulator's pause (FlightGear's
+/// frames come up to a second apart) to the daemon's stream timeout, which brakes.
+const CLOCKED_FADE_TAU_S: f64 = 0.5;
+/// Silence (s) after which the clocked cueing stops sending (the sender is gone: the
+/// daemon's stream timeout then holds the cabin, by then at rest near its neutral pose)
+/// until samples come again.
+const CLOCKED_SILENCE_S: f64 = 5.0;
+
+/// The share of the held sample the clocked cueing uses after `silent` s without one: 1 up
+/// to [`CLOCKED_HOLD_S`], then fading with [`CLOCKED_FADE_TAU_S`].
+fn held_share(silent: f64) -> f64 {
+    (-(silent - CLOCKED_HOLD_S).max(0.0) / CLOCKED_FADE_TAU_S).exp()
+}
 
 /// `--clock`: the cueing on its own clock of `clock` s, a pose every cycle from the latest
-/// vehicle sample (held between arrivals, judged by the same [`Gate`]); the samples' rate,
-/// their late and missing ones and the cycles the loop woke late are printed at the end.
+/// vehicle sample (held between arrivals, fading to rest in a longer silence:
+/// [`held_share`]; judged by the same [`Gate`]); the samples' rate, their late and missing
+/// ones and the cycles the loop woke late are printed at the end.
+///
+/// Held, not interpolated: interpolating needs the next sample, so it plays the vehicle late.
+/// Measured offline (`tools/flightgear/holds.py`: JSBSim flights sampled as FlightGear
+/// delivers them, median 237 ms apart, cued live by the joint-space MPC), playing the samples
+/// 0.3 s late and interpolating felt 0.86 on an aileron doublet where holding felt 0.66 (a
+/// sample every 4 ms: 0.54); extrapolating the last two samples felt 0.61 there but worse
+/// under the washout (0.78 against 0.72).
 fn clocked<const N: usize>(
     a: &CueArgs,
     sock: &std::net::UdpSocket,
@@ -381,7 +403,7 @@ fn clocked<const N: usize>(
     let mut missing = 0u64;
     let mut without_seq = false;
     let (mut heard, mut cycle) = (f64::NEG_INFINITY, 0u64);
-    let (mut sent, mut late_cycles, mut skipped, mut silent, mut invalid) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let (mut sent, mut late_cycles, mut skipped, mut silent, mut invalid, mut faded) = (0u64, 0u64, 0u64, 0u64, 0u64, 0u64);
     let mut arrivals: Vec<f64> = Vec::new();
     let mut last_pose: Option<Pose> = None;
     let mut buf = [0u8; 2048];
@@ -400,7 +422,9 @@ fn clocked<const N: usize>(
             }
             match &held {
                 Some(h) if now - heard <= CLOCKED_SILENCE_S => {
-                    let pose = engine.step(&h.acc, &h.omega);
+                    let share = held_share(now - heard);
+                    faded += u64::from(share < 1.0);
+                    let pose = engine.step(&h.acc.map(|x| x * share), &h.omega.map(|x| x * share));
                     let vel = last_pose.map_or(Pose::zeros(), |l| (pose - l) / clock);
                     last_pose = Some(pose);
                     sent += 1;
@@ -449,7 +473,7 @@ fn clocked<const N: usize>(
     let median = at(0.5);
     let late = gaps.iter().filter(|&&g| g > 1.5 * median).count();
     println!(
-        "regler cue: {} vehicle samples at {:.1} Hz (between arrivals: median {:.1} ms, p99 {:.1} ms), {late} late (over 1.5 × the median), {} missing (gaps in seq), {} stale, {} absurd, {invalid} invalid; {sent} cabin poses sent every {} s, {late_cycles} cycles woken late, {skipped} skipped, {silent} with no sample for {CLOCKED_SILENCE_S} s (none sent)",
+        "regler cue: {} vehicle samples at {:.1} Hz (between arrivals: median {:.1} ms, p99 {:.1} ms), {late} late (over 1.5 × the median), {} missing (gaps in seq), {} stale, {} absurd, {invalid} invalid; {sent} cabin poses sent every {} s, {late_cycles} cycles woken late, {skipped} skipped, {faded} fading to rest (no sample for {CLOCKED_HOLD_S} s), {silent} with none for {CLOCKED_SILENCE_S} s (none sent)",
         gate.accepted,
         1.0 / median,
         median * 1e3,
@@ -460,4 +484,18 @@ fn clocked<const N: usize>(
         clock
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_held_sample_fades_to_rest_after_half_a_second() {
+        assert_eq!(held_share(0.0), 1.0);
+        assert_eq!(held_share(CLOCKED_HOLD_S), 1.0);
+        assert!((held_share(CLOCKED_HOLD_S + CLOCKED_FADE_TAU_S) - (-1.0f64).exp()).abs() < 1e-12);
+        // Within the silence that stops the sending, the held motion is all but gone.
+        assert!(held_share(CLOCKED_SILENCE_S) < 1e-3);
+    }
 }

@@ -62,7 +62,8 @@ fn live_cue() -> (u16, std::net::UdpSocket, std::process::Child) {
     live_cue_with(&["--algorithm", "washout"])
 }
 
-/// As [`live_cue`], with `extra` options.
+/// As [`live_cue`], with `extra` options (the cue ends after 1 s without samples, unless
+/// they say `--idle-exit`).
 fn live_cue_with(extra: &[&str]) -> (u16, std::net::UdpSocket, std::process::Child) {
     use std::net::UdpSocket;
     let inp = UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
@@ -70,7 +71,8 @@ fn live_cue_with(extra: &[&str]) -> (u16, std::net::UdpSocket, std::process::Chi
     poses.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
     let to = poses.local_addr().unwrap().to_string();
     let child = Command::new(env!("CARGO_BIN_EXE_regler"))
-        .args(["cue", "--input", &format!("udp:{inp}"), "--to", &to, "--idle-exit", "1"])
+        .args(["cue", "--input", &format!("udp:{inp}"), "--to", &to])
+        .args(if extra.contains(&"--idle-exit") { &[][..] } else { &["--idle-exit", "1"][..] })
         .args(extra)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -312,4 +314,46 @@ fn live_cueing_on_its_own_clock_sends_a_pose_every_cycle_from_samples_at_5_hz() 
     let moved = got.windows(2).filter(|w| w[1].pose != w[0].pose).count();
     assert!(moved > got.len() / 2, "{moved} of {} poses moved", got.len());
     assert!(text.contains("9 vehicle samples at 5.0 Hz") && text.contains("1 missing (gaps in seq)"), "{text}");
+}
+
+#[test]
+fn live_cueing_on_its_own_clock_fades_to_rest_through_a_simulator_s_pause() {
+    let _alone = alone();
+    // Braking samples at 5 Hz for 1 s, then 2 s of silence (a simulator loading scenery),
+    // then 0.6 s more: a pose every 4 ms throughout (the daemon never sees the stream stop);
+    // in the silence the held sample fades and the cabin's tilt goes back toward neutral.
+    let (inp, poses, child) = live_cue_with(&["--algorithm", "washout", "--clock", "0.004", "--idle-exit", "2.5"]);
+    poses.set_read_timeout(Some(std::time::Duration::from_millis(20))).unwrap();
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let t0 = std::time::Instant::now();
+    let (mut next, mut seq, mut got) = (0.0, 0u64, Vec::new());
+    let mut buf = [0u8; 2048];
+    while t0.elapsed().as_secs_f64() < 3.6 {
+        let now = t0.elapsed().as_secs_f64();
+        if now >= next && !(1.0..3.0).contains(&now) {
+            seq += 1;
+            let s = format!("{{\"seq\": {seq}, \"t\": {}, \"acc\": [-3.0, 0.0, 0.0], \"omega\": [0.0, 0.0, 0.0]}}", seq as f64 * 0.2);
+            tx.send_to(s.as_bytes(), ("127.0.0.1", inp)).unwrap();
+            next += 0.2;
+        } else if now >= next {
+            next += 0.2;
+        }
+        if let Ok((n, _)) = poses.recv_from(&mut buf) {
+            got.push((t0.elapsed().as_secs_f64(), regler_rsi::pose_stream::parse_pose(&buf[..n]).unwrap()));
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    // No hole in the stream: the largest gap between poses stays far below the daemon's
+    // 100 ms stream timeout.
+    let gap = got.windows(2).map(|w| w[1].0 - w[0].0).fold(0.0, f64::max);
+    assert!(gap < 0.05, "a {:.0} ms hole in the pose stream\n{text}", gap * 1e3);
+    assert!(got.len() > 700, "{} poses\n{text}", got.len());
+    let pitch_at = |t: f64| got.iter().find(|(at, _)| *at >= t).unwrap().1.pose[4];
+    // The tilt for -3 m/s² climbs at its rate limit while the sample lasts (0.07 rad by
+    // 1.5 s, its target 0.3 rad); faded, it turns before the pause ends and comes down.
+    let trace: Vec<f64> = (0..15).map(|k| pitch_at(0.2 * k as f64 + 0.1)).collect();
+    let (top, peak) = trace.iter().enumerate().fold((0, f64::MIN), |b, (k, &p)| if p > b.1 { (k, p) } else { b });
+    assert!(peak > 0.05 && 0.2 * top as f64 + 0.1 < 2.6 && trace[14] < 0.85 * peak, "pitch every 0.2 s: {trace:?}");
+    assert!(text.contains("fading to rest") && !text.contains(" 0 fading"), "{text}");
 }
