@@ -667,12 +667,11 @@ fn bound_joints_csv<const N: usize>(model: &regler::Model<N>, q: &[regler::kinem
 
 /// Solve times as "N solves: median … ms, p99 … ms, max … ms".
 fn solve_summary(times: &[f64]) -> String {
-    let mut t = times.to_vec();
-    t.sort_by(f64::total_cmp);
+    let t = crate::quantile::Sorted::new(times.to_vec());
     if t.is_empty() {
         return "no solves".into();
     }
-    let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize] * 1e3;
+    let at = |q: f64| t.at(q) * 1e3;
     format!("{} solves: median {:.2} ms, p99 {:.2} ms, max {:.2} ms", t.len(), at(0.5), at(0.99), at(1.0))
 }
 

@@ -327,9 +327,8 @@ pub fn cue_live<const N: usize>(
         gate.accepted, gate.stale, gate.absurd, gate.restarts, gate.stepped_over
     );
     if let Engine::Mpc(m) = &engine {
-        let mut t = m.solve_times.clone();
-        t.sort_by(f64::total_cmp);
-        let at = |q: f64| if t.is_empty() { f64::NAN } else { 1e3 * t[((t.len() - 1) as f64 * q).round() as usize] };
+        let t = crate::quantile::Sorted::new(m.solve_times.clone());
+        let at = |q: f64| 1e3 * t.at(q);
         println!(
             "regler cue: MPC {} solves answered (median {:.2} ms, p99 {:.2} ms, max {:.2} ms); {} late, {} failed; {}",
             t.len(),
@@ -467,11 +466,10 @@ fn clocked<const N: usize>(
             arrivals.push(at);
         }
     }
-    let mut gaps: Vec<f64> = arrivals.windows(2).map(|w| w[1] - w[0]).collect();
-    gaps.sort_by(f64::total_cmp);
-    let at = |q: f64| if gaps.is_empty() { f64::NAN } else { gaps[((gaps.len() - 1) as f64 * q).round() as usize] };
+    let gaps = crate::quantile::Sorted::new(arrivals.windows(2).map(|w| w[1] - w[0]).collect());
+    let at = |q: f64| gaps.at(q);
     let median = at(0.5);
-    let late = gaps.iter().filter(|&&g| g > 1.5 * median).count();
+    let late = gaps.values().iter().filter(|&&g| g > 1.5 * median).count();
     println!(
         "regler cue: {} vehicle samples at {:.1} Hz (between arrivals: median {:.1} ms, p99 {:.1} ms), {late} late (over 1.5 × the median), {} missing (gaps in seq), {} stale, {} absurd, {invalid} invalid; {sent} cabin poses sent every {} s, {late_cycles} cycles woken late, {skipped} skipped, {faded} fading to rest (no sample for {CLOCKED_HOLD_S} s), {silent} with none for {CLOCKED_SILENCE_S} s (none sent)",
         gate.accepted,

@@ -20,6 +20,7 @@ mod interrupt;
 mod live;
 mod output;
 mod plot;
+mod quantile;
 mod reach;
 mod report;
 mod rsi;

@@ -281,12 +281,8 @@ pub struct CycleOutput<const N: usize = N_JOINTS> {
     pub p: f64,
     /// Value of the configured objective at q.
     pub objective: f64,
-    /// Damping λ used.
-    pub lambda: f64,
     /// Limit shaping result flags per joint ([`crate::limits::active`]).
     pub active: [u8; N],
-    /// Uniform scale applied by limit shaping.
-    pub scale: f64,
     /// Fault, if any.
     pub fault: Option<Fault>,
     /// Smallest task scale of the SNS levels (1: every level met; 1 for the paper solver).
@@ -317,9 +313,7 @@ impl<const N: usize> CycleOutput<N> {
             det: f64::NAN,
             p: f64::NAN,
             objective: f64::NAN,
-            lambda: f64::NAN,
             active: [0; N],
-            scale: 0.0,
             fault: Some(fault),
             task_scale: 0.0,
             out_of_reach: false,
@@ -757,9 +751,7 @@ impl<const N: usize> Controller<N> {
             det,
             p,
             objective: obj_value,
-            lambda: lambda2.sqrt(),
             active,
-            scale: if cfg.solver == Solver::Sns { task_scale } else { s.scale },
             fault,
             task_scale,
             out_of_reach,

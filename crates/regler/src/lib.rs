@@ -1,5 +1,5 @@
-//! regler: closed-loop, singularity-aware inverse kinematics for a 6R arm used as a motion
-//! simulator (default: KUKA KR 500).
+//! regler: closed-loop, singularity-aware inverse kinematics for a serial arm used as a motion
+//! simulator (default: the 6-axis KUKA KR 500; 7 and 8 joints, a rail among them, too).
 //!
 //! Pure computation, no I/O in the control path. Units: m, rad, s; poses are
 //! (x, y, z, r, p, h) with ZYX Euler angles, all in the robot base frame.

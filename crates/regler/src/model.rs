@@ -1,10 +1,12 @@
-//! Robot model: the data that describes a serial 6R arm (no per-call state).
+//! Robot model: the data that describes a serial arm of `N` joints, 6 by default (no per-call
+//! state).
 //!
-//! A model is a chain of six revolute joints. Joint `i` sits at `origin` (m) in the frame of
-//! link `i-1` (the base frame for the first joint) and turns about `axis` (unit vector in that
-//! frame, positive angle by the right-hand rule). At all-zero angles every link frame has the
+//! A model is a chain of `N` joints (6 to 8), revolute or prismatic (a rail). Joint `i` sits at
+//! `origin` (m) in the frame of link `i-1` (the base frame for the first joint) and turns
+//! about (or, prismatic, slides along) `axis` (unit vector in that frame, positive angle by
+//! the right-hand rule). At all-zero angles every link frame has the
 //! base orientation, so `origin` and `axis` can be read off a drawing of the zero pose.
-//! After the sixth joint come the flange (a fixed offset from the wrist centre) and the tool
+//! After the last joint come the flange (a fixed offset from the wrist centre) and the tool
 //! (the cabin reference point, a fixed frame on the flange).
 //!
 //! Angles inside the library are radians; the TOML file uses degrees (see [`Model::from_toml_str`]).
@@ -144,12 +146,12 @@ impl Default for CabinEnvelope {
     }
 }
 
-/// A 6R arm with flange and tool.
+/// A serial arm of `N` joints with flange and tool.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Model<const N: usize = N_JOINTS> {
     /// Human-readable name.
     pub name: String,
-    /// The six joints, base to wrist.
+    /// The joints, base to wrist.
     pub joints: [Joint; N],
     /// Flange frame relative to the last joint frame (m, rotation).
     pub flange: Isometry3<f64>,

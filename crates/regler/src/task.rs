@@ -138,10 +138,6 @@ impl Task {
     pub fn select_mask(&self) -> u8 {
         self.components().iter().fold(0u8, |m, &c| m | (1 << c))
     }
-    /// Redundancy n − m.
-    pub fn redundancy(&self) -> usize {
-        N_JOINTS - self.m
-    }
     /// Compact selected entries of a 6-vector into the first m entries (rest zero).
     pub fn select(&self, v: &Vector6<f64>) -> Vector6<f64> {
         let mut out = Vector6::zeros();
