@@ -26,7 +26,7 @@ from typing import Callable, Dict, Tuple
 
 import numpy as np
 
-from regler.sources.resample import FRD_TO_FLU, command_line, to_grid
+from regler.sources.resample import FRD_TO_FLU, command_line, length, to_grid
 
 G = 9.81
 """The MB model's g (m/s²)."""
@@ -200,12 +200,8 @@ def drive(name: str, seconds: float | None = None, dt: float = 0.004) -> Dict[st
     return its vehicle motion every `dt` s (``t``, ``f``, ``omega``, regler's frame; ``f`` with
     gravity, as the CSV holds it), and the path driven (``x``, ``y``, SAE) and the model's
     ``roll``, ``pitch`` (rad) and ``speed`` (m/s), every millisecond."""
-    if name not in DRIVES:
-        raise ValueError(f"unknown drive {name!r} (one of {', '.join(DRIVES)})")
-    speed, default_s, path, brake, _ = DRIVES[name]
-    seconds = default_s if seconds is None else float(seconds)
-    if not (np.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"seconds must be a positive number, got {seconds}")
+    seconds = length("drive", name, DRIVES, seconds, 1)
+    speed, _, path, brake, _ = DRIVES[name]
     p, f_mb = vehicle()
     px, py = path()
     # The run-up: straight along the path's first direction (all begin along +x), settling.

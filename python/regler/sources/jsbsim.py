@@ -20,7 +20,7 @@ from typing import Callable, Dict, Tuple
 
 import numpy as np
 
-from regler.sources.resample import FRD_TO_FLU, command_line, to_grid, write_csv  # noqa: F401 (write_csv re-exported)
+from regler.sources.resample import FRD_TO_FLU, command_line, length, to_grid, write_csv  # noqa: F401 (write_csv re-exported)
 
 G = 9.80665
 """JSBSim's g (m/s²), by which its ``n-pilot-*-norm`` are normalised."""
@@ -124,12 +124,8 @@ def fly(name: str, seconds: float | None = None, dt: float = 0.004, aircraft: st
     ``regler.cue_score``) take it less gravity: ``f - (0, 0, G)``."""
     import jsbsim  # an optional dependency: only this function needs it
 
-    if name not in FLIGHTS:
-        raise ValueError(f"unknown flight {name!r} (one of {', '.join(FLIGHTS)})")
-    ic, trim, default_s, schedule, _ = FLIGHTS[name]
-    seconds = default_s if seconds is None else float(seconds)
-    if not (np.isfinite(seconds) and seconds > 0):
-        raise ValueError(f"seconds must be a positive number, got {seconds}")
+    seconds = length("flight", name, FLIGHTS, seconds, 2)
+    ic, trim, _, schedule, _ = FLIGHTS[name]
     with _quiet():
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)

@@ -54,6 +54,18 @@ def write_csv(motion: Dict[str, np.ndarray], path: str) -> None:
     np.savetxt(path, data, delimiter=",", header=HEADER, comments="", fmt="%.6f")
 
 
+def length(kind: str, name: str, catalogue: Dict, seconds: Optional[float], default_at: int) -> float:
+    """The length (s) of the named motion `name` of `catalogue`: `seconds`, or its default (at
+    `default_at` of its entry); a ValueError naming what is wrong (an unknown `kind`, a length
+    that is not positive)."""
+    if name not in catalogue:
+        raise ValueError(f"unknown {kind} {name!r} (one of {', '.join(catalogue)})")
+    seconds = catalogue[name][default_at] if seconds is None else float(seconds)
+    if not (np.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be a positive number, got {seconds}")
+    return seconds
+
+
 def command_line(module: str, what: str, catalogue: Dict[str, str], make: Callable[[str, Optional[float]], Dict[str, np.ndarray]]) -> None:
     """``python -m MODULE NAME OUT.csv [SECONDS]`` for a source of named motions: `catalogue`
     (name → what it is) for the usage, `make(name, seconds or None)` the motion it writes."""
