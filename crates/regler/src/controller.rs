@@ -148,7 +148,7 @@ pub struct ControllerConfig {
 ///
 /// The defaults (K = 50/s, k_g = 0.1, k1 = 20000, k2 = 20, λ_max = 0.2, w_0 = 0.5) were chosen
 /// by a grid search on eq. 10 and eq. 12: they keep every joint off its range on eq. 10 and
-/// leave eq. 12 undisturbed (see README, “Tuning”).
+/// leave eq. 12 undisturbed (see docs/choices.md, “Tuning”).
 pub const DEFAULT_K1: f64 = 20000.0;
 /// Default ω′ sharpness for singularities, k2 (D = det(J·Jᵀ) of the 5-D task is 1…6 on the
 /// paper's paths and 0 at the stretched elbow or A5 = 0).

@@ -178,7 +178,7 @@ fn start_at_kuka_home_outside_the_ranges_eases_in() {
     }
 }
 
-/// How far the actual roll or pitch may exceed the envelope (rad): the README's stated 5°.
+/// How far the actual roll or pitch may exceed the envelope (rad): the stated 5° (docs/choices.md, “Cabin envelope”).
 const ENVELOPE_TOLERANCE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
 /// The same for the paper's solver under its tilt guard, which brakes where even the SNS step
