@@ -1,8 +1,9 @@
 //! `regler cue`: vehicle motion → motion cueing → cabin trajectory → the controller (closed
 //! loop) → the cabin's actual motion → perceived-motion score against the vehicle's.
 
+use crate::args::ControlArgs;
+use crate::output;
 use crate::plot::Chart;
-use crate::{output, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::cueing::joint_mpc::{self, JointMpcParams};
 use regler::cueing::mpc::{self, MpcParams};
@@ -348,7 +349,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
 
 /// `regler cue --input` through the joint-space MPC on an arm of N joints.
 fn cue_live_mpc<const N: usize>(a: &CueArgs, spec: &str) -> Result<(), String> {
-    let model = crate::load_model_n::<N>(&a.control.model)?;
+    let model = crate::args::load_model_n::<N>(&a.control.model)?;
     let mut p: JointMpcParams = params_from(&a.joint_mpc)?;
     if let Some(pr) = a.preview {
         p.preview = match pr {
@@ -391,8 +392,8 @@ fn through_controller<const N: usize>(
 }
 
 fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<CueOutcome, String> {
-    crate::fresh_dir(&a.out, "--out")?;
-    let model = crate::load_model_n::<N>(&a.control.model)?;
+    crate::files::fresh_dir(&a.out, "--out")?;
+    let model = crate::args::load_model_n::<N>(&a.control.model)?;
     // The heading is a cue channel (yaw): the cabin follows the full pose unless a task other
     // than the default 5-D one is asked for.
     let mut control = a.control.clone();
@@ -508,10 +509,10 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     let files = output::RunFiles { digits: output::Digits::Fixed, options };
     let plant = spec.plant;
     let r = match &joints {
-        Some(q) => {
-            crate::run_with_and_write(&model, &spec, &a.out, "cabin", &files, || regler::sim::follow_joints(&model, &cfg, q, plant))?
-        }
-        None => crate::run_and_write(&model, &spec, &a.out, "cabin", &files)?,
+        Some(q) => crate::simulate::run_with_and_write(&model, &spec, &a.out, "cabin", &files, || {
+            regler::sim::follow_joints(&model, &cfg, q, plant)
+        })?,
+        None => crate::simulate::run_and_write(&model, &spec, &a.out, "cabin", &files)?,
     };
     // The cabin's actual motion (the plant's poses, not the desired ones), scored.
     let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();

@@ -1,7 +1,8 @@
 //! `regler startpose`, `amplitude`, `loops`, `sweep`: the experiments beyond single runs.
 
+use crate::args::{load_model, parse_angles, parse_trajectory, ControlArgs};
+use crate::output;
 use crate::plot::{Chart, Figure};
-use crate::{load_model, output, parse_angles, parse_trajectory, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::experiments::amplitude::{self, AmplitudeOptions, GainChoice, CALIBRATION_MAX_GAIN};
 use regler::experiments::loops;
@@ -81,7 +82,7 @@ fn at_limit(model: &Model, q: &Joints) -> Vec<String> {
 }
 
 pub fn cmd_startpose(a: &StartposeArgs) -> Result<StartposeOutcome, String> {
-    crate::fresh_dir(&a.out, "--out")?;
+    crate::files::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.model)?;
     let start = match a.start_kind()? {
         FromArg::Wrist => SingularStart::Wrist,
@@ -264,8 +265,8 @@ pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
 }
 
 fn amplitude_with<const N: usize>(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
-    crate::fresh_dir(&a.out, "--out")?;
-    let model: regler::Model<N> = crate::load_model_n(&a.control.model)?;
+    crate::files::fresh_dir(&a.out, "--out")?;
+    let model: regler::Model<N> = crate::args::load_model_n(&a.control.model)?;
     let base = a.control.config()?;
     let axes: Vec<usize> = a
         .axes
@@ -407,7 +408,7 @@ fn max_after(r: &regler::sim::SimResult, t: f64) -> f64 {
 }
 
 pub fn cmd_loops(a: &LoopsArgs) -> Result<LoopsOutcome, String> {
-    crate::fresh_dir(&a.out, "--out")?;
+    crate::files::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.control.model)?;
     let cfg = a.control.config_with_default_k(20.0)?;
     let traj = parse_trajectory(&a.trajectory)?;
@@ -501,7 +502,7 @@ fn parse_grid(items: &[String]) -> Result<Grid, String> {
 }
 
 pub fn sweep_spec<const N: usize>(a: &SweepArgs) -> Result<(regler::Model<N>, SimSpec<N>, Grid), String> {
-    let model: regler::Model<N> = crate::load_model_n(&a.control.model)?;
+    let model: regler::Model<N> = crate::args::load_model_n(&a.control.model)?;
     let cfg = a.control.config()?;
     let traj = parse_trajectory(&a.trajectory)?;
     let grid = parse_grid(&a.grid)?;
@@ -514,7 +515,7 @@ pub fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
 }
 
 fn sweep_with<const N: usize>(a: &SweepArgs) -> Result<(), String> {
-    crate::fresh_dir(&a.out, "--out")?;
+    crate::files::fresh_dir(&a.out, "--out")?;
     let (model, spec, grid) = sweep_spec::<N>(a)?;
     mkdir(&a.out)?;
     println!(

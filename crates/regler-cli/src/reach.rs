@@ -1,6 +1,6 @@
 //! `regler reach`: the reachability bound of a trajectory, and a run judged against it.
 
-use crate::{load_model_n, parse_trajectory, ControlArgs};
+use crate::args::{load_model_n, parse_trajectory, ControlArgs};
 use clap::Args;
 use regler::experiments::reach::{self, ReachOptions, ReachSample};
 use std::fmt::Write as _;
@@ -63,7 +63,7 @@ pub fn cmd_reach(a: &ReachArgs) -> Result<(), String> {
 
 fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
     // One file, often next to the run it judges.
-    crate::fresh_file(&a.out.join("reach.csv"), "--out")?;
+    crate::files::fresh_file(&a.out.join("reach.csv"), "--out")?;
     let model: regler::Model<N> = load_model_n(&a.control.model)?;
     let cfg = a.control.config()?;
     let traj = parse_trajectory(&a.trajectory)?;

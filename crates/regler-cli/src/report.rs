@@ -1,8 +1,9 @@
 //! `regler report`: the paper figure set, start pose, amplitude table and loops comparison in
 //! one folder, with one self-contained HTML page (pictures embedded) to send to a colleague.
 
+use crate::args::{load_model, ControlArgs};
 use crate::experiments::{self, AmplitudeArgs, LoopsArgs, StartposeArgs};
-use crate::{load_model, run_paper, ControlArgs};
+use crate::paper::run_paper;
 use base64::Engine;
 use clap::Args;
 use std::fmt::Write as _;
@@ -76,7 +77,7 @@ fn embed(path: &Path) -> Result<String, String> {
 }
 
 pub fn cmd_report(a: &ReportArgs) -> Result<(), String> {
-    crate::fresh_dir(&a.out, "--out")?;
+    crate::files::fresh_dir(&a.out, "--out")?;
     let t0 = Instant::now();
     let model = load_model(&a.control.model)?;
     let base = a.control.config()?;

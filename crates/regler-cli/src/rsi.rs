@@ -1,6 +1,6 @@
 //! `regler serve`, `emulate`, `send-poses`, `demo`: the real-time link.
 
-use crate::{load_model, parse_angles, parse_trajectory, ControlArgs};
+use crate::args::{load_model, parse_angles, parse_trajectory, ControlArgs};
 use clap::{Args, ValueEnum};
 use regler::kinematics::Joints;
 use regler::sim::PlantKind;
@@ -280,7 +280,7 @@ fn daemon_config(
 
 pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
     if let Some(log) = &a.log {
-        crate::fresh_file(log, "--log")?;
+        crate::files::fresh_file(log, "--log")?;
     }
     let poses = match &a.playback {
         Some(t) => PoseSource::Playback(parse_trajectory(t)?),
@@ -478,7 +478,7 @@ fn emulator_config(
 
 pub fn cmd_emulate(a: &EmulateArgs) -> Result<(), String> {
     if let Some(log) = &a.log {
-        crate::fresh_file(log, "--log")?;
+        crate::files::fresh_file(log, "--log")?;
     }
     let model = load_model(&a.model)?;
     let start = start_joints(&model, &a.start)?;
@@ -553,7 +553,7 @@ pub struct DemoArgs {
 
 /// Daemon and emulator in one process over loopback; returns both reports.
 pub fn run_demo(a: &DemoArgs) -> Result<(DaemonReport, EmulatorReport), String> {
-    crate::fresh_dir(&a.out, "--out")?;
+    crate::files::fresh_dir(&a.out, "--out")?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let tr = parse_trajectory(&a.trajectory)?;
     let sock = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
@@ -673,7 +673,7 @@ pub fn cmd_robot_config(a: &RobotConfigArgs) -> Result<(), String> {
     };
     let files = regler_rsi::robot_config::files(&model, c, &o);
     for (name, _) in &files {
-        crate::fresh_file(&a.out.join(name), "--out")?;
+        crate::files::fresh_file(&a.out.join(name), "--out")?;
     }
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     for (name, text) in &files {

@@ -7,7 +7,7 @@
 //! cabin point per frame (base frame, m), the cabin orientation, ω′ and each joint's distance
 //! to its range limits.
 
-use crate::load_model_n;
+use crate::args::load_model_n;
 use clap::Args;
 use regler::kinematics::{placements, Joints, JointsN};
 use regler::model::JointKind;
@@ -308,7 +308,7 @@ fn stem(path: &Path, default: &str) -> String {
 pub fn cmd_view(a: &ViewArgs) -> Result<(), String> {
     if a.follow {
         // A daemon log has the six axes of RSI.
-        return follow(a, &crate::load_model(&a.model)?);
+        return follow(a, &crate::args::load_model(&a.model)?);
     }
     with_joint_count!(&a.model, view_with(a))
 }
@@ -318,7 +318,7 @@ fn view_with<const N: usize>(a: &ViewArgs) -> Result<(), String> {
     let d = read_run(&a.run, &model)?;
     let name = stem(&a.run, "run");
     let out = a.out.clone().unwrap_or_else(|| a.run.with_file_name(format!("{name}_view.html")));
-    crate::fresh_file(&out, "--out")?;
+    crate::files::fresh_file(&out, "--out")?;
     crate::output::write_file(&out, page(&name, &model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {} ({} samples, model {})", out.display(), d.t.len(), model.name);
     Ok(())
