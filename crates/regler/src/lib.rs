@@ -14,27 +14,40 @@
 //! * [`trajectory`], [`sim`] — desired motions, plants, closed and open loops
 //! * [`stream`] — which numbered message of a sender to take (pose stream, live input)
 
-pub mod controller;
-pub mod cueing;
-mod dense;
-pub mod envelope;
-pub mod euler;
-pub mod experiments;
-pub mod feasibility;
-pub mod ik;
+// By role: the model (data and its files), kinematics, the control cycle and its parts,
+// offline work (simulation, start poses, feasibility, the paper's experiments), motion
+// cueing; the dense linear algebra they share. Each module is also reachable at the top
+// level (`regler::controller`, `regler::urdf`, …), as it always was.
 pub mod kinematics;
-pub mod limits;
 pub mod model;
-pub mod objective;
+/// The control cycle and its parts: task, objectives, solver, limits, envelope, controller.
+pub mod control {
+    pub mod controller;
+    pub mod envelope;
+    pub mod limits;
+    pub mod objective;
+    pub mod solver;
+    pub mod task;
+}
+/// Offline work: desired trajectories, simulation, start configurations, feasibility, the
+/// paper's experiments.
+pub mod offline {
+    pub mod experiments;
+    pub mod feasibility;
+    pub mod ik;
+    pub mod sim;
+    pub mod trajectory;
+}
+pub mod cueing;
+mod linalg;
 pub mod options;
 pub mod rng;
-pub mod sim;
-pub mod solver;
 pub mod stream;
-pub mod task;
-pub mod trajectory;
-pub mod urdf;
-mod urdf_scan;
+
+pub use control::{controller, envelope, limits, objective, solver, task};
+pub use kinematics::euler;
+pub use model::urdf;
+pub use offline::{experiments, feasibility, ik, sim, trajectory};
 
 #[cfg(test)]
 pub(crate) mod testutil;

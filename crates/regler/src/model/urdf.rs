@@ -273,7 +273,7 @@ struct Parts {
 fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Parts, ModelError> {
     let invalid = |line: usize, field: String, message: String| ModelError::Invalid { file: file.to_string(), line, field, message };
     // Our own pass first: the structure urdf-rs lets through, with lines.
-    let scanned = crate::urdf_scan::scan(urdf, file)?;
+    let scanned = super::urdf_scan::scan(urdf, file)?;
     let robot = urdf_rs::read_from_string(&scanned.kinematics_only(urdf))
         .map_err(|e| ModelError::Parse { file: file.to_string(), message: e.to_string() })?;
     let side: Side = toml::from_str(side_text)

@@ -13,6 +13,9 @@
 //! The KUKA KR 500 of the specification is embedded ([`Model::kr500`]) and also ships as
 //! `models/kr500.toml`.
 
+pub mod urdf;
+mod urdf_scan;
+
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
@@ -225,7 +228,7 @@ impl RawStartSearch {
 }
 
 /// The KR 500 model file embedded in the library.
-pub const KR500_TOML: &str = include_str!("../../../models/kr500.toml");
+pub const KR500_TOML: &str = include_str!("../../../../models/kr500.toml");
 
 /// What went wrong loading a model.
 #[derive(Debug, thiserror::Error)]

@@ -53,9 +53,9 @@
 //! hierarchy is the minimum-norm solution of all levels stacked; if that fits the bounds it is
 //! taken without the loop ([`solve`]).
 
-use crate::dense;
 use crate::kinematics::JointsN;
 use crate::limits::{active, Bounds};
+use crate::linalg;
 use crate::model::N_JOINTS;
 use nalgebra::{Const, SMatrix, Vector6};
 
@@ -120,17 +120,17 @@ pub struct LevelDamping {
 /// Smallest singular value of the first `m` rows of `x`, or a lower bound of it when that is
 /// already at least `threshold` (all damping needs): the cheap bound
 /// λ_min ≥ det / (tr/(m−1))^(m−1) of the Gram matrix (determinant `det`) first, its smallest
-/// eigenvalue ([`dense::min_eigenvalue`]) only below it.
+/// eigenvalue ([`linalg::min_eigenvalue`]) only below it.
 fn smallest_singular_value<const N: usize>(x: &TaskRows<N>, m: usize, det: f64, threshold: f64) -> f64 {
     if m == 0 {
         return f64::INFINITY;
     }
     let tr: f64 = (0..m).map(|r| x.row(r).norm_squared()).sum();
-    let bound = dense::min_eigenvalue_bound(det, tr, m);
+    let bound = linalg::min_eigenvalue_bound(det, tr, m);
     if m == 1 || bound >= threshold * threshold {
         return bound.sqrt();
     }
-    dense::min_eigenvalue(&dense::gram(&dense::rows_of(x, m), m), m).sqrt()
+    linalg::min_eigenvalue(&linalg::gram(&linalg::rows_of(x, m), m), m).sqrt()
 }
 
 /// Result of one solve.
@@ -222,10 +222,10 @@ fn stacked_factor<const N: usize>(
     n: usize,
     damping: &LevelDamping,
     blocks: impl Iterator<Item = (usize, usize)>,
-) -> Option<(dense::Cholesky<N>, dense::Rows<N>)> {
-    let rows = dense::rows_of(a, n);
-    let g = dense::gram(&rows, n);
-    let ch = dense::Cholesky::new(&g, n, n, 0.0)?;
+) -> Option<(linalg::Cholesky<N>, linalg::Rows<N>)> {
+    let rows = linalg::rows_of(a, n);
+    let g = linalg::gram(&rows, n);
+    let ch = linalg::Cholesky::new(&g, n, n, 0.0)?;
     let scale = (0..n).map(|r| g[r][r]).fold(0.0, f64::max);
     if (0..n).any(|r| ch.pivot2(r) < RANK_TOL * (1.0 + scale)) {
         return None;
@@ -268,7 +268,7 @@ fn stacked_step<const N: usize>(
     // Fixed part of the step: the saturated joints move to their values; their columns leave
     // the stack.
     let d_sat = JointsN::<N>::from_fn(|i, _| if sat[i] { value[i] - from.q[i] } else { 0.0 });
-    let mut rows = dense::rows_of(stack, n);
+    let mut rows = linalg::rows_of(stack, n);
     for row in rows.iter_mut().take(n) {
         for (i, x) in row.iter_mut().enumerate() {
             if sat[i] {
@@ -287,11 +287,11 @@ fn stacked_step<const N: usize>(
     for x in y0.iter_mut().skip(n) {
         *x = 0.0;
     }
-    let g = dense::gram(&rows, n);
+    let g = linalg::gram(&rows, n);
     let scale = (0..n).map(|r| g[r][r]).fold(0.0, f64::max);
     let tol = RANK_TOL * (1.0 + scale);
     let sigma0_2 = damping.sigma_threshold * damping.sigma_threshold;
-    let mut ch = dense::Cholesky { l: [[0.0; N]; N], n };
+    let mut ch = linalg::Cholesky { l: [[0.0; N]; N], n };
     // The factor's leading block is A's alone; a failure or a small pivot on B's block is B's
     // rank: X = 0 in the rank-deficient directions, σ = 0.
     let undamped = ch.factor(&g, n, nh, 0.0);
@@ -321,8 +321,8 @@ fn stacked_step<const N: usize>(
         return None;
     }
     let (u0, u1) = ch.solve2(&y0, &y1);
-    let base = from.q + d_sat + dense::transpose_times(&rows, n, &u0);
-    Some((base, dense::transpose_times(&rows, n, &u1), level_full))
+    let base = from.q + d_sat + linalg::transpose_times(&rows, n, &u0);
+    Some((base, linalg::transpose_times(&rows, n, &u1), level_full))
 }
 
 /// Particular solution δ₀ = C⁺·d and projector N = I − C⁺·C for the first `nc` rows of `c`;
@@ -572,13 +572,13 @@ fn unconstrained<const N: usize>(
             (r0 - lv.m, lv.m)
         }),
     )?;
-    let mut q = q0 + dense::transpose_times(&rows, n, &ch.solve(&y));
+    let mut q = q0 + linalg::transpose_times(&rows, n, &ch.solve(&y));
     if !b.contains(&q) {
         return None;
     }
     let mut gs = gradient_scale;
     if let GradientUse::NullSpace(g) = gradient {
-        let g = g - dense::transpose_times(&rows, n, &ch.solve(&(js * g)));
+        let g = g - linalg::transpose_times(&rows, n, &ch.solve(&(js * g)));
         if g.iter().all(|x| x.is_finite()) {
             let (s, _) = b.max_scale(&q, &g).unwrap_or((0.0, None));
             q += g * s;

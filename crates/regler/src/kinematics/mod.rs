@@ -2,6 +2,8 @@
 //!
 //! All results live in fixed-size stack values; nothing here allocates.
 
+pub mod euler;
+
 use crate::model::{JointKind, Model, N_JOINTS};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 
