@@ -342,6 +342,14 @@ pub fn cmd_serve(a: &ServeArgs) -> Result<(), String> {
         cfg.protocol.sen_type,
         cfg.approach * 100.0
     );
+    // A cueing chain streams the cabin's heading too: under a task that leaves it free (the
+    // paper's 5-D one, the default) the null space moves it instead.
+    if matches!(cfg.poses, PoseSource::Udp(_)) && !cfg.controller.task.components().contains(&5) {
+        println!(
+            "regler serve: the task {} leaves the heading (h) of the streamed poses to the null space; where the heading is a cue (motion cueing), run with --task 6d",
+            cfg.controller.task.name()
+        );
+    }
     if let Some(secs) = a.dry_run {
         if !(secs.is_finite() && secs > 0.0) {
             return Err(format!("--dry-run {secs}: a duration in seconds, above 0"));

@@ -709,3 +709,20 @@ fn the_eight_axis_rail_model_runs_in_simulate_reach_view_paper_amplitude_and_swe
         stderr(&o)
     );
 }
+
+#[test]
+fn serve_says_when_its_task_leaves_the_streamed_heading_free() {
+    let run = |extra: &[&str]| {
+        let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port().to_string();
+        let pose_port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port().to_string();
+        let mut args = vec!["serve", "--bind", "127.0.0.1", "--port", &port, "--pose-port", &pose_port, "--idle-exit", "0.3"];
+        args.extend_from_slice(extra);
+        let o = regler(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let note = "leaves the heading (h) of the streamed poses to the null space";
+    assert!(run(&[]).contains(note));
+    assert!(!run(&["--task", "6d"]).contains(note));
+    assert!(!run(&["--playback", "eq12"]).contains(note), "a playback streams nothing");
+}
