@@ -9,7 +9,7 @@ every process is stopped and the summary printed: samples received and their rat
 sent, the daemon's late replies and braking cycles, the cabin's tracking error and the
 perceived-motion score of what the robot stand-in did, against FlightGear's samples as they
 arrived (a second copy of the stream, time-stamped on arrival: where FlightGear stalls, its
-pilot too sees the aircraft stand still), and of the poses the cueing sent.
+pilot too sees the aircraft stand still).
 
     python tools/flightgear/chain.py [--seconds 60] [--out out/flightgear]
 
@@ -200,20 +200,6 @@ def summarize(out: pathlib.Path) -> None:
     print(f"FlightGear: {len(taps)} samples over {wall[-1] - wall[0]:.1f} s of wall time and {sim[-1] - sim[0]:.1f} s of its sim time; {len(stalls)} stalls over 1 s (longest {stalls.max() if len(stalls) else 0:.1f} s)")
     felt = regler.cue_score(acc_g, om_g, path[ok], 0.004)["combined"]
     print(f"perceived: {felt:.3f} (a still cabin 1, perfect 0), over {ok.sum() * 0.004:.1f} s")
-    # The same for the poses the cueing sent (what the daemon was asked to follow, at the
-    # same cycles; a cycle without one holds the last): the cueing's share apart from the
-    # daemon's braking and the tracking.
-    asked = {int(i): row for i, *row in zip(d["ipoc"], d["x_m"], d["y_m"], d["z_m"], d["r_rad"], d["p_rad"], d["h_rad"])}
-    cue_path, last = [], None
-    for i in e["ipoc"]:
-        row = asked.get(int(i))
-        if row is not None and np.all(np.isfinite(row)):
-            last = row
-        cue_path.append(last if last is not None else [np.nan] * 6)
-    cue_path = np.array(cue_path, dtype=float)
-    ok_cue = ok & np.all(np.isfinite(cue_path), axis=1)
-    felt_cue = regler.cue_score(acc_g[ok_cue[ok]], om_g[ok_cue[ok]], cue_path[ok_cue], 0.004)["combined"]
-    print(f"perceived of the cueing's own poses: {felt_cue:.3f} over {ok_cue.sum() * 0.004:.1f} s")
 
 
 if __name__ == "__main__":
