@@ -109,3 +109,18 @@ def test_regler_cue_drives_the_vehicle_model_itself_and_is_felt_closer_than_a_st
         [str(regler_binary()), "cue", "--drive", "slalom", "--flight", "level", "--out", str(tmp_path / "y")], capture_output=True, text=True, env=env
     )
     assert r.returncode != 0 and "cannot be used with" in r.stderr, r.stderr
+
+
+def test_the_bound_of_the_braking_drive_is_what_the_arm_follows(tmp_path):
+    # 8 m/s² from 100 km/h: more than the tilt can give, so the bound works at its limits
+    # throughout. Its path must be one the controller's last line follows (no range contact)
+    # and, followed, felt at least as close to the car as the joint-space MPC it starts from.
+    env = {**os.environ, "REGLER_PYTHON": sys.executable}
+    out = tmp_path / "cue"
+    r = subprocess.run([str(regler_binary()), "cue", "--drive", "braking", "--bound", "--out", str(out)], capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("regler cue: the bound:"))
+    assert line.endswith("; 0 limit-contact cycles"), line
+    summary = json.loads((out / "cue.json").read_text())
+    assert summary["bound"]["combined"] <= summary["score"]["combined"], (summary["bound"]["combined"], summary["score"]["combined"])
+    assert summary["bound"]["combined"] < 0.45, line

@@ -531,7 +531,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
         let (bv, bc) = score::along_path(&vehicle, &actual);
         let bs = score::score(&bv, &bc, &oto, &canals);
         println!(
-            "regler cue: the bound: {} iterations in {:.1} s, combined {:.3} on its own path (the joint-space MPC's {:.3}), {:.3} on the plant's; {} limit-contact cycles",
+            "regler cue: the bound: {} iterations in {:.1} s, combined {:.3} as an ideal plant follows it (from the joint-space MPC's {:.3}), {:.3} on this run's plant; {} limit-contact cycles",
             b.scores.len() - 1,
             t0.elapsed().as_secs_f64(),
             b.scores.last().copied().unwrap_or(f64::NAN),

@@ -17,7 +17,11 @@
 //! of the present path (iteratively reweighted least squares, whose fixed point is the
 //! score's optimum), a silent channel through a dead zone at its threshold. A trust region
 //! keeps the step where the linearisation holds; the step is taken only as far as it lowers
-//! the score of the path itself (a line search on [`super::score::combined_score`]).
+//! the score of the path the arm actually follows (a line search on
+//! [`super::score::combined_score`] of the path through the controller's last line,
+//! [`crate::sim::follow_joints`]): a path at the whole acceleration limit, which the last line
+//! (at the same limits, scaling a whole step to keep its direction) cannot follow without
+//! falling behind, is refused as the plant would make it, not scored as planned.
 
 use super::joint_mpc::{self, cycles_per_step, JointMpcParams};
 use super::ocp::{self, Node, Problem, VestibularStep, NS};
@@ -57,9 +61,16 @@ pub fn sample<const N: usize>(x0: &Node<N>, nodes: &[Node<N>], h: f64, dt: f64, 
         .collect()
 }
 
-/// The combined score of a joint path (the cabin's poses by forward kinematics).
+/// The combined score of a joint path as the arm follows it: the path through the
+/// controller's last line onto an ideal plant ([`crate::sim::follow_joints`]), the cabin's
+/// poses by forward kinematics of where the plant is; infinite if it cannot be run.
 fn path_score<const N: usize>(model: &Model<N>, v: &VehicleMotion, path: &[Node<N>]) -> (f64, Vec<Vector6<f64>>) {
-    let poses: Vec<Vector6<f64>> = path.iter().map(|x| tool_pose(&forward(model, &x.q))).collect();
+    let q: Vec<JointsN<N>> = path.iter().map(|x| x.q).collect();
+    let cfg = crate::controller::ControllerConfig { ts: v.dt, ..Default::default() };
+    let Ok(run) = crate::sim::follow_joints(model, &cfg, &q, crate::sim::PlantKind::Ideal) else {
+        return (f64::INFINITY, Vec::new());
+    };
+    let poses: Vec<Vector6<f64>> = run.samples.iter().map(|s| s.actual).collect();
     let (vv, cabin) = score::along_path(v, &poses);
     (score::combined_score(&vv, &cabin, &Otoliths::default(), &Canals::default()), poses)
 }

@@ -55,6 +55,13 @@ pub struct JointMpcParams {
     /// Channels the vehicle leaves silent over the horizon are charged only for the cabin's
     /// motion felt beyond their thresholds (as the score charges them), not for all of it.
     pub dead_zones: bool,
+    /// Exponent of the channels' balance (0: off): each channel's weight is scaled by
+    /// (threshold / RMS of its perceived error so far)^balance, normalised over the channels,
+    /// so that the channel felt most wrongly is not traded for one already felt well
+    /// (iteratively reweighted least squares, as the bound's; the score adds RMS, not squares).
+    pub balance: f64,
+    /// The smallest RMS error (in units of the threshold) the balance divides by.
+    pub balance_floor: f64,
     /// What the MPC knows of the vehicle's future.
     pub preview: Preview,
 }
@@ -76,6 +83,8 @@ impl Default for JointMpcParams {
             range_margin_deg: 2.0,
             limit_fraction: 0.9,
             dead_zones: true,
+            balance: 1.0,
+            balance_floor: 0.1,
             preview: Preview::Perfect,
         }
     }
@@ -308,6 +317,7 @@ pub struct Stepper<const N: usize> {
     yv_prev: [f64; 6],
     trend: super::mpc::Trend<6>,
     used: [bool; 6],
+    err2: [f64; 6],
     plan: Vec<Node<N>>,
     plan_start: Node<N>,
     t_in: f64,
@@ -354,6 +364,7 @@ impl<const N: usize> Stepper<N> {
             yv_prev: [0.0; 6],
             trend: super::mpc::Trend::new(ocp::REST),
             used: [false; 6],
+            err2: [0.0; 6],
             plan: vec![x; n],
             plan_start: x,
             t_in: 0.0,
@@ -388,6 +399,12 @@ impl<const N: usize> Stepper<N> {
         self.yv_prev = dev(&yv);
         self.trend.step(&yv, dt);
         self.e_prev = e;
+        // The perceived error so far (a silent channel's motion beyond its threshold).
+        let pe = self.fine.perceived(&self.s, &e);
+        for c in 0..6 {
+            let x = if self.used[c] { pe[c].abs() } else { (pe[c].abs() - THRESHOLDS[c]).max(0.0) };
+            self.err2[c] += x * x;
+        }
         if (self.k + self.lead) % self.per != 0 {
             return None;
         }
@@ -432,6 +449,21 @@ impl<const N: usize> Stepper<N> {
             self.used[c] |= perceived.iter().any(|x| x[c].abs() >= THRESHOLDS[c]);
             if p.dead_zones && !self.used[c] {
                 weights.deadzone[c] = Some(THRESHOLDS[c]);
+            }
+        }
+        if p.balance > 0.0 {
+            // One second of error at the threshold as the prior.
+            let prior = 1.0 / dt;
+            let f: [f64; 6] = std::array::from_fn(|c| {
+                let rms = ((self.err2[c] + prior * THRESHOLDS[c].powi(2)) / (self.k as f64 + 1.0 + prior)).sqrt();
+                (THRESHOLDS[c] / rms.max(p.balance_floor * THRESHOLDS[c])).powf(p.balance)
+            });
+            // Normalised over the channels in use: the balance moves weight between them, and
+            // the cabin's motion keeps its price against the washout's and the joints' terms.
+            let (sum, count) = (0..6).filter(|c| self.used[*c]).fold((0.0, 0usize), |(s, n), c| (s + f[c], n + 1));
+            let mean = if count == 0 { 1.0 } else { sum / count as f64 };
+            for (w, f) in weights.perceived.iter_mut().zip(f) {
+                *w *= f / mean;
             }
         }
         let id = self.next_id;
@@ -596,6 +628,31 @@ mod tests {
             let cfg = crate::controller::ControllerConfig { ts: v.dt, task: crate::task::Task::full(), ..Default::default() };
             let wash = tuning::closed_loop(&m, &cfg, &v, &classical(&v, &WashoutParams::default(), &neutral), &neutral).unwrap().score;
             assert!(live < wash, "{sc}: live MPC {live:.3}, washout {wash:.3}");
+        }
+    }
+
+    #[test]
+    fn balancing_the_channels_lowers_the_score_where_the_mpc_traded_one_for_another() {
+        // The score adds the channels' RMS errors; a fixed quadratic weight lets the MPC trade
+        // a channel felt badly for one felt well. On the slalom (the whole future 2 s ahead)
+        // and the 120 km/h lane change (none of it: a live stream), the balanced MPC is felt
+        // closer to the vehicle than the unbalanced one, and live on the lane change closer
+        // than a still cabin.
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let felt = |sc: &str, p: &JointMpcParams| {
+            let v = VehicleMotion::scenario(sc, 0.012).unwrap();
+            let run = cue(&m, &v, p, &q0);
+            assert_eq!(run.failures, 0, "{sc}");
+            scored(&v, &run.poses).combined
+        };
+        for (sc, preview) in [("slalom", mpc::Preview::Perfect), ("lane-change-120", mpc::Preview::Decaying)] {
+            let p = JointMpcParams { preview, ..Default::default() };
+            let (balanced, fixed) = (felt(sc, &p), felt(sc, &JointMpcParams { balance: 0.0, ..p }));
+            assert!(balanced < 0.95 * fixed, "{sc}: balanced {balanced:.3}, fixed weights {fixed:.3}");
+            if preview == mpc::Preview::Decaying {
+                assert!(balanced < 1.0, "{sc}: live {balanced:.3} worse than a still cabin");
+            }
         }
     }
 
