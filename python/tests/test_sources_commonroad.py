@@ -90,37 +90,30 @@ def test_unknown_drives_and_lengths_are_refused():
         cr.drive("slalom", -1.0)
 
 
-def test_regler_cue_drives_the_vehicle_model_itself_and_is_felt_closer_than_a_still_cabin(tmp_path):
+def test_regler_cue_drives_the_vehicle_model_itself_and_its_bound_is_what_the_arm_follows(tmp_path):
+    # The braking drive (8 m/s² from 100 km/h): more than the tilt can give, so the bound works
+    # at its limits throughout. The cue is felt closer to the car than a still cabin, and the
+    # bound's path is one the controller's last line follows (no range contact), felt at least
+    # as close to the car as the joint-space MPC it starts from.
     env = {**os.environ, "REGLER_PYTHON": sys.executable}
     out = tmp_path / "cue"
     r = subprocess.run(
-        [str(regler_binary()), "cue", "--drive", "slalom", "--drive-seconds", "8", "--out", str(out)], capture_output=True, text=True, env=env
+        [str(regler_binary()), "cue", "--drive", "braking", "--drive-seconds", "8", "--bound", "--out", str(out)], capture_output=True, text=True, env=env
     )
     assert r.returncode == 0, r.stderr
-    assert "commonroad MB (BMW 320i) slalom (8.0 s)" in r.stdout, r.stdout
+    assert "commonroad MB (BMW 320i) braking (8.0 s)" in r.stdout, r.stdout
     driven = np.loadtxt(out / "drive.csv", delimiter=",", skiprows=1)
     assert driven.shape == (2001, 7)
     summary = json.loads((out / "cue.json").read_text())
     assert summary["limit_contact_cycles"] == 0
     assert summary["score"]["combined"] < 0.85, summary["score"]["combined"]
+    line = next(x for x in r.stdout.splitlines() if x.startswith("regler cue: the bound:"))
+    assert line.endswith("; 0 limit-contact cycles"), line
+    assert summary["bound"]["combined"] <= summary["score"]["combined"], (summary["bound"]["combined"], summary["score"]["combined"])
+    assert summary["bound"]["combined"] < 0.45, line
     r = subprocess.run([str(regler_binary()), "cue", "--drive", "drift", "--out", str(tmp_path / "x")], capture_output=True, text=True, env=env)
     assert r.returncode == 2 and "--drive drift: " in r.stderr and "lane-change" in r.stderr, r.stderr
     r = subprocess.run(
         [str(regler_binary()), "cue", "--drive", "slalom", "--flight", "level", "--out", str(tmp_path / "y")], capture_output=True, text=True, env=env
     )
     assert r.returncode != 0 and "cannot be used with" in r.stderr, r.stderr
-
-
-def test_the_bound_of_the_braking_drive_is_what_the_arm_follows(tmp_path):
-    # 8 m/s² from 100 km/h: more than the tilt can give, so the bound works at its limits
-    # throughout. Its path must be one the controller's last line follows (no range contact)
-    # and, followed, felt at least as close to the car as the joint-space MPC it starts from.
-    env = {**os.environ, "REGLER_PYTHON": sys.executable}
-    out = tmp_path / "cue"
-    r = subprocess.run([str(regler_binary()), "cue", "--drive", "braking", "--bound", "--out", str(out)], capture_output=True, text=True, env=env)
-    assert r.returncode == 0, r.stderr
-    line = next(x for x in r.stdout.splitlines() if x.startswith("regler cue: the bound:"))
-    assert line.endswith("; 0 limit-contact cycles"), line
-    summary = json.loads((out / "cue.json").read_text())
-    assert summary["bound"]["combined"] <= summary["score"]["combined"], (summary["bound"]["combined"], summary["score"]["combined"])
-    assert summary["bound"]["combined"] < 0.45, line
