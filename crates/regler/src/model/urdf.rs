@@ -24,13 +24,13 @@ struct Side {
     name: Option<String>,
     /// Home configuration (deg; m for a prismatic joint), one entry per movable joint.
     home_deg: Option<Vec<f64>>,
-    start_search: Option<crate::model::RawStartSearch>,
+    start_search: Option<super::file::RawStartSearch>,
     base_link: Option<String>,
     flange_link: String,
     #[serde(rename = "joint", default)]
     joints: Vec<SideJoint>,
     tool: SideFrame,
-    cabin: Option<crate::model::RawCabin>,
+    cabin: Option<super::file::RawCabin>,
 }
 
 #[derive(Deserialize)]
@@ -262,7 +262,7 @@ pub fn parse<const N: usize>(urdf: &str, file: &str, side_text: &str, side_file:
 struct Parts {
     name: String,
     home_deg: Option<Vec<f64>>,
-    start_search: Option<crate::model::RawStartSearch>,
+    start_search: Option<super::file::RawStartSearch>,
     flange_link: String,
     joints: Vec<Joint>,
     flange: Isometry3<f64>,
@@ -450,7 +450,7 @@ fn parts(urdf: &str, file: &str, side_text: &str, side_file: &str) -> Result<Par
         UnitQuaternion::from_euler_angles(rpy[0].to_radians(), rpy[1].to_radians(), rpy[2].to_radians()),
     );
     // The envelope's fields and checks are the TOML model's.
-    let cabin: CabinEnvelope = crate::model::Checker { file: side_file, text: side_text }.cabin(&side.cabin)?;
+    let cabin: CabinEnvelope = super::file::Checker { file: side_file, text: side_text }.cabin(&side.cabin)?;
     Ok(Parts {
         name: side.name.unwrap_or(robot.name),
         home_deg: side.home_deg,
