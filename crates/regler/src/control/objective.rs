@@ -425,6 +425,23 @@ pub fn centre_term<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> (f64, Jo
     (w, g)
 }
 
+/// k1, k2 with which a run reports ω′ ([`monitors`]): those of the objective if it is ω′ (or
+/// ω_NK's k1), else the defaults.
+pub fn monitor_gains(obj: &Objective) -> (f64, f64) {
+    match *obj {
+        Objective::Modified { k1, k2 } => (k1, k2),
+        Objective::NelsonKhosla { k1 } => (k1, crate::controller::DEFAULT_K2),
+        _ => (crate::controller::DEFAULT_K1, crate::controller::DEFAULT_K2),
+    }
+}
+
+/// The paper's two measures of a configuration, whatever objective the controller climbs, from
+/// the limit product P and d = det(J·Jᵀ): ω = P·√d (eq. 11) and ω′ = (1 − e^(−k1·P))·(1 −
+/// e^(−k2·d)) (eq. 9), the values [`evaluate`] gives for `Classic` and `Modified`.
+pub fn monitors(p: f64, d: f64, k1: f64, k2: f64) -> (f64, f64) {
+    (p * d.sqrt(), (1.0 - (-k1 * p).exp()) * (1.0 - (-k2 * d).exp()))
+}
+
 /// Value and gradient of an objective from precomputed terms.
 pub fn evaluate<const N: usize>(obj: &Objective, t: &Terms<N>) -> (f64, JointsN<N>) {
     let sd = t.d.sqrt();
@@ -599,6 +616,21 @@ mod tests {
         }
         // 3 models × 4 tasks × 25 poses, less the telescopic arm's singular full-pose tasks.
         assert!(checked >= 200, "only {checked} poses with D > 0");
+    }
+
+    #[test]
+    fn the_monitors_are_the_objectives_omega_and_omega_prime() {
+        // What a run records as ω and ω′ is what the controller's ω and ω′ objectives are.
+        let m = Model::kr500();
+        let task = Task::five_d();
+        let (k1, k2) = monitor_gains(&Objective::Modified { k1: 20000.0, k2: 20.0 });
+        assert_eq!((k1, k2), (20000.0, 20.0));
+        for q in random_joints(&m, 100, 5) {
+            let t = Terms::new(&m, &q, &task.jacobian_with_derivatives(&forward(&m, &q)), 5);
+            let (w, wp) = monitors(t.p, t.d, k1, k2);
+            assert_eq!(w, evaluate(&Objective::Classic, &t).0);
+            assert_eq!(wp, evaluate(&Objective::Modified { k1, k2 }, &t).0);
+        }
     }
 
     #[test]

@@ -4,7 +4,6 @@
 use crate::controller::{Controller, ControllerConfig, CycleInput, Fault};
 use crate::kinematics::{forward, tool_pose, JointsN};
 use crate::model::{Model, N_JOINTS};
-use crate::objective::Objective;
 use crate::trajectory::Trajectory;
 use nalgebra::Vector6;
 use std::collections::VecDeque;
@@ -288,14 +287,7 @@ pub enum SimError {
 /// take 3.1 GB).
 pub const MAX_CYCLES: usize = 10_000_000;
 
-/// k1, k2 used to report ω′ for a run (those of the objective if it is ω′, else defaults).
-pub fn monitor_gains(obj: &Objective) -> (f64, f64) {
-    match *obj {
-        Objective::Modified { k1, k2 } => (k1, k2),
-        Objective::NelsonKhosla { k1 } => (k1, crate::controller::DEFAULT_K2),
-        _ => (crate::controller::DEFAULT_K1, crate::controller::DEFAULT_K2),
-    }
-}
+pub use crate::objective::monitor_gains;
 
 /// Run a simulation.
 pub fn simulate<const N: usize>(model: &Model<N>, spec: &SimSpec<N>) -> Result<SimResult<N>, SimError> {
@@ -351,6 +343,7 @@ pub fn simulate_until<const N: usize>(
             (None, LoopKind::Open) => tool_pose(&forward(model, &measured)),
         };
         let (pos_error, ang_error) = cfg.task.error_norms(&cfg.task.error(&xd, &actual));
+        let (omega, omega_prime) = crate::objective::monitors(out.p, out.det, k1, k2);
         samples.push(Sample {
             t,
             desired: xd,
@@ -360,8 +353,8 @@ pub fn simulate_until<const N: usize>(
             v_cmd: out.v_setpoint,
             pos_error,
             ang_error,
-            omega: out.p * out.det.sqrt(),
-            omega_prime: (1.0 - (-k1 * out.p).exp()) * (1.0 - (-k2 * out.det).exp()),
+            omega,
+            omega_prime,
             det: out.det,
             active: out.active,
             fault: out.fault,
@@ -414,6 +407,7 @@ pub fn follow_joints<const N: usize>(
         let det = crate::objective::gram_det(&cfg.task.jacobian(&frames), m);
         let p = crate::objective::limit_product(model, &measured).0;
         let (pos_error, ang_error) = cfg.task.error_norms(&cfg.task.error(&desired, &actual));
+        let (omega, omega_prime) = crate::objective::monitors(p, det, k1, k2);
         samples.push(Sample {
             t: k as f64 * cfg.ts,
             desired,
@@ -423,8 +417,8 @@ pub fn follow_joints<const N: usize>(
             v_cmd,
             pos_error,
             ang_error,
-            omega: p * det.sqrt(),
-            omega_prime: (1.0 - (-k1 * p).exp()) * (1.0 - (-k2 * det).exp()),
+            omega,
+            omega_prime,
             det,
             active: shaped.active,
             fault: None,
