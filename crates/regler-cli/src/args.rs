@@ -57,6 +57,11 @@ pub(crate) enum LoopArg {
     Open,
 }
 
+/// The controller's defaults (one table: [`regler::controller::ControllerConfig::default`]).
+fn defaults() -> regler::controller::ControllerConfig {
+    regler::controller::ControllerConfig::default()
+}
+
 /// Options shared by every command that runs the controller.
 #[derive(Args, Clone)]
 pub(crate) struct ControlArgs {
@@ -77,10 +82,10 @@ pub(crate) struct ControlArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub(crate) k: Option<f64>,
     /// Gradient gain k_g (paper mode).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = defaults().k_g)]
     pub(crate) kg: f64,
     /// Gradient gain k_n (null-space mode).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = defaults().k_n)]
     pub(crate) kn: f64,
     /// Joint-limit sharpness k1 of ω′ and ω_NK.
     #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_K1)]
@@ -89,16 +94,16 @@ pub(crate) struct ControlArgs {
     #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_K2)]
     pub(crate) k2: f64,
     /// Largest damping λ of the least-squares inverse.
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.2)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = defaults().damping.lambda_max)]
     pub(crate) lambda_max: f64,
     /// √det(J·Jᵀ) below which damping starts (paper solver).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.5)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = defaults().damping.w_threshold)]
     pub(crate) w0: f64,
     /// Smallest singular value of a priority level below which the sns solver damps it.
-    #[arg(long, allow_negative_numbers = true, default_value_t = regler::controller::DEFAULT_SIGMA_THRESHOLD)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = defaults().damping.sigma_threshold)]
     pub(crate) sigma0: f64,
     /// Cycle time (s): 0.004 (KR C4) or 0.012 (KR C2).
-    #[arg(long, allow_negative_numbers = true, default_value_t = 0.004)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = defaults().ts)]
     pub(crate) ts: f64,
     /// What the step is added to.
     #[arg(long, value_enum, default_value = "setpoint")]
@@ -152,7 +157,7 @@ pub(crate) fn load_model_n<const N: usize>(path: &Option<PathBuf>) -> Result<Mod
 
 impl ControlArgs {
     pub(crate) fn config(&self) -> Result<ControllerConfig, String> {
-        self.config_with_default_k(50.0)
+        self.config_with_default_k(regler::controller::DEFAULT_K)
     }
     pub(crate) fn config_with_default_k(&self, default_k: f64) -> Result<ControllerConfig, String> {
         // The flag names in messages: the options' field names with `-` for `_`.
@@ -225,5 +230,28 @@ pub(crate) fn or_dash(v: f64, prec: usize) -> String {
         "—".to_string()
     } else {
         format!("{v:.prec$}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Only {
+        #[command(flatten)]
+        control: ControlArgs,
+    }
+
+    #[test]
+    fn no_flag_is_the_core_s_default_and_its_options_default() {
+        // One table of defaults: the flags unset give the core's ControllerConfig::default and
+        // the options' default, field by field.
+        let a = Only::try_parse_from(["regler"]).unwrap().control;
+        assert_eq!(a.config().unwrap(), ControllerConfig::default());
+        assert_eq!(a.options(), ControlOptions::default());
+        let lag = a.config_with_default_k(regler::controller::DEFAULT_K_LAGGING).unwrap();
+        assert_eq!(lag, ControllerConfig { k: regler::controller::DEFAULT_K_LAGGING, ..Default::default() });
     }
 }

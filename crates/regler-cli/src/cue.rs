@@ -400,7 +400,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     if control.task == "5d" {
         control.task = "6d".into();
     }
-    let cfg = control.config_with_default_k(if a.lag { 20.0 } else { 50.0 })?;
+    let cfg = control.config_with_default_k(if a.lag { regler::controller::DEFAULT_K_LAGGING } else { regler::controller::DEFAULT_K })?;
     let dt = cfg.ts;
     let sourced = match (&a.flight, &a.drive) {
         (Some(name), _) => Some((from_python(PythonSource::Flight, name, a.flight_seconds, &a.out)?, PythonSource::Flight, name)),

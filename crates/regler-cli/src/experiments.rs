@@ -410,7 +410,7 @@ fn max_after(r: &regler::sim::SimResult, t: f64) -> f64 {
 pub fn cmd_loops(a: &LoopsArgs) -> Result<LoopsOutcome, String> {
     crate::files::fresh_dir(&a.out, "--out")?;
     let model = load_model(&a.control.model)?;
-    let cfg = a.control.config_with_default_k(20.0)?;
+    let cfg = a.control.config_with_default_k(regler::controller::DEFAULT_K_LAGGING)?;
     let traj = parse_trajectory(&a.trajectory)?;
     mkdir(&a.out)?;
     println!(

@@ -264,7 +264,7 @@ fn daemon_config(
     log: Option<PathBuf>,
 ) -> Result<DaemonConfig, String> {
     let model = load_model(&control.model)?;
-    let mut cfg = control.config_with_default_k(20.0)?;
+    let mut cfg = control.config_with_default_k(regler::controller::DEFAULT_K_LAGGING)?;
     cfg.ts = protocol.cycle.ts();
     cfg.validate().map_err(|e| format!("controller configuration: {e}"))?;
     let proto = protocol.config();

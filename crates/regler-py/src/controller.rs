@@ -158,7 +158,7 @@ impl PyController {
     #[pyo3(signature = (model=None, **config))]
     fn new(model: Option<Bound<'_, PyModel>>, config: Option<&Bound<'_, PyDict>>) -> PyResult<PyController> {
         let (options, _, _) = split_options(kwargs_json(config)?, false, &[])?;
-        let cfg = options.config(50.0).map_err(err)?;
+        let cfg = options.config(regler::controller::DEFAULT_K).map_err(err)?;
         let inner = match any_or_default(model.as_ref().map(|m| m.get())) {
             AnyModel::M6(m) => AnyController::C6(Controller::new(m, cfg).map_err(err)?),
             AnyModel::M7(m) => AnyController::C7(Controller::new(m, cfg).map_err(err)?),

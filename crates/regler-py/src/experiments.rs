@@ -61,7 +61,7 @@ pub(crate) fn amplitude_table<'py>(
     control: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let (c, _, _) = split_options(kwargs_json(control)?, false, &[])?;
-    let base = c.config(50.0).map_err(err)?;
+    let base = c.config(regler::controller::DEFAULT_K).map_err(err)?;
     let axes: Vec<usize> = axes
         .split(',')
         .map(|s| {
@@ -105,7 +105,7 @@ pub(crate) fn sweep_cells<'py>(
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
-    let spec = s.spec(c.config(50.0).map_err(err)?).map_err(err)?;
+    let spec = s.spec(c.config(regler::controller::DEFAULT_K).map_err(err)?).map_err(err)?;
     let a = cells.as_array();
     if a.ndim() != 2 || a.shape()[1] != names.len() {
         return Err(PyValueError::new_err(format!(

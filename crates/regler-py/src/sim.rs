@@ -53,7 +53,7 @@ pub(crate) fn simulate<'py>(
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
-    let cfg = c.config(50.0).map_err(err)?;
+    let cfg = c.config(regler::controller::DEFAULT_K).map_err(err)?;
     with_model!(any_or_default(model), m => {
         let spec = s.spec(cfg).map_err(err)?;
         let r = interruptible(py, |stop| regler::sim::simulate_until(&*m, &spec, stop))?.map_err(err)?;

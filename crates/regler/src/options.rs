@@ -7,7 +7,7 @@
 //! `sigma0` is σ₀. Units: s, 1/s, rad, m. Both structs deserialise with serde from any format
 //! (TOML, JSON, a Python dict), every field optional, unknown fields refused by name.
 
-use crate::controller::{ControllerConfig, Damping, Integration, Mode, Solver, DEFAULT_K1, DEFAULT_K2, DEFAULT_SIGMA_THRESHOLD};
+use crate::controller::{ControllerConfig, Damping, Integration, Mode, Solver, DEFAULT_K1, DEFAULT_K2};
 use crate::objective::Objective;
 use crate::sim::{LoopKind, PlantKind, SimSpec};
 use crate::task::{Priorities, Task};
@@ -100,20 +100,22 @@ pub struct ControlOptions {
 }
 
 impl Default for ControlOptions {
+    /// [`ControllerConfig::default`]'s values, by name.
     fn default() -> Self {
+        let c = ControllerConfig::default();
         ControlOptions {
             objective: "omega-prime".into(),
             mode: "paper".into(),
             task: "5d".into(),
             k: None,
-            kg: 0.1,
-            kn: 1.0,
+            kg: c.k_g,
+            kn: c.k_n,
             k1: DEFAULT_K1,
             k2: DEFAULT_K2,
-            lambda_max: 0.2,
-            w0: 0.5,
-            sigma0: DEFAULT_SIGMA_THRESHOLD,
-            ts: 0.004,
+            lambda_max: c.damping.lambda_max,
+            w0: c.damping.w_threshold,
+            sigma0: c.damping.sigma_threshold,
+            ts: c.ts,
             integrate_from: "setpoint".into(),
             solver: "sns".into(),
             priorities: "r,p;x,y,z;h".into(),

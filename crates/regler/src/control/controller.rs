@@ -154,13 +154,23 @@ pub const DEFAULT_K1: f64 = 20000.0;
 /// paper's paths and 0 at the stretched elbow or A5 = 0).
 pub const DEFAULT_K2: f64 = 20.0;
 
+/// The task feedback gain K (1/s) of a controller whose plant follows its set-points (an ideal
+/// or a simulated plant).
+pub const DEFAULT_K: f64 = 50.0;
+
+/// The task feedback gain K (1/s) where the plant lags (a real robot, its stand-in, the
+/// lagging plant): below the 12 ms lag's stability limit with margin.
+pub const DEFAULT_K_LAGGING: f64 = 20.0;
+
+/// The one table of the controller's defaults: the CLI's flags, [`crate::options`] and the
+/// Python package take theirs from here.
 impl Default for ControllerConfig {
     fn default() -> Self {
         ControllerConfig {
             task: Task::five_d(),
             mode: Mode::Paper,
             objective: Objective::Modified { k1: DEFAULT_K1, k2: DEFAULT_K2 },
-            k: 50.0,
+            k: DEFAULT_K,
             k_g: 0.1,
             k_n: 1.0,
             damping: Damping { lambda_max: 0.2, w_threshold: 0.5, sigma_threshold: DEFAULT_SIGMA_THRESHOLD },
