@@ -1,60 +1,18 @@
 //! The options several commands share (the controller's, the model file) and the parsing of
 //! angles and trajectories given on the command line.
 
-use clap::{Args, ValueEnum};
+use clap::builder::{PossibleValue, PossibleValuesParser};
+use clap::Args;
 use regler::controller::ControllerConfig;
 use regler::kinematics::Joints;
-use regler::options::ControlOptions;
+use regler::options::{self, ControlOptions, Named};
 use regler::trajectory::Trajectory;
 use regler::Model;
 use std::path::PathBuf;
 
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum ObjectiveArg {
-    /// No objective.
-    None,
-    /// ω (eq. 11) = P·√det(J·Jᵀ).
-    Omega,
-    /// ω_NK (eq. 8) = (1 − e^(−k1·P))·√det(J·Jᵀ).
-    OmegaNk,
-    /// ω′ (eq. 9) = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ))).
-    OmegaPrime,
-    /// ω2 (eq. 5) = √det(J·Jᵀ).
-    Yoshikawa,
-    /// ω1 (eq. 4): distance from the range centres.
-    Centre,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum ModeArg {
-    /// Gradient added unprojected (the paper's mode).
-    Paper,
-    /// Gradient projected into the task's null space.
-    Nullspace,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum IntegrationArg {
-    /// q_next = last set-point + Ts·q̇ (e and J at the measured q): rejects servo offsets.
-    Setpoint,
-    /// q_next = measured q + Ts·q̇ (the paper's literal form).
-    Measured,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum PlantArg {
-    /// Measured = commanded.
-    Ideal,
-    /// First-order lag behind a dead time (see --tau, --dead-cycles).
-    Lag,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum LoopArg {
-    /// Feed back the measured joints (Regelung).
-    Closed,
-    /// Integrate own commands, ignore the robot (Steuerung).
-    Open,
+/// The values of a word flag, with their help, from the core's table of them.
+pub(crate) fn words<T>(table: &'static [Named<T>]) -> PossibleValuesParser {
+    PossibleValuesParser::new(table.iter().map(|n| PossibleValue::new(n.word).help(n.help)))
 }
 
 /// The controller's defaults (one table: [`regler::controller::ControllerConfig::default`]).
@@ -69,11 +27,11 @@ pub(crate) struct ControlArgs {
     #[arg(long)]
     pub(crate) model: Option<PathBuf>,
     /// Objective climbed by the gradient term.
-    #[arg(long, value_enum, default_value = "omega-prime")]
-    pub(crate) objective: ObjectiveArg,
+    #[arg(long, value_parser = words(options::OBJECTIVES), default_value = "omega-prime")]
+    pub(crate) objective: String,
     /// How the gradient enters.
-    #[arg(long, value_enum, default_value = "paper")]
-    pub(crate) mode: ModeArg,
+    #[arg(long, value_parser = words(options::MODES), default_value = "paper")]
+    pub(crate) mode: String,
     /// Task: 5d (x,y,z,r,p), 6d, position, level, or a list like x,y,z,r.
     #[arg(long, default_value = "5d")]
     pub(crate) task: String,
@@ -106,25 +64,17 @@ pub(crate) struct ControlArgs {
     #[arg(long, allow_negative_numbers = true, default_value_t = defaults().ts)]
     pub(crate) ts: f64,
     /// What the step is added to.
-    #[arg(long, value_enum, default_value = "setpoint")]
-    pub(crate) integrate_from: IntegrationArg,
+    #[arg(long, value_parser = words(options::INTEGRATIONS), default_value = "setpoint")]
+    pub(crate) integrate_from: String,
     /// Solver: sns (task priorities with the joint bounds inside the solve) or paper (the
     /// paper's unconstrained step, then clamped, under a tilt guard that hands a cycle to the
     /// sns step or brakes where the cabin would reach its ±roll/pitch bound).
-    #[arg(long, value_enum, default_value = "sns")]
-    pub(crate) solver: SolverArg,
+    #[arg(long, value_parser = words(options::SOLVERS), default_value = "sns")]
+    pub(crate) solver: String,
     /// Priority levels of the task rows for the sns solver, highest first: levels separated by
     /// `;`, components by `,`.
     #[arg(long, default_value = "r,p;x,y,z;h")]
     pub(crate) priorities: String,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub(crate) enum SolverArg {
-    /// Orientation, then position, then heading, each within the joint bounds (SNS).
-    Sns,
-    /// The paper's: unconstrained step, then the limit shaper.
-    Paper,
 }
 
 /// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach`,
@@ -166,8 +116,8 @@ impl ControlArgs {
     /// These flags as run options (the words are the flags' values).
     pub(crate) fn options(&self) -> ControlOptions {
         ControlOptions {
-            objective: word(&self.objective.to_possible_value()),
-            mode: word(&self.mode.to_possible_value()),
+            objective: self.objective.clone(),
+            mode: self.mode.clone(),
             task: self.task.clone(),
             k: self.k,
             kg: self.kg,
@@ -178,8 +128,8 @@ impl ControlArgs {
             w0: self.w0,
             sigma0: self.sigma0,
             ts: self.ts,
-            integrate_from: word(&self.integrate_from.to_possible_value()),
-            solver: word(&self.solver.to_possible_value()),
+            integrate_from: self.integrate_from.clone(),
+            solver: self.solver.clone(),
             priorities: self.priorities.clone(),
         }
     }
@@ -194,11 +144,6 @@ pub(crate) fn merged(parts: &[serde_json::Result<serde_json::Value>]) -> serde_j
         }
     }
     serde_json::Value::Object(out)
-}
-
-/// The word a flag's value stands for (the option's value).
-pub(crate) fn word(v: &Option<clap::builder::PossibleValue>) -> String {
-    v.as_ref().map(|p| p.get_name().to_string()).unwrap_or_default()
 }
 
 /// An options error as the command line says it: the field as its flag (`--lambda-max`).
@@ -242,6 +187,43 @@ mod tests {
     struct Only {
         #[command(flatten)]
         control: ControlArgs,
+    }
+
+    #[test]
+    fn the_word_flags_take_the_core_s_words_and_each_means_what_the_core_says() {
+        use clap::CommandFactory;
+        let cmd = Only::command();
+        for (flag, table) in [
+            ("objective", options::OBJECTIVES.iter().map(|n| n.word).collect::<Vec<_>>()),
+            ("mode", options::MODES.iter().map(|n| n.word).collect()),
+            ("integrate_from", options::INTEGRATIONS.iter().map(|n| n.word).collect()),
+            ("solver", options::SOLVERS.iter().map(|n| n.word).collect()),
+        ] {
+            let arg = cmd.get_arguments().find(|a| a.get_id() == flag).unwrap();
+            let values: Vec<String> = arg.get_possible_values().iter().map(|v| v.get_name().to_string()).collect();
+            assert_eq!(values, table, "--{flag}");
+        }
+        let a = Only::try_parse_from([
+            "regler",
+            "--objective",
+            "omega-nk",
+            "--mode",
+            "nullspace",
+            "--solver",
+            "paper",
+            "--integrate-from",
+            "measured",
+        ])
+        .unwrap()
+        .control;
+        let c = a.config().unwrap();
+        assert_eq!(c.objective, regler::objective::Objective::NelsonKhosla { k1: regler::controller::DEFAULT_K1 });
+        assert_eq!(
+            (c.mode, c.solver, c.integration),
+            (regler::controller::Mode::NullSpace, regler::controller::Solver::Paper, regler::controller::Integration::Measured)
+        );
+        let e = Only::try_parse_from(["regler", "--objective", "fast"]).err().unwrap().to_string();
+        assert!(e.contains("omega-prime") && e.contains("centre"), "{e}");
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use crate::args::*;
 use crate::files::fresh_file;
 use crate::{interrupt, output};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use regler::options::SimOptions;
 use regler::sim::{PlantKind, SimSpec};
 use regler::Model;
@@ -23,8 +23,8 @@ pub(crate) struct SimulateArgs {
     #[arg(long, allow_negative_numbers = true, default_value_t = 20.0)]
     pub(crate) duration: f64,
     /// Plant model.
-    #[arg(long, value_enum, default_value = "ideal")]
-    pub(crate) plant: PlantArg,
+    #[arg(long, value_parser = crate::args::words(regler::options::PLANTS), default_value = "ideal")]
+    pub(crate) plant: String,
     /// Lag plant: servo time constant (s).
     #[arg(long, allow_negative_numbers = true, default_value_t = 0.012)]
     pub(crate) tau: f64,
@@ -32,8 +32,8 @@ pub(crate) struct SimulateArgs {
     #[arg(long, default_value_t = 3)]
     pub(crate) dead_cycles: usize,
     /// Closed or open loop.
-    #[arg(long = "loop", value_enum, default_value = "closed")]
-    pub(crate) loop_kind: LoopArg,
+    #[arg(long = "loop", value_parser = crate::args::words(regler::options::LOOPS), default_value = "closed")]
+    pub(crate) loop_kind: String,
     /// Output folder.
     #[arg(long, default_value = "out/simulate")]
     pub(crate) out: PathBuf,
@@ -52,10 +52,10 @@ impl SimulateArgs {
         SimOptions {
             trajectory: self.trajectory.clone(),
             duration: self.duration,
-            plant: word(&self.plant.to_possible_value()),
+            plant: self.plant.clone(),
             tau: self.tau,
             dead_cycles: self.dead_cycles,
-            loop_kind: word(&self.loop_kind.to_possible_value()),
+            loop_kind: self.loop_kind.clone(),
         }
     }
 }

@@ -25,7 +25,7 @@ pub enum OptionsError {
         /// What was given.
         value: String,
         /// The values it takes.
-        expected: &'static str,
+        expected: String,
     },
     /// A number that must be finite is not.
     #[error("{field} must be a finite number, got {value}")]
@@ -124,14 +124,89 @@ impl Default for ControlOptions {
 }
 
 /// `value` with `_` read as `-`, matched against `(name, result)` pairs.
-fn word<T: Copy>(field: &'static str, value: &str, expected: &'static str, table: &[(&str, T)]) -> Result<T, OptionsError> {
+fn word<T: Copy>(field: &'static str, value: &str, table: &[Named<T>]) -> Result<T, OptionsError> {
     let v = value.trim().replace('_', "-");
-    table.iter().find(|(n, _)| *n == v).map(|(_, t)| *t).ok_or_else(|| OptionsError::UnknownValue {
+    table.iter().find(|n| n.word == v || n.alias == Some(v.as_str())).map(|n| n.value).ok_or_else(|| OptionsError::UnknownValue {
         field,
         value: value.to_string(),
-        expected,
+        expected: table.iter().map(|n| n.word).collect::<Vec<_>>().join(", "),
     })
 }
+
+/// One value a word option takes: the word (`_` may stand for `-`), another spelling it
+/// accepts, what it means (the CLI's help for it) and what it is. Each option's table below is
+/// the one list of its values: the CLI's flags, these options, the Python package and the
+/// `--config` files all read it.
+#[derive(Clone, Copy, Debug)]
+pub struct Named<T: 'static> {
+    /// The word.
+    pub word: &'static str,
+    /// Another spelling, if any.
+    pub alias: Option<&'static str>,
+    /// What it means.
+    pub help: &'static str,
+    /// What it is.
+    pub value: T,
+}
+
+const fn named<T>(word: &'static str, help: &'static str, value: T) -> Named<T> {
+    Named { word, alias: None, help, value }
+}
+
+/// What the objective's word names (its gains come from k1 and k2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObjectiveName {
+    /// No objective.
+    None,
+    /// ω.
+    Omega,
+    /// ω_NK.
+    OmegaNk,
+    /// ω′.
+    OmegaPrime,
+    /// ω2.
+    Yoshikawa,
+    /// ω1.
+    Centre,
+}
+
+/// `objective`.
+pub const OBJECTIVES: &[Named<ObjectiveName>] = &[
+    named("none", "No objective", ObjectiveName::None),
+    named("omega", "ω (eq. 11) = P·√det(J·Jᵀ)", ObjectiveName::Omega),
+    named("omega-nk", "ω_NK (eq. 8) = (1 − e^(−k1·P))·√det(J·Jᵀ)", ObjectiveName::OmegaNk),
+    named("omega-prime", "ω′ (eq. 9) = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ)))", ObjectiveName::OmegaPrime),
+    named("yoshikawa", "ω2 (eq. 5) = √det(J·Jᵀ)", ObjectiveName::Yoshikawa),
+    Named { word: "centre", alias: Some("center"), help: "ω1 (eq. 4): distance from the range centres", value: ObjectiveName::Centre },
+];
+
+/// `mode`.
+pub const MODES: &[Named<Mode>] = &[
+    named("paper", "Gradient added unprojected (the paper's mode)", Mode::Paper),
+    named("nullspace", "Gradient projected into the task's null space", Mode::NullSpace),
+];
+
+/// `integrate_from`.
+pub const INTEGRATIONS: &[Named<Integration>] = &[
+    named("setpoint", "q_next = last set-point + Ts·q̇ (e and J at the measured q): rejects servo offsets", Integration::Setpoint),
+    named("measured", "q_next = measured q + Ts·q̇ (the paper's literal form)", Integration::Measured),
+];
+
+/// `solver`.
+pub const SOLVERS: &[Named<Solver>] = &[
+    named("sns", "Orientation, then position, then heading, each within the joint bounds (SNS)", Solver::Sns),
+    named("paper", "The paper's: unconstrained step, then the limit shaper", Solver::Paper),
+];
+
+/// `plant` (true: the lagging plant).
+pub const PLANTS: &[Named<bool>] =
+    &[named("ideal", "Measured = commanded", false), named("lag", "First-order lag behind a dead time (see --tau, --dead-cycles)", true)];
+
+/// `loop`.
+pub const LOOPS: &[Named<LoopKind>] = &[
+    named("closed", "Feed back the measured joints (Regelung)", LoopKind::Closed),
+    named("open", "Integrate own commands, ignore the robot (Steuerung)", LoopKind::Open),
+];
 
 fn finite(field: &'static str, value: f64) -> Result<f64, OptionsError> {
     if value.is_finite() {
@@ -145,20 +220,14 @@ impl ControlOptions {
     /// The objective these options name (with their k1, k2).
     pub fn objective(&self) -> Result<Objective, OptionsError> {
         let (k1, k2) = (self.k1, self.k2);
-        word(
-            "objective",
-            &self.objective,
-            "none, omega, omega-nk, omega-prime, yoshikawa, centre",
-            &[
-                ("none", Objective::None),
-                ("omega", Objective::Classic),
-                ("omega-nk", Objective::NelsonKhosla { k1 }),
-                ("omega-prime", Objective::Modified { k1, k2 }),
-                ("yoshikawa", Objective::Yoshikawa),
-                ("centre", Objective::Centre),
-                ("center", Objective::Centre),
-            ],
-        )
+        Ok(match word("objective", &self.objective, OBJECTIVES)? {
+            ObjectiveName::None => Objective::None,
+            ObjectiveName::Omega => Objective::Classic,
+            ObjectiveName::OmegaNk => Objective::NelsonKhosla { k1 },
+            ObjectiveName::OmegaPrime => Objective::Modified { k1, k2 },
+            ObjectiveName::Yoshikawa => Objective::Yoshikawa,
+            ObjectiveName::Centre => Objective::Centre,
+        })
     }
 
     /// The controller configuration, K defaulting to `default_k` (1/s); validated.
@@ -177,25 +246,21 @@ impl ControlOptions {
         ] {
             finite(n, v)?;
         }
-        let unknown = |e: crate::task::ParseError| OptionsError::UnknownValue { field: e.what, value: e.value, expected: e.expected };
+        let unknown =
+            |e: crate::task::ParseError| OptionsError::UnknownValue { field: e.what, value: e.value, expected: e.expected.to_string() };
         let task = Task::parse(&self.task).map_err(unknown)?;
         let priorities = Priorities::parse(&self.priorities).map_err(unknown)?;
         let cfg = ControllerConfig {
             task,
-            mode: word("mode", &self.mode, "paper, nullspace", &[("paper", Mode::Paper), ("nullspace", Mode::NullSpace)])?,
+            mode: word("mode", &self.mode, MODES)?,
             objective: self.objective()?,
             k,
             k_g: self.kg,
             k_n: self.kn,
             damping: Damping { lambda_max: self.lambda_max, w_threshold: self.w0, sigma_threshold: self.sigma0 },
             ts: self.ts,
-            integration: word(
-                "integrate_from",
-                &self.integrate_from,
-                "setpoint, measured",
-                &[("setpoint", Integration::Setpoint), ("measured", Integration::Measured)],
-            )?,
-            solver: word("solver", &self.solver, "sns, paper", &[("sns", Solver::Sns), ("paper", Solver::Paper)])?,
+            integration: word("integrate_from", &self.integrate_from, INTEGRATIONS)?,
+            solver: word("solver", &self.solver, SOLVERS)?,
             priorities,
         };
         cfg.validate()?;
@@ -238,7 +303,7 @@ impl Default for SimOptions {
 impl SimOptions {
     /// The plant these options name.
     pub fn plant<const N: usize>(&self) -> Result<PlantKind<N>, OptionsError> {
-        match word("plant", &self.plant, "ideal, lag", &[("ideal", false), ("lag", true)])? {
+        match word("plant", &self.plant, PLANTS)? {
             false => Ok(PlantKind::Ideal),
             true => {
                 if !(self.tau.is_finite() && self.tau >= 0.0) {
@@ -256,7 +321,7 @@ impl SimOptions {
             controller,
             trajectory,
             plant: self.plant()?,
-            loop_kind: word("loop", &self.loop_kind, "closed, open", &[("closed", LoopKind::Closed), ("open", LoopKind::Open)])?,
+            loop_kind: word("loop", &self.loop_kind, LOOPS)?,
             duration: finite("duration", self.duration)?,
             start: None,
             plant_model: None,
