@@ -124,8 +124,8 @@ def test_seven_and_eight_joint_models_run_the_controller(panda_urdf):
     h = 1e-6
     fd = np.array([(m.objective("omega-prime", q0 + h * e)[0] - m.objective("omega-prime", q0 - h * e)[0]) / (2 * h) for e in np.eye(7)])
     assert g.shape == (7,) and np.abs(g - fd).max() <= 1e-6 * max(1.0, np.abs(fd).max())
-    # The experiments still run 6-joint arms: they say so.
-    with pytest.raises(regler.ReglerError, match="this model has 7 joints: .* the experiments"):
+    # The start-pose search runs 6-joint arms (as the CLI's): it says so.
+    with pytest.raises(regler.ReglerError, match="this model has 7 joints: .* startpose runs 6-joint arms"):
         regler.startpose(m)
 
 

@@ -77,13 +77,18 @@ pub(crate) fn amplitude_table<'py>(
         }
     }
     let o = AmplitudeOptions { frequency, periods, tol_position: tol_mm * 1e-3, tol_angle: tol_deg.to_radians(), ..Default::default() };
-    let model = model_or_default(model)?;
+    // Any joint count, as the CLI's `amplitude`.
+    let model = any_or_default(model);
     let objectives =
         [Objective::None, Objective::Classic, Objective::NelsonKhosla { k1: c.k1 }, Objective::Modified { k1: c.k1, k2: c.k2 }];
     let cells = py.detach(|| {
-        let gains: Vec<(Objective, f64)> =
-            objectives.iter().map(|&ob| (ob, amplitude::choose_gain(&model, &base, ob, fixed_gains.then_some(c.kg), c.kg).0)).collect();
-        amplitude::table(&model, &base, &axes, &gains, &o)
+        with_model!(&model, model => {
+            let gains: Vec<(Objective, f64)> = objectives
+                .iter()
+                .map(|&ob| (ob, amplitude::choose_gain(&**model, &base, ob, fixed_gains.then_some(c.kg), c.kg).0))
+                .collect();
+            amplitude::table(&**model, &base, &axes, &gains, &o)
+        })
     });
     let list = PyList::empty(py);
     for cell in &cells {
@@ -105,7 +110,7 @@ pub(crate) fn sweep_cells<'py>(
     options: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyList>> {
     let (c, s, _) = split_options(kwargs_json(options)?, true, &[])?;
-    let spec = s.spec(c.config(regler::controller::DEFAULT_K).map_err(err)?).map_err(err)?;
+    let cfg = c.config(regler::controller::DEFAULT_K).map_err(err)?;
     let a = cells.as_array();
     if a.ndim() != 2 || a.shape()[1] != names.len() {
         return Err(PyValueError::new_err(format!(
@@ -117,15 +122,19 @@ pub(crate) fn sweep_cells<'py>(
     // Each cell as a one-cell grid: the core's sweep sets, validates and runs it.
     let grids: Vec<Grid> =
         a.outer_iter().map(|row| Grid { axes: names.iter().cloned().zip(row.iter().map(|&v| vec![v])).collect() }).collect();
-    let model = model_or_default(model)?;
-    // Ctrl-C: the cells not finished are left out and KeyboardInterrupt is raised.
-    let results = interruptible(py, |stop| {
-        grids.par_iter().map(|g| sweep::run_until(&model, &spec, g, &|| {}, stop).map(|mut v| v.pop())).collect::<Result<Vec<_>, _>>()
-    })?;
+    // Any joint count, as the CLI's `sweep`.
+    let model = any_or_default(model);
     let list = PyList::empty(py);
-    for cell in results.map_err(err)?.into_iter().flatten() {
-        list.append(json_to_py(py, &serde_json::to_value(&cell.summary).map_err(err)?)?)?;
-    }
+    with_model!(&model, model => {
+        let spec = s.spec(cfg.clone()).map_err(err)?;
+        // Ctrl-C: the cells not finished are left out and KeyboardInterrupt is raised.
+        let results = interruptible(py, |stop| {
+            grids.par_iter().map(|g| sweep::run_until(&**model, &spec, g, &|| {}, stop).map(|mut v| v.pop())).collect::<Result<Vec<_>, _>>()
+        })?;
+        for cell in results.map_err(err)?.into_iter().flatten() {
+            list.append(json_to_py(py, &serde_json::to_value(&cell.summary).map_err(err)?)?)?;
+        }
+    });
     Ok(list)
 }
 

@@ -79,7 +79,7 @@ impl PyModel {
         match &self.model {
             AnyModel::M6(m) => Ok(m.clone()),
             other => Err(err(format!(
-                "this model has {} joints: the kinematics, objectives, Controller and simulate take it; the experiments (startpose, amplitude, sweep) run 6-joint arms so far",
+                "this model has {} joints: the kinematics, objectives, Controller, simulate, amplitude_table and sweep take it; startpose runs 6-joint arms so far (as the CLI)",
                 with_model!(other, m => m.joints.len())
             ))),
         }
