@@ -126,7 +126,7 @@ pub(crate) fn sweep_cells<'py>(
     let model = any_or_default(model);
     let list = PyList::empty(py);
     with_model!(&model, model => {
-        let spec = s.spec(cfg.clone()).map_err(err)?;
+        let spec = s.spec(cfg).map_err(err)?;
         // Ctrl-C: the cells not finished are left out and KeyboardInterrupt is raised.
         let results = interruptible(py, |stop| {
             grids.par_iter().map(|g| sweep::run_until(&**model, &spec, g, &|| {}, stop).map(|mut v| v.pop())).collect::<Result<Vec<_>, _>>()
