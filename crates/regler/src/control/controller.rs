@@ -335,6 +335,45 @@ impl<const N: usize> CycleOutput<N> {
     }
 }
 
+/// One cycle as every solver starts it ([`Controller::cycle`]).
+struct Prepared<const N: usize> {
+    /// The state the cycle starts from.
+    st: State<N>,
+    fault: Option<Fault>,
+    desired_ok: bool,
+    /// The envelope's rate limiter after this cycle's desired pose.
+    reference: Option<Reference>,
+    /// The tool pose at the fed-back q.
+    pose: Vector6<f64>,
+    full_j: Jacobian<N>,
+    /// The task's rows of the Jacobian.
+    j: Jacobian<N>,
+    gram: Gram,
+    x_followed: Vector6<f64>,
+    xd_followed: Vector6<f64>,
+    /// What the envelope changed ([`crate::envelope::flags`]).
+    envelope: u8,
+    no_objective: bool,
+    p: f64,
+    objective: f64,
+    grad: JointsN<N>,
+    /// The error of every pose component; `error` its task rows.
+    e6: Vector6<f64>,
+    error: Vector6<f64>,
+    offset: JointsN<N>,
+    bounds: Bounds<N>,
+}
+
+/// What a solver's cycle gives.
+struct Solved<const N: usize> {
+    shaped: Shaped<N>,
+    active: [u8; N],
+    task_scale: f64,
+    out_of_reach: bool,
+    last_line: bool,
+    tilt_guard: bool,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct State<const N: usize> {
     q: JointsN<N>,
@@ -634,8 +673,6 @@ impl<const N: usize> Controller<N> {
     /// is no set-point (q NaN, velocity 0) with [`Fault::MeasuredNotFinite`] or
     /// [`Fault::MeasuredFarOutside`], and the state stays unset.
     pub fn cycle(&mut self, input: &CycleInput<N>) -> CycleOutput<N> {
-        let model: &Model<N> = &self.model;
-        let q_ok = input.q.iter().all(|x| x.is_finite());
         let st = match self.state {
             Some(s) => s,
             // No valid measurement yet and nothing to move from: no set-point (NaN), a fault;
@@ -647,6 +684,39 @@ impl<const N: usize> Controller<N> {
             },
         };
         self.state = Some(st);
+        let c = self.prepare(input, st);
+        // One cycle per solver, each from the same prepared cycle.
+        let d = match self.config.solver {
+            Solver::Sns => self.sns_cycle(&c),
+            Solver::Paper => self.paper_cycle(&c),
+        };
+        let s = d.shaped;
+        self.state = Some(State { q: s.q, v: s.v, reference: if c.desired_ok { c.reference } else { None }, tilt_guard: d.tilt_guard });
+        CycleOutput {
+            q_setpoint: s.q,
+            v_setpoint: s.v,
+            pose: c.pose,
+            error: c.error,
+            det: c.gram.det,
+            p: c.p,
+            objective: c.objective,
+            active: d.active,
+            fault: c.fault,
+            task_scale: d.task_scale,
+            out_of_reach: d.out_of_reach,
+            last_line: d.last_line,
+            tilt_guard: d.tilt_guard,
+            envelope: c.envelope,
+            x_followed: c.x_followed,
+        }
+    }
+
+    /// What every solver's cycle starts from: the fed-back q (or the last set-point where it is
+    /// not finite), its kinematics, the desired pose through the envelope, the objective's
+    /// gradient, the error and the joint bounds of this cycle.
+    fn prepare(&self, input: &CycleInput<N>, st: State<N>) -> Prepared<N> {
+        let model: &Model<N> = &self.model;
+        let q_ok = input.q.iter().all(|x| x.is_finite());
         let desired_ok = input.x_desired.iter().chain(input.xd_desired.iter()).all(|x| x.is_finite());
         let fault = if !desired_ok {
             Some(Fault::DesiredNotFinite)
@@ -667,7 +737,7 @@ impl<const N: usize> Controller<N> {
 
         // Desired pose through the envelope (clamp, then rate limits).
         let mut reference = st.reference;
-        let (x_followed, xd_followed, env_flags) = if desired_ok {
+        let (x_followed, xd_followed, envelope) = if desired_ok {
             let (xc, mut f) = envelope::clamp(&model.cabin, &input.x_desired);
             let r = reference.get_or_insert_with(|| Reference::at_rest(pose));
             let (x, v, limited) = r.step(&model.cabin, &xc, &input.xd_desired, cfg.ts, task.select_mask());
@@ -690,13 +760,8 @@ impl<const N: usize> Controller<N> {
         } else {
             Some(Terms::without_det_gradient(model, &q, gram.det))
         };
-        let det = gram.det;
         let p = terms.map_or_else(|| objective::limit_product(model, &q).0, |t| t.p);
-        let (obj_value, grad) = terms.map_or((0.0, JointsN::<N>::zeros()), |t| obj.evaluate(model, &q, &t));
-
-        let w = det.sqrt();
-        let w0 = cfg.damping.w_threshold;
-        let lambda2 = if w < w0 { cfg.damping.lambda_max.powi(2) * (1.0 - (w / w0).powi(2)) } else { 0.0 };
+        let (objective, grad) = terms.map_or((0.0, JointsN::<N>::zeros()), |t| obj.evaluate(model, &q, &t));
         // Error of every pose component (angles wrapped); the task's rows are `error`.
         let e6 = if desired_ok { Task::full().error(&x_followed, &pose) } else { Vector6::zeros() };
         let error = task.select(&e6);
@@ -706,70 +771,89 @@ impl<const N: usize> Controller<N> {
             Integration::Measured => (q - st.q) / cfg.ts,
         };
         let bounds = Bounds::new(&self.limits, &st.q, &st.v, cfg.ts);
-        // Wished rate of every pose component for the SNS solve (only task rows are used); the
-        // feedback part is capped by the envelope's rate limits. Made only where an SNS step is.
-        let y_sns = || xd_followed + capped_feedback(&model.cabin, &e6, cfg.k, task.select_mask());
-        let mut task_scale = 1.0;
-        let mut out_of_reach = false;
-        let wish = match fault {
-            // Brake as hard as the limits allow (the paper solver: the shaper does it).
-            Some(_) if cfg.solver == Solver::Sns => bounds.brake(),
-            Some(_) => JointsN::<N>::zeros(),
-            None => match cfg.solver {
-                Solver::Paper => self
-                    .paper_step(&j, &gram, lambda2, &(task.select(&xd_followed) + error * cfg.k), &grad)
-                    .map_or(JointsN::<N>::zeros(), |qdot| qdot + offset),
-                Solver::Sns => {
-                    let (v, scale, oor) = self.sns_step(&full_j, &y_sns(), &bounds, &offset, &grad, obj.is_none());
-                    task_scale = scale;
-                    out_of_reach = oor;
-                    v
-                }
-            },
+        Prepared {
+            st,
+            fault,
+            desired_ok,
+            reference,
+            pose,
+            full_j,
+            j,
+            gram,
+            x_followed,
+            xd_followed,
+            envelope,
+            no_objective: obj.is_none(),
+            p,
+            objective,
+            grad,
+            e6,
+            error,
+            offset,
+            bounds,
+        }
+    }
+
+    /// The SNS step: the task rows by priority within this cycle's joint bounds (braking as
+    /// hard as they allow on a fault), then the last-line shaper, which should change nothing.
+    fn sns_cycle(&self, c: &Prepared<N>) -> Solved<N> {
+        let cfg = &self.config;
+        let (wish, task_scale, out_of_reach) = match c.fault {
+            Some(_) => (c.bounds.brake(), 1.0, false),
+            None => self.sns_step(&c.full_j, &self.sns_wish(c), &c.bounds, &c.offset, &c.grad, c.no_objective),
         };
-        let mut s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &wish, cfg.ts);
-        // The paper's step knows nothing of the cabin's tilt. Where its set-point, braked to rest
-        // from there, would tilt the cabin to within TILT_GUARD_MARGIN of the envelope's bound,
-        // the SNS step (orientation first) replaces it, until the paper's step would again stay
-        // TILT_GUARD_RELEASE inside the bound. Where the SNS step, braked to rest, would tilt the
-        // cabin beyond the bound (or, outside it, further than it is), the cycle brakes: every
-        // set-point taken has a braking motion that keeps the cabin within its bound.
-        let mut tilt_guard = false;
+        let shaped = limits::shape_within(&self.limits, &c.bounds, &c.st.q, &c.st.v, &wish, cfg.ts);
+        let last_line = (shaped.v - wish).amax() > LAST_LINE_TOLERANCE;
+        Solved { active: bound_flags(&c.bounds, &shaped.v), shaped, task_scale, out_of_reach, last_line, tilt_guard: false }
+    }
+
+    /// The paper's step (unconstrained, damped near singularities; on a fault none), shaped
+    /// into the limits, under the tilt guard: the step knows nothing of the cabin's tilt.
+    /// Where its set-point, braked to rest from there, would tilt the cabin to within
+    /// TILT_GUARD_MARGIN of the envelope's bound, the SNS step (orientation first) replaces it,
+    /// until the paper's step would again stay TILT_GUARD_RELEASE inside the bound. Where the
+    /// SNS step, braked to rest, would tilt the cabin beyond the bound (or, outside it, further
+    /// than it is), the cycle brakes: every set-point taken has a braking motion that keeps the
+    /// cabin within its bound.
+    fn paper_cycle(&self, c: &Prepared<N>) -> Solved<N> {
+        let (model, cfg) = (&self.model, &self.config);
+        let task = &cfg.task;
+        let st = &c.st;
+        let wish = match c.fault {
+            Some(_) => JointsN::<N>::zeros(),
+            None => {
+                // The damping λ² of the least-squares inverse, from √det(J·Jᵀ) below w0.
+                let w = c.gram.det.sqrt();
+                let w0 = cfg.damping.w_threshold;
+                let lambda2 = if w < w0 { cfg.damping.lambda_max.powi(2) * (1.0 - (w / w0).powi(2)) } else { 0.0 };
+                self.paper_step(&c.j, &c.gram, lambda2, &(task.select(&c.xd_followed) + c.error * cfg.k), &c.grad)
+                    .map_or(JointsN::<N>::zeros(), |qdot| qdot + c.offset)
+            }
+        };
+        let mut s = limits::shape_within(&self.limits, &c.bounds, &st.q, &st.v, &wish, cfg.ts);
+        let (mut task_scale, mut out_of_reach, mut tilt_guard) = (1.0, false, false);
         let allowed = if st.tilt_guard { -TILT_GUARD_RELEASE } else { -TILT_GUARD_MARGIN };
-        if cfg.solver == Solver::Paper && fault.is_none() && stop_tilt_excess(model, &self.limits, &s.q, &s.v) > allowed {
+        if c.fault.is_none() && stop_tilt_excess(model, &self.limits, &s.q, &s.v) > allowed {
             tilt_guard = true;
-            let (v, scale, oor) = self.sns_step(&full_j, &y_sns(), &bounds, &offset, &grad, obj.is_none());
-            let sns = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &v, cfg.ts);
-            if stop_tilt_excess(model, &self.limits, &sns.q, &sns.v) <= tilt_excess(&model.cabin, &pose).max(0.0) {
+            let (v, scale, oor) = self.sns_step(&c.full_j, &self.sns_wish(c), &c.bounds, &c.offset, &c.grad, c.no_objective);
+            let sns = limits::shape_within(&self.limits, &c.bounds, &st.q, &st.v, &v, cfg.ts);
+            if stop_tilt_excess(model, &self.limits, &sns.q, &sns.v) <= tilt_excess(&model.cabin, &c.pose).max(0.0) {
                 s = sns;
                 task_scale = scale;
                 out_of_reach = oor;
             } else {
-                s = limits::shape_within(&self.limits, &bounds, &st.q, &st.v, &bounds.brake(), cfg.ts);
+                s = limits::shape_within(&self.limits, &c.bounds, &st.q, &st.v, &c.bounds.brake(), cfg.ts);
                 task_scale = 0.0;
             }
         }
-        let last_line = cfg.solver == Solver::Sns && (s.v - wish).amax() > LAST_LINE_TOLERANCE;
+        Solved { active: s.active, shaped: s, task_scale, out_of_reach, last_line: false, tilt_guard }
+    }
 
-        let active = if cfg.solver == Solver::Sns { bound_flags(&bounds, &s.v) } else { s.active };
-        self.state = Some(State { q: s.q, v: s.v, reference: if desired_ok { reference } else { None }, tilt_guard });
-        CycleOutput {
-            q_setpoint: s.q,
-            v_setpoint: s.v,
-            pose,
-            error,
-            det,
-            p,
-            objective: obj_value,
-            active,
-            fault,
-            task_scale,
-            out_of_reach,
-            last_line,
-            tilt_guard,
-            envelope: env_flags,
-            x_followed,
-        }
+    /// The wished rate of every pose component for an SNS step (only the task's rows are used):
+    /// the desired rate plus the feedback, capped by the envelope's rate limits.
+    fn sns_wish(&self, c: &Prepared<N>) -> Vector6<f64> {
+        let cfg = &self.config;
+        c.xd_followed + capped_feedback(&self.model.cabin, &c.e6, cfg.k, cfg.task.select_mask())
     }
 
     /// The SNS step for the wished pose rate `y_full` (all six components; the task's rows are
