@@ -584,46 +584,6 @@ pub fn cue(v: &VehicleMotion, p: &MpcParams, neutral: &Vector6<f64>) -> MpcRun {
     MpcRun { poses, solve_times }
 }
 
-/// The MPC weights searched by [`tune`]: every combination of these values.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct TuneGrid {
-    /// `w_rotation` values.
-    pub w_rotation: Vec<f64>,
-    /// `w_position` values.
-    pub w_position: Vec<f64>,
-    /// `w_tilt_rate` values.
-    pub w_tilt_rate: Vec<f64>,
-}
-
-impl Default for TuneGrid {
-    fn default() -> Self {
-        TuneGrid { w_rotation: vec![200.0, 500.0, 2000.0, 5000.0], w_position: vec![1.0, 2.0], w_tilt_rate: vec![0.1] }
-    }
-}
-
-/// The result of [`tune`].
-pub type Tuned = super::score::Tuned<MpcParams>;
-
-/// The grid point with the best combined perceived-motion score of the desired cabin motion,
-/// among those whose cabin stays within `max_travel` m of the neutral pose (the QP's own
-/// bound is per axis); parallel over the grid, each point one MPC run.
-pub fn tune(v: &VehicleMotion, base: &MpcParams, grid: &TuneGrid, max_travel: f64) -> Tuned {
-    let mut points = Vec::new();
-    for &wr in &grid.w_rotation {
-        for &wp in &grid.w_position {
-            for &wt in &grid.w_tilt_rate {
-                points.push(MpcParams { w_rotation: wr, w_position: wp, w_tilt_rate: wt, ..*base });
-            }
-        }
-    }
-    let eval = |p: &MpcParams| -> Option<f64> {
-        let poses = cue(v, p, &Vector6::zeros()).poses;
-        let travel = poses.iter().map(|x| x.fixed_rows::<3>(0).norm()).fold(0.0, f64::max);
-        (travel <= max_travel).then(|| super::score::desired_score(v, &poses))
-    };
-    super::score::search(&points, base, eval)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -710,18 +670,6 @@ mod tests {
         let (free, held) = (felt_peak(0.0), felt_peak(2.5));
         assert!(free > 3.6, "unlimited: felt at {free:.2}°/s");
         assert!(held <= 2.5 * 1.05, "felt at {held:.2}°/s (unlimited {free:.2}°/s)");
-    }
-
-    #[test]
-    fn tuning_never_does_worse_than_the_defaults_and_keeps_the_travel() {
-        let v = VehicleMotion::scenario("braking", 0.012).unwrap();
-        let grid = TuneGrid { w_rotation: vec![200.0, 2000.0], w_position: vec![2.0], w_tilt_rate: vec![0.1] };
-        let t = tune(&v, &MpcParams::default(), &grid, 0.5);
-        assert_eq!(t.tried, 2);
-        assert!(t.score <= t.default_score && t.feasible >= 1, "{t:?}");
-        let poses = cue(&v, &t.params, &Vector6::zeros()).poses;
-        assert!(poses.iter().all(|p| p.fixed_rows::<3>(0).norm() <= 0.5));
-        assert!((super::super::score::desired_score(&v, &poses) - t.score).abs() < 1e-12);
     }
 
     #[test]

@@ -221,18 +221,13 @@ pub fn score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canal
     Score { channels, combined }
 }
 
-/// The combined score of cabin poses taken as the cabin's motion (the desired poses: the
-/// controller follows them to within millimetres when they stay in the envelope).
-pub fn desired_score(v: &VehicleMotion, poses: &[Vector6<f64>]) -> f64 {
-    combined_score(v, &cabin_motion(poses, v.dt), &Otoliths::default(), &Canals::default())
-}
-
 /// [`Score::combined`] alone (no delays computed).
 pub fn combined_score(vehicle: &VehicleMotion, cabin: &CabinMotion, oto: &Otoliths, canals: &Canals) -> f64 {
     combined(&channels(vehicle, cabin, oto, canals, false))
 }
 
-/// The result of a parameter [`search`] (the washout's and the MPC's tuning).
+/// The result of a parameter [`search`] (the tuning of `regler cue --tune`: every point scored on
+/// the path the arm follows, [`super::tuning`]).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Tuned<P> {
     /// The best parameters found (`base` if none beat it).
