@@ -214,8 +214,13 @@ def test_ctrl_c_stops_a_long_call_at_once_with_keyboard_interrupt(call):
     import sys
     import time
 
-    # The call is the process's first array call (the numpy API is loaded at import).
-    code = f"import regler, numpy as np, sys\nprint('go', flush=True)\n{call}\nprint('finished', flush=True)"
+    # The call is the process's first array call (the numpy API is loaded at import). Python's
+    # own Ctrl-C handler is installed first: a suite started in the background of a shell
+    # without job control inherits SIGINT ignored, and then Python raises nothing by design.
+    code = (
+        "import signal\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        f"import regler, numpy as np, sys\nprint('go', flush=True)\n{call}\nprint('finished', flush=True)"
+    )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "go"
     time.sleep(1.0)
