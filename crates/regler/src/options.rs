@@ -153,31 +153,17 @@ const fn named<T>(word: &'static str, help: &'static str, value: T) -> Named<T> 
     Named { word, alias: None, help, value }
 }
 
-/// What the objective's word names (its gains come from k1 and k2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ObjectiveName {
-    /// No objective.
-    None,
-    /// ω.
-    Omega,
-    /// ω_NK.
-    OmegaNk,
-    /// ω′.
-    OmegaPrime,
-    /// ω2.
-    Yoshikawa,
-    /// ω1.
-    Centre,
-}
+/// The objective a word names, given the options' k1 and k2.
+pub type ObjectiveOf = fn(f64, f64) -> Objective;
 
 /// `objective`.
-pub const OBJECTIVES: &[Named<ObjectiveName>] = &[
-    named("none", "No objective", ObjectiveName::None),
-    named("omega", "ω (eq. 11) = P·√det(J·Jᵀ)", ObjectiveName::Omega),
-    named("omega-nk", "ω_NK (eq. 8) = (1 − e^(−k1·P))·√det(J·Jᵀ)", ObjectiveName::OmegaNk),
-    named("omega-prime", "ω′ (eq. 9) = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ)))", ObjectiveName::OmegaPrime),
-    named("yoshikawa", "ω2 (eq. 5) = √det(J·Jᵀ)", ObjectiveName::Yoshikawa),
-    Named { word: "centre", alias: Some("center"), help: "ω1 (eq. 4): distance from the range centres", value: ObjectiveName::Centre },
+pub const OBJECTIVES: &[Named<ObjectiveOf>] = &[
+    named("none", "No objective", |_, _| Objective::None),
+    named("omega", "ω (eq. 11) = P·√det(J·Jᵀ)", |_, _| Objective::Classic),
+    named("omega-nk", "ω_NK (eq. 8) = (1 − e^(−k1·P))·√det(J·Jᵀ)", |k1, _| Objective::NelsonKhosla { k1 }),
+    named("omega-prime", "ω′ (eq. 9) = (1 − e^(−k1·P))·(1 − e^(−k2·det(J·Jᵀ)))", |k1, k2| Objective::Modified { k1, k2 }),
+    named("yoshikawa", "ω2 (eq. 5) = √det(J·Jᵀ)", |_, _| Objective::Yoshikawa),
+    Named { word: "centre", alias: Some("center"), help: "ω1 (eq. 4): distance from the range centres", value: |_, _| Objective::Centre },
 ];
 
 /// `mode`.
@@ -219,15 +205,7 @@ fn finite(field: &'static str, value: f64) -> Result<f64, OptionsError> {
 impl ControlOptions {
     /// The objective these options name (with their k1, k2).
     pub fn objective(&self) -> Result<Objective, OptionsError> {
-        let (k1, k2) = (self.k1, self.k2);
-        Ok(match word("objective", &self.objective, OBJECTIVES)? {
-            ObjectiveName::None => Objective::None,
-            ObjectiveName::Omega => Objective::Classic,
-            ObjectiveName::OmegaNk => Objective::NelsonKhosla { k1 },
-            ObjectiveName::OmegaPrime => Objective::Modified { k1, k2 },
-            ObjectiveName::Yoshikawa => Objective::Yoshikawa,
-            ObjectiveName::Centre => Objective::Centre,
-        })
+        Ok(word("objective", &self.objective, OBJECTIVES)?(self.k1, self.k2))
     }
 
     /// The controller configuration, K defaulting to `default_k` (1/s); validated.
