@@ -5,6 +5,7 @@ use clap::builder::{PossibleValue, PossibleValuesParser};
 use clap::Args;
 use regler::controller::ControllerConfig;
 use regler::kinematics::Joints;
+use regler::model::AnyModel;
 use regler::options::{self, ControlOptions, Named};
 use regler::trajectory::Trajectory;
 use regler::Model;
@@ -78,31 +79,23 @@ pub(crate) struct ControlArgs {
 }
 
 /// The 6-joint model of a command that runs only such arms (all but `simulate`, `reach`,
-/// `view`, `paper`, `amplitude` and `sweep`).
+/// `view`, `paper`, `amplitude`, `sweep` and `cue`).
 pub(crate) fn load_model(path: &Option<PathBuf>) -> Result<Model, String> {
-    match joint_count(path)? {
-        6 => load_model_n(path),
-        n => Err(format!(
-            "{}: the model has {n} joints; this command runs 6-joint arms so far (`simulate`, `reach`, `view`, `paper`, `amplitude` and `sweep` run 7 and 8)",
-            path.as_deref().map_or("<embedded kr500.toml>".to_string(), |p| p.display().to_string())
+    let any = load_any(path)?;
+    match any.six() {
+        Some(m) => Ok((**m).clone()),
+        None => Err(format!(
+            "{}: the model has {} joints; this command runs 6-joint arms so far (`simulate`, `reach`, `view`, `paper`, `amplitude` and `sweep` run 7 and 8)",
+            path.as_deref().map_or("<embedded kr500.toml>".to_string(), |p| p.display().to_string()),
+            any.joints()
         )),
     }
 }
 
-/// The joint count of the model file `path` (None: the embedded KR 500, 6).
-pub(crate) fn joint_count(path: &Option<PathBuf>) -> Result<usize, String> {
-    match path {
-        Some(p) => Model::joint_count_of(p).map_err(|e| e.to_string()),
-        None => Ok(6),
-    }
-}
-
-/// The model file `path` with N joints (None: the embedded KR 500).
-pub(crate) fn load_model_n<const N: usize>(path: &Option<PathBuf>) -> Result<Model<N>, String> {
-    match path {
-        Some(p) => Model::<N>::load(p).map_err(|e| e.to_string()),
-        None => Model::<N>::parse_toml(regler::model::KR500_TOML, "<embedded kr500.toml>").map_err(|e| e.to_string()),
-    }
+/// The model file `path` as the model of its own joint count, 6, 7 or 8 (None: the embedded
+/// KR 500); run it with [`regler::with_model!`].
+pub(crate) fn load_any(path: &Option<PathBuf>) -> Result<AnyModel, String> {
+    Model::load_any_or_kr500(path.as_deref()).map_err(|e| e.to_string())
 }
 
 impl ControlArgs {

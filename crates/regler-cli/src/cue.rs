@@ -328,7 +328,7 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
     if let Some(spec) = &a.input {
         match algorithm {
             Algorithm::Washout => crate::live::cue_live::<6>(a, spec, &washout_params(a)?, None)?,
-            Algorithm::JointMpc => with_joint_count!(&a.control.model, cue_live_mpc(a, spec))?,
+            Algorithm::JointMpc => regler::with_model!(crate::args::load_any(&a.control.model)?, m => cue_live_mpc(a, spec, &*m))?,
             Algorithm::Mpc => return Err(
                 "--input with --algorithm mpc: live cueing runs the joint-space MPC or the washout (add --algorithm joint-mpc or washout)"
                     .into(),
@@ -344,12 +344,11 @@ pub fn cmd_cue(a: &CueArgs) -> Result<CueOutcome, String> {
             pictures: vec![],
         });
     }
-    with_joint_count!(&a.control.model, cue_with(a, algorithm))
+    regler::with_model!(crate::args::load_any(&a.control.model)?, m => cue_with(a, algorithm, &*m))
 }
 
 /// `regler cue --input` through the joint-space MPC on an arm of N joints.
-fn cue_live_mpc<const N: usize>(a: &CueArgs, spec: &str) -> Result<(), String> {
-    let model = crate::args::load_model_n::<N>(&a.control.model)?;
+fn cue_live_mpc<const N: usize>(a: &CueArgs, spec: &str, model: &regler::Model<N>) -> Result<(), String> {
     let mut p: JointMpcParams = params_from(&a.joint_mpc)?;
     if let Some(pr) = a.preview {
         p.preview = match pr {
@@ -358,7 +357,7 @@ fn cue_live_mpc<const N: usize>(a: &CueArgs, spec: &str) -> Result<(), String> {
             PreviewArg::Decaying => mpc::Preview::Decaying,
         };
     }
-    let setup = crate::live::live_setup(&model, &p, a.clock.unwrap_or(a.dt), a.deadline)?;
+    let setup = crate::live::live_setup(model, &p, a.clock.unwrap_or(a.dt), a.deadline)?;
     crate::live::cue_live(a, spec, &washout_params(a)?, Some(setup))
 }
 
@@ -391,9 +390,8 @@ fn through_controller<const N: usize>(
     }
 }
 
-fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<CueOutcome, String> {
+fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm, model: &regler::Model<N>) -> Result<CueOutcome, String> {
     crate::files::fresh_dir(&a.out, "--out")?;
-    let model = crate::args::load_model_n::<N>(&a.control.model)?;
     // The heading is a cue channel (yaw): the cabin follows the full pose unless a task other
     // than the default 5-D one is asked for.
     let mut control = a.control.clone();
@@ -438,7 +436,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let neutral = centre_pose();
     // Every algorithm starts from the same joints: the cabin at the neutral pose, level.
-    let q0 = joint_mpc::neutral_joints(&model).map_err(|e| format!("the neutral pose: {e}"))?;
+    let q0 = joint_mpc::neutral_joints(model).map_err(|e| format!("the neutral pose: {e}"))?;
     // The joint-space MPC plans the joints themselves: they go straight to the plant (the
     // controller's limits the last line); the other algorithms' poses go through the
     // controller.
@@ -448,7 +446,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
             let params = if a.tune {
                 let points = tuning::sample(&params, &tuning::WASHOUT_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
                 let eval =
-                    |p: &WashoutParams| level(&model, &cfg, &vehicle, &washout::classical(&vehicle, p, &neutral), &neutral, a.max_travel);
+                    |p: &WashoutParams| level(model, &cfg, &vehicle, &washout::classical(&vehicle, p, &neutral), &neutral, a.max_travel);
                 tuned(a, &what, score::search(&points, &params, eval), "washout_tuned.toml", "washout")?
             } else {
                 params
@@ -463,7 +461,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
         Algorithm::Mpc => {
             let mp = if a.tune {
                 let points = tuning::sample(&mpc_params, &tuning::MPC_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
-                let eval = |p: &MpcParams| level(&model, &cfg, &vehicle, &mpc::cue(&vehicle, p, &neutral).poses, &neutral, a.max_travel);
+                let eval = |p: &MpcParams| level(model, &cfg, &vehicle, &mpc::cue(&vehicle, p, &neutral).poses, &neutral, a.max_travel);
                 tuned(a, &what, score::search(&points, &mpc_params, eval), "mpc_tuned.toml", "MPC")?
             } else {
                 mpc_params
@@ -478,13 +476,13 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
                 let points =
                     tuning::sample(&joint_params, &tuning::JOINT_MPC_SPACE, a.tune_points, TUNE_SEED).map_err(|e| e.to_string())?;
                 let eval = |p: &JointMpcParams| {
-                    level_joints(&model, &cfg, &vehicle, &joint_mpc::cue(&model, &vehicle, p, &q0).q, &neutral, a.max_travel)
+                    level_joints(model, &cfg, &vehicle, &joint_mpc::cue(model, &vehicle, p, &q0).q, &neutral, a.max_travel)
                 };
                 tuned(a, &what, score::search(&points, &joint_params, eval), "joint_mpc_tuned.toml", "joint-space MPC")?
             } else {
                 joint_params
             };
-            let run = joint_mpc::cue(&model, &vehicle, &jp, &q0);
+            let run = joint_mpc::cue(model, &vehicle, &jp, &q0);
             let h = joint_mpc::schedule(&jp, dt).iter().sum::<f64>();
             println!(
                 "regler cue: joint-space MPC, horizon {h:.2} s in {} nodes, {}; {} failed (the previous plan ran)",
@@ -509,10 +507,10 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     let files = output::RunFiles { digits: output::Digits::Fixed, options };
     let plant = spec.plant;
     let r = match &joints {
-        Some(q) => crate::simulate::run_with_and_write(&model, &spec, &a.out, "cabin", &files, || {
-            regler::sim::follow_joints(&model, &cfg, q, plant)
+        Some(q) => crate::simulate::run_with_and_write(model, &spec, &a.out, "cabin", &files, || {
+            regler::sim::follow_joints(model, &cfg, q, plant)
         })?,
-        None => crate::simulate::run_and_write(&model, &spec, &a.out, "cabin", &files)?,
+        None => crate::simulate::run_and_write(model, &spec, &a.out, "cabin", &files)?,
     };
     // The cabin's actual motion (the plant's poses, not the desired ones), scored.
     let actual: Vec<Pose> = r.samples.iter().map(|s| s.actual).collect();
@@ -525,8 +523,8 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     let still = score::score(&v, &cabin_motion(&vec![neutral; n], dt), &oto, &canals);
     let bound = if a.bound {
         let t0 = std::time::Instant::now();
-        let b = regler::cueing::bound::bound(&model, &vehicle, &joint_params, &q0, a.bound_iterations);
-        let run = regler::sim::follow_joints(&model, &cfg, &b.q, plant).map_err(|e| format!("the bound: {e}"))?;
+        let b = regler::cueing::bound::bound(model, &vehicle, &joint_params, &q0, a.bound_iterations);
+        let run = regler::sim::follow_joints(model, &cfg, &b.q, plant).map_err(|e| format!("the bound: {e}"))?;
         let actual: Vec<Pose> = run.samples.iter().map(|s| s.actual).collect();
         let (bv, bc) = score::along_path(&vehicle, &actual);
         let bs = score::score(&bv, &bc, &oto, &canals);
@@ -540,7 +538,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
             run.summary.contact_cycles
         );
         // The bound's joints and perceived motion, for the files and pictures.
-        let q_csv = bound_joints_csv(&model, &b.q, dt);
+        let q_csv = bound_joints_csv(model, &b.q, dt);
         crate::experiments::write(&a.out.join("bound_joints.csv"), &q_csv)?;
         Some((bs, score::perceived(&bv, &bc, &oto, &canals)))
     } else {
@@ -591,7 +589,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
         );
     }
     let s = &r.summary;
-    let envelope = envelope_use(&actual[..n], &neutral, &model);
+    let envelope = envelope_use(&actual[..n], &neutral, model);
     let _ = writeln!(
         table,
         "\nCombined {:.3}: the active channels' perceived RMS error plus the silent channels' perceived motion above threshold, over a still cabin's error (each channel in units of its threshold). Limit contacts {} cycles; cabin within {:.3} m of the desired after 1 s; envelope used by the cabin's actual path: {envelope}.",
@@ -627,7 +625,7 @@ fn cue_with<const N: usize>(a: &CueArgs, algorithm_kind: Algorithm) -> Result<Cu
     // How much of the arm and the envelope the cabin used.
     let title = format!("{what}: workspace and envelope used (%)");
     let names = ["span of the range used".to_string(), "reach toward the nearer end".to_string()];
-    let panels = [("% of the limit".to_string(), use_groups(&model, &r.samples[..n.min(r.samples.len())], &actual[..n], &neutral))];
+    let panels = [("% of the limit".to_string(), use_groups(model, &r.samples[..n.min(r.samples.len())], &actual[..n], &neutral))];
     let base = a.out.join("use");
     Chart::GroupedBars(&title, &names, &panels).save(&base, (1000, 450))?;
     pictures.push(crate::plot::with_ext(&base, "png"));

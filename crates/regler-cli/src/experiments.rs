@@ -261,12 +261,11 @@ fn fmt_amp(axis: usize, v: f64) -> String {
 }
 
 pub fn cmd_amplitude(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
-    with_joint_count!(&a.control.model, amplitude_with(a))
+    regler::with_model!(crate::args::load_any(&a.control.model)?, m => amplitude_with(a, &*m))
 }
 
-fn amplitude_with<const N: usize>(a: &AmplitudeArgs) -> Result<AmplitudeOutcome, String> {
+fn amplitude_with<const N: usize>(a: &AmplitudeArgs, model: &regler::Model<N>) -> Result<AmplitudeOutcome, String> {
     crate::files::fresh_dir(&a.out, "--out")?;
-    let model: regler::Model<N> = crate::args::load_model_n(&a.control.model)?;
     let base = a.control.config()?;
     let axes: Vec<usize> = a
         .axes
@@ -309,7 +308,7 @@ fn amplitude_with<const N: usize>(a: &AmplitudeArgs) -> Result<AmplitudeOutcome,
     let mut gains = Vec::new();
     let _ = writeln!(md, "| objective | gain k_g | how chosen |\n|---|---|---|");
     for obj in objectives {
-        let (g, choice) = amplitude::choose_gain(&model, &base, obj, a.fixed_gains.then_some(a.control.kg), a.control.kg);
+        let (g, choice) = amplitude::choose_gain(model, &base, obj, a.fixed_gains.then_some(a.control.kg), a.control.kg);
         sims += choice.runs();
         let how = match choice {
             GainChoice::NoGradient => "no gradient".to_string(),
@@ -323,7 +322,7 @@ fn amplitude_with<const N: usize>(a: &AmplitudeArgs) -> Result<AmplitudeOutcome,
         let _ = writeln!(md, "| {} | {g:.4} | {how} |", obj.name());
         gains.push((obj, g));
     }
-    let cells = amplitude::table(&model, &base, &axes, &gains, &o);
+    let cells = amplitude::table(model, &base, &axes, &gains, &o);
     sims += cells.iter().map(|c| c.simulations).sum::<usize>();
     let seconds = t0.elapsed().as_secs_f64();
     let _ = writeln!(md, "\nLargest amplitude followed within tolerance without touching a range limit:\n");
@@ -501,22 +500,21 @@ fn parse_grid(items: &[String]) -> Result<Grid, String> {
     Ok(Grid { axes })
 }
 
-pub fn sweep_spec<const N: usize>(a: &SweepArgs) -> Result<(regler::Model<N>, SimSpec<N>, Grid), String> {
-    let model: regler::Model<N> = crate::args::load_model_n(&a.control.model)?;
+pub fn sweep_spec<const N: usize>(a: &SweepArgs) -> Result<(SimSpec<N>, Grid), String> {
     let cfg = a.control.config()?;
     let traj = parse_trajectory(&a.trajectory)?;
     let grid = parse_grid(&a.grid)?;
     let spec = SimSpec { duration: a.duration, ..SimSpec::new(cfg, traj) };
-    Ok((model, spec, grid))
+    Ok((spec, grid))
 }
 
 pub fn cmd_sweep(a: &SweepArgs) -> Result<(), String> {
-    with_joint_count!(&a.control.model, sweep_with(a))
+    regler::with_model!(crate::args::load_any(&a.control.model)?, m => sweep_with(a, &*m))
 }
 
-fn sweep_with<const N: usize>(a: &SweepArgs) -> Result<(), String> {
+fn sweep_with<const N: usize>(a: &SweepArgs, model: &regler::Model<N>) -> Result<(), String> {
     crate::files::fresh_dir(&a.out, "--out")?;
-    let (model, spec, grid) = sweep_spec::<N>(a)?;
+    let (spec, grid) = sweep_spec::<N>(a)?;
     mkdir(&a.out)?;
     println!(
         "regler sweep: {} cells over {} on {} ({} s each), {} threads",
@@ -539,7 +537,7 @@ fn sweep_with<const N: usize>(a: &SweepArgs) -> Result<(), String> {
         }
         pb.inc(1);
     };
-    let cells = sweep::run_until(&model, &spec, &grid, &progress, crate::interrupt::flag()).map_err(|e| e.to_string())?;
+    let cells = sweep::run_until(model, &spec, &grid, &progress, crate::interrupt::flag()).map_err(|e| e.to_string())?;
     pb.finish_and_clear();
     let names: Vec<&str> = grid.axes.iter().map(|(n, _)| n.as_str()).collect();
     let mut csv = format!(

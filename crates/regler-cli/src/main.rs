@@ -1,18 +1,5 @@
 //! `regler`: run the controller offline, reproduce the paper's figures, inspect poses.
 
-/// `$run::<N>(args…)` with N the joint count of the model file `$path` (`&Option<PathBuf>`;
-/// None: the embedded KR 500, 6 joints), for the commands that run arms of 6, 7 or 8 joints.
-macro_rules! with_joint_count {
-    ($path:expr, $run:ident ( $($arg:expr),* )) => {
-        match crate::args::joint_count($path)? {
-            6 => $run::<6>($($arg),*),
-            7 => $run::<7>($($arg),*),
-            8 => $run::<8>($($arg),*),
-            n => Err(format!("the model has {n} joints; this command runs arms of 6, 7 or 8 joints")),
-        }
-    };
-}
-
 mod args;
 mod config;
 mod cue;

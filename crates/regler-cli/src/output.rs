@@ -1,7 +1,7 @@
 //! Files a run writes: CSV time series, JSON summary, pictures.
 
 use crate::plot::Figure;
-use regler::limits::active;
+use regler::limits::LimitFlags;
 use regler::sim::{SimResult, SimSpec};
 use regler::Model;
 use std::io::Write;
@@ -57,8 +57,8 @@ pub fn csv_header(prismatic: &[bool]) -> String {
     h.join(",")
 }
 
-fn flags(f: u8) -> &'static str {
-    match (f & active::RANGE != 0, f & active::VELOCITY != 0, f & active::ACCELERATION != 0) {
+fn flags(f: LimitFlags) -> &'static str {
+    match (f.contains(LimitFlags::RANGE), f.contains(LimitFlags::VELOCITY), f.contains(LimitFlags::ACCELERATION)) {
         (false, false, false) => "-",
         (true, false, false) => "R",
         (false, true, false) => "V",
@@ -129,10 +129,10 @@ pub fn write_csv<const N: usize>(path: &Path, r: &SimResult<N>, model: &Model<N>
                 num(&mut w, v, 6, true)?;
             }
             num(&mut w, s.ang_error.to_degrees(), 5, false)?;
-            for f in s.active {
+            for f in s.status.limits {
                 write!(w, ",{}", flags(f))?;
             }
-            match s.fault {
+            match s.status.fault {
                 Some(f) => writeln!(w, ",{f:?}")?,
                 None => writeln!(w, ",-")?,
             }

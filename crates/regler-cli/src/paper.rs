@@ -36,14 +36,13 @@ pub(crate) struct PaperRun<const N: usize = 6> {
 }
 
 pub(crate) fn cmd_paper(a: &PaperArgs) -> Result<(), String> {
-    with_joint_count!(&a.control.model, paper_with(a))
+    regler::with_model!(crate::args::load_any(&a.control.model)?, m => paper_with(a, &*m))
 }
 
-pub(crate) fn paper_with<const N: usize>(a: &PaperArgs) -> Result<(), String> {
+pub(crate) fn paper_with<const N: usize>(a: &PaperArgs, model: &regler::Model<N>) -> Result<(), String> {
     fresh_dir(&a.out, "--out")?;
-    let model: Model<N> = load_model_n(&a.control.model)?;
     let base = a.control.config()?;
-    run_paper(&model, &base, &a.control.options(), &a.out, a.duration)?;
+    run_paper(model, &base, &a.control.options(), &a.out, a.duration)?;
     println!("index: {}/index.html and {}/index.md", a.out.display(), a.out.display());
     Ok(())
 }

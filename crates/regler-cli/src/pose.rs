@@ -1,9 +1,8 @@
 //! `regler pose`: the cabin pose, ω, ω′, det(J·Jᵀ) and limit distances at joint angles.
 
-use crate::args::*;
 use clap::Args;
 use regler::kinematics::{forward, tool_pose};
-use regler::{Model, Objective};
+use regler::Objective;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -26,12 +25,11 @@ pub(crate) struct PoseArgs {
 }
 
 pub(crate) fn cmd_pose(a: &PoseArgs) -> Result<(), String> {
-    with_joint_count!(&a.model, pose_with(a))
+    regler::with_model!(crate::args::load_any(&a.model)?, m => pose_with(a, &*m))
 }
 
-pub(crate) fn pose_with<const N: usize>(a: &PoseArgs) -> Result<(), String> {
+pub(crate) fn pose_with<const N: usize>(a: &PoseArgs, model: &regler::Model<N>) -> Result<(), String> {
     use regler::model::JointKind;
-    let model: Model<N> = load_model_n(&a.model)?;
     let task = regler::Task::parse(&a.task).map_err(|e| format!("--{e}"))?;
     for (n, v) in [("k1", a.k1), ("k2", a.k2)] {
         if !(v.is_finite() && v > 0.0) {
@@ -57,10 +55,10 @@ pub(crate) fn pose_with<const N: usize>(a: &PoseArgs) -> Result<(), String> {
     let shown = |i: usize, v: f64| if prismatic(i) { v } else { v.to_degrees() };
     let unit = |i: usize| if prismatic(i) { " m" } else { "°" };
     let digits = |i: usize| if prismatic(i) { 3 } else { 1 };
-    let f = forward(&model, &q);
+    let f = forward(model, &q);
     let x = tool_pose(&f);
     let tj = task.jacobian_with_derivatives(&f);
-    let terms = regler::objective::Terms::new(&model, &q, &tj, task.dim());
+    let terms = regler::objective::Terms::new(model, &q, &tj, task.dim());
     let (k1, k2) = (a.k1, a.k2);
     let (w, _) = regler::objective::evaluate(&Objective::Classic, &terms);
     let (wp, _) = regler::objective::evaluate(&Objective::Modified { k1, k2 }, &terms);

@@ -1,6 +1,6 @@
 //! `regler reach`: the reachability bound of a trajectory, and a run judged against it.
 
-use crate::args::{load_model_n, parse_trajectory, ControlArgs};
+use crate::args::{parse_trajectory, ControlArgs};
 use clap::Args;
 use regler::experiments::reach::{self, ReachOptions, ReachSample};
 use std::fmt::Write as _;
@@ -58,13 +58,12 @@ fn at_samples<const N: usize>(run: &[(f64, f64, f64)], bound: &[ReachSample<N>])
 }
 
 pub fn cmd_reach(a: &ReachArgs) -> Result<(), String> {
-    with_joint_count!(&a.control.model, reach_with(a))
+    regler::with_model!(crate::args::load_any(&a.control.model)?, m => reach_with(a, &*m))
 }
 
-fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
+fn reach_with<const N: usize>(a: &ReachArgs, model: &regler::Model<N>) -> Result<(), String> {
     // One file, often next to the run it judges.
     crate::files::fresh_file(&a.out.join("reach.csv"), "--out")?;
-    let model: regler::Model<N> = load_model_n(&a.control.model)?;
     let cfg = a.control.config()?;
     let traj = parse_trajectory(&a.trajectory)?;
     for (n, v) in [("duration", a.duration), ("stride", a.stride)] {
@@ -79,7 +78,7 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create output folder: {e}", a.out.display()))?;
     let t0 = std::time::Instant::now();
     let o = ReachOptions { stride: a.stride, ..ReachOptions::default() };
-    let bound = reach::bound(&model, &cfg, &traj, a.duration, &o);
+    let bound = reach::bound(model, &cfg, &traj, a.duration, &o);
     let (bp, ba) = reach::max_after(&bound, a.after);
     println!(
         "regler reach: {} on {}, task {}: closest reachable pose, {} samples in {:.2} s",
@@ -96,7 +95,7 @@ fn reach_with<const N: usize>(a: &ReachArgs) -> Result<(), String> {
         if !(a.angle_weight.is_finite() && a.angle_weight > 0.0) {
             return Err(format!("--angle-weight must be a positive number of m per rad, got {}", a.angle_weight));
         }
-        let d = regler::experiments::reach_dynamic::bound(&model, &cfg, &traj, a.duration, 0.02, &start, 40, a.angle_weight)?;
+        let d = regler::experiments::reach_dynamic::bound(model, &cfg, &traj, a.duration, 0.02, &start, 40, a.angle_weight)?;
         let ((rp, ra), (mp, ma)) = (d.rms_after(a.after), d.max_after(a.after));
         println!(
             "  kinodynamic bound after {} s (ranges, velocity and acceleration limits; {} QPs in {:.1} s): the joints can drive a path with RMS position {:.1} mm, angle {:.3}° (the best possible is at most this); that path's largest: {:.1} mm, {:.3}°",

@@ -129,11 +129,10 @@ pub(crate) fn run_with_and_write<const N: usize>(
 
 pub(crate) fn cmd_simulate(a: &SimulateArgs) -> Result<(), String> {
     // The model's joint count chooses the controller's (the KR 500: 6; on a rail: 7 or 8).
-    with_joint_count!(&a.control.model, simulate_with(a))
+    regler::with_model!(crate::args::load_any(&a.control.model)?, m => simulate_with(a, &*m))
 }
 
-pub(crate) fn simulate_with<const N: usize>(a: &SimulateArgs) -> Result<(), String> {
-    let model: Model<N> = load_model_n(&a.control.model)?;
+pub(crate) fn simulate_with<const N: usize>(a: &SimulateArgs, model: &regler::Model<N>) -> Result<(), String> {
     let cfg = a.control.config()?;
     let spec = a.options().spec(cfg).map_err(|e| flag_message(&e))?;
     if let Some(w) = gain_warning(&spec.plant, cfg.k, cfg.ts) {
@@ -141,7 +140,7 @@ pub(crate) fn simulate_with<const N: usize>(a: &SimulateArgs) -> Result<(), Stri
     }
     // What the trajectory asks beyond the limits, before it runs (sampled every 20 ms).
     if spec.duration.is_finite() && spec.duration > 0.0 && spec.duration / 0.02 < 1e6 {
-        for f in regler::feasibility::check(&model, &cfg.task, &spec.trajectory, spec.duration, 0.02) {
+        for f in regler::feasibility::check(model, &cfg.task, &spec.trajectory, spec.duration, 0.02) {
             eprintln!("regler: warning: {f}");
         }
     }
@@ -153,7 +152,7 @@ pub(crate) fn simulate_with<const N: usize>(a: &SimulateArgs) -> Result<(), Stri
         digits: if a.exact { output::Digits::Exact } else { output::Digits::Fixed },
         options: merged(&[serde_json::to_value(a.control.options()), serde_json::to_value(a.options())]),
     };
-    run_and_write(&model, &spec, &a.out, &name, &files)?;
+    run_and_write(model, &spec, &a.out, &name, &files)?;
     println!("wrote {}/{name}.csv, .json and pictures", a.out.display());
     Ok(())
 }

@@ -7,7 +7,6 @@
 //! cabin point per frame (base frame, m), the cabin orientation, ω′ and each joint's distance
 //! to its range limits.
 
-use crate::args::load_model_n;
 use clap::Args;
 use regler::kinematics::{placements, Joints, JointsN};
 use regler::model::JointKind;
@@ -310,16 +309,15 @@ pub fn cmd_view(a: &ViewArgs) -> Result<(), String> {
         // A daemon log has the six axes of RSI.
         return follow(a, &crate::args::load_model(&a.model)?);
     }
-    with_joint_count!(&a.model, view_with(a))
+    regler::with_model!(crate::args::load_any(&a.model)?, m => view_with(a, &*m))
 }
 
-fn view_with<const N: usize>(a: &ViewArgs) -> Result<(), String> {
-    let model: Model<N> = load_model_n(&a.model)?;
-    let d = read_run(&a.run, &model)?;
+fn view_with<const N: usize>(a: &ViewArgs, model: &regler::Model<N>) -> Result<(), String> {
+    let d = read_run(&a.run, model)?;
     let name = stem(&a.run, "run");
     let out = a.out.clone().unwrap_or_else(|| a.run.with_file_name(format!("{name}_view.html")));
     crate::files::fresh_file(&out, "--out")?;
-    crate::output::write_file(&out, page(&name, &model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
+    crate::output::write_file(&out, page(&name, model, &d, Script::Inline, false)).map_err(|e| format!("{}: {e}", out.display()))?;
     println!("wrote {} ({} samples, model {})", out.display(), d.t.len(), model.name);
     Ok(())
 }

@@ -34,9 +34,9 @@ impl<const N: usize> From<CycleOutput<N>> for CycleData {
             det: o.det,
             p: o.p,
             objective: o.objective,
-            active: o.active.to_vec(),
-            task_scale: o.task_scale,
-            fault: o.fault,
+            active: o.status.limits.iter().map(|f| f.bits()).collect(),
+            task_scale: o.status.task_scale,
+            fault: o.status.fault,
         }
     }
 }

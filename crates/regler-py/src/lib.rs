@@ -16,25 +16,16 @@ use regler::experiments::amplitude::{self, AmplitudeOptions};
 use regler::experiments::startpose::{climb, SingularStart, StartPoseOptions};
 use regler::experiments::sweep::{self, Grid};
 use regler::kinematics::{forward, placements, point_jacobian, tool_pose, Joints, JointsN, Placements};
+use regler::model::AnyModel;
 use regler::objective::{self, Objective, Terms};
 use regler::options::{ControlOptions, SimOptions};
 use regler::sim::SimResult;
 use regler::task::{Task, AXIS_NAMES};
+use regler::with_model;
 use regler::Model;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-
-/// `$body` with `$m` bound to the model, whatever its joint count.
-macro_rules! with_model {
-    ($any:expr, $m:ident => $body:expr) => {
-        match $any {
-            AnyModel::M6($m) => $body,
-            AnyModel::M7($m) => $body,
-            AnyModel::M8($m) => $body,
-        }
-    };
-}
 
 mod controller;
 mod cueing;

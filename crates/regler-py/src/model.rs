@@ -10,41 +10,12 @@ pub(crate) enum Source {
     Urdf { urdf: String, file: String, side: String, side_file: String },
 }
 
-/// A model of 6, 7 or 8 joints (the kinematics, objectives, controller and simulation take
-/// any; the experiments run six).
-#[derive(Clone, Debug)]
-pub(crate) enum AnyModel {
-    M6(Arc<Model<6>>),
-    M7(Arc<Model<7>>),
-    M8(Arc<Model<8>>),
-}
-
-/// The model for `n` joints from `parse` (called with the matching N).
-pub(crate) fn of_count(n: usize, file: &str) -> PyResult<usize> {
-    if (6..=8).contains(&n) {
-        Ok(n)
-    } else {
-        Err(err(format!("{file}: the model has {n} joints; regler loads arms of 6, 7 or 8 joints")))
-    }
-}
-
 impl Source {
     fn load(&self) -> PyResult<AnyModel> {
         match self {
-            Source::Kr500 => Ok(AnyModel::M6(Arc::new(Model::kr500()))),
-            Source::Toml { text, file } => match of_count(regler::model::toml_joint_count(text, file).map_err(err)?, file)? {
-                6 => Ok(AnyModel::M6(Arc::new(Model::<6>::parse_toml(text, file).map_err(err)?))),
-                7 => Ok(AnyModel::M7(Arc::new(Model::<7>::parse_toml(text, file).map_err(err)?))),
-                _ => Ok(AnyModel::M8(Arc::new(Model::<8>::parse_toml(text, file).map_err(err)?))),
-            },
-            Source::Urdf { urdf, file, side, side_file } => {
-                use regler::urdf::parse;
-                match of_count(regler::urdf::joint_count(urdf, file, side, side_file).map_err(err)?, file)? {
-                    6 => Ok(AnyModel::M6(Arc::new(parse::<6>(urdf, file, side, side_file).map_err(err)?))),
-                    7 => Ok(AnyModel::M7(Arc::new(parse::<7>(urdf, file, side, side_file).map_err(err)?))),
-                    _ => Ok(AnyModel::M8(Arc::new(parse::<8>(urdf, file, side, side_file).map_err(err)?))),
-                }
-            }
+            Source::Kr500 => Ok(AnyModel::kr500()),
+            Source::Toml { text, file } => AnyModel::parse_toml(text, file).map_err(err),
+            Source::Urdf { urdf, file, side, side_file } => AnyModel::parse_urdf(urdf, file, side, side_file).map_err(err),
         }
     }
     fn parts(&self) -> (&'static str, Vec<String>) {
@@ -76,16 +47,15 @@ impl PyModel {
     }
     /// The model as the experiments need it: six joints.
     pub(crate) fn six(&self) -> PyResult<Arc<Model>> {
-        match &self.model {
-            AnyModel::M6(m) => Ok(m.clone()),
-            other => Err(err(format!(
+        self.model.six().cloned().ok_or_else(|| {
+            err(format!(
                 "this model has {} joints: the kinematics, objectives, Controller, simulate, amplitude_table and sweep take it; startpose runs 6-joint arms so far (as the CLI)",
-                with_model!(other, m => m.joints.len())
-            ))),
-        }
+                self.model.joints()
+            ))
+        })
     }
     fn n(&self) -> usize {
-        with_model!(&self.model, m => m.joints.len())
+        self.model.joints()
     }
     fn joints(&self) -> &[regler::model::Joint] {
         with_model!(&self.model, m => &m.joints[..])

@@ -86,7 +86,7 @@ pub(crate) fn options_of<T: serde::de::DeserializeOwned + serde::Serialize + Def
 
 /// The given model, whatever its joint count, or the KR 500.
 pub(crate) fn any_or_default(model: Option<&PyModel>) -> AnyModel {
-    model.map_or_else(|| AnyModel::M6(Arc::new(Model::kr500())), |m| m.model.clone())
+    model.map_or_else(AnyModel::kr500, |m| m.model.clone())
 }
 
 /// The given model (six joints: what the experiments run) or the KR 500.

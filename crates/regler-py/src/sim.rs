@@ -28,11 +28,11 @@ pub(crate) fn columns<'py, const N: usize>(py: Python<'py>, r: &SimResult<N>) ->
     d.set_item("det", col(&|s| s.det).into_pyarray(py))?;
     d.set_item("pos_error", col(&|s| s.pos_error).into_pyarray(py))?;
     d.set_item("ang_error", col(&|s| s.ang_error).into_pyarray(py))?;
-    d.set_item("task_scale", col(&|s| s.task_scale).into_pyarray(py))?;
+    d.set_item("task_scale", col(&|s| s.status.task_scale).into_pyarray(py))?;
     let mut active = Array2::<u8>::zeros((n, N));
     for (i, s) in r.samples.iter().enumerate() {
         for c in 0..N {
-            active[(i, c)] = s.active[c];
+            active[(i, c)] = s.status.limits[c].bits();
         }
     }
     d.set_item("active", active.into_pyarray(py))?;

@@ -430,16 +430,16 @@ impl Responder {
                     Some((x, v)) => {
                         let out = self.ctl.cycle(&CycleInput { q: q_meas, x_desired: x, xd_desired: v });
                         let set = self.within_span(out.q_setpoint);
-                        if out.fault.is_some() {
+                        if out.status.fault.is_some() {
                             self.counters.faults += 1;
                         }
-                        self.out_of_reach = out.out_of_reach;
-                        if out.out_of_reach {
+                        self.out_of_reach = out.status.out_of_reach;
+                        if out.status.out_of_reach {
                             self.counters.out_of_reach += 1;
                         }
                         self.step_approach(&x, &out.pose);
                         record.desired = Some(x);
-                        record.out_of_reach = out.out_of_reach;
+                        record.out_of_reach = out.status.out_of_reach;
                         (set, AnswerKind::Cycle)
                     }
                     None => {

@@ -4,7 +4,8 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::Vector6;
 use regler::controller::CycleInput;
 use regler::kinematics::{forward, geometric_jacobian};
-use regler::objective::{evaluate, Gram, Terms};
+use regler::linalg::Gram;
+use regler::objective::{evaluate, Terms};
 use regler::sim::{simulate, LoopKind, PlantKind, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{Controller, ControllerConfig, Model, Objective, Task};
@@ -64,7 +65,7 @@ fn bench(c: &mut Criterion) {
             let before = ctl.clone();
             let out = ctl.cycle(&input);
             q = out.q_setpoint;
-            if out.active.iter().filter(|f| **f != 0).count() >= 3 {
+            if out.status.limits.iter().filter(|f| !f.is_empty()).count() >= 3 {
                 found = Some((before, input));
                 break;
             }

@@ -23,6 +23,7 @@ pub mod model;
 /// The control cycle and its parts: task, objectives, solver, limits, envelope, controller.
 pub mod control {
     pub mod controller;
+    pub mod cycle;
     pub mod envelope;
     pub mod limits;
     pub mod objective;
@@ -39,7 +40,7 @@ pub mod offline {
     pub mod trajectory;
 }
 pub mod cueing;
-mod linalg;
+pub mod linalg;
 pub mod options;
 pub mod rng;
 pub mod stream;
@@ -52,7 +53,7 @@ pub use offline::{experiments, feasibility, ik, sim, trajectory};
 #[cfg(test)]
 pub(crate) mod testutil;
 
-pub use controller::{Controller, ControllerConfig, CycleInput, CycleOutput, Mode};
+pub use controller::{Controller, ControllerConfig, CycleInput, CycleOutput, CycleStatus, Mode};
 pub use model::Model;
 pub use objective::Objective;
 pub use task::Task;

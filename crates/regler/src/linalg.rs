@@ -1,12 +1,25 @@
-//! Small dense linear algebra for the solver's hot loop: the Gram matrix of the first n rows
-//! of a 6-column matrix and its Cholesky factor, touching only the n×n block that is used
-//! (n ≤ 6). nalgebra's generic factorisation works on the whole padded 6×6 matrix; the SNS
-//! loop factors several Gram matrices per cycle, most of them 2×2 to 5×5.
+//! The dense linear algebra of the core, in one place:
+//! - [`Gram`]: a task Jacobian's Gram matrix J·Jᵀ padded to 6×6, its determinant and
+//!   adjugate (the objectives' D and ∇D), and [`DampedInverse`], the damped least-squares
+//!   inverse behind the paper solver's step, the start-configuration IK and the start-pose
+//!   search;
+//! - [`gram_factor`]: the SNS solver's Cholesky of any R×N matrix's first rows, with its rank;
+//! - [`Cholesky`] on [`Rows`]: the SNS loop's kernel, touching only the n×n block that is used
+//!   (n ≤ 6; nalgebra's generic factorisation works on the whole padded matrix, and the loop
+//!   factors several Gram matrices per cycle, most of them 2×2 to 5×5).
+//!
+//! Tolerances, each with its one role (relative to the largest used diagonal entry):
+//! [`CHOLESKY_PIVOT_RATIO`] (1e-6) chooses how [`Gram`] computes det and the adjugate
+//! (through the factor, or exactly from cofactors near a singularity); [`RANK_TOL`] (1e-10)
+//! decides that rows are dependent (in [`gram_factor`] and in the SNS loop's pivot tests on
+//! [`Cholesky`]); [`RANK_DEFICIENT_REG`] (1e-9) regularises a rank-deficient factor into a
+//! least-squares one.
 
 // Index loops read like the formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{SMatrix, SVector};
+use crate::kinematics::{Jacobian, JointsN};
+use nalgebra::{Cholesky as NalgebraCholesky, Const, Matrix6, SMatrix, SVector, U6};
 
 /// Rows of a matrix with N columns (the joints), the first `n` used (n ≤ N).
 pub type Rows<const N: usize = 6> = [[f64; N]; N];
@@ -229,9 +242,269 @@ pub fn transpose_times<const N: usize>(a: &Rows<N>, n: usize, u: &SVector<f64, N
     x
 }
 
+/// Determinant of the leading n×n block of `a` (Gaussian elimination, partial pivoting).
+fn det_block(mut a: [[f64; 6]; 6], n: usize) -> f64 {
+    let mut det = 1.0;
+    for c in 0..n {
+        let mut piv = c;
+        for r in c + 1..n {
+            if a[r][c].abs() > a[piv][c].abs() {
+                piv = r;
+            }
+        }
+        if a[piv][c] == 0.0 {
+            return 0.0;
+        }
+        if piv != c {
+            a.swap(piv, c);
+            det = -det;
+        }
+        let d = a[c][c];
+        det *= d;
+        for r in c + 1..n {
+            let f = a[r][c] / d;
+            if f != 0.0 {
+                let pivot_row = a[c];
+                for (x, p) in a[r][c + 1..n].iter_mut().zip(&pivot_row[c + 1..n]) {
+                    *x -= f * p;
+                }
+            }
+        }
+    }
+    det
+}
+
+/// Adjugate of a symmetric matrix's leading m×m block (cofactors, exact also when singular).
+fn adjugate_sym(a: &Matrix6<f64>, m: usize) -> Matrix6<f64> {
+    let mut adj = Matrix6::zeros();
+    if m == 1 {
+        adj[(0, 0)] = 1.0;
+        return adj;
+    }
+    for i in 0..m {
+        for j in i..m {
+            let mut minor = [[0.0; 6]; 6];
+            let mut rr = 0;
+            for r in 0..m {
+                if r == i {
+                    continue;
+                }
+                let mut cc = 0;
+                for c in 0..m {
+                    if c == j {
+                        continue;
+                    }
+                    minor[rr][cc] = a[(r, c)];
+                    cc += 1;
+                }
+                rr += 1;
+            }
+            let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+            let v = sign * det_block(minor, m - 1);
+            adj[(j, i)] = v;
+            adj[(i, j)] = v;
+        }
+    }
+    adj
+}
+
+/// det(J·Jᵀ) of the first m rows of `j`.
+pub fn gram_det<const N: usize>(j: &Jacobian<N>, m: usize) -> f64 {
+    Gram::new(j, m).det
+}
+
+/// Relative size of the smallest Cholesky pivot below which the adjugate is computed from
+/// cofactors instead of det(A)·A⁻¹.
+pub const CHOLESKY_PIVOT_RATIO: f64 = 1e-6;
+
+/// The Gram matrix A = J·Jᵀ of a task Jacobian (first m rows), padded with the identity on
+/// the unused rows so that one 6×6 Cholesky serves every task size, with its factor.
+#[derive(Clone, Copy, Debug)]
+pub struct Gram {
+    /// Padded J·Jᵀ.
+    pub a: Matrix6<f64>,
+    /// Cholesky factor of `a`, if it is positive definite.
+    pub chol: Option<NalgebraCholesky<f64, U6>>,
+    /// Task dimension m.
+    pub m: usize,
+    /// det of the m×m block (≥ 0).
+    pub det: f64,
+    /// True if the factor is well conditioned (smallest pivot above
+    /// [`CHOLESKY_PIVOT_RATIO`] of the largest diagonal entry).
+    pub well_conditioned: bool,
+}
+
+impl Gram {
+    /// Gram matrix of the first m rows of `j` (rows ≥ m must be zero).
+    pub fn new<const N: usize>(j: &Jacobian<N>, m: usize) -> Gram {
+        Gram::of_product(j * j.transpose(), m)
+    }
+
+    /// The Gram matrix J·W⁻¹·Jᵀ of the weighted minimum norm Σ wᵢ·q̇ᵢ² (`w_inv`: 1/wᵢ per
+    /// joint, [`crate::Model::inverse_step_weights`]) of the first m rows of `j`.
+    pub fn weighted<const N: usize>(j: &Jacobian<N>, m: usize, w_inv: &JointsN<N>) -> Gram {
+        Gram::of_product(crate::kinematics::columns_scaled(j, w_inv) * j.transpose(), m)
+    }
+
+    fn of_product(mut a: Matrix6<f64>, m: usize) -> Gram {
+        let mut scale: f64 = 0.0;
+        for r in 0..6 {
+            if r < m {
+                scale = scale.max(a[(r, r)]);
+            } else {
+                a[(r, r)] = 1.0;
+            }
+        }
+        let chol = a.cholesky();
+        let (det, well_conditioned) = match &chol {
+            Some(ch) => {
+                let l = ch.l_dirty();
+                let mut det = 1.0;
+                let mut min_pivot = f64::INFINITY;
+                for r in 0..m {
+                    let p = l[(r, r)] * l[(r, r)];
+                    det *= p;
+                    min_pivot = min_pivot.min(p);
+                }
+                (det, min_pivot > CHOLESKY_PIVOT_RATIO * scale)
+            }
+            None => (0.0, false),
+        };
+        let det = if well_conditioned { det } else { det_block(to_array(&a, m), m).max(0.0) };
+        Gram { a, chol, m, det, well_conditioned }
+    }
+
+    /// adj(A)·J for the task block: det·A⁻¹·J when well conditioned, cofactors otherwise
+    /// (exact at det = 0 as well).
+    pub fn adjugate_times<const N: usize>(&self, j: &Jacobian<N>) -> Jacobian<N> {
+        match (&self.chol, self.well_conditioned) {
+            (Some(ch), true) => ch.solve(j) * self.det,
+            _ => adjugate_sym(&self.a, self.m) * j,
+        }
+    }
+}
+
+/// The damped least-squares inverse J⁺_λ = Jᵀ(J·Jᵀ + λ²I)⁻¹ of a task Jacobian (first m rows):
+/// the one implementation behind the paper solver's step, the start-configuration IK and the
+/// start-pose search's level-keeping step.
+#[derive(Clone, Copy, Debug)]
+pub struct DampedInverse<'a, const N: usize> {
+    j: &'a Jacobian<N>,
+    ch: NalgebraCholesky<f64, U6>,
+    /// 1/wᵢ of a weighted minimum norm: W⁻¹·Jᵀ(J·W⁻¹·Jᵀ + λ²I)⁻¹ ([`DampedInverse::weighted_by`]).
+    w_inv: Option<JointsN<N>>,
+}
+
+impl Gram {
+    /// J⁺_λ for the Jacobian `j` this Gram matrix was made of, with λ² added on the task block
+    /// (the Gram matrix's own factor when λ² = 0); None if J·Jᵀ + λ²I has no Cholesky factor.
+    pub fn damped<'a, const N: usize>(&self, j: &'a Jacobian<N>, lambda2: f64) -> Option<DampedInverse<'a, N>> {
+        let chol = if lambda2 > 0.0 || self.chol.is_none() {
+            let mut a = self.a;
+            for r in 0..self.m {
+                a[(r, r)] += lambda2;
+            }
+            a.cholesky()
+        } else {
+            self.chol
+        };
+        Some(DampedInverse { j, ch: chol?, w_inv: None })
+    }
+}
+
+impl<const N: usize> DampedInverse<'_, N> {
+    /// J⁺_λ·y (y: the task rows first, the others zero).
+    pub fn apply(&self, y: &nalgebra::Vector6<f64>) -> JointsN<N> {
+        self.weigh(self.j.transpose() * self.ch.solve(y))
+    }
+    /// The null-space projector I − J⁺_λ·J.
+    pub fn null_space(&self) -> nalgebra::SMatrix<f64, N, N> {
+        nalgebra::SMatrix::<f64, N, N>::identity() - self.weigh(self.j.transpose() * self.ch.solve(self.j))
+    }
+    /// The inverse of the weighted minimum norm, W⁻¹·Jᵀ(J·W⁻¹·Jᵀ + λ²I)⁻¹: `self` must come
+    /// from [`Gram::weighted`] with the same `w_inv` (1/wᵢ per joint); `None` keeps the plain one.
+    pub fn weighted_by(self, w_inv: Option<JointsN<N>>) -> Self {
+        DampedInverse { w_inv, ..self }
+    }
+    /// W⁻¹·x (rows are joints).
+    fn weigh<const C: usize>(&self, mut x: nalgebra::SMatrix<f64, N, C>) -> nalgebra::SMatrix<f64, N, C> {
+        if let Some(w) = &self.w_inv {
+            for (r, wi) in w.iter().enumerate() {
+                x.row_mut(r).scale_mut(*wi);
+            }
+        }
+        x
+    }
+}
+
+fn to_array(a: &Matrix6<f64>, m: usize) -> [[f64; 6]; 6] {
+    let mut arr = [[0.0; 6]; 6];
+    for r in 0..m {
+        for c in 0..m {
+            arr[r][c] = a[(r, c)];
+        }
+    }
+    arr
+}
+
+/// Relative pivot (squared) below which a Gram matrix counts as rank deficient.
+pub const RANK_TOL: f64 = 1e-10;
+
+/// Regularisation (relative to the largest diagonal entry) used where a Gram matrix is rank
+/// deficient: the inverse is then a least-squares one, accurate to about 1e-8.
+pub const RANK_DEFICIENT_REG: f64 = 1e-9;
+
+/// Cholesky of the first `n` rows' Gram matrix G = A·Aᵀ (identity on the other rows) plus
+/// `reg` on the used diagonal; returns the factor, whether the rows are of full rank, and
+/// det(G) without `reg`. A rank-deficient G is regularised by [`RANK_DEFICIENT_REG`].
+pub(crate) fn gram_factor<const R: usize, const N: usize>(
+    a: &SMatrix<f64, R, N>,
+    n: usize,
+    reg: f64,
+) -> Option<(nalgebra::Cholesky<f64, Const<R>>, bool, f64)> {
+    let mut g = a * a.transpose();
+    let mut scale: f64 = 0.0;
+    for r in 0..R {
+        if r < n {
+            scale = scale.max(g[(r, r)]);
+        } else {
+            g[(r, r)] = 1.0;
+        }
+    }
+    let with = |eps: f64| {
+        let mut h = g;
+        for r in 0..n {
+            h[(r, r)] += eps;
+        }
+        h.cholesky()
+    };
+    let ch = match with(reg) {
+        Some(ch) => ch,
+        None => return Some((with(RANK_DEFICIENT_REG * (1.0 + scale))?, false, 0.0)),
+    };
+    let l = ch.l_dirty();
+    let mut det = 1.0;
+    let mut full = true;
+    for r in 0..n {
+        let p = l[(r, r)] * l[(r, r)];
+        det *= p;
+        if p < RANK_TOL * (1.0 + scale) + reg {
+            full = false;
+        }
+    }
+    if full || reg >= RANK_DEFICIENT_REG * (1.0 + scale) {
+        return Some((ch, full, det));
+    }
+    Some((with(RANK_DEFICIENT_REG * (1.0 + scale))?, false, det))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::forward;
+    use crate::task::Task;
+    use crate::testutil::random_joints;
+    use crate::Model;
     use nalgebra::{Matrix6, Vector6};
 
     const N: usize = 6;
@@ -352,5 +625,92 @@ mod tests {
         let u = Vector6::new(1.0, -2.0, 0.5, 0.0, 0.0, 0.0);
         let x = transpose_times(&rows_of(&a, 3), 3, &u);
         assert!((x - a.transpose() * u).amax() < 1e-14);
+    }
+
+    #[test]
+    fn det_and_adjugate_by_hand() {
+        let mut a = Matrix6::zeros();
+        a[(0, 0)] = 2.0;
+        a[(0, 1)] = 1.0;
+        a[(1, 0)] = 1.0;
+        a[(1, 1)] = 3.0;
+        a[(2, 2)] = 4.0;
+        let mut arr = [[0.0; 6]; 6];
+        for r in 0..3 {
+            for c in 0..3 {
+                arr[r][c] = a[(r, c)];
+            }
+        }
+        assert!((det_block(arr, 3) - 20.0).abs() < 1e-12);
+        let adj = adjugate_sym(&a, 3);
+        // adj(A)·A = det(A)·I on the block.
+        let prod = adj * a;
+        for r in 0..3 {
+            for c in 0..3 {
+                let want = if r == c { 20.0 } else { 0.0 };
+                assert!((prod[(r, c)] - want).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn both_adjugate_paths_agree() {
+        // A well-conditioned Gram matrix goes through Cholesky; compare with cofactors.
+        let m = Model::kr500();
+        let mut fast_paths = 0;
+        for q in random_joints(&m, 20, 3) {
+            let j = Task::five_d().jacobian(&forward(&m, &q));
+            let g = Gram::new(&j, 5);
+            if !g.well_conditioned {
+                continue;
+            }
+            fast_paths += 1;
+            let fast = g.adjugate_times(&j);
+            let slow = adjugate_sym(&g.a, 5) * j;
+            let dref = det_block(to_array(&g.a, 5), 5);
+            assert!((g.det - dref).abs() <= 1e-9 * (1.0 + dref.abs()));
+            for r in 0..6 {
+                for c in 0..6 {
+                    assert!((fast[(r, c)] - slow[(r, c)]).abs() <= 1e-8 * (1.0 + slow.amax()), "({r},{c})");
+                }
+            }
+        }
+        assert!(fast_paths >= 15, "only {fast_paths} of 20 random poses well conditioned");
+    }
+
+    #[test]
+    fn weighted_inverse_is_the_smallest_weighted_step() {
+        // 5-D task of the KR 500 (one free direction), weights far from 1: J·x = y, and x has
+        // the smallest Σ wᵢ·xᵢ² of all solutions x + t·n; the same as the closed form
+        // W⁻¹Jᵀ(J·W⁻¹·Jᵀ)⁻¹·y computed with a general inverse; I − J⁺_W·J is a projector onto
+        // the null space.
+        let m = Model::kr500();
+        let task = Task::five_d();
+        let w = Vector6::new(0.01, 1.0, 4.0, 0.5, 2.0, 1.0);
+        let w_inv = w.map(|x| 1.0 / x);
+        let y = Vector6::new(0.3, -0.2, 0.1, 0.05, -0.04, 0.0);
+        for q in random_joints(&m, 20, 5) {
+            let j = task.jacobian(&forward(&m, &q));
+            let gram = Gram::weighted(&j, 5, &w_inv);
+            let inv = gram.damped(&j, 0.0).unwrap().weighted_by(Some(w_inv));
+            let x = inv.apply(&y);
+            assert!((j * x - y).amax() < 1e-9, "task not met: {}", (j * x - y).amax());
+            let jd = nalgebra::DMatrix::from_fn(5, 6, |r, c| j[(r, c)]);
+            let wd = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_fn(6, |i, _| w_inv[i]));
+            let yd = nalgebra::DVector::from_fn(5, |r, _| y[r]);
+            let closed = &wd * jd.transpose() * (&jd * &wd * jd.transpose()).try_inverse().unwrap() * yd;
+            assert!((0..6).all(|i| (closed[i] - x[i]).abs() < 1e-9 * (1.0 + x.amax())), "{closed} vs {x}");
+            let n = inv.null_space();
+            assert!((j * n).amax() < 1e-9 && (n * n - n).amax() < 1e-9);
+            let free = n * Vector6::new(1.0, 2.0, -1.0, 0.5, 0.3, -2.0);
+            let cost = |v: &Vector6<f64>| v.component_mul(v).dot(&w);
+            for t in [-1e-3, 1e-3, 0.1, -0.1] {
+                assert!(cost(&(x + free * t)) > cost(&x), "t = {t}");
+            }
+            // Unit weights give the plain inverse.
+            let plain = Gram::new(&j, 5).damped(&j, 0.0).unwrap().apply(&y);
+            let ones = Gram::weighted(&j, 5, &Vector6::repeat(1.0)).damped(&j, 0.0).unwrap().weighted_by(Some(Vector6::repeat(1.0)));
+            assert!((ones.apply(&y) - plain).amax() < 1e-12);
+        }
     }
 }

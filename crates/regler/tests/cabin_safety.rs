@@ -244,8 +244,8 @@ fn random_infeasible_streams(solver: regler::controller::Solver) {
             let nan = k % 250 > 100 && k % 250 < 110 && case % 3 == 0;
             let xd = if nan { Vector6::repeat(f64::NAN) } else { x };
             let out = ctl.cycle(&CycleInput { q, x_desired: xd, xd_desired: Vector6::zeros() });
-            assert_eq!(out.fault == Some(Fault::DesiredNotFinite), nan);
-            assert!(!(sns && out.last_line), "case {case} cycle {k}: the last-line shaper had to change the step");
+            assert_eq!(out.status.fault == Some(Fault::DesiredNotFinite), nan);
+            assert!(!(sns && out.status.last_line), "case {case} cycle {k}: the last-line shaper had to change the step");
             let vn = (out.q_setpoint - q) / 0.004;
             for i in 0..6 {
                 assert!(out.q_setpoint[i] >= l.q_min[i] && out.q_setpoint[i] <= l.q_max[i]);

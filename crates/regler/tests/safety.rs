@@ -177,7 +177,7 @@ proptest! {
                 let out = ctl.cycle(&CycleInput { q: q_fb, x_desired: x, xd_desired: xd });
                 v_prev = check_step(&l, &q_prev, &v_prev, &out.q_setpoint, cfg.ts)?;
                 let broken = matches!(d, Desired::Broken(..)) || matches!(fb, Feedback::Broken(_));
-                prop_assert_eq!(out.fault.is_some(), broken);
+                prop_assert_eq!(out.status.fault.is_some(), broken);
                 q_prev = out.q_setpoint;
             }
         }
@@ -227,7 +227,7 @@ proptest! {
                 q[i] = v;
                 let out = ctl.cycle(&CycleInput { q, x_desired: Vector6::new(1.74, -0.01, 3.95, 0.0, 0.0, 0.0), xd_desired: Vector6::zeros() });
                 use regler::controller::Fault;
-                prop_assert_eq!(out.fault, Some(if v.is_finite() { Fault::MeasuredFarOutside } else { Fault::MeasuredNotFinite }));
+                prop_assert_eq!(out.status.fault, Some(if v.is_finite() { Fault::MeasuredFarOutside } else { Fault::MeasuredNotFinite }));
                 prop_assert!(out.q_setpoint.iter().all(|x| x.is_nan()) && out.v_setpoint.iter().all(|x| *x == 0.0));
                 prop_assert!(ctl.last_setpoint().is_none());
                 valid

@@ -14,14 +14,14 @@
 //! an unreachable pose is approached as closely as the ranges allow. Before either solve the
 //! desired pose is clamped into the model's cabin envelope and shaped by its rate limits
 //! ([`crate::envelope`]). The shaper still runs after the SNS solve as a last line of
-//! defence; [`CycleOutput::last_line`] says when it changed anything (it should not).
+//! defence; [`CycleStatus::last_line`] says when it changed anything (it should not).
 //!
 //! The paper solver's step knows nothing of the cabin's tilt, and on paths through forbidden
 //! poses it would turn the cabin upside down. It runs under a tilt guard: a cycle whose
 //! set-point, braked to rest at the acceleration limits, would tilt the cabin to within
 //! [`TILT_GUARD_MARGIN`] of the envelope's roll or pitch bound takes the SNS step instead (until
 //! the paper's step keeps [`TILT_GUARD_RELEASE`] inside), or brakes where even that would pass
-//! the bound ([`CycleOutput::tilt_guard`]).
+//! the bound ([`CycleStatus::tilt_guard`]).
 //!
 //! `q` is the joint vector fed back to the controller: the robot's measured angles in closed
 //! loop; e and J are evaluated there. `q_base` is chosen by [`Integration`]: the last
@@ -29,11 +29,13 @@
 //! sequence of set-points the controller has sent, so the guarantee on range, velocity and
 //! acceleration holds for that sequence whatever `q` says.
 
-use crate::envelope::{self, Reference};
+pub use super::cycle::{CycleInput, CycleOutput, CycleStatus, Fault};
+use crate::envelope::{self, EnvelopeFlags, Reference};
 use crate::kinematics::{self, Jacobian, JointsN};
-use crate::limits::{self, Bounds, JointLimits, Shaped};
+use crate::limits::{self, Bounds, JointLimits, LimitFlags, Shaped};
+use crate::linalg::Gram;
 use crate::model::{Model, N_JOINTS};
-use crate::objective::{self, Gram, Objective, Terms};
+use crate::objective::{self, Objective, Terms};
 use crate::solver::{self, GradientUse, LevelDamping};
 use crate::task::{self, Priorities, Task};
 use nalgebra::Vector6;
@@ -249,92 +251,6 @@ impl ControllerConfig {
     }
 }
 
-/// What the controller is given each cycle.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CycleInput<const N: usize = N_JOINTS> {
-    /// Fed-back joint angles (rad): measured in closed loop.
-    pub q: JointsN<N>,
-    /// Desired pose (x, y, z m; r, p, h rad).
-    pub x_desired: Vector6<f64>,
-    /// Desired pose rate (m/s, rad/s of the Euler angles); zeros if unknown.
-    pub xd_desired: Vector6<f64>,
-}
-
-/// Faults the cycle detected (the output is then a braking, safe set-point).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Fault {
-    /// The desired pose or rate had NaN or ∞.
-    DesiredNotFinite,
-    /// The fed-back joint angles had NaN or ∞ (the last set-point is used instead; before any
-    /// valid one, there is none: no set-point, see [`Controller::cycle`]).
-    MeasuredNotFinite,
-    /// Before any state: the fed-back joint angles lay more than [`RESET_MARGIN_DEG`] outside
-    /// a range (no set-point).
-    MeasuredFarOutside,
-}
-
-/// What one cycle returns.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CycleOutput<const N: usize = N_JOINTS> {
-    /// Next joint set-point (rad), inside every limit.
-    pub q_setpoint: JointsN<N>,
-    /// Set-point velocity (rad/s).
-    pub v_setpoint: JointsN<N>,
-    /// Tool pose at the fed-back q.
-    pub pose: Vector6<f64>,
-    /// Task error e (first m entries).
-    pub error: Vector6<f64>,
-    /// det(J·Jᵀ) of the task Jacobian at q.
-    pub det: f64,
-    /// Joint-limit product P at q.
-    pub p: f64,
-    /// Value of the configured objective at q.
-    pub objective: f64,
-    /// Limit shaping result flags per joint ([`crate::limits::active`]).
-    pub active: [u8; N],
-    /// Fault, if any.
-    pub fault: Option<Fault>,
-    /// Smallest task scale of the SNS levels (1: every level met; 1 for the paper solver).
-    pub task_scale: f64,
-    /// Some SNS level was out of reach and solved in the least-squares sense.
-    pub out_of_reach: bool,
-    /// The last-line shaper changed the solver's output (never expected with SNS).
-    pub last_line: bool,
-    /// Paper solver only: its step would have tilted the cabin to the envelope's bound (set-point
-    /// braked to rest), and the SNS step or braking replaced it ([`TILT_GUARD_MARGIN`],
-    /// [`TILT_GUARD_RELEASE`]).
-    pub tilt_guard: bool,
-    /// What the envelope changed in the desired pose ([`crate::envelope::flags`]).
-    pub envelope: u8,
-    /// The desired pose after the envelope (what the controller followed).
-    pub x_followed: Vector6<f64>,
-}
-
-impl<const N: usize> CycleOutput<N> {
-    /// No set-point (NaN) and no motion: what a cycle returns with nothing to move from.
-    fn hold(fault: Fault) -> CycleOutput<N> {
-        let nan = Vector6::from_element(f64::NAN);
-        CycleOutput {
-            q_setpoint: JointsN::<N>::from_element(f64::NAN),
-            v_setpoint: JointsN::<N>::zeros(),
-            pose: nan,
-            error: nan,
-            det: f64::NAN,
-            p: f64::NAN,
-            objective: f64::NAN,
-            active: [0; N],
-            fault: Some(fault),
-            task_scale: 0.0,
-            out_of_reach: false,
-            last_line: false,
-            tilt_guard: false,
-            envelope: 0,
-            x_followed: nan,
-        }
-    }
-}
-
 /// One cycle as every solver starts it ([`Controller::cycle`]).
 struct Prepared<const N: usize> {
     /// The state the cycle starts from.
@@ -351,8 +267,8 @@ struct Prepared<const N: usize> {
     gram: Gram,
     x_followed: Vector6<f64>,
     xd_followed: Vector6<f64>,
-    /// What the envelope changed ([`crate::envelope::flags`]).
-    envelope: u8,
+    /// What the envelope changed.
+    envelope: EnvelopeFlags,
     no_objective: bool,
     p: f64,
     objective: f64,
@@ -367,7 +283,7 @@ struct Prepared<const N: usize> {
 /// What a solver's cycle gives.
 struct Solved<const N: usize> {
     shaped: Shaped<N>,
-    active: [u8; N],
+    limits: [LimitFlags; N],
     task_scale: f64,
     out_of_reach: bool,
     last_line: bool,
@@ -700,14 +616,16 @@ impl<const N: usize> Controller<N> {
             det: c.gram.det,
             p: c.p,
             objective: c.objective,
-            active: d.active,
-            fault: c.fault,
-            task_scale: d.task_scale,
-            out_of_reach: d.out_of_reach,
-            last_line: d.last_line,
-            tilt_guard: d.tilt_guard,
-            envelope: c.envelope,
             x_followed: c.x_followed,
+            status: CycleStatus {
+                fault: c.fault,
+                limits: d.limits,
+                task_scale: d.task_scale,
+                out_of_reach: d.out_of_reach,
+                last_line: d.last_line,
+                tilt_guard: d.tilt_guard,
+                envelope: c.envelope,
+            },
         }
     }
 
@@ -742,11 +660,11 @@ impl<const N: usize> Controller<N> {
             let r = reference.get_or_insert_with(|| Reference::at_rest(pose));
             let (x, v, limited) = r.step(&model.cabin, &xc, &input.xd_desired, cfg.ts, task.select_mask());
             if limited {
-                f |= envelope::flags::RATE;
+                f |= EnvelopeFlags::RATE;
             }
             (x, v, f)
         } else {
-            (pose, Vector6::zeros(), 0)
+            (pose, Vector6::zeros(), EnvelopeFlags::empty())
         };
 
         let obj: &dyn objective::ObjectiveFn<N> = match &self.custom {
@@ -804,7 +722,7 @@ impl<const N: usize> Controller<N> {
         };
         let shaped = limits::shape_within(&self.limits, &c.bounds, &c.st.q, &c.st.v, &wish, cfg.ts);
         let last_line = (shaped.v - wish).amax() > LAST_LINE_TOLERANCE;
-        Solved { active: bound_flags(&c.bounds, &shaped.v), shaped, task_scale, out_of_reach, last_line, tilt_guard: false }
+        Solved { limits: bound_flags(&c.bounds, &shaped.v), shaped, task_scale, out_of_reach, last_line, tilt_guard: false }
     }
 
     /// The paper's step (unconstrained, damped near singularities; on a fault none), shaped
@@ -833,11 +751,11 @@ impl<const N: usize> Controller<N> {
         let mut s = limits::shape_within(&self.limits, &c.bounds, &st.q, &st.v, &wish, cfg.ts);
         let (mut task_scale, mut out_of_reach, mut tilt_guard) = (1.0, false, false);
         let allowed = if st.tilt_guard { -TILT_GUARD_RELEASE } else { -TILT_GUARD_MARGIN };
-        if c.fault.is_none() && stop_tilt_excess(model, &self.limits, &s.q, &s.v) > allowed {
+        if c.fault.is_none() && envelope::stop_tilt_excess(model, &self.limits, &s.q, &s.v) > allowed {
             tilt_guard = true;
             let (v, scale, oor) = self.sns_step(&c.full_j, &self.sns_wish(c), &c.bounds, &c.offset, &c.grad, c.no_objective);
             let sns = limits::shape_within(&self.limits, &c.bounds, &st.q, &st.v, &v, cfg.ts);
-            if stop_tilt_excess(model, &self.limits, &sns.q, &sns.v) <= tilt_excess(&model.cabin, &c.pose).max(0.0) {
+            if envelope::stop_tilt_excess(model, &self.limits, &sns.q, &sns.v) <= envelope::tilt_excess(&model.cabin, &c.pose).max(0.0) {
                 s = sns;
                 task_scale = scale;
                 out_of_reach = oor;
@@ -846,14 +764,14 @@ impl<const N: usize> Controller<N> {
                 task_scale = 0.0;
             }
         }
-        Solved { active: s.active, shaped: s, task_scale, out_of_reach, last_line: false, tilt_guard }
+        Solved { limits: s.active, shaped: s, task_scale, out_of_reach, last_line: false, tilt_guard }
     }
 
     /// The wished rate of every pose component for an SNS step (only the task's rows are used):
     /// the desired rate plus the feedback, capped by the envelope's rate limits.
     fn sns_wish(&self, c: &Prepared<N>) -> Vector6<f64> {
         let cfg = &self.config;
-        c.xd_followed + capped_feedback(&self.model.cabin, &c.e6, cfg.k, cfg.task.select_mask())
+        c.xd_followed + envelope::capped_feedback(&self.model.cabin, &c.e6, cfg.k, cfg.task.select_mask())
     }
 
     /// The SNS step for the wished pose rate `y_full` (all six components; the task's rows are
@@ -922,59 +840,16 @@ impl<const N: usize> Controller<N> {
 }
 
 /// Distance (rad) inside the envelope's roll and pitch bounds at which the paper solver's step
-/// is replaced by the SNS step ([`CycleOutput::tilt_guard`]).
+/// is replaced by the SNS step ([`CycleStatus::tilt_guard`]).
 pub const TILT_GUARD_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
 /// Distance (rad) inside the bounds the paper solver's step must keep to take over again.
 pub const TILT_GUARD_RELEASE: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
-/// How far (rad) the cabin would tilt beyond the envelope's roll or pitch bound if every joint
-/// braked from `v` to rest at its acceleration limit, starting at `q` (≤ 0: inside). The tilt is
-/// checked at `q` and at four instants of the braking motion, the last one at rest.
-fn stop_tilt_excess<const N: usize>(model: &Model<N>, l: &JointLimits<N>, q: &JointsN<N>, v: &JointsN<N>) -> f64 {
-    let t_stop = (0..N).map(|i| v[i].abs() / l.a_max[i]).fold(0.0, f64::max);
-    let mut worst = f64::NEG_INFINITY;
-    for k in 0..5 {
-        let t = t_stop * k as f64 / 4.0;
-        let qt = JointsN::<N>::from_fn(|i, _| {
-            let ti = t.min(v[i].abs() / l.a_max[i]);
-            (q[i] + v[i] * ti - 0.5 * v[i].signum() * l.a_max[i] * ti * ti).clamp(l.q_min[i], l.q_max[i])
-        });
-        worst = worst.max(tilt_excess(&model.cabin, &kinematics::tool_pose(&kinematics::forward(model, &qt))));
-        if t_stop == 0.0 {
-            break;
-        }
-    }
-    worst
-}
-
-/// How far (rad) a pose's roll or pitch lies beyond the envelope's bound (≤ 0: inside).
-fn tilt_excess(env: &crate::model::CabinEnvelope, pose: &Vector6<f64>) -> f64 {
-    (crate::euler::wrap(pose[3]).abs() - env.max_roll).max(pose[4].abs() - env.max_pitch)
-}
-
-/// K·e, with the position part and the angle part each capped in norm at what the envelope's
-/// speed and acceleration limits allow: min(v_max, √(2·a_max·|e|)) — a cabin far from its
-/// desired pose returns at the cabin speed limit and brakes in time, instead of being asked
-/// for K·|e| (50 m/s for 1 m of error). Only components in `mask` count.
-fn capped_feedback(env: &crate::model::CabinEnvelope, e: &Vector6<f64>, k: f64, mask: u8) -> Vector6<f64> {
-    let mut out = e * k;
-    for (range, vmax, amax) in [(0..3, env.max_speed, env.max_acceleration), (3..6, env.max_angular_speed, env.max_angular_acceleration)] {
-        let norm = range.clone().filter(|c| mask & (1 << c) != 0).map(|c| e[c] * e[c]).sum::<f64>().sqrt();
-        let cap = vmax.unwrap_or(f64::INFINITY).min(amax.map_or(f64::INFINITY, |a| (2.0 * a * norm).sqrt()));
-        if k * norm > cap {
-            for c in range {
-                out[c] *= cap / (k * norm);
-            }
-        }
-    }
-    out
-}
-
-/// Per joint, the limit a set-point velocity `v` sits on ([`crate::limits::active`] flags).
-fn bound_flags<const N: usize>(b: &Bounds<N>, v: &JointsN<N>) -> [u8; N] {
+/// Per joint, the limit a set-point velocity `v` sits on.
+fn bound_flags<const N: usize>(b: &Bounds<N>, v: &JointsN<N>) -> [LimitFlags; N] {
     std::array::from_fn(|i| {
         let tol = 1e-9 * (1.0 + v[i].abs());
-        let mut f = 0;
+        let mut f = LimitFlags::empty();
         if v[i] >= b.hi[i] - tol && b.hi[i] > b.lo[i] + tol {
             f |= b.fhi[i];
         }

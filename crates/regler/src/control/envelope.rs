@@ -7,35 +7,40 @@
 //!    that accelerates, cruises and brakes within them toward the (moving) desired pose.
 
 use crate::euler::wrap;
+use crate::kinematics::{self, JointsN};
 use crate::limits::braking_speed;
-use crate::model::CabinEnvelope;
+use crate::limits::JointLimits;
+use crate::model::{CabinEnvelope, Model};
 use nalgebra::Vector6;
 
-/// Flags of what the envelope changed in one cycle (bits).
-pub mod flags {
-    /// Roll or pitch clamped to the envelope.
-    pub const ORIENTATION: u8 = 1;
-    /// Cabin point clamped into the box.
-    pub const POSITION: u8 = 2;
-    /// Speed or acceleration limit shaped the desired motion.
-    pub const RATE: u8 = 4;
+bitflags::bitflags! {
+    /// What the envelope changed in one cycle's desired pose.
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    pub struct EnvelopeFlags: u8 {
+        /// Roll or pitch clamped to the envelope.
+        const ORIENTATION = 1;
+        /// Cabin point clamped into the box.
+        const POSITION = 2;
+        /// Speed or acceleration limit shaped the desired motion.
+        const RATE = 4;
+    }
 }
 
 /// Clamp a desired pose into the envelope; returns the pose and the flags.
-pub fn clamp(env: &CabinEnvelope, x: &Vector6<f64>) -> (Vector6<f64>, u8) {
+pub fn clamp(env: &CabinEnvelope, x: &Vector6<f64>) -> (Vector6<f64>, EnvelopeFlags) {
     let mut out = *x;
-    let mut f = 0;
+    let mut f = EnvelopeFlags::empty();
     for (i, lim) in [(3, env.max_roll), (4, env.max_pitch)] {
         let a = wrap(x[i]);
         if a.abs() > lim {
-            f |= flags::ORIENTATION;
+            f |= EnvelopeFlags::ORIENTATION;
             out[i] = a.clamp(-lim, lim);
         }
     }
     if let Some((lo, hi)) = env.position_box {
         for i in 0..3 {
             if x[i] < lo[i] || x[i] > hi[i] {
-                f |= flags::POSITION;
+                f |= EnvelopeFlags::POSITION;
                 out[i] = x[i].clamp(lo[i], hi[i]);
             }
         }
@@ -137,6 +142,49 @@ impl Reference {
     }
 }
 
+/// How far (rad) the cabin would tilt beyond the envelope's roll or pitch bound if every joint
+/// braked from `v` to rest at its acceleration limit, starting at `q` (≤ 0: inside). The tilt is
+/// checked at `q` and at four instants of the braking motion, the last one at rest.
+pub(crate) fn stop_tilt_excess<const N: usize>(model: &Model<N>, l: &JointLimits<N>, q: &JointsN<N>, v: &JointsN<N>) -> f64 {
+    let t_stop = (0..N).map(|i| v[i].abs() / l.a_max[i]).fold(0.0, f64::max);
+    let mut worst = f64::NEG_INFINITY;
+    for k in 0..5 {
+        let t = t_stop * k as f64 / 4.0;
+        let qt = JointsN::<N>::from_fn(|i, _| {
+            let ti = t.min(v[i].abs() / l.a_max[i]);
+            (q[i] + v[i] * ti - 0.5 * v[i].signum() * l.a_max[i] * ti * ti).clamp(l.q_min[i], l.q_max[i])
+        });
+        worst = worst.max(tilt_excess(&model.cabin, &kinematics::tool_pose(&kinematics::forward(model, &qt))));
+        if t_stop == 0.0 {
+            break;
+        }
+    }
+    worst
+}
+
+/// How far (rad) a pose's roll or pitch lies beyond the envelope's bound (≤ 0: inside).
+pub(crate) fn tilt_excess(env: &CabinEnvelope, pose: &Vector6<f64>) -> f64 {
+    (wrap(pose[3]).abs() - env.max_roll).max(pose[4].abs() - env.max_pitch)
+}
+
+/// K·e, with the position part and the angle part each capped in norm at what the envelope's
+/// speed and acceleration limits allow: min(v_max, √(2·a_max·|e|)) — a cabin far from its
+/// desired pose returns at the cabin speed limit and brakes in time, instead of being asked
+/// for K·|e| (50 m/s for 1 m of error). Only components in `mask` count.
+pub(crate) fn capped_feedback(env: &CabinEnvelope, e: &Vector6<f64>, k: f64, mask: u8) -> Vector6<f64> {
+    let mut out = e * k;
+    for (range, vmax, amax) in [(0..3, env.max_speed, env.max_acceleration), (3..6, env.max_angular_speed, env.max_angular_acceleration)] {
+        let norm = range.clone().filter(|c| mask & (1 << c) != 0).map(|c| e[c] * e[c]).sum::<f64>().sqrt();
+        let cap = vmax.unwrap_or(f64::INFINITY).min(amax.map_or(f64::INFINITY, |a| (2.0 * a * norm).sqrt()));
+        if k * norm > cap {
+            for c in range {
+                out[c] *= cap / (k * norm);
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,10 +203,10 @@ mod tests {
     #[test]
     fn clamp_limits_angles_and_box() {
         let (x, f) = clamp(&env(), &Vector6::new(3.0, 0.0, 3.5, 1.2, -0.1, 2.0));
-        assert_eq!(f, flags::ORIENTATION | flags::POSITION);
+        assert_eq!(f, EnvelopeFlags::ORIENTATION | EnvelopeFlags::POSITION);
         assert!((x[0] - 2.5).abs() < 1e-12 && (x[3] - 40f64.to_radians()).abs() < 1e-12 && x[4] == -0.1 && x[5] == 2.0);
         let (_, f) = clamp(&env(), &Vector6::new(1.0, 0.0, 3.5, 0.1, -0.1, 2.0));
-        assert_eq!(f, 0);
+        assert_eq!(f, EnvelopeFlags::empty());
     }
 
     #[test]

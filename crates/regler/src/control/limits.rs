@@ -151,14 +151,18 @@ impl<const N: usize> JointLimits<N> {
     }
 }
 
-/// Which limit shaped a joint this cycle (bit flags, one byte per joint).
-pub mod active {
-    /// Range (position or braking distance) bound was binding.
-    pub const RANGE: u8 = 1;
-    /// Velocity bound was binding.
-    pub const VELOCITY: u8 = 2;
-    /// Acceleration bound was binding.
-    pub const ACCELERATION: u8 = 4;
+bitflags::bitflags! {
+    /// Which limit shaped a joint this cycle (one byte per joint; the bits are what the
+    /// CSVs and Python's `active` columns hold).
+    #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+    pub struct LimitFlags: u8 {
+        /// Range (position or braking distance) bound was binding.
+        const RANGE = 1;
+        /// Velocity bound was binding.
+        const VELOCITY = 2;
+        /// Acceleration bound was binding.
+        const ACCELERATION = 4;
+    }
 }
 
 /// Result of one shaping step.
@@ -170,8 +174,8 @@ pub struct Shaped<const N: usize = N_JOINTS> {
     pub v: JointsN<N>,
     /// Uniform scale applied to the wish (1 = unchanged).
     pub scale: f64,
-    /// Per-joint flags from [`active`].
-    pub active: [u8; N],
+    /// Which limit shaped each joint.
+    pub active: [LimitFlags; N],
 }
 
 /// Largest v with Ts·v + v²/(2a) ≤ d (d ≥ 0), i.e. the braking bound toward a limit d away.
@@ -201,10 +205,10 @@ pub struct Bounds<const N: usize = N_JOINTS> {
     pub lo: [f64; N],
     /// Upper bound per joint (≥ `lo`).
     pub hi: [f64; N],
-    /// Which limit ([`active`]) sets `lo`.
-    pub flo: [u8; N],
+    /// Which limit sets `lo`.
+    pub flo: [LimitFlags; N],
     /// Which limit sets `hi`.
-    pub fhi: [u8; N],
+    pub fhi: [LimitFlags; N],
 }
 
 impl<const N: usize> Bounds<N> {
@@ -215,7 +219,7 @@ impl<const N: usize> Bounds<N> {
     /// further out; the bounds never ask for a jump. Where the state is inconsistent (faster
     /// than the limits allow), `lo = hi` at the value the range side asks for.
     pub fn new(l: &JointLimits<N>, q0: &JointsN<N>, v0: &JointsN<N>, ts: f64) -> Bounds<N> {
-        let mut b = Bounds { lo: [0.0; N], hi: [0.0; N], flo: [0; N], fhi: [0; N] };
+        let mut b = Bounds { lo: [0.0; N], hi: [0.0; N], flo: [LimitFlags::empty(); N], fhi: [LimitFlags::empty(); N] };
         for i in 0..N {
             (b.lo[i], b.hi[i], b.flo[i], b.fhi[i]) = interval(l, i, q0[i], v0[i], ts);
         }
@@ -258,44 +262,44 @@ impl<const N: usize> Bounds<N> {
 }
 
 /// Per-joint admissible velocity interval and which bound set each side.
-fn interval<const N: usize>(l: &JointLimits<N>, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, u8, u8) {
+fn interval<const N: usize>(l: &JointLimits<N>, i: usize, q0: f64, v0: f64, ts: f64) -> (f64, f64, LimitFlags, LimitFlags) {
     let (vm, am) = (l.v_max[i], l.a_max[i]);
     let mut lo = -vm;
     let mut hi = vm;
-    let (mut flo, mut fhi) = (active::VELOCITY, active::VELOCITY);
+    let (mut flo, mut fhi) = (LimitFlags::VELOCITY, LimitFlags::VELOCITY);
     let acc_lo = v0 - am * ts;
     let acc_hi = v0 + am * ts;
     if acc_lo > lo {
         lo = acc_lo;
-        flo = active::ACCELERATION;
+        flo = LimitFlags::ACCELERATION;
     }
     if acc_hi < hi {
         hi = acc_hi;
-        fhi = active::ACCELERATION;
+        fhi = LimitFlags::ACCELERATION;
     }
     let (q_min, q_max) = l.range_at(i, q0);
     let up = braking_speed(q_max - q0, am, ts);
     let down = -braking_speed(q0 - q_min, am, ts);
     if up < hi {
         hi = up;
-        fhi = active::RANGE;
+        fhi = LimitFlags::RANGE;
     }
     if down > lo {
         lo = down;
-        flo = active::RANGE;
+        flo = LimitFlags::RANGE;
     }
     // Outside the range: move back at the recovery speed (no further out, no jump).
     let rec = RECOVERY_FRACTION * vm;
     if q0 > q_max {
         hi = hi.min(-rec).max(lo);
-        fhi = active::RANGE;
+        fhi = LimitFlags::RANGE;
     } else if q0 < q_min {
         lo = lo.max(rec).min(hi);
-        flo = active::RANGE;
+        flo = LimitFlags::RANGE;
     }
     if lo > hi {
         // Inconsistent state: the range side wins.
-        if flo == active::RANGE && fhi != active::RANGE {
+        if flo == LimitFlags::RANGE && fhi != LimitFlags::RANGE {
             hi = lo;
         } else {
             lo = hi;
@@ -308,7 +312,7 @@ fn interval<const N: usize>(l: &JointLimits<N>, i: usize, q0: f64, v0: f64, ts: 
 /// binding bound is its range (braking) bound is saturated on its own at that bound and the
 /// others are scaled again, so that one joint at its limit does not freeze the others.
 /// None if `base` itself is outside the intervals.
-fn fit<const N: usize>(base: &JointsN<N>, w: &JointsN<N>, b: &Bounds<N>) -> Option<(JointsN<N>, f64, [u8; N])> {
+fn fit<const N: usize>(base: &JointsN<N>, w: &JointsN<N>, b: &Bounds<N>) -> Option<(JointsN<N>, f64, [LimitFlags; N])> {
     let (lo, hi, flo, fhi) = (&b.lo, &b.hi, &b.flo, &b.fhi);
     for i in 0..N {
         // Small tolerance for rounding of a state exactly on its bound.
@@ -317,7 +321,7 @@ fn fit<const N: usize>(base: &JointsN<N>, w: &JointsN<N>, b: &Bounds<N>) -> Opti
             return None;
         }
     }
-    let mut act = [0u8; N];
+    let mut act = [LimitFlags::empty(); N];
     let mut fixed = [false; N];
     let mut v = *w;
     let dir = w - base;
@@ -340,10 +344,10 @@ fn fit<const N: usize>(base: &JointsN<N>, w: &JointsN<N>, b: &Bounds<N>) -> Opti
             }
         }
         match arg {
-            Some((i, upper)) if (if upper { fhi[i] } else { flo[i] }) == active::RANGE => {
+            Some((i, upper)) if (if upper { fhi[i] } else { flo[i] }) == LimitFlags::RANGE => {
                 fixed[i] = true;
                 v[i] = if upper { hi[i] } else { lo[i] };
-                act[i] |= active::RANGE;
+                act[i] |= LimitFlags::RANGE;
             }
             _ => {
                 for i in (0..N).filter(|&i| !fixed[i]) {
@@ -388,7 +392,7 @@ pub fn shape_within<const N: usize>(
     let (v, scale, act) = fitted.unwrap_or_else(|| {
         // Inconsistent state (e.g. outside the range, or faster than allowed): per-joint clamp.
         let mut v = w;
-        let mut act = [0u8; N];
+        let mut act = [LimitFlags::empty(); N];
         for i in 0..N {
             v[i] = v[i].clamp(lo[i], hi[i]);
             act[i] = flo[i] | fhi[i];
@@ -435,7 +439,7 @@ mod tests {
         assert!((s.v[0] / s.v[1] - 2.0).abs() < 1e-9);
         // Bound by acceleration of A1 (100°/s² · 4 ms).
         assert!((s.v[0] - 100f64.to_radians() * 0.004).abs() < 1e-12);
-        assert!(s.active[0] & active::ACCELERATION != 0);
+        assert!(s.active[0].contains(LimitFlags::ACCELERATION));
     }
 
     #[test]
@@ -452,7 +456,7 @@ mod tests {
             let s = shape(&l, &q, &v, &w, ts);
             assert!(s.q[4] <= l.q_max[4]);
             assert!(((s.v - v) / ts).abs()[4] <= l.a_max[4] * (1.0 + 1e-9));
-            reached_range |= s.active[4] & active::RANGE != 0;
+            reached_range |= s.active[4].contains(LimitFlags::RANGE);
             q = s.q;
             v = s.v;
         }

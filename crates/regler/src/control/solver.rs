@@ -54,10 +54,10 @@
 //! taken without the loop ([`solve`]).
 
 use crate::kinematics::JointsN;
-use crate::limits::{active, Bounds};
-use crate::linalg;
+use crate::limits::{Bounds, LimitFlags};
+use crate::linalg::{self, gram_factor, RANK_DEFICIENT_REG, RANK_TOL};
 use crate::model::N_JOINTS;
-use nalgebra::{Const, SMatrix, Vector6};
+use nalgebra::{SMatrix, Vector6};
 
 /// N×N: stacked rows over the joints.
 type Square<const N: usize> = SMatrix<f64, N, N>;
@@ -159,57 +159,6 @@ impl<const N: usize> Solution<N> {
 
 /// Rounding (rad/s) by which a solve may miss a saturation value or a bound.
 const SNAP: f64 = 1e-7;
-
-/// Relative pivot (squared) below which a Gram matrix counts as rank deficient.
-const RANK_TOL: f64 = 1e-10;
-
-/// Regularisation (relative to the largest diagonal entry) used where a Gram matrix is rank
-/// deficient: the inverse is then a least-squares one, accurate to about 1e-8.
-const RANK_DEFICIENT_REG: f64 = 1e-9;
-
-/// Cholesky of the first `n` rows' Gram matrix G = A·Aᵀ (identity on the other rows) plus
-/// `reg` on the used diagonal; returns the factor, whether the rows are of full rank, and
-/// det(G) without `reg`. A rank-deficient G is regularised by [`RANK_DEFICIENT_REG`].
-fn gram_factor<const R: usize, const N: usize>(
-    a: &SMatrix<f64, R, N>,
-    n: usize,
-    reg: f64,
-) -> Option<(nalgebra::Cholesky<f64, Const<R>>, bool, f64)> {
-    let mut g = a * a.transpose();
-    let mut scale: f64 = 0.0;
-    for r in 0..R {
-        if r < n {
-            scale = scale.max(g[(r, r)]);
-        } else {
-            g[(r, r)] = 1.0;
-        }
-    }
-    let with = |eps: f64| {
-        let mut h = g;
-        for r in 0..n {
-            h[(r, r)] += eps;
-        }
-        h.cholesky()
-    };
-    let ch = match with(reg) {
-        Some(ch) => ch,
-        None => return Some((with(RANK_DEFICIENT_REG * (1.0 + scale))?, false, 0.0)),
-    };
-    let l = ch.l_dirty();
-    let mut det = 1.0;
-    let mut full = true;
-    for r in 0..n {
-        let p = l[(r, r)] * l[(r, r)];
-        det *= p;
-        if p < RANK_TOL * (1.0 + scale) + reg {
-            full = false;
-        }
-    }
-    if full || reg >= RANK_DEFICIENT_REG * (1.0 + scale) {
-        return Some((ch, full, det));
-    }
-    Some((with(RANK_DEFICIENT_REG * (1.0 + scale))?, false, det))
-}
 
 /// Cholesky factor of the Gram matrix of the first `n` rows of `a`, and those rows, if they
 /// have full rank and none of the row `blocks` (start, rows) needs damping; else None.
@@ -508,7 +457,7 @@ fn solve_level<const N: usize>(
         let Some((i, up)) = critical_joint(b, &base, &a, &full, &sat) else { break };
         sat[i] = true;
         value[i] = if up { b.hi[i] } else { b.lo[i] };
-        any_range |= (if up { b.fhi[i] } else { b.flo[i] }) == active::RANGE;
+        any_range |= (if up { b.fhi[i] } else { b.flo[i] }) == LimitFlags::RANGE;
     }
     if let Some((s, q)) = best {
         if b.contains(&q) {
@@ -682,7 +631,7 @@ mod tests {
     }
 
     fn wide_bounds(v: f64) -> Bounds {
-        Bounds { lo: [-v; 6], hi: [v; 6], flo: [active::VELOCITY; 6], fhi: [active::VELOCITY; 6] }
+        Bounds { lo: [-v; 6], hi: [v; 6], flo: [LimitFlags::VELOCITY; 6], fhi: [LimitFlags::VELOCITY; 6] }
     }
 
     const NO_DAMPING: LevelDamping = LevelDamping { lambda_max: 0.0, sigma_threshold: 0.0 };
@@ -740,8 +689,8 @@ mod tests {
         let mut b = wide_bounds(0.0);
         b.lo[1] = -5.0;
         b.hi[1] = 5.0;
-        b.fhi[0] = active::RANGE;
-        b.flo[0] = active::RANGE;
+        b.fhi[0] = LimitFlags::RANGE;
+        b.flo[0] = LimitFlags::RANGE;
         let s = solve(&[lv], &b, &NO_DAMPING, GradientUse::None);
         assert!(s.report[0].out_of_reach, "{:?}", s.report[0]);
         // min (q1 − 2)² + (q1 − 1)² → q1 = 1.5.
@@ -760,7 +709,7 @@ mod tests {
                 let (x, y) = (r() * 2.0, r() * 2.0);
                 b.lo[i] = x.min(y);
                 b.hi[i] = x.max(y);
-                b.flo[i] = if r() > 0.0 { active::RANGE } else { active::ACCELERATION };
+                b.flo[i] = if r() > 0.0 { LimitFlags::RANGE } else { LimitFlags::ACCELERATION };
                 b.fhi[i] = b.flo[i];
             }
             let lv1 = level(&[[r(), r(), r(), r(), r(), r()], [r(), r(), r(), r(), r(), r()]], &[r() * 5.0, r() * 5.0]);

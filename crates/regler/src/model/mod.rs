@@ -13,10 +13,12 @@
 //! The KUKA KR 500 of the specification is embedded ([`Model::kr500`]) and also ships as
 //! `models/kr500.toml`.
 
+mod any;
 mod file;
 pub mod urdf;
 mod urdf_scan;
 
+pub use any::{AnyModel, JOINT_COUNTS};
 pub use file::toml_joint_count;
 use file::{read_model_files, read_side_file};
 
@@ -226,6 +228,14 @@ pub enum ModelError {
         field: String,
         /// What is wrong.
         message: String,
+    },
+    /// The file declares a joint count regler does not load ([`JOINT_COUNTS`]).
+    #[error("{file}: the model has {count} joints; regler loads arms of 6, 7 or 8 joints")]
+    JointCount {
+        /// File name as given.
+        file: String,
+        /// The joints the file has.
+        count: usize,
     },
 }
 

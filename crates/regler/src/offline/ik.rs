@@ -8,8 +8,9 @@
 //! converges wins.
 
 use crate::kinematics::{forward, tool_pose, JointsN};
+use crate::linalg::Gram;
 use crate::model::Model;
-use crate::objective::{centre_term, Gram};
+use crate::objective::centre_term;
 use crate::task::Task;
 use nalgebra::Vector6;
 

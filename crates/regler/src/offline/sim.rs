@@ -1,8 +1,10 @@
 //! Offline simulation: a plant (the robot's joint servos) and the controller in closed or
 //! open loop.
 
-use crate::controller::{Controller, ControllerConfig, CycleInput, Fault};
+use crate::controller::{Controller, ControllerConfig, CycleInput, CycleStatus};
+use crate::envelope::EnvelopeFlags;
 use crate::kinematics::{forward, tool_pose, JointsN};
+use crate::limits::LimitFlags;
 use crate::model::{Model, N_JOINTS};
 use crate::trajectory::Trajectory;
 use nalgebra::Vector6;
@@ -117,20 +119,9 @@ pub struct Sample<const N: usize = N_JOINTS> {
     pub omega_prime: f64,
     /// det(J·Jᵀ) of the task Jacobian.
     pub det: f64,
-    /// Limit flags per joint.
-    pub active: [u8; N],
-    /// Fault flag of the cycle.
-    pub fault: Option<Fault>,
-    /// Smallest SNS task scale of the cycle (1: every level met).
-    pub task_scale: f64,
-    /// An SNS level was out of reach (least squares).
-    pub out_of_reach: bool,
-    /// The last-line shaper changed the solver's output.
-    pub last_line: bool,
-    /// Paper solver: the tilt guard replaced its step by the SNS step.
-    pub tilt_guard: bool,
-    /// Envelope flags ([`crate::envelope::flags`]).
-    pub envelope: u8,
+    /// What the cycle did (the controller's status; for [`follow_joints`] the shaper's flags
+    /// and whether it changed the plan).
+    pub status: CycleStatus<N>,
 }
 
 /// What to simulate.
@@ -356,13 +347,7 @@ pub fn simulate_until<const N: usize>(
             omega,
             omega_prime,
             det: out.det,
-            active: out.active,
-            fault: out.fault,
-            task_scale: out.task_scale,
-            out_of_reach: out.out_of_reach,
-            last_line: out.last_line,
-            tilt_guard: out.tilt_guard,
-            envelope: out.envelope,
+            status: out.status,
         });
         plant.step(&out.q_setpoint, cfg.ts);
     }
@@ -404,7 +389,7 @@ pub fn follow_joints<const N: usize>(
         let desired = tool_pose(&forward(model, q_plan));
         let frames = forward(model, &measured);
         let actual = tool_pose(&frames);
-        let det = crate::objective::gram_det(&cfg.task.jacobian(&frames), m);
+        let det = crate::linalg::gram_det(&cfg.task.jacobian(&frames), m);
         let p = crate::objective::limit_product(model, &measured).0;
         let (pos_error, ang_error) = cfg.task.error_norms(&cfg.task.error(&desired, &actual));
         let (omega, omega_prime) = crate::objective::monitors(p, det, k1, k2);
@@ -420,13 +405,15 @@ pub fn follow_joints<const N: usize>(
             omega,
             omega_prime,
             det,
-            active: shaped.active,
-            fault: None,
-            task_scale: 1.0,
-            out_of_reach: false,
-            last_line,
-            tilt_guard: false,
-            envelope: 0,
+            status: CycleStatus {
+                fault: None,
+                limits: shaped.active,
+                task_scale: 1.0,
+                out_of_reach: false,
+                last_line,
+                tilt_guard: false,
+                envelope: EnvelopeFlags::empty(),
+            },
         });
         plant.step(&q_cmd, cfg.ts);
     }
@@ -488,25 +475,26 @@ fn summarize<const N: usize>(samples: &[Sample<N>], lo: &[f64; N], hi: &[f64; N]
                 s.limit_contacts[i] += 1;
                 contact = true;
             }
-            if x.active[i] & crate::limits::active::RANGE != 0 {
+            if x.status.limits[i].contains(LimitFlags::RANGE) {
                 s.range_shaping[i] += 1;
             }
-            if x.active[i] & (crate::limits::active::VELOCITY | crate::limits::active::ACCELERATION) != 0 {
+            if x.status.limits[i].intersects(LimitFlags::VELOCITY | LimitFlags::ACCELERATION) {
                 s.rate_shaping[i] += 1;
                 rate = true;
             }
         }
         s.contact_cycles += contact as usize;
         s.rate_shaped_cycles += rate as usize;
-        if x.fault.is_some() {
+        let st = &x.status;
+        if st.fault.is_some() {
             s.faults += 1;
         }
-        s.last_line_interventions += x.last_line as usize;
-        s.tilt_guard_cycles += x.tilt_guard as usize;
-        s.scaled_cycles += (x.task_scale < 1.0) as usize;
-        s.out_of_reach_cycles += x.out_of_reach as usize;
-        s.envelope_clamped += (x.envelope & (crate::envelope::flags::ORIENTATION | crate::envelope::flags::POSITION) != 0) as usize;
-        s.rate_limited += (x.envelope & crate::envelope::flags::RATE != 0) as usize;
+        s.last_line_interventions += st.last_line as usize;
+        s.tilt_guard_cycles += st.tilt_guard as usize;
+        s.scaled_cycles += (st.task_scale < 1.0) as usize;
+        s.out_of_reach_cycles += st.out_of_reach as usize;
+        s.envelope_clamped += st.envelope.intersects(EnvelopeFlags::ORIENTATION | EnvelopeFlags::POSITION) as usize;
+        s.rate_limited += st.envelope.contains(EnvelopeFlags::RATE) as usize;
         s.max_abs_roll_pitch = s.max_abs_roll_pitch.max(crate::euler::wrap(x.actual[3]).abs()).max(crate::euler::wrap(x.actual[4]).abs());
     }
     if n1 > 0 {

@@ -14,7 +14,7 @@
 
 use crate::controller::ControllerConfig;
 use crate::kinematics::{forward, tool_pose, JointsN};
-use crate::limits::{active, Bounds};
+use crate::limits::{Bounds, LimitFlags};
 use crate::model::{Model, N_JOINTS};
 use crate::solver::{self, GradientUse, LevelDamping};
 use crate::task::{self, Task};
@@ -102,15 +102,15 @@ pub fn closest_from<const N: usize>(
         let e6 = Task::full().error(target, &tool_pose(&f));
         let full_j = task::full_jacobian(&f, cfg.task.kind);
         let levels = solver::levels_of(&masks[..n], &full_j, &e6);
-        let mut b = Bounds { lo: [0.0; N], hi: [0.0; N], flo: [active::RANGE; N], fhi: [active::RANGE; N] };
+        let mut b = Bounds { lo: [0.0; N], hi: [0.0; N], flo: [LimitFlags::RANGE; N], fhi: [LimitFlags::RANGE; N] };
         for i in 0..N {
             b.lo[i] = (q_min[i] - q[i]).clamp(-MAX_STEP, 0.0);
             b.hi[i] = (q_max[i] - q[i]).clamp(0.0, MAX_STEP);
             if b.lo[i] == -MAX_STEP {
-                b.flo[i] = active::VELOCITY;
+                b.flo[i] = LimitFlags::VELOCITY;
             }
             if b.hi[i] == MAX_STEP {
-                b.fhi[i] = active::VELOCITY;
+                b.fhi[i] = LimitFlags::VELOCITY;
             }
         }
         let dq = solver::solve(&levels[..n], &b, &damping, GradientUse::None).qdot;

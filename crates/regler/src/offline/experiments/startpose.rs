@@ -128,7 +128,7 @@ fn level_step(model: &Model, q: &Joints) -> (Matrix6<f64>, Vector6<f64>) {
     let f = forward(model, q);
     let e = level.error(&Vector6::zeros(), &tool_pose(&f));
     let j = level.jacobian(&f);
-    let inverse = crate::objective::Gram::new(&j, level.dim()).damped(&j, 1e-10).expect("padded Gram matrix is positive definite");
+    let inverse = crate::linalg::Gram::new(&j, level.dim()).damped(&j, 1e-10).expect("padded Gram matrix is positive definite");
     (inverse.null_space(), inverse.apply(&e))
 }
 
