@@ -366,8 +366,6 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
     if cfg.dry_run.is_some() {
         rsp = rsp.hold_only();
     }
-    // When the session of a dry run began (the first packet).
-    let mut dry_since: Option<Instant> = None;
     // After the controller: its configuration, the cycle Ts among it, is valid.
     let mut waiter = Waiter::new(cfg.spin, cfg.controller.ts);
     let inbox = Arc::new(PoseInbox::new(cfg.pose_from));
@@ -381,52 +379,31 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         }
         PoseSource::Playback(_) => None,
     };
-    let logger = match &cfg.log {
-        Some(p) => Some(spawn_logger(p.clone())?),
-        None => None,
+    let (log_tx, log_thread) = match &cfg.log {
+        Some(p) => {
+            let (tx, h) = spawn_logger(p.clone())?;
+            (Some(tx), Some(h))
+        }
+        None => (None, None),
     };
-    // Silence for --idle-exit: since the robot's last packet, or since the start when no
-    // robot has sent one yet.
-    let started = Instant::now();
-    let silent_for = |rsp: &Responder, now: Instant| rsp.session().silence(now).unwrap_or_else(|| now.saturating_duration_since(started));
-    let mut hist = Histogram::default();
-    let mut status = Status::new(cfg.status);
+    let mut l = Served {
+        cfg,
+        rsp,
+        inbox,
+        log_tx,
+        hist: Histogram::default(),
+        status: Status::new(cfg.status),
+        reply: ReplyBuffer::default(),
+        tally: Tally::default(),
+        dry_since: None,
+        started: Instant::now(),
+        shutdown: None,
+    };
     let mut buf = [0u8; protocol::MAX_PACKET + 1];
-    let mut reply = ReplyBuffer::default();
-    let mut rejected = [0u64; ParseError::COUNT];
-    let (mut replies, mut short, mut log_dropped, mut recv_errors) = (0u64, 0u64, 0u64, 0u64);
-    let mut shutdown: Option<Instant> = None;
     loop {
-        if let (Some(d), Some(t0)) = (cfg.dry_run, dry_since) {
-            if shutdown.is_none() && t0.elapsed() > d {
-                stop.store(true, Ordering::Relaxed);
-            }
+        if l.done(&stop) {
+            break;
         }
-        if shutdown.is_none() && stop.load(Ordering::Relaxed) {
-            shutdown = Some(Instant::now());
-            if let Some(t) = rsp.shut_down() {
-                log_transition(&t);
-            }
-        }
-        if let Some(at) = shutdown {
-            // Done once the robot was told to stop at rest, has gone, or never was there.
-            let now = Instant::now();
-            let gone = rsp.session().silence(now).is_none_or(|s| s > SHUTDOWN_SILENCE);
-            if rsp.stop_sent() || !rsp.session().active() || gone || now.saturating_duration_since(at) > SHUTDOWN_WAIT {
-                break;
-            }
-        }
-        if let Some(go) = &cfg.go {
-            let hold = cfg.dry_run.is_some() || !go.load(Ordering::Relaxed);
-            if rsp.holding() && !hold {
-                eprintln!(
-                    "regler serve: the operator's go: following the desired poses (the first approach at {:.0} % of the limits)",
-                    cfg.approach * 100.0
-                );
-            }
-            rsp.set_hold(hold);
-        }
-        status.tick(&rsp, &inbox, replies, &rejected);
         if let Err(e) = waiter.prepare(&sock, Instant::now()) {
             // Never a reason to stop serving: block on the socket from now on.
             eprintln!("regler serve: warning: cannot switch the socket's mode for the spin window ({e}); blocking from now on");
@@ -443,18 +420,18 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                     continue;
                 }
                 let now = Instant::now();
-                if let Some(t) = rsp.session_mut().on_timeout(now) {
+                if let Some(t) = l.rsp.session_mut().on_timeout(now) {
                     log_transition(&t);
                 }
-                if cfg.idle_stop.is_some_and(|idle| silent_for(&rsp, now) > idle) {
+                if l.idle(now) {
                     break;
                 }
                 continue;
             }
             Err(e) => {
                 // E.g. an ICMP error surfacing on the socket: never a reason to stop serving.
-                recv_errors += 1;
-                log_rejection(&cfg.bind, &format_args!("receive error: {e}"), recv_errors);
+                l.tally.recv_errors += 1;
+                log_rejection(&cfg.bind, &format_args!("receive error: {e}"), l.tally.recv_errors);
                 std::thread::sleep(Duration::from_millis(1));
                 continue;
             }
@@ -462,35 +439,136 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
         // t_recv: the packet's arrival (the kernel's stamp), for the session and the clock's
         // count of robot cycles; the moment of reading for the reply latency.
         let t_read = Instant::now();
-        if cfg.idle_stop.is_some_and(|idle| silent_for(&rsp, t_recv) > idle) {
+        if l.idle(t_recv) {
             break;
         }
+        if l.on_datagram(&sock, &buf[..n], from, t_recv, t_read) {
+            waiter.accepted(t_recv);
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    helpers_stop.store(true, Ordering::Relaxed);
+    l.status.finish();
+    if let Some(h) = receiver {
+        let _ = h.join();
+    }
+    // The writer ends when its channel closes.
+    l.log_tx = None;
+    if let Some(h) = log_thread {
+        match h.join() {
+            Ok(r) => r.map_err(io("writing the log"))?,
+            Err(_) => return Err(DaemonError::Io { what: "log thread".into(), source: std::io::Error::other("panicked") }),
+        }
+    }
+    Ok(l.report())
+}
+
+/// What the control loop counts besides the responder and the session.
+#[derive(Default)]
+struct Tally {
+    replies: u64,
+    short: u64,
+    log_dropped: u64,
+    recv_errors: u64,
+    rejected: [u64; ParseError::COUNT],
+}
+
+/// The control loop's state between packets ([`run_on`]): the responder, the pose inbox, the
+/// log's channel, the latency histograms and the counts.
+struct Served<'a> {
+    cfg: &'a DaemonConfig,
+    rsp: Responder,
+    inbox: Arc<PoseInbox>,
+    log_tx: Option<SyncSender<Record>>,
+    hist: Histogram,
+    status: Status,
+    reply: ReplyBuffer,
+    tally: Tally,
+    /// When the session of a dry run began (the first packet).
+    dry_since: Option<Instant>,
+    started: Instant,
+    /// When the shutdown was asked for.
+    shutdown: Option<Instant>,
+}
+
+impl Served<'_> {
+    /// Silence for --idle-exit beyond its limit: since the robot's last packet, or since the
+    /// start when no robot has sent one yet.
+    fn idle(&self, now: Instant) -> bool {
+        let silent = self.rsp.session().silence(now).unwrap_or_else(|| now.saturating_duration_since(self.started));
+        self.cfg.idle_stop.is_some_and(|idle| silent > idle)
+    }
+
+    /// Before each receive: the dry run's end, a shutdown request (then braking until the
+    /// robot was told to stop at rest, has gone, or never was there), the operator's go, the
+    /// status line. True: leave the loop.
+    fn done(&mut self, stop: &AtomicBool) -> bool {
+        let cfg = self.cfg;
+        if let (Some(d), Some(t0)) = (cfg.dry_run, self.dry_since) {
+            if self.shutdown.is_none() && t0.elapsed() > d {
+                stop.store(true, Ordering::Relaxed);
+            }
+        }
+        if self.shutdown.is_none() && stop.load(Ordering::Relaxed) {
+            self.shutdown = Some(Instant::now());
+            if let Some(t) = self.rsp.shut_down() {
+                log_transition(&t);
+            }
+        }
+        if let Some(at) = self.shutdown {
+            let now = Instant::now();
+            let s = self.rsp.session();
+            let gone = s.silence(now).is_none_or(|s| s > SHUTDOWN_SILENCE);
+            if self.rsp.stop_sent() || !s.active() || gone || now.saturating_duration_since(at) > SHUTDOWN_WAIT {
+                return true;
+            }
+        }
+        if let Some(go) = &cfg.go {
+            let hold = cfg.dry_run.is_some() || !go.load(Ordering::Relaxed);
+            if self.rsp.holding() && !hold {
+                eprintln!(
+                    "regler serve: the operator's go: following the desired poses (the first approach at {:.0} % of the limits)",
+                    cfg.approach * 100.0
+                );
+            }
+            self.rsp.set_hold(hold);
+        }
+        self.status.tick(&self.rsp, &self.inbox, self.tally.replies, &self.tally.rejected);
+        false
+    }
+
+    /// One datagram from `from`: the sender checked, parsed, answered through the responder,
+    /// the reply sent and the cycle logged. True if a controller cycle ran (the waiter's clock).
+    fn on_datagram(&mut self, sock: &UdpSocket, datagram: &[u8], from: SocketAddr, t_recv: Instant, t_read: Instant) -> bool {
+        let cfg = self.cfg;
+        let rsp = &mut self.rsp;
         match rsp.check_sender(t_recv, from) {
             Some(Dropped::Address) => {
                 log_rejection(&from, &"sender is not the robot", rsp.session().counters.wrong_address);
-                continue;
+                return false;
             }
             Some(_) => {
                 log_rejection(&from, &"another sender than the session's (address and port locked)", rsp.session().counters.wrong_sender);
-                continue;
+                return false;
             }
             None => {}
         }
-        let p = match protocol::parse(&buf[..n], &cfg.protocol) {
+        let p = match protocol::parse(datagram, &cfg.protocol) {
             Ok(Parsed::Packet(p)) => p,
             Ok(Parsed::Ignored) => {
-                short += 1;
-                continue;
+                self.tally.short += 1;
+                return false;
             }
             Err(e) => {
-                let n = &mut rejected[e.index()];
+                let n = &mut self.tally.rejected[e.index()];
                 *n += 1;
                 log_rejection(&from, &e, *n);
-                continue;
+                return false;
             }
         };
         let aipos = p.aipos.expect("parser guarantees AIPos");
         let packet = Packet { view: PacketView { ipoc: p.ipoc, aipos, aspos: p.aspos, session: p.session }, delay: p.delay };
+        let inbox = &self.inbox;
         let poses = |t: f64, now: Instant| match &cfg.poses {
             PoseSource::Playback(tr) => Some(tr.sample(t)),
             PoseSource::Udp(_) => inbox.fresh(now, cfg.stream_timeout).map(|m| (Vector6::from(m.pose), Vector6::from(m.vel))),
@@ -503,7 +581,7 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                     &"IPOC reset or jump: not answered until the next packet shows whether the old session goes on",
                     rsp.session().counters.unconfirmed,
                 );
-                continue;
+                return false;
             }
             Err(Dropped::Refused) => {
                 log_rejection(
@@ -511,28 +589,27 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                     &"the session was refused at its start: not answered until the robot goes silent",
                     rsp.session().counters.refused,
                 );
-                continue;
+                return false;
             }
             Err(_) => {
                 log_rejection(&from, &"IPOC older than the last one", rsp.session().counters.stale);
-                continue;
+                return false;
             }
         };
-        if protocol::build_reply(&mut reply, &cfg.protocol, &answer.ak, p.ipoc, answer.stop).is_ok() {
+        if protocol::build_reply(&mut self.reply, &cfg.protocol, &answer.ak, p.ipoc, answer.stop).is_ok() {
             // A failed send is not retried: the next packet comes within one cycle.
-            if sock.send_to(reply.as_bytes(), from).is_ok() {
-                replies += 1;
+            if sock.send_to(self.reply.as_bytes(), from).is_ok() {
+                self.tally.replies += 1;
             }
         }
-        let Some(r) = record else { continue };
-        if cfg.dry_run.is_some() && dry_since.is_none() {
-            dry_since = Some(t_recv);
+        let Some(r) = record else { return false };
+        if cfg.dry_run.is_some() && self.dry_since.is_none() {
+            self.dry_since = Some(t_recv);
         }
-        waiter.accepted(t_recv);
         let lat = t_read.elapsed();
-        hist.record(lat.as_nanos() as u64);
-        status.record(lat.as_nanos() as u64);
-        if let Some((tx, _)) = &logger {
+        self.hist.record(lat.as_nanos() as u64);
+        self.status.record(lat.as_nanos() as u64);
+        if let Some(tx) = &self.log_tx {
             let rec = Record {
                 ipoc: p.ipoc,
                 t: r.t,
@@ -542,60 +619,53 @@ pub fn run_on(sock: UdpSocket, cfg: &DaemonConfig, stop: Arc<AtomicBool>) -> Res
                 correction: answer.ak,
                 desired: r.desired.map_or([f64::NAN; 6], |x| std::array::from_fn(|i| x[i])),
                 braking: r.braking,
-                state: rsp.state(),
+                state: self.rsp.state(),
                 out_of_reach: r.out_of_reach,
-                speed: rsp.speed_fraction(),
+                speed: self.rsp.speed_fraction(),
             };
             if let Err(TrySendError::Full(_)) = tx.try_send(rec) {
-                log_dropped += 1;
+                self.tally.log_dropped += 1;
             }
         }
+        true
     }
-    stop.store(true, Ordering::Relaxed);
-    helpers_stop.store(true, Ordering::Relaxed);
-    status.finish();
-    if let Some(h) = receiver {
-        let _ = h.join();
-    }
-    if let Some((tx, h)) = logger {
-        drop(tx);
-        match h.join() {
-            Ok(r) => r.map_err(io("writing the log"))?,
-            Err(_) => return Err(DaemonError::Io { what: "log thread".into(), source: std::io::Error::other("panicked") }),
+
+    /// What the run did.
+    fn report(&self) -> DaemonReport {
+        let c = &self.inbox.counters;
+        let rc = self.rsp.counters;
+        let session = self.rsp.session();
+        let t = &self.tally;
+        DaemonReport {
+            replies: t.replies,
+            cycles: rc.cycles,
+            resting: rc.resting,
+            starts: rc.starts,
+            refused_starts: rc.refused_starts,
+            ignored_short: t.short,
+            rejected_parse: ParseError::NAMES.iter().zip(t.rejected).filter(|(_, n)| *n > 0).map(|(s, n)| (s.to_string(), n)).collect(),
+            session: session.counters,
+            delayed: rc.delayed,
+            guarded: rc.guarded,
+            without_delay: rc.without_delay,
+            receive_errors: t.recv_errors,
+            braking_cycles: rc.braking,
+            controller_faults: rc.faults,
+            out_of_reach_cycles: rc.out_of_reach,
+            stop_replies: rc.stop_replies,
+            log_dropped: t.log_dropped,
+            poses_accepted: c.accepted.load(Ordering::Relaxed),
+            poses_stale: c.stale.load(Ordering::Relaxed),
+            poses_invalid: c.invalid.load(Ordering::Relaxed),
+            poses_wrong_sender: c.wrong_sender.load(Ordering::Relaxed),
+            poses_absurd: c.absurd.load(Ordering::Relaxed),
+            pose_senders: c.senders.load(Ordering::Relaxed),
+            latency: self.hist.percentiles(),
+            robot: session.last_sender().map(|r| r.to_string()),
+            state: session.state(),
+            transitions: session.transitions().to_vec(),
         }
     }
-    let c = &inbox.counters;
-    let rc = rsp.counters;
-    let session = rsp.session();
-    Ok(DaemonReport {
-        replies,
-        cycles: rc.cycles,
-        resting: rc.resting,
-        starts: rc.starts,
-        refused_starts: rc.refused_starts,
-        ignored_short: short,
-        rejected_parse: ParseError::NAMES.iter().zip(rejected).filter(|(_, n)| *n > 0).map(|(s, n)| (s.to_string(), n)).collect(),
-        session: session.counters,
-        delayed: rc.delayed,
-        guarded: rc.guarded,
-        without_delay: rc.without_delay,
-        receive_errors: recv_errors,
-        braking_cycles: rc.braking,
-        controller_faults: rc.faults,
-        out_of_reach_cycles: rc.out_of_reach,
-        stop_replies: rc.stop_replies,
-        log_dropped,
-        poses_accepted: c.accepted.load(Ordering::Relaxed),
-        poses_stale: c.stale.load(Ordering::Relaxed),
-        poses_invalid: c.invalid.load(Ordering::Relaxed),
-        poses_wrong_sender: c.wrong_sender.load(Ordering::Relaxed),
-        poses_absurd: c.absurd.load(Ordering::Relaxed),
-        pose_senders: c.senders.load(Ordering::Relaxed),
-        latency: hist.percentiles(),
-        robot: session.last_sender().map(|r| r.to_string()),
-        state: session.state(),
-        transitions: session.transitions().to_vec(),
-    })
 }
 
 /// The once-per-second status line on stderr.
