@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test of regler: the Rust workspace (cargo test) and the Python package (pytest:
-# bindings, the Pinocchio cross-check, the CLI bit-for-bit match, Dask, the README example,
+# bindings, the Pinocchio cross-check, the CLI bit-for-bit match, Dask, the README and guides'
+# examples (Python and the offline shell lines),
 # the 3-D viewer in headless chromium).
 # Makes its own virtual environment (.venv, or $REGLER_VENV) and installs what it needs there;
 # any suite that cannot run fails the script.
