@@ -25,11 +25,10 @@
 
 use regler::controller::ControllerConfig;
 use regler::kinematics::Joints;
-use regler::limits::JointLimits;
 use regler::trajectory::Trajectory;
 use regler::{Model, Task};
 use regler_rsi::daemon::{self, DaemonConfig, PoseSource};
-use regler_rsi::emulator::{self, EmulatorConfig, EmulatorReport};
+use regler_rsi::emulator::{self, Broken, EmulatorConfig, EmulatorReport};
 use regler_rsi::pose_stream::PoseMessage;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -139,63 +138,33 @@ fn pose_sender(to: SocketAddr, stop: Arc<AtomicBool>) -> std::thread::JoinHandle
     })
 }
 
-/// The robot's applied set-points against the model's limits (AK's 6 decimals allowed for):
-/// (violations of the ranges, of the velocity limit, of the acceleration limit; largest step /
-/// velocity limit, largest velocity change / its allowance).
+/// The robot's applied set-points against the model's limits
+/// ([`EmulatorReport::limit_check`]): (violations of the ranges, of the velocity limit, of the
+/// acceleration limit; largest step / velocity limit, largest velocity change / its allowance).
+/// The first 20 violations are printed.
 fn check(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) -> ([u64; 3], f64, f64) {
-    let l = JointLimits::of(m);
-    let round_v = 1e-6f64.to_radians() / ts;
-    let round_a = 2.0 * 1e-6f64.to_radians() / (ts * ts);
-    let (mut bad, mut kinds, mut worst_v, mut worst_a) = (0u64, [0u64; 3], 0.0f64, 0.0f64);
-    let mut v_prev = Joints::zeros();
-    let mut prev = *start;
-    let mut held = 0u32;
-    for s in &r.samples {
-        if s.missed {
-            prev = s.setpoint;
-            held += 1;
-            continue;
+    let c = r.limit_check(m, start, ts);
+    let mut kinds = [0u64; 3];
+    for (n, x) in c.violations.iter().enumerate() {
+        let (kind, what) = match x.broken {
+            Broken::Range => (0, "the range"),
+            Broken::Velocity => (1, "the velocity limit"),
+            Broken::Acceleration => (2, "the acceleration limit"),
+        };
+        kinds[kind] += 1;
+        if n < 20 {
+            eprintln!(
+                "beyond {what}: A{} at cycle {} (set-point {:.4}°, {:.3}°/s, before {:.3}°/s, {} held before)",
+                x.joint + 1,
+                x.k,
+                x.setpoint.to_degrees(),
+                x.v.to_degrees(),
+                x.v_before.to_degrees(),
+                x.held
+            );
         }
-        let v = (s.setpoint - prev) / ts;
-        prev = s.setpoint;
-        for i in 0..6 {
-            let a = (v[i] - v_prev[i]) / ts / (held + 1) as f64;
-            worst_v = worst_v.max(v[i].abs() / l.v_max[i]);
-            worst_a = worst_a.max(a.abs() / l.a_max[i]);
-            let range = s.setpoint[i] < l.q_min[i] - 1e-6 || s.setpoint[i] > l.q_max[i] + 1e-6;
-            let (fast, jolt) = (v[i].abs() > l.v_max[i] + round_v, a.abs() > l.a_max[i] + round_a);
-            if range || fast || jolt {
-                bad += 1;
-                kinds[if range {
-                    0
-                } else if fast {
-                    1
-                } else {
-                    2
-                }] += 1;
-                if bad <= 20 {
-                    eprintln!(
-                        "beyond {}: A{} at cycle {} (set-point {:.4}°, {:.3}°/s, before {:.3}°/s, {held} held before)",
-                        if range {
-                            "the range"
-                        } else if fast {
-                            "the velocity limit"
-                        } else {
-                            "the acceleration limit"
-                        },
-                        i + 1,
-                        s.k,
-                        s.setpoint[i].to_degrees(),
-                        v[i].to_degrees(),
-                        v_prev[i].to_degrees()
-                    );
-                }
-            }
-        }
-        held = 0;
-        v_prev = v;
     }
-    (kinds, worst_v, worst_a)
+    (kinds, c.worst_velocity, c.worst_acceleration)
 }
 
 fn main() {

@@ -135,6 +135,100 @@ pub struct EmulatorReport {
     pub samples: Vec<EmuSample>,
 }
 
+/// Which limit an applied set-point broke ([`EmulatorReport::limit_check`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Broken {
+    /// Outside the joint's range.
+    Range,
+    /// Faster than its velocity limit.
+    Velocity,
+    /// A velocity change beyond its acceleration limit.
+    Acceleration,
+}
+
+/// One applied set-point beyond a limit.
+#[derive(Clone, Copy, Debug)]
+pub struct Violation {
+    /// The cycle.
+    pub k: u64,
+    /// The joint (0-based).
+    pub joint: usize,
+    /// The limit it broke (the range first, then the velocity).
+    pub broken: Broken,
+    /// Its set-point (rad).
+    pub setpoint: f64,
+    /// Its velocity over the cycle, and the one before (rad/s).
+    pub v: f64,
+    pub v_before: f64,
+    /// Cycles held (no correction applied) just before.
+    pub held: u32,
+}
+
+/// The applied set-points against the model's limits ([`EmulatorReport::limit_check`]).
+#[derive(Clone, Debug, Default)]
+pub struct LimitCheck {
+    /// Every set-point beyond a limit.
+    pub violations: Vec<Violation>,
+    /// The largest |velocity| / velocity limit, and |velocity change| / its allowance.
+    pub worst_velocity: f64,
+    pub worst_acceleration: f64,
+}
+
+impl EmulatorReport {
+    /// Every applied set-point against the model's limits, from rest at `start`: the range,
+    /// the velocity limit and the acceleration limit, with the 6 decimals of AK in degrees
+    /// allowed for (up to 2·0.5·10⁻⁶°/Ts² of apparent acceleration). A cycle without a
+    /// correction is the robot's own hold (HOLDON): across n held cycles the velocity may change
+    /// by at most n + 1 cycles of the acceleration limit (the daemon resumes with the velocity
+    /// the servo can still have).
+    pub fn limit_check(&self, m: &Model, start: &Joints, ts: f64) -> LimitCheck {
+        let l = regler::limits::JointLimits::of(m);
+        let round_v = 1e-6f64.to_radians() / ts;
+        let round_a = 2.0 * 1e-6f64.to_radians() / (ts * ts);
+        let mut out = LimitCheck::default();
+        let mut v_prev = Joints::zeros();
+        let mut prev = *start;
+        let mut held = 0u32;
+        for s in &self.samples {
+            if s.missed {
+                prev = s.setpoint;
+                held += 1;
+                continue;
+            }
+            let v = (s.setpoint - prev) / ts;
+            prev = s.setpoint;
+            for i in 0..6 {
+                let a = (v[i] - v_prev[i]) / ts / (held + 1) as f64;
+                out.worst_velocity = out.worst_velocity.max(v[i].abs() / l.v_max[i]);
+                out.worst_acceleration = out.worst_acceleration.max(a.abs() / l.a_max[i]);
+                let broken = if s.setpoint[i] < l.q_min[i] - 1e-6 || s.setpoint[i] > l.q_max[i] + 1e-6 {
+                    Some(Broken::Range)
+                } else if v[i].abs() > l.v_max[i] + round_v {
+                    Some(Broken::Velocity)
+                } else if a.abs() > l.a_max[i] + round_a {
+                    Some(Broken::Acceleration)
+                } else {
+                    None
+                };
+                if let Some(broken) = broken {
+                    out.violations.push(Violation {
+                        k: s.k,
+                        joint: i,
+                        broken,
+                        setpoint: s.setpoint[i],
+                        v: v[i],
+                        v_before: v_prev[i],
+                        held,
+                    });
+                }
+            }
+            held = 0;
+            v_prev = v;
+        }
+        out
+    }
+}
+
 fn deg(q: &Joints) -> [f64; 6] {
     std::array::from_fn(|i| q[i].to_degrees())
 }
@@ -321,4 +415,68 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
     rep.round_trip = rt.percentiles();
     rep.send_delay = sd.percentiles();
     Ok(rep)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(setpoints: &[(Joints, bool)]) -> EmulatorReport {
+        let none = Histogram::default().percentiles();
+        let samples = setpoints
+            .iter()
+            .enumerate()
+            .map(|(k, &(setpoint, missed))| EmuSample {
+                k: k as u64,
+                q: setpoint,
+                setpoint,
+                pose: nalgebra::Vector6::zeros(),
+                late: missed,
+                missed,
+            })
+            .collect();
+        EmulatorReport {
+            cycles: setpoints.len() as u64,
+            on_time: 0,
+            late: 0,
+            late_sent_late: 0,
+            missed: 0,
+            dropped: 0,
+            bad_replies: 0,
+            stopped: None,
+            round_trip: none,
+            send_delay: none,
+            samples,
+        }
+    }
+
+    #[test]
+    fn the_limit_check_finds_each_limit_broken_and_allows_for_held_cycles() {
+        // A1: 60°/s and 100°/s² on the KR 500; a step of a at Ts = 4 ms is a·Ts² in position.
+        let m = Model::kr500();
+        let ts = 0.004;
+        let start = Joints::from_row_slice(&[0.0, -90f64.to_radians(), 60f64.to_radians(), 0.0, 0.0, 0.0]);
+        let at = |dq: f64| start + Joints::from_row_slice(&[dq, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let a_max = 100f64.to_radians();
+        // Accelerating at 90 % of the limit for two cycles: nothing broken.
+        let ok = report(&[(at(0.9 * a_max * ts * ts), false), (at(3.0 * 0.9 * a_max * ts * ts), false)]);
+        let c = ok.limit_check(&m, &start, ts);
+        assert!(c.violations.is_empty(), "{:?}", c.violations);
+        assert!((c.worst_acceleration - 0.9).abs() < 1e-6, "{}", c.worst_acceleration);
+        // 110 %: the acceleration limit, on A1 at cycle 0.
+        let c = report(&[(at(1.1 * a_max * ts * ts), false)]).limit_check(&m, &start, ts);
+        assert_eq!(c.violations.len(), 1);
+        assert_eq!((c.violations[0].joint, c.violations[0].broken, c.violations[0].k), (0, Broken::Acceleration, 0));
+        // The same velocity change after one held cycle spans two cycles: 55 %, allowed.
+        let c = report(&[(start, true), (at(1.1 * a_max * ts * ts), false)]).limit_check(&m, &start, ts);
+        assert!(c.violations.is_empty(), "{:?}", c.violations);
+        // 70°/s after a run-up: the velocity limit (checked before the acceleration).
+        let c = report(&[(at(70f64.to_radians() * ts), false)]).limit_check(&m, &at(0.0), ts);
+        assert_eq!(c.violations[0].broken, Broken::Velocity);
+        // A2 beyond its range (−128°): the range first.
+        let mut out = start;
+        out[1] = -128.1f64.to_radians();
+        let c = report(&[(out, false)]).limit_check(&m, &out, ts);
+        assert_eq!((c.violations[0].joint, c.violations[0].broken), (1, Broken::Range));
+    }
 }

@@ -5,7 +5,6 @@ use common::{daemon_config, serial, start_daemon};
 use nalgebra::Vector6;
 use regler::controller::ControllerConfig;
 use regler::kinematics::Joints;
-use regler::limits::JointLimits;
 use regler::sim::{simulate, PlantKind, SimSpec};
 use regler::trajectory::Trajectory;
 use regler::{Model, Task};
@@ -28,35 +27,16 @@ fn emulate(cfg: EmulatorConfig) -> EmulatorReport {
 }
 
 /// Every set-point step of the emulator within the model's limits, from rest at the start
-/// (AK has 6 decimals in degrees, which adds up to 2·0.5·10⁻⁶°/Ts² of apparent
-/// acceleration). A cycle without a correction is the robot's own hold (HOLDON): across n
-/// held cycles the velocity may change by at most n + 1 cycles of the acceleration limit (the
-/// daemon resumes with the velocity the servo can still have).
+/// ([`EmulatorReport::limit_check`]: AK's 6 decimals allowed for, and across n held cycles a
+/// velocity change of n + 1 cycles of the acceleration limit).
 fn assert_within_limits(m: &Model, start: &Joints, r: &EmulatorReport, ts: f64) {
-    let l = JointLimits::of(m);
-    let round_v = 1e-6f64.to_radians() / ts;
-    let round_a = 2.0 * 1e-6f64.to_radians() / (ts * ts);
-    let mut v_prev: Vector6<f64> = Vector6::zeros();
-    let mut prev = *start;
-    let mut held = 0u32;
-    for s in &r.samples {
-        if s.missed {
-            prev = s.setpoint;
-            held += 1;
-            continue;
-        }
-        let w = [prev, s.setpoint];
-        prev = s.setpoint;
-        let v = (w[1] - w[0]) / ts;
-        for i in 0..6 {
-            assert!(w[1][i] >= l.q_min[i] - 1e-6 && w[1][i] <= l.q_max[i] + 1e-6, "range of A{} at cycle {}", i + 1, s.k);
-            assert!(v[i].abs() <= l.v_max[i] + round_v, "velocity of A{} at cycle {}: {}", i + 1, s.k, v[i]);
-            let a = (v[i] - v_prev[i]) / ts / (held + 1) as f64;
-            assert!(a.abs() <= l.a_max[i] + round_a, "acceleration of A{} at cycle {}: {a}", i + 1, s.k);
-        }
-        held = 0;
-        v_prev = v;
-    }
+    let c = r.limit_check(m, start, ts);
+    assert!(
+        c.violations.is_empty(),
+        "{} set-points beyond a limit, the first: {:?}",
+        c.violations.len(),
+        &c.violations[..c.violations.len().min(5)]
+    );
 }
 
 #[test]
