@@ -45,7 +45,7 @@ impl PyModel {
     fn of(source: Source) -> PyResult<PyModel> {
         Ok(PyModel { model: source.load()?, source })
     }
-    /// The model as the experiments need it: six joints.
+    /// The model as `startpose` needs it (six joints, as the CLI's).
     pub(crate) fn six(&self) -> PyResult<Arc<Model>> {
         self.model.six().cloned().ok_or_else(|| {
             err(format!(

@@ -89,7 +89,7 @@ pub(crate) fn any_or_default(model: Option<&PyModel>) -> AnyModel {
     model.map_or_else(AnyModel::kr500, |m| m.model.clone())
 }
 
-/// The given model (six joints: what the experiments run) or the KR 500.
+/// The given model, six joints (what `startpose` runs), or the KR 500.
 pub(crate) fn model_or_default(model: Option<&PyModel>) -> PyResult<Arc<Model>> {
     model.map_or_else(|| Ok(Arc::new(Model::kr500())), PyModel::six)
 }

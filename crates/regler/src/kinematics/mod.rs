@@ -7,7 +7,7 @@ pub mod euler;
 use crate::model::{JointKind, Model, N_JOINTS};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector6};
 
-/// Joint vector of the six-joint arms the controller runs (rad; m for a prismatic joint).
+/// Joint vector of a six-joint arm, the default (rad; [`JointsN`] for any joint count).
 pub type Joints = Vector6<f64>;
 
 /// Joint vector of an arm with `N` joints (rad; m for a prismatic joint).

@@ -25,8 +25,8 @@ use file::{read_model_files, read_side_file};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use std::path::Path;
 
-/// Number of joints of the arms the controller runs (six); the model and its kinematics take
-/// any joint count `N` (`Model<N>`, default 6).
+/// The default joint count (the KR 500's six); every model, its kinematics, the controller
+/// and the simulation take any `N` of 6 to 8 (`Model<N>`, [`AnyModel`]).
 pub const N_JOINTS: usize = 6;
 
 /// How a joint moves.
