@@ -23,7 +23,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "regler", version, about = "Closed-loop, singularity-aware control of an industrial arm used as a motion simulator (6 axes; 7 or 8 with a rail and a cabin axis)")]
+#[command(
+    name = "regler",
+    version,
+    about = "Closed-loop, singularity-aware control of an industrial arm used as a motion simulator (6 axes; 7 or 8 with a rail and a cabin axis)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,

@@ -3,7 +3,7 @@
 //!   adjugate (the objectives' D and ∇D), and [`DampedInverse`], the damped least-squares
 //!   inverse behind the paper solver's step, the start-configuration IK and the start-pose
 //!   search;
-//! - [`gram_factor`]: the SNS solver's Cholesky of any R×N matrix's first rows, with its rank;
+//! - `gram_factor`: the SNS solver's Cholesky of any R×N matrix's first rows, with its rank;
 //! - [`Cholesky`] on [`Rows`]: the SNS loop's kernel, touching only the n×n block that is used
 //!   (n ≤ 6; nalgebra's generic factorisation works on the whole padded matrix, and the loop
 //!   factors several Gram matrices per cycle, most of them 2×2 to 5×5).
@@ -11,7 +11,7 @@
 //! Tolerances, each with its one role (relative to the largest used diagonal entry):
 //! [`CHOLESKY_PIVOT_RATIO`] (1e-6) chooses how [`Gram`] computes det and the adjugate
 //! (through the factor, or exactly from cofactors near a singularity); [`RANK_TOL`] (1e-10)
-//! decides that rows are dependent (in [`gram_factor`] and in the SNS loop's pivot tests on
+//! decides that rows are dependent (in `gram_factor` and in the SNS loop's pivot tests on
 //! [`Cholesky`]); [`RANK_DEFICIENT_REG`] (1e-9) regularises a rank-deficient factor into a
 //! least-squares one.
 

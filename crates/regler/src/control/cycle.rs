@@ -60,7 +60,8 @@ pub struct CycleOutput<const N: usize = N_JOINTS> {
 /// What one cycle did, beside its data.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CycleStatus<const N: usize = N_JOINTS> {
-    /// Fault, if any (the set-point then brakes, or there is none: [`CycleOutput::hold`]).
+    /// Fault, if any (the set-point then brakes; before any state there is none: see
+    /// [`crate::Controller::cycle`]).
     pub fault: Option<Fault>,
     /// Which limit shaped each joint's set-point.
     pub limits: [LimitFlags; N],

@@ -168,7 +168,7 @@ impl<const N: usize> Terms<N> {
         Terms::assemble(model, q, det, JointsN::<N>::zeros())
     }
 
-    /// Terms at `q` straight from the frames: ∇D from [`Task::derivative_dots`] without
+    /// Terms at `q` straight from the frames: ∇D from [`crate::task::Task::derivative_dots`] without
     /// storing the Jacobian derivatives (the control cycle's path). `gram` is for `task`'s
     /// Jacobian `j` at `frames`.
     pub fn from_frames(

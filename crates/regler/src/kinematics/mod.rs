@@ -167,7 +167,7 @@ pub(crate) fn column_derivative(
     }
 }
 
-/// Exact partial derivatives of the geometric Jacobian: `d[k] = ∂J/∂q_k` ([`column_derivative`]).
+/// Exact partial derivatives of the geometric Jacobian: `d[k] = ∂J/∂q_k` (`column_derivative`).
 pub fn geometric_jacobian_derivatives<const N: usize>(f: &Frames<N>, j: &Jacobian<N>) -> [Jacobian<N>; N] {
     let mut d = [Jacobian::<N>::zeros(); N];
     let jv: [Vector3<f64>; N] = std::array::from_fn(|c| j.fixed_view::<3, 1>(0, c).into_owned());

@@ -3,10 +3,16 @@
 //! line and the field of whatever is wrong, and the reading of model files from disk. The model
 //! itself is [`super::Model`]; [`super::urdf`] reads URDF and uses this file's side-file parts.
 
-use super::{home_si, CabinEnvelope, Joint, JointKind, Model, ModelError, StartSearch, DEFAULT_BARRIER_MARGIN_DEG};
+use super::{CabinEnvelope, Joint, JointKind, Model, ModelError, StartSearch, DEFAULT_BARRIER_MARGIN_DEG};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
+
+/// A home configuration given in file units (deg; m for a prismatic joint), in SI; None if it
+/// does not have one finite value per joint.
+pub(crate) fn home_si<const N: usize>(joints: &[Joint; N], v: &[f64]) -> Option<nalgebra::SVector<f64, N>> {
+    (v.len() == N && v.iter().all(|x| x.is_finite())).then(|| nalgebra::SVector::from_fn(|i, _| joints[i].kind.to_si(v[i])))
+}
 
 /// `[start_search]` as written (joint names, degrees).
 #[derive(Deserialize)]

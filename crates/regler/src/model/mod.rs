@@ -12,18 +12,21 @@
 //! Angles inside the library are radians; the TOML file uses degrees (see [`Model::from_toml_str`]).
 //! The KUKA KR 500 of the specification is embedded ([`Model::kr500`]) and also ships as
 //! `models/kr500.toml`.
+//!
+//! This file holds the data only. Reading it: `file.rs` (the TOML model file and a URDF's
+//! side file), [`urdf`] (URDF, depending on `file` for the side file), `load.rs` (a file from
+//! disk in either format), `any.rs` ([`AnyModel`]: 6, 7 or 8 joints as the file declares).
 
 mod any;
 mod file;
+mod load;
 pub mod urdf;
 mod urdf_scan;
 
 pub use any::{AnyModel, JOINT_COUNTS};
 pub use file::toml_joint_count;
-use file::{read_model_files, read_side_file};
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
-use std::path::Path;
 
 /// The default joint count (the KR 500's six); every model, its kinematics, the controller
 /// and the simulation take any `N` of 6 to 8 (`Model<N>`, [`AnyModel`]).
@@ -58,12 +61,6 @@ impl JointKind {
             JointKind::Prismatic => v,
         }
     }
-}
-
-/// A home configuration given in file units (deg; m for a prismatic joint), in SI; None if it
-/// does not have one finite value per joint.
-pub(crate) fn home_si<const N: usize>(joints: &[Joint; N], v: &[f64]) -> Option<nalgebra::SVector<f64, N>> {
-    (v.len() == N && v.iter().all(|x| x.is_finite())).then(|| nalgebra::SVector::from_fn(|i, _| joints[i].kind.to_si(v[i])))
 }
 
 /// One joint.
@@ -178,7 +175,7 @@ pub struct Model<const N: usize = N_JOINTS> {
 
 /// What the paper's start-pose search ([`crate::experiments::startpose`]) needs to know of an
 /// arm: a wrist-singular start, the joint whose barrier is the stretched elbow, and the rule
-/// that keeps the cabin level, q[level_joint] = −Σ q[level_sum] with the `level_zero` joints
+/// that keeps the cabin level, q\[level_joint\] = −Σ q\[level_sum\] with the `level_zero` joints
 /// at 0. The KR 500's (`[start_search]` in kr500.toml): A5 = 0 with the forearm horizontal;
 /// A3 at its barrier; A5 = −(A2 + A3), A4 = A6 = 0.
 #[derive(Clone, Debug, PartialEq)]
@@ -246,30 +243,6 @@ impl Model {
         Model::from_toml_str(KR500_TOML, "<embedded kr500.toml>").expect("embedded KR 500 model is valid")
     }
 
-    /// Load a model file: TOML (format documented in `models/kr500.toml`), or URDF
-    /// (named `.urdf`, or any file whose text starts with `<`) with its side file `NAME.regler.toml` next to it ([`crate::urdf`]).
-    pub fn from_file(path: &Path) -> Result<Model, ModelError> {
-        Model::load(path)
-    }
-
-    /// A model from URDF text read from `path`, with the side file `NAME.regler.toml` next to
-    /// it (flange link, tool frame, cabin envelope, acceleration limits).
-    pub fn from_urdf(path: &Path, urdf: &str) -> Result<Model, ModelError> {
-        let (side_text, side_file) = read_side_file(path)?;
-        crate::urdf::from_urdf_str(urdf, &path.display().to_string(), &side_text, &side_file)
-    }
-
-    /// The number of joints of a model file (TOML or URDF with its side file), to choose `N`
-    /// for [`Model::load`].
-    pub fn joint_count_of(path: &Path) -> Result<usize, ModelError> {
-        let (text, side) = read_model_files(path)?;
-        let file = path.display().to_string();
-        match side {
-            Some((side_text, side_file)) => crate::urdf::joint_count(&text, &file, &side_text, &side_file),
-            None => toml_joint_count(&text, &file),
-        }
-    }
-
     /// Parse a six-joint model from TOML text; `file` is used in error messages
     /// ([`Model::parse_toml`]).
     pub fn from_toml_str(text: &str, file: &str) -> Result<Model, ModelError> {
@@ -278,16 +251,6 @@ impl Model {
 }
 
 impl<const N: usize> Model<N> {
-    /// Load a model file of `N` joints: TOML, or URDF with its side file `NAME.regler.toml`
-    /// next to it ([`Model::joint_count_of`] tells N).
-    pub fn load(path: &Path) -> Result<Model<N>, ModelError> {
-        let file = path.display().to_string();
-        match read_model_files(path)? {
-            (text, Some((side_text, side_file))) => crate::urdf::parse::<N>(&text, &file, &side_text, &side_file),
-            (text, None) => Model::<N>::parse_toml(&text, &file),
-        }
-    }
-
     /// Parse a model of `N` joints from TOML text; `file` is used in error messages.
     ///
     /// Units in the file: metres, degrees, deg/s, deg/s². Fields per `[[joint]]`: `name`,
@@ -444,7 +407,7 @@ mod tests {
 
     #[test]
     fn missing_file_names_the_file() {
-        let e = Model::from_file(Path::new("/nonexistent/robot.toml")).unwrap_err().to_string();
+        let e = Model::from_file(std::path::Path::new("/nonexistent/robot.toml")).unwrap_err().to_string();
         assert!(e.contains("/nonexistent/robot.toml"), "{e}");
     }
 }

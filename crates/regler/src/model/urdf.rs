@@ -239,7 +239,7 @@ pub fn parse<const N: usize>(urdf: &str, file: &str, side_text: &str, side_file:
     })?;
     let home = match &p.home_deg {
         None => None,
-        Some(v) => Some(crate::model::home_si(&joints, v).ok_or_else(|| ModelError::Invalid {
+        Some(v) => Some(super::file::home_si(&joints, v).ok_or_else(|| ModelError::Invalid {
             file: side_file.to_string(),
             line: line_of(side_text, "home_deg"),
             field: "home_deg".into(),

@@ -5,7 +5,7 @@
 //! * Cabin envelope: roll or pitch beyond ±max, the cabin point outside the position box, a
 //!   cabin speed or acceleration (per axis, from the trajectory's own rates) beyond the
 //!   envelope's rate limits.
-//! * JointsN<N>: along the path, sampled every `step` s, the configuration inside the ranges that
+//! * `JointsN<N>`: along the path, sampled every `step` s, the configuration inside the ranges that
 //!   reaches the pose (Newton from the previous one, the task's components); a pose none
 //!   reaches, or joint rates beyond the velocity limits or accelerations beyond the
 //!   acceleration limits between the samples (finite differences).
