@@ -41,14 +41,6 @@ impl<const N: usize> From<CycleOutput<N>> for CycleData {
     }
 }
 
-pub(crate) fn array<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyAny> {
-    Array1::from_iter(v.iter().copied()).into_pyarray(py).into_any()
-}
-
-pub(crate) fn vec6<'py>(py: Python<'py>, v: &nalgebra::Vector6<f64>) -> Bound<'py, PyAny> {
-    Array1::from_iter(v.iter().copied()).into_pyarray(py).into_any()
-}
-
 #[pymethods]
 impl PyCycle {
     /// Next joint set-point (rad), inside every limit.
@@ -143,15 +135,6 @@ macro_rules! with_controller {
     };
 }
 
-/// A joint vector of N entries (rad, m): `what` names it in the error.
-pub(crate) fn joints_of<const N: usize>(v: &ArrayViewD<'_, f64>, what: &str) -> PyResult<JointsN<N>> {
-    if v.ndim() == 1 && v.len() == N {
-        Ok(JointsN::from_iterator(v.iter().copied()))
-    } else {
-        Err(PyValueError::new_err(format!("{what} must have shape ({N},) (the model's joints), got {:?}", v.shape())))
-    }
-}
-
 #[pymethods]
 impl PyController {
     #[new]
@@ -223,8 +206,4 @@ impl PyController {
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         json_to_py(py, &serde_json::to_value(&self.options).map_err(err)?)
     }
-}
-
-pub(crate) fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
-    py.import("json")?.call_method1("loads", (v.to_string(),))
 }

@@ -28,6 +28,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 mod controller;
+mod convert;
 mod cueing;
 mod experiments;
 mod model;
@@ -35,39 +36,12 @@ mod options;
 mod sim;
 
 use controller::*;
+use convert::*;
 use cueing::*;
 use experiments::*;
 use model::*;
 use options::*;
 use sim::*;
-
-/// A real-valued array-like argument (ints or floats, any shape), as numpy converts it to
-/// float64. Refused with a TypeError naming the dtype: bools (they would become 0/1 rad),
-/// complex numbers (the imaginary part dropped), objects such as None (NaN) and strings.
-pub struct Reals<'py>(PyArrayLikeDyn<'py, f64, AllowTypeChange>);
-
-impl<'a, 'py> FromPyObject<'a, 'py> for Reals<'py> {
-    type Error = PyErr;
-
-    fn extract(ob: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
-        if ob.cast::<numpy::PyArrayDyn<f64>>().is_err() {
-            let a = ob.py().import("numpy")?.call_method1("asarray", (ob,))?;
-            let dtype = a.getattr("dtype")?;
-            let kind: String = dtype.getattr("kind")?.extract()?;
-            if !matches!(kind.as_str(), "i" | "u" | "f") {
-                return Err(PyTypeError::new_err(format!("expected real numbers (int or float), got an array of {}", dtype.str()?)));
-            }
-        }
-        Ok(Reals(ob.extract()?))
-    }
-}
-
-impl<'py> std::ops::Deref for Reals<'py> {
-    type Target = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
-    fn deref(&self) -> &Self::Target {
-        &self.0
-    }
-}
 
 pyo3::create_exception!(
     _regler,
