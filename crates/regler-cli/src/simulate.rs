@@ -113,6 +113,32 @@ pub(crate) fn run_with_and_write<const N: usize>(
         },
         wall * 1e3
     );
+    // ω = P·√det(J·Jᵀ) (eq. 11) printed as 0.0000: say which factor, and where.
+    if let Some(x) = r.samples.iter().filter(|x| x.omega.is_finite()).min_by(|a, b| a.omega.total_cmp(&b.omega)).filter(|x| x.omega < 5e-5)
+    {
+        let p = regler::objective::limit_product(model, &x.q).0;
+        // P's smallest factor (q − lo)(hi − q)/(hi − lo)² names the joint that makes it small.
+        let factor = |i: usize| {
+            model.joints[i]
+                .objective_range()
+                .map(|(lo, hi)| ((x.q[i] - lo) * (hi - x.q[i]) / ((hi - lo) * (hi - lo)), (x.q[i] - lo).min(hi - x.q[i])))
+        };
+        let (j, (_, d)) =
+            (0..N).filter_map(|i| factor(i).map(|f| (i, f))).min_by(|a, b| a.1 .0.total_cmp(&b.1 .0)).unwrap_or((0, (1.0, f64::NAN)));
+        let joint = &model.joints[j];
+        let d = match joint.kind {
+            regler::model::JointKind::Revolute => format!("{:.2}°", d.to_degrees()),
+            regler::model::JointKind::Prismatic => format!("{:.0} mm", d * 1e3),
+        };
+        println!(
+            "{:<28} min ω {:.1e} at {:.2} s = P {p:.1e} (limit product; its smallest factor {} {d} from its range end) × √det(J·Jᵀ) {:.3}",
+            "",
+            x.omega,
+            x.t,
+            joint.name,
+            x.det.max(0.0).sqrt()
+        );
+    }
     // A reduced task leaves pose components free: say what the whole pose did.
     let task = spec.controller.task;
     if (0..5).any(|c| !task.components().contains(&c)) {

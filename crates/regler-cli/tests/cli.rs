@@ -726,3 +726,37 @@ fn serve_says_when_its_task_leaves_the_streamed_heading_free() {
     assert!(!run(&["--task", "6d"]).contains(note));
     assert!(!run(&["--playback", "eq12"]).contains(note), "a playback streams nothing");
 }
+
+#[test]
+fn a_min_omega_printed_as_zero_says_which_factor_made_it_small() {
+    // Eq. 10 without an objective runs A5 close to its range end: ω = P·√det(J·Jᵀ) prints as
+    // 0.0000, and a second line gives its value, time and factors, which multiply to it, the
+    // run's JSON agreeing.
+    let d = tmp("min_omega");
+    let o = regler(&[
+        "simulate",
+        "--trajectory",
+        "eq10",
+        "--objective",
+        "none",
+        "--duration",
+        "4",
+        "--out",
+        d.to_str().unwrap(),
+        "--name",
+        "none",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let line = out.lines().find(|l| l.trim_start().starts_with("min ω ")).unwrap_or_else(|| panic!("{out}"));
+    let num = |after: &str| -> f64 {
+        line.split(after).nth(1).unwrap().split_whitespace().next().unwrap().trim_end_matches(',').parse().unwrap()
+    };
+    let (omega, p, sqrt_det) = (num("min ω "), num("= P "), num("√det(J·Jᵀ) "));
+    assert!((omega - p * sqrt_det).abs() <= 0.06 * omega, "{line}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("none.json")).unwrap()).unwrap();
+    let min_omega = json["summary"]["min_omega"].as_f64().unwrap();
+    assert!(min_omega < 5e-5 && (omega - min_omega).abs() <= 0.05 * min_omega, "{line} vs {min_omega}");
+    let degrees: f64 = line.split(" A5 ").nth(1).unwrap_or_else(|| panic!("{line}")).split('°').next().unwrap().parse().unwrap();
+    assert!(degrees > 0.0 && degrees < 5.0, "{line}");
+}

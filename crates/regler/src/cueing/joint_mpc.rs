@@ -595,6 +595,8 @@ mod tests {
         let cfg = crate::controller::ControllerConfig { ts: v.dt, ..Default::default() };
         let r = follow_joints(&m, &cfg, &run.q, PlantKind::Ideal).unwrap();
         assert_eq!(r.summary.contact_cycles, 0);
+        // The plan is within the limits to its end: the last line never changes it.
+        assert_eq!(r.summary.last_line_interventions, 0);
         let s = scored(&v, &run.poses);
         let fx = s.channel("f_x").unwrap();
         assert!(fx.relative <= 0.5 && fx.correlation >= 0.85, "{fx:?}");

@@ -381,7 +381,13 @@ pub fn follow_joints<const N: usize>(
     let mut samples = Vec::with_capacity(plan.len());
     for (k, q_plan) in plan.iter().enumerate() {
         let measured = plant.measured();
-        let next = plan.get(k + 1).unwrap_or(q_plan);
+        // Past the plan's end, its last velocity for one more cycle: asking to stop within one
+        // cycle would have the last line brake the arm at the run's end.
+        let next = match (plan.get(k + 1), k.checked_sub(1)) {
+            (Some(n), _) => *n,
+            (None, Some(p)) => q_plan * 2.0 - plan[p],
+            (None, None) => *q_plan,
+        };
         let wish = (next - q_cmd) / cfg.ts;
         let shaped = crate::limits::shape(&limits, &q_cmd, &v_cmd, &wish, cfg.ts);
         let last_line = (shaped.q - next).amax() > 1e-9;
@@ -568,6 +574,26 @@ pub fn stable_gain_limit<const N: usize>(plant: &PlantKind<N>, ts: f64) -> f64 {
 #[cfg(test)]
 mod stability_tests {
     use super::*;
+
+    #[test]
+    fn a_plan_followed_to_its_end_keeps_its_last_velocity_and_the_last_line_out() {
+        // A1 at 20°/s (a third of its limit) until the plan ends: the set-points follow it to the
+        // last sample, which keeps the plan's velocity (asking to stop within one cycle there
+        // would have the last line brake it).
+        let m = Model::kr500();
+        let cfg = ControllerConfig::default();
+        let q0 = JointsN::<6>::from_row_slice(&[0.0, -90f64.to_radians(), 60f64.to_radians(), 0.0, 0.0, 0.0]);
+        let v = 20f64.to_radians();
+        // From rest at half the acceleration limit (50°/s²) to 20°/s in 0.4 s, then on.
+        let a = 50f64.to_radians();
+        let at = |t: f64| if t < v / a { 0.5 * a * t * t } else { v * t - 0.5 * v * v / a };
+        let plan: Vec<JointsN<6>> =
+            (0..500).map(|k| q0 + JointsN::<6>::from_row_slice(&[at(k as f64 * cfg.ts), 0.0, 0.0, 0.0, 0.0, 0.0])).collect();
+        let r = follow_joints(&m, &cfg, &plan, PlantKind::Ideal).unwrap();
+        let last = r.samples.last().unwrap();
+        assert!((last.v_cmd[0] - v).abs() < 1e-9, "{} °/s", last.v_cmd[0].to_degrees());
+        assert_eq!(r.summary.last_line_interventions, 0);
+    }
 
     #[test]
     fn a_run_too_long_for_memory_is_refused_before_allocating() {
