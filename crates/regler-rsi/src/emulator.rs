@@ -175,6 +175,24 @@ pub struct LimitCheck {
 }
 
 impl EmulatorReport {
+    /// Nothing seen yet, with `samples` to fill.
+    fn empty(samples: Vec<EmuSample>) -> EmulatorReport {
+        let none = Histogram::default().percentiles();
+        EmulatorReport {
+            cycles: 0,
+            on_time: 0,
+            late: 0,
+            late_sent_late: 0,
+            missed: 0,
+            dropped: 0,
+            bad_replies: 0,
+            stopped: None,
+            round_trip: none,
+            send_delay: none,
+            samples,
+        }
+    }
+
     /// Every applied set-point against the model's limits, from rest at `start`: the range,
     /// the velocity limit and the acceleration limit, with the 6 decimals of AK in degrees
     /// allowed for (up to 2·0.5·10⁻⁶°/Ts² of apparent acceleration). A cycle without a
@@ -255,19 +273,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
     let mut buf = [0u8; protocol::MAX_PACKET + 1];
     let mut rt = Histogram::default();
     let mut sd = Histogram::default();
-    let mut rep = EmulatorReport {
-        cycles: 0,
-        on_time: 0,
-        late: 0,
-        late_sent_late: 0,
-        missed: 0,
-        dropped: 0,
-        bad_replies: 0,
-        stopped: None,
-        round_trip: rt.percentiles(),
-        send_delay: sd.percentiles(),
-        samples: Vec::with_capacity(cfg.cycles as usize),
-    };
+    let mut rep = EmulatorReport::empty(Vec::with_capacity(cfg.cycles as usize));
     let period = Duration::from_secs_f64(cfg.cycle);
     let mut log = match &cfg.log {
         Some(p) => {
@@ -422,7 +428,6 @@ mod tests {
     use super::*;
 
     fn report(setpoints: &[(Joints, bool)]) -> EmulatorReport {
-        let none = Histogram::default().percentiles();
         let samples = setpoints
             .iter()
             .enumerate()
@@ -435,19 +440,7 @@ mod tests {
                 missed,
             })
             .collect();
-        EmulatorReport {
-            cycles: setpoints.len() as u64,
-            on_time: 0,
-            late: 0,
-            late_sent_late: 0,
-            missed: 0,
-            dropped: 0,
-            bad_replies: 0,
-            stopped: None,
-            round_trip: none,
-            send_delay: none,
-            samples,
-        }
+        EmulatorReport { cycles: setpoints.len() as u64, ..EmulatorReport::empty(samples) }
     }
 
     #[test]
