@@ -117,14 +117,8 @@ pub(crate) fn run_with_and_write<const N: usize>(
     if let Some(x) = r.samples.iter().filter(|x| x.omega.is_finite()).min_by(|a, b| a.omega.total_cmp(&b.omega)).filter(|x| x.omega < 5e-5)
     {
         let p = regler::objective::limit_product(model, &x.q).0;
-        // P's smallest factor (q − lo)(hi − q)/(hi − lo)² names the joint that makes it small.
-        let factor = |i: usize| {
-            model.joints[i]
-                .objective_range()
-                .map(|(lo, hi)| ((x.q[i] - lo) * (hi - x.q[i]) / ((hi - lo) * (hi - lo)), (x.q[i] - lo).min(hi - x.q[i])))
-        };
-        let (j, (_, d)) =
-            (0..N).filter_map(|i| factor(i).map(|f| (i, f))).min_by(|a, b| a.1 .0.total_cmp(&b.1 .0)).unwrap_or((0, (1.0, f64::NAN)));
+        let j = regler::objective::smallest_limit_factor(model, &x.q).map_or(0, |(j, _)| j);
+        let d = model.joints[j].objective_range().map_or(f64::NAN, |(lo, hi)| (x.q[j] - lo).min(hi - x.q[j]));
         let joint = &model.joints[j];
         let d = match joint.kind {
             regler::model::JointKind::Revolute => format!("{:.2}°", d.to_degrees()),

@@ -79,13 +79,6 @@ pub struct CycleStatus<const N: usize = N_JOINTS> {
     pub envelope: EnvelopeFlags,
 }
 
-impl<const N: usize> CycleStatus<N> {
-    /// Whether any joint's set-point was shaped by its range (position or braking distance).
-    pub fn range_contact(&self) -> bool {
-        self.limits.iter().any(|f| f.contains(LimitFlags::RANGE))
-    }
-}
-
 impl<const N: usize> CycleOutput<N> {
     /// No set-point (NaN) and no motion: what a cycle returns with nothing to move from.
     pub(crate) fn hold(fault: Fault) -> CycleOutput<N> {

@@ -184,8 +184,9 @@ impl<const N: usize> Terms<N> {
     }
 }
 
-/// P and ∇P (products without division, so exact at a limit too).
-pub fn limit_product<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> (f64, JointsN<N>) {
+/// Each joint's factor of P, (q − lo)·(hi − q)/(hi − lo)² over its objective range, and its
+/// derivative (1 and 0 for a joint outside the objectives).
+fn limit_factors<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> ([f64; N], [f64; N]) {
     let mut f = [1.0; N];
     let mut df = [0.0; N];
     for (i, j) in model.joints.iter().enumerate() {
@@ -195,6 +196,19 @@ pub fn limit_product<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> (f64, 
             df[i] = (hi + lo - 2.0 * q[i]) / r2;
         }
     }
+    (f, df)
+}
+
+/// The joint whose factor of P is the smallest at `q`, with that factor (None if no joint is in
+/// the objectives): what makes P, and ω = P·√det(J·Jᵀ), small.
+pub fn smallest_limit_factor<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> Option<(usize, f64)> {
+    let (f, _) = limit_factors(model, q);
+    (0..N).filter(|&i| model.joints[i].objective_range().is_some()).map(|i| (i, f[i])).min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// P and ∇P (products without division, so exact at a limit too).
+pub fn limit_product<const N: usize>(model: &Model<N>, q: &JointsN<N>) -> (f64, JointsN<N>) {
+    let (f, df) = limit_factors(model, q);
     let p: f64 = f.iter().product();
     let mut g = JointsN::<N>::zeros();
     for i in 0..N {
@@ -283,6 +297,22 @@ mod tests {
             Objective::Modified { k1: 2000.0, k2: 0.5 },
             Objective::StartPose,
         ]
+    }
+
+    #[test]
+    fn the_smallest_limit_factor_is_the_joint_nearest_its_range_end_in_range_units() {
+        // By hand: each factor (q − lo)(hi − q)/(hi − lo)²; the joint's factor is the smallest,
+        // and the factors of the joints in the objectives multiply to P.
+        let m = Model::kr500();
+        for q in random_joints(&m, 20, 11) {
+            let (j, fj) = smallest_limit_factor(&m, &q).unwrap();
+            let by_hand = |i: usize| m.joints[i].objective_range().map(|(lo, hi)| (q[i] - lo) * (hi - q[i]) / ((hi - lo) * (hi - lo)));
+            assert_eq!(by_hand(j), Some(fj));
+            assert!((0..6).filter_map(by_hand).all(|f| f >= fj));
+            let p: f64 = (0..6).filter_map(by_hand).product();
+            assert!((p - limit_product(&m, &q).0).abs() <= 1e-15 * p.abs().max(1e-300) * 10.0, "{p}");
+        }
+        assert!(m.joints[3].objective_range().is_none(), "A4 is outside the objectives");
     }
 
     #[test]
