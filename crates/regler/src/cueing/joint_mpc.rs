@@ -574,6 +574,37 @@ mod tests {
     }
 
     #[test]
+    fn at_the_whole_limits_the_plan_keeps_the_velocity_limit_between_its_nodes_and_the_arm_follows_it() {
+        // The slalom with every limit at its whole value (nothing left to the controller): with
+        // the velocity bounded at the nodes only, A4 passed its 70°/s by 0.8°/s between two of
+        // them, the last line slowed every joint with it and the cabin ended 2.8 m off its path.
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let v = VehicleMotion::scenario("slalom", 0.004).unwrap();
+        let p = JointMpcParams { limit_fraction: 1.0, w_trust: 0.3, ..Default::default() };
+        let run = cue(&m, &v, &p, &q0);
+        assert_eq!(run.failures, 0);
+        // Every 4 ms sample, not only the nodes: within the limits but for the solver's
+        // feasibility tolerance.
+        let mut fastest: f64 = 0.0;
+        for x in &run.nodes {
+            for j in 0..6 {
+                let (v_max, a_max) = (m.joints[j].max_velocity, m.joints[j].max_acceleration);
+                fastest = fastest.max(x.qd[j].abs() / v_max);
+                assert!(x.qd[j].abs() <= v_max * (1.0 + 1e-4), "A{}: {:.3}°/s", j + 1, x.qd[j].to_degrees());
+                assert!(x.qdd[j].abs() <= a_max * (1.0 + 1e-4), "A{}: {:.3}°/s²", j + 1, x.qdd[j].to_degrees());
+            }
+        }
+        // The plan does use the whole limit somewhere: the check is not idle.
+        assert!(fastest > 0.99, "fastest joint at {fastest:.3} of its limit");
+        let cfg = crate::controller::ControllerConfig { ts: v.dt, ..Default::default() };
+        let r = follow_joints(&m, &cfg, &run.q, PlantKind::Ideal).unwrap();
+        assert_eq!(r.summary.last_line_interventions, 0);
+        assert_eq!(r.summary.contact_cycles, 0);
+        assert!(r.summary.max_pos_error < 1e-3, "cabin {:.4} m off its path", r.summary.max_pos_error);
+    }
+
+    #[test]
     fn braking_is_felt_within_every_limit_and_better_than_by_the_washout_or_the_linear_mpc() {
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();

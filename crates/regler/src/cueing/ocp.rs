@@ -4,7 +4,8 @@
 //! cabin's specific force and angular velocity through the exact kinematics
 //! ([`output`]), linearised along a nominal path; the otolith and canal models on the error
 //! against the vehicle's; every joint's range (narrowed by its barrier), velocity and
-//! acceleration limit and the cabin envelope as constraints. The model-predictive cueing
+//! acceleration limit and the cabin envelope as constraints (the joints' velocity and
+//! acceleration over the whole path, the others at the nodes). The model-predictive cueing
 //! ([`super::joint_mpc`]) solves it once per step over a short horizon (real-time iteration);
 //! the bound ([`super::bound`]) over the whole manoeuvre, iterated to convergence.
 //!
@@ -411,6 +412,17 @@ impl Rows {
         }
         self.b.push(b);
     }
+
+    /// lo ≤ row · z ≤ hi as inequality rows (an infinite side left out).
+    fn push_within(&mut self, row: &[(usize, f64)], lo: f64, hi: f64) {
+        if hi.is_finite() {
+            self.push(row, hi);
+        }
+        if lo.is_finite() {
+            let neg: Vec<(usize, f64)> = row.iter().map(|&(j, v)| (j, -v)).collect();
+            self.push(&neg, -lo);
+        }
+    }
 }
 
 impl Qp {
@@ -774,24 +786,24 @@ impl Workspace {
                 // The bounds at node k + 1.
                 let b = p.bounds;
                 for j in 0..N {
-                    if b.q_hi[j].is_finite() {
-                        qp.ineq.push(&[(iq(k1, j), 1.0)], b.q_hi[j]);
-                    }
-                    if b.q_lo[j].is_finite() {
-                        qp.ineq.push(&[(iq(k1, j), -1.0)], -b.q_lo[j]);
-                    }
-                    for (col, lim) in [(iqd(k1, j), b.qd_max[j]), (iqdd(k1, j), b.qdd_max[j])] {
-                        qp.ineq.push(&[(col, 1.0)], lim);
-                        qp.ineq.push(&[(col, -1.0)], lim);
-                    }
+                    qp.ineq.push_within(&[(iq(k1, j), 1.0)], b.q_lo[j], b.q_hi[j]);
+                    qp.ineq.push_within(&[(iqd(k1, j), 1.0)], -b.qd_max[j], b.qd_max[j]);
+                    qp.ineq.push_within(&[(iqdd(k1, j), 1.0)], -b.qdd_max[j], b.qdd_max[j]);
+                    // Between nodes q̇ is quadratic in t (q̈ linear) and lies within the hull of its
+                    // Bernstein coefficients over the step: the nodes' values and, between them,
+                    // q̇_{k+1} − h q̈_{k+1}/2 (= q̇_k + h q̈_k/2). Bounding that one too, the velocity
+                    // limit holds over the whole path, not only at its nodes (at the nodes alone a
+                    // plan at the whole limit passed it by 1 % between them, and the last line,
+                    // slowing every joint with the one, threw the slalom's cabin 2.8 m off its
+                    // path). q̈ is linear: its nodes bound it. q is cubic and may pass its bound by
+                    // a little between nodes: the range margin takes that up.
+                    qp.ineq.push_within(&[(iqd(k1, j), 1.0), (iqdd(k1, j), -0.5 * h)], -b.qd_max[j], b.qd_max[j]);
                 }
                 for i in Y_V..NY {
                     let lim = b.y_max[i];
                     if lim.is_finite() && watch[i] {
                         let (row, c) = y_row(k1, i);
-                        qp.ineq.push(&row, lim - c);
-                        let neg: Vec<(usize, f64)> = row.iter().map(|&(j, x)| (j, -x)).collect();
-                        qp.ineq.push(&neg, lim + c);
+                        qp.ineq.push_within(&row, -lim - c, lim - c);
                     }
                 }
             }
