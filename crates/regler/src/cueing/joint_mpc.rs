@@ -50,7 +50,12 @@ pub struct JointMpcParams {
     /// value / 100).
     pub range_margin_deg: f64,
     /// Fraction of every velocity and acceleration limit (joints and envelope) the plan uses:
-    /// the rest is the controller's to correct with.
+    /// the rest is the controller's to correct with. 0.98: the MPC's poses through the
+    /// controller (full pose, a servo lagging 12 ms behind 2 cycles of dead time, K = 20) are
+    /// followed as closely as at 0.9 (within 2.1–2.9 mm one second in, no last-line cycle, on
+    /// braking, lane changes, slalom and emergency-stop), where at 1.0 the 120 km/h lane change
+    /// is thrown 22 mm off and felt 0.454 instead of 0.421; and the plan comes closer to the
+    /// bound than at 0.9 (emergency-stop 0.516 → 0.496, slalom 0.304 → 0.276).
     pub limit_fraction: f64,
     /// Channels the vehicle leaves silent over the horizon are charged only for the cabin's
     /// motion felt beyond their thresholds (as the score charges them), not for all of it.
@@ -81,7 +86,7 @@ impl Default for JointMpcParams {
             w_jerk: 0.01,
             w_trust: 3.0,
             range_margin_deg: 2.0,
-            limit_fraction: 0.9,
+            limit_fraction: 0.98,
             dead_zones: true,
             balance: 1.0,
             balance_floor: 0.1,
@@ -571,6 +576,41 @@ mod tests {
 
     fn scored(v: &VehicleMotion, poses: &[Vector6<f64>]) -> Score {
         score(v, &cabin_motion(poses, v.dt), &Default::default(), &Default::default())
+    }
+
+    #[test]
+    fn the_default_limit_fraction_leaves_the_controller_room_to_follow_the_poses_on_a_lagging_servo() {
+        // The MPC's cabin poses through the controller (full pose, K = 20, a servo 12 ms behind
+        // two cycles of dead time), as a live run in front of `regler serve`: at the default
+        // fraction followed as planned; with the plan at every limit's whole value the
+        // controller has nothing left to correct with and the cabin falls behind.
+        use crate::sim::{simulate, LoopKind, SimSpec};
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let v = VehicleMotion::scenario("lane-change-120", 0.004).unwrap();
+        let through_controller = |fraction: f64| {
+            let run = cue(&m, &v, &JointMpcParams { limit_fraction: fraction, ..Default::default() }, &q0);
+            let t: Vec<f64> = (0..run.poses.len()).map(|k| k as f64 * v.dt).collect();
+            let cfg = crate::controller::ControllerConfig { ts: v.dt, task: crate::task::Task::full(), k: 20.0, ..Default::default() };
+            let plant = PlantKind::Lag { tau: 0.012, dead_cycles: 2, disturbance: [0.0; 6], disturbance_start: 0.0 };
+            let trajectory = crate::trajectory::Trajectory::Table { t, x: run.poses.clone() };
+            let spec = SimSpec::<6> {
+                duration: v.duration(),
+                plant,
+                loop_kind: LoopKind::Closed,
+                start: Some(q0),
+                ..SimSpec::new(cfg, trajectory)
+            };
+            let r = simulate(&m, &spec).unwrap();
+            (scored(&v, &run.poses).combined, scored(&v, &r.samples.iter().map(|s| s.actual).collect::<Vec<_>>()).combined, r.summary)
+        };
+        let (planned, followed, s) = through_controller(JointMpcParams::default().limit_fraction);
+        assert_eq!((s.last_line_interventions, s.rate_shaped_cycles, s.contact_cycles), (0, 0, 0));
+        assert!(s.max_pos_error_after_1s < 0.005, "{:.1} mm behind", s.max_pos_error_after_1s * 1e3);
+        assert!((followed - planned).abs() < 0.01, "planned {planned:.3}, felt {followed:.3}");
+        let (planned, followed, s) = through_controller(1.0);
+        assert!(s.rate_shaped_cycles > 50 && s.max_pos_error_after_1s > 0.01, "{s:?}");
+        assert!(followed > planned + 0.02, "planned {planned:.3}, felt {followed:.3}");
     }
 
     #[test]
