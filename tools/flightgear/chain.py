@@ -114,7 +114,7 @@ def main() -> None:
     )  # fmt: skip
     sim_t0 = wait_for_samples(300.0)
     wall_t0 = time.time()
-    serve = subprocess.Popen([str(REGLER), "serve", "--robot", "127.0.0.1", "--task", "6d", "--rt-priority", "80", "--log", str(out / "daemon.csv")], stdout=logs["serve"], stderr=subprocess.STDOUT)
+    serve = subprocess.Popen([str(REGLER), "serve", "--robot", "127.0.0.1", "--task", "6d", "--mode", "nullspace", "--rt-priority", "80", "--log", str(out / "daemon.csv")], stdout=logs["serve"], stderr=subprocess.STDOUT)
     time.sleep(0.5)
     # FlightGear's sim time when the robot stand-in starts its first cycle (it runs in real
     # time, as FlightGear's sim time does): the clock the perceived score aligns by.

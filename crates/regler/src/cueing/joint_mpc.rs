@@ -614,6 +614,35 @@ mod tests {
     }
 
     #[test]
+    fn through_the_controller_in_null_space_mode_the_plan_is_felt_as_planned_and_the_paper_s_gradient_pulls_it_off() {
+        // The roundabout takes A1 to within 3° of its range end, inside the MPC's margin. The
+        // paper's mode adds ω′'s gradient unprojected, and with the full pose on six axes there
+        // is no null space: it pulls the cabin off the plan the MPC made within the ranges and
+        // the feedback pulls it back, cycle by cycle. Projected into the null space (empty
+        // here) it leaves the plan alone.
+        use crate::controller::Mode;
+        use crate::sim::{simulate, LoopKind, SimSpec};
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let v = VehicleMotion::scenario("roundabout", 0.004).unwrap();
+        let run = cue(&m, &v, &JointMpcParams::default(), &q0);
+        let planned = scored(&v, &run.poses).combined;
+        let t: Vec<f64> = (0..run.poses.len()).map(|k| k as f64 * v.dt).collect();
+        let felt = |mode: Mode| {
+            let cfg = crate::controller::ControllerConfig { ts: v.dt, task: crate::task::Task::full(), mode, ..Default::default() };
+            let trajectory = crate::trajectory::Trajectory::Table { t: t.clone(), x: run.poses.clone() };
+            let spec =
+                SimSpec::<6> { duration: v.duration(), loop_kind: LoopKind::Closed, start: Some(q0), ..SimSpec::new(cfg, trajectory) };
+            let r = simulate(&m, &spec).unwrap();
+            (scored(&v, &r.samples.iter().map(|s| s.actual).collect::<Vec<_>>()).combined, r.summary.rate_shaped_cycles)
+        };
+        let (null_space, shaped) = felt(Mode::NullSpace);
+        assert!((null_space - planned).abs() < 0.005 && shaped == 0, "planned {planned:.3}, felt {null_space:.3}, {shaped} shaped");
+        let (paper, shaped) = felt(Mode::Paper);
+        assert!(paper > planned + 0.05 && shaped > 100, "planned {planned:.3}, felt {paper:.3}, {shaped} shaped");
+    }
+
+    #[test]
     fn at_the_whole_limits_the_plan_keeps_the_velocity_limit_between_its_nodes_and_the_arm_follows_it() {
         // The slalom with every limit at its whole value (nothing left to the controller): with
         // the velocity bounded at the nodes only, A4 passed its 70°/s by 0.8°/s between two of
