@@ -114,22 +114,25 @@ pub(crate) fn run_with_and_write<const N: usize>(
         wall * 1e3
     );
     // ω = P·√det(J·Jᵀ) (eq. 11) printed as 0.0000: say which factor, and where.
-    if let Some(x) = r.samples.iter().filter(|x| x.omega.is_finite()).min_by(|a, b| a.omega.total_cmp(&b.omega)).filter(|x| x.omega < 5e-5)
-    {
+    let smallest = r.samples.iter().filter(|x| x.omega.is_finite()).min_by(|a, b| a.omega.total_cmp(&b.omega));
+    if let Some(x) = smallest.filter(|x| x.omega < 5e-5) {
         let p = regler::objective::limit_product(model, &x.q).0;
-        let j = regler::objective::smallest_limit_factor(model, &x.q).map_or(0, |(j, _)| j);
-        let d = model.joints[j].objective_range().map_or(f64::NAN, |(lo, hi)| (x.q[j] - lo).min(hi - x.q[j]));
-        let joint = &model.joints[j];
-        let d = match joint.kind {
-            regler::model::JointKind::Revolute => format!("{:.2}°", d.to_degrees()),
-            regler::model::JointKind::Prismatic => format!("{:.0} mm", d * 1e3),
-        };
+        // The joint nearest its range end (in range units), and how near, in its own unit.
+        let nearest = regler::objective::smallest_limit_factor(model, &x.q).and_then(|(j, _)| {
+            let joint = &model.joints[j];
+            let (lo, hi) = joint.objective_range()?;
+            let d = (x.q[j] - lo).min(hi - x.q[j]);
+            Some(match joint.kind {
+                regler::model::JointKind::Revolute => format!("{} {:.2}°", joint.name, d.to_degrees()),
+                regler::model::JointKind::Prismatic => format!("{} {:.0} mm", joint.name, d * 1e3),
+            })
+        });
+        let nearest = nearest.map_or(String::new(), |n| format!("; its smallest factor {n} from its range end"));
         println!(
-            "{:<28} min ω {:.1e} at {:.2} s = P {p:.1e} (limit product; its smallest factor {} {d} from its range end) × √det(J·Jᵀ) {:.3}",
+            "{:<28} min ω {:.1e} at {:.2} s = P {p:.1e} (limit product{nearest}) × √det(J·Jᵀ) {:.3}",
             "",
             x.omega,
             x.t,
-            joint.name,
             x.det.max(0.0).sqrt()
         );
     }

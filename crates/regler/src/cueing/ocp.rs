@@ -404,11 +404,16 @@ impl Rows {
     /// Σ row · z (+ s) = b. Zeros are kept: the pattern is the same from one problem to
     /// the next (see [`Workspace`]).
     fn push(&mut self, row: &[(usize, f64)], b: f64) {
+        self.push_signed(row, 1.0, b);
+    }
+
+    /// Σ sign · row · z (+ s) = b.
+    fn push_signed(&mut self, row: &[(usize, f64)], sign: f64, b: f64) {
         let r = self.b.len();
         for &(j, v) in row {
             self.i.push(r);
             self.j.push(j);
-            self.v.push(v);
+            self.v.push(sign * v);
         }
         self.b.push(b);
     }
@@ -416,11 +421,10 @@ impl Rows {
     /// lo ≤ row · z ≤ hi as inequality rows (an infinite side left out).
     fn push_within(&mut self, row: &[(usize, f64)], lo: f64, hi: f64) {
         if hi.is_finite() {
-            self.push(row, hi);
+            self.push_signed(row, 1.0, hi);
         }
         if lo.is_finite() {
-            let neg: Vec<(usize, f64)> = row.iter().map(|&(j, v)| (j, -v)).collect();
-            self.push(&neg, -lo);
+            self.push_signed(row, -1.0, -lo);
         }
     }
 }
