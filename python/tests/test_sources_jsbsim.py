@@ -147,7 +147,20 @@ def test_a_jsbsim_flight_end_to_end_through_the_daemon_and_the_robot_stand_in(tm
     assert margin.min() > np.radians(1.0), f"a set-point within {np.degrees(margin.min()):.2f}° of a range"
     rounding = np.radians(2e-5)
     assert np.all(np.abs(np.diff(q, axis=0)) / 0.004 <= m.max_velocity * (1 + 1e-6) + rounding / 0.004)
-    assert np.all(np.abs(np.diff(q, 2, axis=0)) / 0.004**2 <= m.max_acceleration * (1 + 1e-6) + 2 * rounding / 0.004**2)
+    # A missed reply is the robot's own hold (HOLDON), not a set-point of the daemon's: across n
+    # held cycles the velocity may change by n + 1 cycles of the acceleration limit, the rule of
+    # EmulatorReport::limit_check (crates/regler-rsi/src/emulator.rs). Every other cycle within
+    # the limit itself.
+    a_max = m.max_acceleration * (1 + 1e-6) + 2 * rounding / 0.004**2
+    v_prev, prev, held = np.zeros(6), q[0], 0
+    for k, (qk, missed) in enumerate(zip(q[1:], emu["missed"][1:].astype(bool)), start=1):
+        if missed:
+            prev, held = qk, held + 1
+            continue
+        v = (qk - prev) / 0.004
+        a = np.abs(v - v_prev) / 0.004 / (held + 1)
+        assert np.all(a <= a_max), f"cycle {k}: {np.degrees(a)} °/s² after {held} held"
+        v_prev, prev, held = v, qk, 0
     # The cabin's actual pose at each cycle of the session clock (the daemon's t_s).
     running = {int(i): t for i, t, s in zip(daemon["ipoc"], daemon["t_s"], daemon["state"]) if s == "running"}
     rows = [(running[int(i)], k) for k, i in enumerate(emu["ipoc"]) if int(i) in running]

@@ -278,7 +278,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
     let mut log = match &cfg.log {
         Some(p) => {
             let mut w = std::io::BufWriter::new(std::fs::File::create(p)?);
-            writeln!(w, "k,ipoc,late,q1_deg,q2_deg,q3_deg,q4_deg,q5_deg,q6_deg,set1_deg,set2_deg,set3_deg,set4_deg,set5_deg,set6_deg,x_m,y_m,z_m,r_rad,p_rad,h_rad")?;
+            writeln!(w, "k,ipoc,late,missed,q1_deg,q2_deg,q3_deg,q4_deg,q5_deg,q6_deg,set1_deg,set2_deg,set3_deg,set4_deg,set5_deg,set6_deg,x_m,y_m,z_m,r_rad,p_rad,h_rad")?;
             Some(w)
         }
         None => None,
@@ -397,7 +397,7 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
         rep.cycles += 1;
         rep.samples.push(EmuSample { k, q, setpoint, pose, late, missed });
         if let Some(w) = log.as_mut() {
-            write!(w, "{k},{ipoc},{}", late as u8)?;
+            write!(w, "{k},{ipoc},{},{}", late as u8, missed as u8)?;
             for v in deg(&q).iter().chain(&deg(&setpoint)) {
                 write!(w, ",{v:.5}")?;
             }
