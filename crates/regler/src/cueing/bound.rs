@@ -127,7 +127,7 @@ pub fn bound<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPa
         let mut w = joint_mpc::weights(
             model,
             &b,
-            &JointMpcParams { w_position: 0.0, w_velocity: 0.0, w_acceleration: 1e-6, w_jerk: 1e-6, w_trust: 0.0, ..*p },
+            &JointMpcParams { w_position: 0.0, w_velocity: 0.0, w_acceleration: 1e-6, w_jerk: 1e-6, w_trust: 0.0, leak: 0.0, ..*p },
         );
         for (c, ch) in sc.channels.iter().enumerate() {
             let thr = THRESHOLDS[c];

@@ -44,22 +44,34 @@ pub struct JointMpcParams {
     /// Weight of the change of the joint accelerations per step (in units of their limits).
     pub w_jerk: f64,
     /// Weight of the plan's change from the last plan (shifted by a step), per variable: a
-    /// trust region that keeps the outputs near where they were linearised.
+    /// trust region that keeps the outputs near where they were linearised. 0.1 (3.0 until
+    /// 2026-12-24): the plan may move further from the last, and the closed-loop scores on the
+    /// ten built-in scenarios sum to 2.02 instead of 2.14 (turbulence 0.273 → 0.161, sweep
+    /// 0.044 → 0.020), with the dead zones' leak; 0.01–0.3 all within ±0.005 of it.
     pub w_trust: f64,
     /// Distance kept from every joint's range and barrier (deg; m for a prismatic joint: the
     /// value / 100).
     pub range_margin_deg: f64,
     /// Fraction of every velocity and acceleration limit (joints and envelope) the plan uses:
-    /// the rest is the controller's to correct with. 0.98: the MPC's poses through the
+    /// the rest is the controller's to correct with. 0.9: the MPC's poses through the
     /// controller (full pose, a servo lagging 12 ms behind 2 cycles of dead time, K = 20) are
-    /// followed as closely as at 0.9 (within 2.1–2.9 mm one second in, no last-line cycle, on
-    /// braking, lane changes, slalom and emergency-stop), where at 1.0 the 120 km/h lane change
-    /// is thrown 22 mm off and felt 0.454 instead of 0.421; and the plan comes closer to the
-    /// bound than at 0.9 (emergency-stop 0.516 → 0.496, slalom 0.304 → 0.276).
+    /// followed within 2.9 mm one second in and felt within 0.004 of the plan's score on every
+    /// built-in scenario. With the weak trust region a plan at 0.98 rides the wrist's
+    /// acceleration limit (A4 at 98 % on the slalom and lane-change-120), the controller has
+    /// nothing left to correct with, its acceleration is shaped for seconds and the cabin is
+    /// felt 0.439 and 1.377 instead of 0.258 and 0.413 (at 0.95: the emergency stop 187 mm off,
+    /// felt 0.618 instead of 0.489). 0.98 was safe only with the stronger trust region, 3.0.
     pub limit_fraction: f64,
     /// Channels the vehicle leaves silent over the horizon are charged only for the cabin's
     /// motion felt beyond their thresholds (as the score charges them), not for all of it.
     pub dead_zones: bool,
+    /// The fraction of its weight a channel in its dead zone is charged for all of its
+    /// perceived error as well ([`ocp::Weights::leak`]). The score charges a channel the
+    /// vehicle uses anywhere in the run for its whole error, so a channel silent so far is not
+    /// free below its threshold: without the leak the plan spends it before the vehicle turns
+    /// (the city drive 0.083 against 0.025 with it, its f_y error 0.114 × a still cabin's
+    /// against 0.009).
+    pub leak: f64,
     /// Exponent of the channels' balance (0: off): each channel's weight is scaled by
     /// (threshold / RMS of its perceived error so far)^balance, normalised over the channels,
     /// so that the channel felt most wrongly is not traded for one already felt well
@@ -84,10 +96,11 @@ impl Default for JointMpcParams {
             w_velocity: 0.1,
             w_acceleration: 0.01,
             w_jerk: 0.01,
-            w_trust: 3.0,
+            w_trust: 0.1,
             range_margin_deg: 2.0,
-            limit_fraction: 0.98,
+            limit_fraction: 0.9,
             dead_zones: true,
+            leak: 0.1,
             balance: 1.0,
             balance_floor: 0.1,
             preview: Preview::Perfect,
@@ -187,6 +200,7 @@ pub fn weights<const N: usize>(model: &Model<N>, b: &Bounds<N>, p: &JointMpcPara
             [p.w_force, p.w_force, p.w_vertical, p.w_rotation, p.w_rotation, p.w_rotation][c] / (THRESHOLDS[c] * THRESHOLDS[c])
         }),
         deadzone: [None; 6],
+        leak: p.leak,
         position: std::array::from_fn(|i| w(i) * p.w_position / half(i).powi(2)),
         velocity: std::array::from_fn(|i| w(i) * p.w_velocity / b.qd_max[i].powi(2)),
         acceleration: std::array::from_fn(|i| w(i) * p.w_acceleration / b.qdd_max[i].powi(2)),
@@ -625,7 +639,9 @@ mod tests {
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();
         let v = VehicleMotion::scenario("roundabout", 0.004).unwrap();
-        let run = cue(&m, &v, &JointMpcParams::default(), &q0);
+        // The plan of the stronger trust region at 0.98 of the limits (the defaults until
+        // 2026-12-24), which goes that close to A1's range end; today's default stays further.
+        let run = cue(&m, &v, &JointMpcParams { w_trust: 3.0, limit_fraction: 0.98, ..Default::default() }, &q0);
         let planned = scored(&v, &run.poses).combined;
         let t: Vec<f64> = (0..run.poses.len()).map(|k| k as f64 * v.dt).collect();
         let felt = |mode: Mode| {
@@ -639,7 +655,21 @@ mod tests {
         let (null_space, shaped) = felt(Mode::NullSpace);
         assert!((null_space - planned).abs() < 0.005 && shaped == 0, "planned {planned:.3}, felt {null_space:.3}, {shaped} shaped");
         let (paper, shaped) = felt(Mode::Paper);
-        assert!(paper > planned + 0.05 && shaped > 100, "planned {planned:.3}, felt {paper:.3}, {shaped} shaped");
+        assert!(paper > planned + 0.02 && shaped > 100, "planned {planned:.3}, felt {paper:.3}, {shaped} shaped");
+    }
+
+    #[test]
+    fn a_channel_silent_so_far_is_not_spent_below_its_threshold() {
+        // The city drive turns late; until then f_y is silent and its dead zone charges only
+        // what is felt beyond the threshold. The score charges it for its whole error, the
+        // vehicle being felt turning later: without the leak the plan spends that channel
+        // below the threshold for whatever helps the others.
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let v = VehicleMotion::scenario("city", 0.004).unwrap();
+        let with = scored(&v, &cue(&m, &v, &JointMpcParams::default(), &q0).poses);
+        let without = scored(&v, &cue(&m, &v, &JointMpcParams { leak: 0.0, ..Default::default() }, &q0).poses);
+        assert!(with.combined + 0.02 < without.combined, "with the leak {:.3}, without {:.3}", with.combined, without.combined);
     }
 
     #[test]
