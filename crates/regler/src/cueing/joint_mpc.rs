@@ -53,15 +53,20 @@ pub struct JointMpcParams {
     /// value / 100).
     pub range_margin_deg: f64,
     /// Fraction of every velocity and acceleration limit (joints and envelope) the plan uses:
-    /// the rest is the controller's to correct with. 0.9: the MPC's poses through the
+    /// the rest is the controller's to correct with. 0.95: the MPC's poses through the
     /// controller (full pose, a servo lagging 12 ms behind 2 cycles of dead time, K = 20) are
-    /// followed within 2.9 mm one second in and felt within 0.004 of the plan's score on every
-    /// built-in scenario. With the weak trust region a plan at 0.98 rides the wrist's
-    /// acceleration limit (A4 at 98 % on the slalom and lane-change-120), the controller has
-    /// nothing left to correct with, its acceleration is shaped for seconds and the cabin is
-    /// felt 0.439 and 1.377 instead of 0.258 and 0.413 (at 0.95: the emergency stop 187 mm off,
-    /// felt 0.618 instead of 0.489). 0.98 was safe only with the stronger trust region, 3.0.
+    /// followed within 3.0 mm one second in and felt within 0.003 of the plan's score on every
+    /// built-in scenario (with [`Self::setpoint_lead`]); at 0.96 lane-change-120 has one
+    /// shaped cycle, at 0.98 it falls 23 mm behind. Without the lead 0.9 was needed, and the
+    /// felt scores summed 2.020 over the ten scenarios against 1.952.
     pub limit_fraction: f64,
+    /// How far (s) the controller's set-points run ahead of the plan when they follow it on a
+    /// lagging servo ([`ocp::Bounds::lead`]): the plan keeps q̇ + lead·q̈ and q̈ + lead·q⃛
+    /// within the limits too, so that a change of acceleration leaves the controller room.
+    /// 0.04 (twice the lagging servo's 12 ms and two 4 ms cycles of dead time): at 0.98 of the
+    /// limits without it the slalom was felt 0.439 for 0.258 planned; with it 0.258 for 0.258,
+    /// the plan's own score within 0.002 of the plan without it on every built-in scenario.
+    pub setpoint_lead: f64,
     /// Channels the vehicle leaves silent over the horizon are charged only for the cabin's
     /// motion felt beyond their thresholds (as the score charges them), not for all of it.
     pub dead_zones: bool,
@@ -98,7 +103,8 @@ impl Default for JointMpcParams {
             w_jerk: 0.01,
             w_trust: 0.1,
             range_margin_deg: 2.0,
-            limit_fraction: 0.9,
+            limit_fraction: 0.95,
+            setpoint_lead: 0.04,
             dead_zones: true,
             leak: 0.1,
             balance: 1.0,
@@ -178,6 +184,7 @@ pub fn bounds<const N: usize>(model: &Model<N>, q0: &JointsN<N>, margin_deg: f64
         qd_max: std::array::from_fn(|i| model.joints[i].max_velocity * fraction),
         qdd_max: std::array::from_fn(|i| model.joints[i].max_acceleration * fraction),
         y_max,
+        lead: 0.0,
     }
 }
 
@@ -257,7 +264,7 @@ pub struct Setup<const N: usize> {
 impl<const N: usize> Setup<N> {
     /// The MPC of `p` on `model` at a cycle of `dt` s from rest at `q0` (the neutral joints).
     pub fn new(model: &Model<N>, p: &JointMpcParams, dt: f64, q0: &JointsN<N>) -> Setup<N> {
-        let bounds = bounds(model, q0, p.range_margin_deg, p.limit_fraction);
+        let bounds = Bounds { lead: p.setpoint_lead, ..bounds(model, q0, p.range_margin_deg, p.limit_fraction) };
         let weights = weights(model, &bounds, p);
         Setup {
             model: model.clone(),
@@ -596,14 +603,13 @@ mod tests {
     fn the_default_limit_fraction_leaves_the_controller_room_to_follow_the_poses_on_a_lagging_servo() {
         // The MPC's cabin poses through the controller (full pose, K = 20, a servo 12 ms behind
         // two cycles of dead time), as a live run in front of `regler serve`: at the default
-        // fraction followed as planned; with the plan at every limit's whole value the
-        // controller has nothing left to correct with and the cabin falls behind.
+        // fraction and lead followed as planned.
         use crate::sim::{simulate, LoopKind, SimSpec};
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();
         let v = VehicleMotion::scenario("lane-change-120", 0.004).unwrap();
-        let through_controller = |fraction: f64| {
-            let run = cue(&m, &v, &JointMpcParams { limit_fraction: fraction, ..Default::default() }, &q0);
+        let through_controller = |fraction: f64, lead: f64| {
+            let run = cue(&m, &v, &JointMpcParams { limit_fraction: fraction, setpoint_lead: lead, ..Default::default() }, &q0);
             let t: Vec<f64> = (0..run.poses.len()).map(|k| k as f64 * v.dt).collect();
             let cfg = crate::controller::ControllerConfig { ts: v.dt, task: crate::task::Task::full(), k: 20.0, ..Default::default() };
             let plant = PlantKind::Lag { tau: 0.012, dead_cycles: 2, disturbance: [0.0; 6], disturbance_start: 0.0 };
@@ -618,11 +624,14 @@ mod tests {
             let r = simulate(&m, &spec).unwrap();
             (scored(&v, &run.poses).combined, scored(&v, &r.samples.iter().map(|s| s.actual).collect::<Vec<_>>()).combined, r.summary)
         };
-        let (planned, followed, s) = through_controller(JointMpcParams::default().limit_fraction);
+        let d = JointMpcParams::default();
+        let (planned, followed, s) = through_controller(d.limit_fraction, d.setpoint_lead);
         assert_eq!((s.last_line_interventions, s.rate_shaped_cycles, s.contact_cycles), (0, 0, 0));
         assert!(s.max_pos_error_after_1s < 0.005, "{:.1} mm behind", s.max_pos_error_after_1s * 1e3);
         assert!((followed - planned).abs() < 0.01, "planned {planned:.3}, felt {followed:.3}");
-        let (planned, followed, s) = through_controller(1.0);
+        // Without the set-points' lead, nearer the limits: a change of acceleration leaves
+        // the controller nothing to correct with.
+        let (planned, followed, s) = through_controller(0.98, 0.0);
         assert!(s.rate_shaped_cycles > 50 && s.max_pos_error_after_1s > 0.01, "{s:?}");
         assert!(followed > planned + 0.02, "planned {planned:.3}, felt {followed:.3}");
     }
@@ -656,6 +665,38 @@ mod tests {
         assert!((null_space - planned).abs() < 0.005 && shaped == 0, "planned {planned:.3}, felt {null_space:.3}, {shaped} shaped");
         let (paper, shaped) = felt(Mode::Paper);
         assert!(paper > planned + 0.02 && shaped > 100, "planned {planned:.3}, felt {paper:.3}, {shaped} shaped");
+    }
+
+    #[test]
+    fn every_sample_of_every_built_in_scenario_keeps_the_envelope_and_the_joint_limits() {
+        // The plan keeps the envelope as linearised, at its nodes, at a fraction of it; the
+        // cabin's actual motion (exact outputs of every 4 ms sample) keeps the whole envelope,
+        // and the joints their whole limits.
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        let whole = bounds(&m, &q0, 0.0, 1.0);
+        let mut report = Vec::new();
+        for sc in crate::cueing::vehicle::SCENARIOS {
+            let v = VehicleMotion::scenario(sc, 0.004).unwrap();
+            let run = cue(&m, &v, &JointMpcParams::default(), &q0);
+            let mut worst: f64 = 0.0;
+            for x in &run.nodes {
+                let y = ocp::output(&m, x).y;
+                for (yi, lim) in y[Y_V..].iter().zip(&whole.y_max[Y_V..]) {
+                    if lim.is_finite() {
+                        worst = worst.max(yi.abs() / lim);
+                    }
+                }
+                for j in 0..6 {
+                    worst = worst.max(x.qd[j].abs() / whole.qd_max[j]).max(x.qdd[j].abs() / whole.qdd_max[j]);
+                    assert!(x.q[j] >= whole.q_lo[j] && x.q[j] <= whole.q_hi[j], "{sc}: A{} out of its range", j + 1);
+                }
+            }
+            report.push(format!("{sc} {worst:.3}"));
+            assert!(worst <= 1.0, "{sc}: at {worst:.4} of a limit");
+        }
+        // Not idle: the plan does go near some limit.
+        assert!(report.iter().any(|r| r.split(' ').nth(1).unwrap().parse::<f64>().unwrap() > 0.9), "{report:?}");
     }
 
     #[test]

@@ -307,6 +307,12 @@ pub struct Bounds<const N: usize> {
     pub qdd_max: [f64; N],
     /// Limits of the outputs [`Y_V`] … [`Y_RP`] (±; ∞: none), indexed by output.
     pub y_max: [f64; NY],
+    /// How far (s) the controller's set-points run ahead of the plan when they follow it on a
+    /// lagging servo (0: not at all). The set-point leads the arm by about this lag, so its
+    /// velocity is q̇ + lead·q̈ and its acceleration q̈ + lead·q⃛: the plan keeps both within
+    /// the joint limits as well, at the nodes and (q̈ linear, q⃛ constant over a step) at both
+    /// ends of every step.
+    pub lead: f64,
 }
 
 /// The cost's weights. The perceived error per channel is charged `perceived[c]·p²` at every
@@ -806,6 +812,22 @@ impl Workspace {
                     // path). q̈ is linear: its nodes bound it. q is cubic and may pass its bound by
                     // a little between nodes: the range margin takes that up.
                     qp.ineq.push_within(&[(iqd(k1, j), 1.0), (iqdd(k1, j), -0.5 * h)], -b.qd_max[j], b.qd_max[j]);
+                    if b.lead > 0.0 {
+                        let (c, am, vm) = (b.lead / h, b.qdd_max[j], b.qd_max[j]);
+                        qp.ineq.push_within(&[(iqd(k1, j), 1.0), (iqdd(k1, j), b.lead)], -vm, vm);
+                        // q̈ + lead·(q̈_{k+1} − q̈_k)/h at the step's end and at its start.
+                        match prev_qdd(j) {
+                            Some(i) => {
+                                qp.ineq.push_within(&[(iqdd(k1, j), 1.0 + c), (i, -c)], -am, am);
+                                qp.ineq.push_within(&[(iqdd(k1, j), c), (i, 1.0 - c)], -am, am);
+                            }
+                            None => {
+                                let a0 = p.x0.qdd[j];
+                                qp.ineq.push_within(&[(iqdd(k1, j), 1.0 + c)], -am + c * a0, am + c * a0);
+                                qp.ineq.push_within(&[(iqdd(k1, j), c)], -am - (1.0 - c) * a0, am - (1.0 - c) * a0);
+                            }
+                        }
+                    }
                 }
                 for i in Y_V..NY {
                     let lim = b.y_max[i];
@@ -1028,6 +1050,41 @@ mod tests {
             nominal = a.nodes;
         }
         assert!(left_out >= 10, "only {left_out} outputs left out: nothing screened");
+    }
+
+    #[test]
+    fn with_a_lead_the_set_points_velocity_and_acceleration_keep_the_limits_too() {
+        // Braking hard, the plan at its limits: with a lead of 40 ms the set-point's velocity
+        // q̇ + lead·q̈ and acceleration q̈ + lead·q⃛ (at both ends of each step) keep the
+        // limits; without it the plan's own accelerations do, and the set-point's would not.
+        let m = Model::kr500();
+        let q0 = crate::cueing::joint_mpc::neutral_joints(&m).unwrap();
+        let p = crate::cueing::joint_mpc::JointMpcParams::default();
+        let n = 21;
+        let steps = vec![0.096; n];
+        let vehicle: Vec<[f64; 6]> = (0..=n).map(|k| [if k > 2 { -8.0 } else { 0.0 }, 3.0, G, 0.0, 0.0, 0.0]).collect();
+        let x0 = Node::rest(q0);
+        let nominal = vec![x0; n];
+        let worst = |lead: f64| {
+            let b = Bounds { lead, ..crate::cueing::joint_mpc::bounds(&m, &q0, 2.0, 0.95) };
+            let w = crate::cueing::joint_mpc::weights(&m, &b, &p);
+            let plan = solve(&braking(&m, q0, &steps, &nominal, &vehicle, &w, &b)).unwrap();
+            let (mut v, mut a): (f64, f64) = (0.0, 0.0);
+            let mut prev = x0;
+            for (k, x) in plan.nodes.iter().enumerate() {
+                let jerk = (x.qdd - prev.qdd) / steps[k];
+                for j in 0..6 {
+                    v = v.max((x.qd[j] + 0.04 * x.qdd[j]).abs() / b.qd_max[j]);
+                    a = a.max((x.qdd[j] + 0.04 * jerk[j]).abs().max((prev.qdd[j] + 0.04 * jerk[j]).abs()) / b.qdd_max[j]);
+                }
+                prev = *x;
+            }
+            (v, a)
+        };
+        let (v, a) = worst(0.04);
+        assert!(v <= 1.0 + 1e-4 && a <= 1.0 + 1e-4, "set-point at {v:.4} of the velocity, {a:.4} of the acceleration limit");
+        let (v, a) = worst(0.0);
+        assert!(v.max(a) > 1.05, "without the lead the set-point stays within ({v:.3}, {a:.3}): the check is idle");
     }
 
     #[test]
