@@ -45,9 +45,10 @@ pub struct JointMpcParams {
     pub w_jerk: f64,
     /// Weight of the plan's change from the last plan (shifted by a step), per variable: a
     /// trust region that keeps the outputs near where they were linearised. 0.1 (3.0 until
-    /// 2026-12-24): the plan may move further from the last, and the closed-loop scores on the
-    /// ten built-in scenarios sum to 2.02 instead of 2.14 (turbulence 0.273 → 0.161, sweep
-    /// 0.044 → 0.020), with the dead zones' leak; 0.01–0.3 all within ±0.005 of it.
+    /// 2026-12-24): the plan may move further from the last; with the dead zones' leak and the
+    /// set-points' lead the ten built-in scenarios sum to 1.95 instead of 2.18 (turbulence
+    /// 0.310 → 0.159, sweep 0.043 → 0.020). Measured at 0.98 of the limits without the lead:
+    /// 0.01–0.3 all within ±0.005 of 0.1.
     pub w_trust: f64,
     /// Distance kept from every joint's range and barrier (deg; m for a prismatic joint: the
     /// value / 100).
@@ -675,7 +676,7 @@ mod tests {
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();
         let whole = bounds(&m, &q0, 0.0, 1.0);
-        let mut report = Vec::new();
+        let mut highest: f64 = 0.0;
         for sc in crate::cueing::vehicle::SCENARIOS {
             let v = VehicleMotion::scenario(sc, 0.004).unwrap();
             let run = cue(&m, &v, &JointMpcParams::default(), &q0);
@@ -692,11 +693,11 @@ mod tests {
                     assert!(x.q[j] >= whole.q_lo[j] && x.q[j] <= whole.q_hi[j], "{sc}: A{} out of its range", j + 1);
                 }
             }
-            report.push(format!("{sc} {worst:.3}"));
             assert!(worst <= 1.0, "{sc}: at {worst:.4} of a limit");
+            highest = highest.max(worst);
         }
         // Not idle: the plan does go near some limit.
-        assert!(report.iter().any(|r| r.split(' ').nth(1).unwrap().parse::<f64>().unwrap() > 0.9), "{report:?}");
+        assert!(highest > 0.9, "at most {highest:.3} of a limit anywhere");
     }
 
     #[test]

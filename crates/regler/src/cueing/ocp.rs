@@ -815,18 +815,14 @@ impl Workspace {
                     if b.lead > 0.0 {
                         let (c, am, vm) = (b.lead / h, b.qdd_max[j], b.qd_max[j]);
                         qp.ineq.push_within(&[(iqd(k1, j), 1.0), (iqdd(k1, j), b.lead)], -vm, vm);
-                        // q̈ + lead·(q̈_{k+1} − q̈_k)/h at the step's end and at its start.
-                        match prev_qdd(j) {
-                            Some(i) => {
-                                qp.ineq.push_within(&[(iqdd(k1, j), 1.0 + c), (i, -c)], -am, am);
-                                qp.ineq.push_within(&[(iqdd(k1, j), c), (i, 1.0 - c)], -am, am);
-                            }
-                            None => {
-                                let a0 = p.x0.qdd[j];
-                                qp.ineq.push_within(&[(iqdd(k1, j), 1.0 + c)], -am + c * a0, am + c * a0);
-                                qp.ineq.push_within(&[(iqdd(k1, j), c)], -am - (1.0 - c) * a0, am - (1.0 - c) * a0);
-                            }
-                        }
+                        // q̈ + lead·(q̈_{k+1} − q̈_k)/h at the step's end and at its start: |a·q̈_{k+1} +
+                        // b·q̈_k| ≤ am, q̈_0 the present's (a constant).
+                        let mut within = |a: f64, b: f64| match prev_qdd(j) {
+                            Some(i) => qp.ineq.push_within(&[(iqdd(k1, j), a), (i, b)], -am, am),
+                            None => qp.ineq.push_within(&[(iqdd(k1, j), a)], -am - b * p.x0.qdd[j], am - b * p.x0.qdd[j]),
+                        };
+                        within(1.0 + c, -c);
+                        within(c, 1.0 - c);
                     }
                 }
                 for i in Y_V..NY {
@@ -1065,8 +1061,11 @@ mod tests {
         let vehicle: Vec<[f64; 6]> = (0..=n).map(|k| [if k > 2 { -8.0 } else { 0.0 }, 3.0, G, 0.0, 0.0, 0.0]).collect();
         let x0 = Node::rest(q0);
         let nominal = vec![x0; n];
-        let worst = |lead: f64| {
-            let b = Bounds { lead, ..crate::cueing::joint_mpc::bounds(&m, &q0, 2.0, 0.95) };
+        let lead = 0.04;
+        // The set-point's largest velocity and acceleration (40 ms ahead), over the limits, of
+        // the plan made with `planned_lead`.
+        let worst = |planned_lead: f64| {
+            let b = Bounds { lead: planned_lead, ..crate::cueing::joint_mpc::bounds(&m, &q0, 2.0, 0.95) };
             let w = crate::cueing::joint_mpc::weights(&m, &b, &p);
             let plan = solve(&braking(&m, q0, &steps, &nominal, &vehicle, &w, &b)).unwrap();
             let (mut v, mut a): (f64, f64) = (0.0, 0.0);
@@ -1074,14 +1073,14 @@ mod tests {
             for (k, x) in plan.nodes.iter().enumerate() {
                 let jerk = (x.qdd - prev.qdd) / steps[k];
                 for j in 0..6 {
-                    v = v.max((x.qd[j] + 0.04 * x.qdd[j]).abs() / b.qd_max[j]);
-                    a = a.max((x.qdd[j] + 0.04 * jerk[j]).abs().max((prev.qdd[j] + 0.04 * jerk[j]).abs()) / b.qdd_max[j]);
+                    v = v.max((x.qd[j] + lead * x.qdd[j]).abs() / b.qd_max[j]);
+                    a = a.max((x.qdd[j] + lead * jerk[j]).abs().max((prev.qdd[j] + lead * jerk[j]).abs()) / b.qdd_max[j]);
                 }
                 prev = *x;
             }
             (v, a)
         };
-        let (v, a) = worst(0.04);
+        let (v, a) = worst(lead);
         assert!(v <= 1.0 + 1e-4 && a <= 1.0 + 1e-4, "set-point at {v:.4} of the velocity, {a:.4} of the acceleration limit");
         let (v, a) = worst(0.0);
         assert!(v.max(a) > 1.05, "without the lead the set-point stays within ({v:.3}, {a:.3}): the check is idle");
