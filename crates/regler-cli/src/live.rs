@@ -65,7 +65,7 @@ impl<const N: usize> LiveMpc<N> {
         let (reply, answers) = mpsc::channel::<Answer<N>>();
         let solver = setup.clone();
         std::thread::spawn(move || {
-            let mut qp = Workspace::default();
+            let mut qp = Workspace::every_output();
             while let Ok(mut r) = inbox.recv() {
                 // Only the newest request is worth solving.
                 while let Ok(newer) = inbox.try_recv() {

@@ -544,7 +544,7 @@ pub fn cue<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcPara
 pub fn cue_ahead<const N: usize>(model: &Model<N>, v: &VehicleMotion, p: &JointMpcParams, q0: &JointsN<N>, lead: usize) -> JointRun<N> {
     let fv = v.specific_force();
     let mut st = Stepper::new(Setup::new(model, p, v.dt, q0), lead);
-    let mut qp = ocp::Workspace::default();
+    let mut qp = ocp::Workspace::every_output();
     let mut run = JointRun {
         nodes: Vec::with_capacity(v.len()),
         q: Vec::with_capacity(v.len()),

@@ -33,6 +33,10 @@ const TOL: f64 = 1e-3;
 
 /// The QP's feasibility tolerance (relative): the plan keeps its dynamics and bounds closely.
 const TOL_FEAS: f64 = 1e-6;
+/// Passes of the QP's scaling ([`Triplets::scaled`]) and the norms it divides by at most.
+const RUIZ_PASSES: usize = 3;
+const RUIZ_MIN: f64 = 1e-4;
+const RUIZ_MAX: f64 = 1e4;
 
 /// Clarabel's sparse LDLᵀ: QDLDL, on one thread 15–30 % faster on these QPs than faer's
 /// supernodal factorisation (measured with the symbolic factorisation kept).
@@ -479,6 +483,53 @@ struct Triplets {
     b: Vec<f64>,
 }
 
+impl Triplets {
+    /// The same QP in scaled variables z = D·z̃ and rows E·(A z + s) = E·b, D and E from the
+    /// problem's own numbers (Ruiz's equilibration: a few passes that bring every column of
+    /// [P Aᵀ] and every row of A to unit ∞-norm), and D. Clarabel's own equilibration is off
+    /// (its scaling is the first problem's of a kept solver, so a result would depend on what came
+    /// before); this one is each problem's.
+    fn scaled(mut self) -> (Triplets, Vec<f64>) {
+        let (nz, m) = (self.nz, self.n_eq + self.n_in);
+        let (mut d, mut e) = (vec![1.0f64; nz], vec![1.0f64; m]);
+        let mut col = vec![0.0f64; nz];
+        let mut row = vec![0.0f64; m];
+        for _ in 0..RUIZ_PASSES {
+            col.iter_mut().for_each(|x| *x = 0.0);
+            row.iter_mut().for_each(|x| *x = 0.0);
+            for ((i, j), v) in self.pi.iter().zip(&self.pj).zip(&self.pv) {
+                let x = (v * d[*i] * d[*j]).abs();
+                col[*i] = col[*i].max(x);
+                col[*j] = col[*j].max(x);
+            }
+            for ((r, j), v) in self.ai.iter().zip(&self.aj).zip(&self.av) {
+                let x = (v * e[*r] * d[*j]).abs();
+                col[*j] = col[*j].max(x);
+                row[*r] = row[*r].max(x);
+            }
+            for (dj, c) in d.iter_mut().zip(&col) {
+                *dj /= c.clamp(RUIZ_MIN, RUIZ_MAX).sqrt();
+            }
+            for (er, r) in e.iter_mut().zip(&row) {
+                *er /= r.clamp(RUIZ_MIN, RUIZ_MAX).sqrt();
+            }
+        }
+        for ((i, j), v) in self.pi.iter().zip(&self.pj).zip(self.pv.iter_mut()) {
+            *v *= d[*i] * d[*j];
+        }
+        for (qj, dj) in self.q.iter_mut().zip(&d) {
+            *qj *= dj;
+        }
+        for ((r, j), v) in self.ai.iter().zip(&self.aj).zip(self.av.iter_mut()) {
+            *v *= e[*r] * d[*j];
+        }
+        for (br, er) in self.b.iter_mut().zip(&e) {
+            *br *= er;
+        }
+        (self, d)
+    }
+}
+
 /// A sparse pattern and where each triplet's value goes in it.
 struct Pattern {
     rows: Vec<usize>,
@@ -527,17 +578,24 @@ impl Pattern {
 }
 
 /// The QP solver kept from one solve to the next: while a problem's sparsity is one of the
-/// last few (a real-time iteration's problems differ in their numbers and in which envelope
-/// outputs are watched), Clarabel's set-up (its KKT system's ordering and symbolic
-/// factorisation, 1.5–4 ms) is kept and only the data are replaced. Without equilibration,
-/// so that a solve's result is the same with or without what came before.
+/// last few, Clarabel's set-up (its KKT system's ordering and symbolic factorisation,
+/// 1.5–4 ms) is kept and only the data are replaced. Without Clarabel's equilibration, so that
+/// a solve's result is the same with or without what came before: each problem is scaled by
+/// its own numbers instead ([`Triplets::scaled`]).
+///
+/// [`Workspace::default`] screens the envelope's outputs (see [`Workspace::solve`]): for long
+/// problems solved once (the bound), where the rows left out save the most.
+/// [`Workspace::every_output`] keeps every output in every QP: for the real-time iteration,
+/// whose problems then have one sparsity from step to step and no second solve, so its
+/// slowest steps are not the ones that also set Clarabel up again (8-axis emergency-stop, one
+/// run: p99 of the solve 13.6 ms screened, 7.5 ms with every output and the scaling).
 #[derive(Default)]
 pub struct Workspace {
     /// Solvers by sparsity, the most recently used last.
     kept: Vec<Kept>,
     /// The envelope's outputs in the QP (see [`Workspace::solve`]).
     watch: [bool; NY],
-    /// Every limited output in every QP (no screening), for tests.
+    /// Every limited output in every QP (no screening).
     all: bool,
 }
 
@@ -592,6 +650,11 @@ impl Kept {
 }
 
 impl Workspace {
+    /// A workspace that keeps every limited output in every QP (no screening).
+    pub fn every_output() -> Workspace {
+        Workspace { all: true, ..Workspace::default() }
+    }
+
     fn solve_qp(&mut self, t: Triplets) -> Result<(Vec<f64>, u32), OcpError> {
         match self.kept.iter().position(|k| k.fits(&t)) {
             Some(i) => {
@@ -660,8 +723,9 @@ impl Workspace {
             }
             (row, c)
         };
-        // The envelope's outputs far from their limits along the nominal path are left out
-        // of the QP (each costs two dense rows per node, most of a factorisation); if the
+        // Unless the workspace keeps every output, the envelope's outputs far from their
+        // limits along the nominal path are left out of the QP (each costs two dense rows
+        // per node, most of a factorisation); if the
         // solution takes one beyond its limit, it joins and the QP is solved again. A convex
         // QP's solution that keeps the left-out rows is the solution with them, so this
         // changes the time, not the plan.
@@ -799,10 +863,19 @@ impl Workspace {
                 }
                 // The bounds at node k + 1.
                 let b = p.bounds;
+                // With a lead the node's own velocity lies between the set-point's (q̇ + lead·q̈)
+                // and the step's middle Bernstein coefficient (q̇ − h q̈/2), and, with a lead of
+                // at most the step, its acceleration between the set-point's at the step's two
+                // ends (below): rows of its own would repeat those.
+                let lead = b.lead > 0.0;
                 for j in 0..N {
                     qp.ineq.push_within(&[(iq(k1, j), 1.0)], b.q_lo[j], b.q_hi[j]);
-                    qp.ineq.push_within(&[(iqd(k1, j), 1.0)], -b.qd_max[j], b.qd_max[j]);
-                    qp.ineq.push_within(&[(iqdd(k1, j), 1.0)], -b.qdd_max[j], b.qdd_max[j]);
+                    if !lead {
+                        qp.ineq.push_within(&[(iqd(k1, j), 1.0)], -b.qd_max[j], b.qd_max[j]);
+                    }
+                    if !lead || b.lead > h {
+                        qp.ineq.push_within(&[(iqdd(k1, j), 1.0)], -b.qdd_max[j], b.qdd_max[j]);
+                    }
                     // Between nodes q̇ is quadratic in t (q̈ linear) and lies within the hull of its
                     // Bernstein coefficients over the step: the nodes' values and, between them,
                     // q̇_{k+1} − h q̈_{k+1}/2 (= q̇_k + h q̈_k/2). Bounding that one too, the velocity
@@ -812,7 +885,7 @@ impl Workspace {
                     // path). q̈ is linear: its nodes bound it. q is cubic and may pass its bound by
                     // a little between nodes: the range margin takes that up.
                     qp.ineq.push_within(&[(iqd(k1, j), 1.0), (iqdd(k1, j), -0.5 * h)], -b.qd_max[j], b.qd_max[j]);
-                    if b.lead > 0.0 {
+                    if lead {
                         let (c, am, vm) = (b.lead / h, b.qdd_max[j], b.qd_max[j]);
                         qp.ineq.push_within(&[(iqd(k1, j), 1.0), (iqdd(k1, j), b.lead)], -vm, vm);
                         // q̈ + lead·(q̈_{k+1} − q̈_k)/h at the step's end and at its start: |a·q̈_{k+1} +
@@ -853,7 +926,9 @@ impl Workspace {
             av.extend(qp.ineq.v);
             b.extend(qp.ineq.b);
             let qp = Triplets { nz, n_eq, n_in, pi: qp.pi, pj: qp.pj, pv: qp.pv, q: qp.q, ai, aj, av, b };
-            let (z, it) = ws.solve_qp(qp)?;
+            let (qp, d) = qp.scaled();
+            let (mut z, it) = ws.solve_qp(qp)?;
+            z.iter_mut().zip(&d).for_each(|(x, d)| *x *= d);
             iterations += it;
             let mut missed = false;
             let left_out: Vec<usize> = limited.iter().copied().filter(|i| !watch[*i]).collect();
@@ -963,6 +1038,91 @@ mod tests {
     }
 
     #[test]
+    fn the_scaled_qp_has_the_same_solution_and_more_even_norms() {
+        // An equality-constrained QP with badly scaled columns and rows (as the MPC's: cost
+        // weights of 1/threshold², rows in rad, m/s and m/s²), solved densely through its KKT
+        // system as given and as scaled; z = D·z̃ maps one solution onto the other.
+        use nalgebra::{DMatrix, DVector};
+        let mut rng = crate::rng::XorShift::new(7);
+        let (nz, n_eq) = (9, 4);
+        let col: Vec<f64> = (0..nz).map(|j| 10f64.powi(j as i32 % 5 - 2)).collect();
+        let row: Vec<f64> = (0..n_eq).map(|r| 10f64.powi(2 - r as i32)).collect();
+        let mut t = Triplets {
+            nz,
+            n_eq,
+            n_in: 0,
+            pi: Vec::new(),
+            pj: Vec::new(),
+            pv: Vec::new(),
+            q: (0..nz).map(|j| (rng.next_f64() - 0.5) * col[j]).collect(),
+            ai: Vec::new(),
+            aj: Vec::new(),
+            av: Vec::new(),
+            b: (0..n_eq).map(|r| (rng.next_f64() - 0.5) * row[r]).collect(),
+        };
+        // P = LᵀL + I, scaled: positive definite; its upper triangle, the diagonal given twice
+        // in halves (duplicates are summed).
+        let l = DMatrix::from_fn(nz, nz, |_, _| rng.next_f64() - 0.5);
+        let d0 = DMatrix::from_fn(nz, nz, |i, j| if i == j { col[i] } else { 0.0 });
+        let p = &d0 * (l.transpose() * &l + DMatrix::identity(nz, nz)) * &d0;
+        for j in 0..nz {
+            for i in 0..=j {
+                let parts = if i == j { 2 } else { 1 };
+                for _ in 0..parts {
+                    t.pi.push(i);
+                    t.pj.push(j);
+                    t.pv.push(p[(i, j)] / parts as f64);
+                }
+            }
+        }
+        for r in 0..n_eq {
+            for j in 0..nz {
+                if (r + j) % 3 != 0 {
+                    t.ai.push(r);
+                    t.aj.push(j);
+                    t.av.push((rng.next_f64() - 0.5) * row[r] * col[j]);
+                }
+            }
+        }
+        let kkt = |t: &Triplets| -> DVector<f64> {
+            let m = nz + n_eq;
+            let mut k = DMatrix::zeros(m, m);
+            for ((i, j), v) in t.pi.iter().zip(&t.pj).zip(&t.pv) {
+                k[(*i, *j)] += v;
+                if i != j {
+                    k[(*j, *i)] += v;
+                }
+            }
+            for ((r, j), v) in t.ai.iter().zip(&t.aj).zip(&t.av) {
+                k[(nz + r, *j)] += v;
+                k[(*j, nz + r)] += v;
+            }
+            let rhs = DVector::from_fn(m, |i, _| if i < nz { -t.q[i] } else { t.b[i - nz] });
+            k.lu().solve(&rhs).expect("a regular KKT system").rows(0, nz).into_owned()
+        };
+        let spread = |t: &Triplets| {
+            let mut c = vec![0.0f64; nz];
+            for ((i, j), v) in t.pi.iter().zip(&t.pj).zip(&t.pv) {
+                c[*i] = c[*i].max(v.abs());
+                c[*j] = c[*j].max(v.abs());
+            }
+            for (j, v) in t.aj.iter().zip(&t.av) {
+                c[*j] = c[*j].max(v.abs());
+            }
+            c.iter().fold(0.0f64, |a, x| a.max(*x)) / c.iter().fold(f64::INFINITY, |a, x| a.min(*x))
+        };
+        let z = kkt(&t);
+        let before = spread(&t);
+        let (scaled, d) = t.scaled();
+        let zs = kkt(&scaled);
+        for j in 0..nz {
+            assert!((zs[j] * d[j] - z[j]).abs() <= 1e-9 * z.amax(), "z_{j}: {} against {}", zs[j] * d[j], z[j]);
+        }
+        let after = spread(&scaled);
+        assert!(before > 1e3 && after < 10.0, "columns' ∞-norms spread {before:.3e} before, {after:.3e} after");
+    }
+
+    #[test]
     fn the_vestibular_step_is_the_scores_vestibular_filters() {
         // The QP's models over 1 ms steps against the score's filters (Tustin at 1 ms), on a
         // 0.5 Hz and a 2 Hz specific force and angular velocity: the otoliths agree exactly
@@ -1032,7 +1192,7 @@ mod tests {
         let steps = vec![0.096; n];
         let vehicle: Vec<[f64; 6]> = (0..=n).map(|k| [if k > 2 { -8.0 } else { 0.0 }, 1.5, G, 0.0, 0.0, 0.2]).collect();
         let x0 = Node::rest(q0);
-        let (mut screened, mut all) = (Workspace::default(), Workspace { all: true, ..Workspace::default() });
+        let (mut screened, mut all) = (Workspace::default(), Workspace::every_output());
         let mut nominal = vec![x0; n];
         let mut left_out = 0;
         for _ in 0..5 {
@@ -1052,7 +1212,8 @@ mod tests {
     fn with_a_lead_the_set_points_velocity_and_acceleration_keep_the_limits_too() {
         // Braking hard, the plan at its limits: with a lead of 40 ms the set-point's velocity
         // q̇ + lead·q̈ and acceleration q̈ + lead·q⃛ (at both ends of each step) keep the
-        // limits; without it the plan's own accelerations do, and the set-point's would not.
+        // limits, and so do the nodes' own q̇ and q̈, which have no rows of their own then;
+        // without it the plan's own accelerations do, and the set-point's would not.
         let m = Model::kr500();
         let q0 = crate::cueing::joint_mpc::neutral_joints(&m).unwrap();
         let p = crate::cueing::joint_mpc::JointMpcParams::default();
@@ -1068,21 +1229,23 @@ mod tests {
             let b = Bounds { lead: planned_lead, ..crate::cueing::joint_mpc::bounds(&m, &q0, 2.0, 0.95) };
             let w = crate::cueing::joint_mpc::weights(&m, &b, &p);
             let plan = solve(&braking(&m, q0, &steps, &nominal, &vehicle, &w, &b)).unwrap();
-            let (mut v, mut a): (f64, f64) = (0.0, 0.0);
+            let (mut v, mut a, mut own): (f64, f64, f64) = (0.0, 0.0, 0.0);
             let mut prev = x0;
             for (k, x) in plan.nodes.iter().enumerate() {
                 let jerk = (x.qdd - prev.qdd) / steps[k];
                 for j in 0..6 {
                     v = v.max((x.qd[j] + lead * x.qdd[j]).abs() / b.qd_max[j]);
                     a = a.max((x.qdd[j] + lead * jerk[j]).abs().max((prev.qdd[j] + lead * jerk[j]).abs()) / b.qdd_max[j]);
+                    own = own.max((x.qd[j] / b.qd_max[j]).abs().max((x.qdd[j] / b.qdd_max[j]).abs()));
                 }
                 prev = *x;
             }
-            (v, a)
+            (v, a, own)
         };
-        let (v, a) = worst(lead);
+        let (v, a, own) = worst(lead);
         assert!(v <= 1.0 + 1e-4 && a <= 1.0 + 1e-4, "set-point at {v:.4} of the velocity, {a:.4} of the acceleration limit");
-        let (v, a) = worst(0.0);
+        assert!(own <= 1.0 + 1e-4 && own > 0.9, "the nodes' own velocity and acceleration at {own:.4} of their limits");
+        let (v, a, _) = worst(0.0);
         assert!(v.max(a) > 1.05, "without the lead the set-point stays within ({v:.3}, {a:.3}): the check is idle");
     }
 
@@ -1132,14 +1295,17 @@ mod tests {
         }
         let worst = check(&solve(&Problem { nominal: &plan.nodes, ..problem }).unwrap(), &plan.nodes);
         assert!(worst <= b.y_max[Y_A] * 1.01, "cabin acceleration {worst} against {}", b.y_max[Y_A]);
+        // Within Clarabel's feasibility tolerance (relative, of the scaled QP: 1e-5 here is
+        // 0.0006° or 0.0006°/s, against a range margin of 2°).
         let mut prev = x0;
         for (k, x) in plan.nodes.iter().enumerate() {
             let h = steps[k];
             let want = prev.between(x, h, h);
-            assert!((want.q - x.q).amax() < 1e-6 && (want.qd - x.qd).amax() < 1e-6, "node {k}: the dynamics");
+            assert!((want.q - x.q).amax() < 1e-5 && (want.qd - x.qd).amax() < 1e-5, "node {k}: the dynamics");
             for j in 0..6 {
-                assert!(x.q[j] >= b.q_lo[j] - 1e-6 && x.q[j] <= b.q_hi[j] + 1e-6, "node {k}: A{} at {}", j + 1, x.q[j]);
-                assert!(x.qd[j].abs() <= b.qd_max[j] + 1e-6 && x.qdd[j].abs() <= b.qdd_max[j] + 1e-6, "node {k}: A{}", j + 1);
+                let (lo, hi) = (b.q_lo[j], b.q_hi[j]);
+                assert!(x.q[j] >= lo - 1e-5 && x.q[j] <= hi + 1e-5, "node {k}: A{} at {} in [{lo}, {hi}]", j + 1, x.q[j]);
+                assert!(x.qd[j].abs() <= b.qd_max[j] + 1e-5 && x.qdd[j].abs() <= b.qdd_max[j] + 1e-5, "node {k}: A{}", j + 1);
             }
             prev = *x;
         }
