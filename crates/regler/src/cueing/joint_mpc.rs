@@ -669,6 +669,40 @@ mod tests {
     }
 
     #[test]
+    fn clarabel_is_set_up_once_for_each_set_of_dead_zones_and_not_again() {
+        // The real-time iteration's QPs keep every envelope output, so their sparsity changes
+        // only when a silent channel is first used (its dead zone's variables go): Clarabel is
+        // set up once for each set of dead zones the run asks with, however near its limits
+        // the plan comes (emergency-stop: the arm against its limits; city: channels released
+        // one by one).
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        for sc in ["emergency-stop", "city"] {
+            let v = VehicleMotion::scenario(sc, 0.004).unwrap();
+            let fv = v.specific_force();
+            let mut st = Stepper::new(Setup::new(&m, &JointMpcParams::default(), v.dt, &q0), 0);
+            let mut qp = ocp::Workspace::every_output();
+            let (mut sets, mut answer): (Vec<[bool; 6]>, _) = (Vec::new(), None);
+            for k in 0..v.len() {
+                let recorded = |t: f64| vehicle_at(&fv, &v, k + (t / v.dt).round() as usize);
+                if let Some(r) = st.sense(vehicle_at(&fv, &v, k), &recorded) {
+                    let set = std::array::from_fn(|c| r.weights.deadzone[c].is_some());
+                    if !sets.contains(&set) {
+                        sets.push(set);
+                    }
+                    answer = Some((r.id, st.setup().solve(&r, &mut qp).expect("a solve").nodes));
+                }
+                if st.due() {
+                    st.adopt(answer.take());
+                }
+                st.advance();
+            }
+            assert!(sets.len() >= 2 || sc == "emergency-stop", "{sc}: {sets:?}");
+            assert_eq!(qp.setups(), sets.len(), "{sc}: {} set-ups for {} sets of dead zones", qp.setups(), sets.len());
+        }
+    }
+
+    #[test]
     fn every_sample_of_every_built_in_scenario_keeps_the_envelope_and_the_joint_limits() {
         // The plan keeps the envelope as linearised, at its nodes, at a fraction of it; the
         // cabin's actual motion (exact outputs of every 4 ms sample) keeps the whole envelope,

@@ -597,6 +597,8 @@ pub struct Workspace {
     watch: [bool; NY],
     /// Every limited output in every QP (no screening).
     all: bool,
+    /// Clarabel's set-ups so far.
+    setups: usize,
 }
 
 /// How many sparsities a [`Workspace`] keeps.
@@ -655,6 +657,11 @@ impl Workspace {
         Workspace { all: true, ..Workspace::default() }
     }
 
+    /// How many times Clarabel has been set up (a sparsity not among the kept ones).
+    pub fn setups(&self) -> usize {
+        self.setups
+    }
+
     fn solve_qp(&mut self, t: Triplets) -> Result<(Vec<f64>, u32), OcpError> {
         match self.kept.iter().position(|k| k.fits(&t)) {
             Some(i) => {
@@ -667,6 +674,7 @@ impl Workspace {
                     self.kept.remove(0);
                 }
                 self.kept.push(Kept::new(&t)?);
+                self.setups += 1;
             }
         }
         let k = self.kept.last_mut().expect("kept");
@@ -1217,6 +1225,10 @@ mod tests {
             nominal = a.nodes;
         }
         assert!(left_out >= 10, "only {left_out} outputs left out: nothing screened");
+        // With every output the QPs along the iterations have one sparsity: Clarabel is set up
+        // once; screened, again whenever the outputs in the QP change.
+        assert_eq!(all.setups(), 1);
+        assert!(screened.setups() >= 2, "{} set-ups screened", screened.setups());
     }
 
     #[test]
