@@ -484,11 +484,11 @@ struct Triplets {
 }
 
 impl Triplets {
-    /// The same QP in scaled variables z = D·z̃ and rows E·(A z + s) = E·b, D and E from the
-    /// problem's own numbers (Ruiz's equilibration: a few passes that bring every column of
-    /// [P Aᵀ] and every row of A to unit ∞-norm), and D. Clarabel's own equilibration is off
-    /// (its scaling is the first problem's of a kept solver, so a result would depend on what came
-    /// before); this one is each problem's.
+    /// The same QP in scaled variables z = D·z̃ and rows E·(A z + s) = E·b, and D (a solution
+    /// z̃ of the scaled QP is z = D·z̃). D and E come from the problem's own numbers (Ruiz's
+    /// equilibration: a few passes towards unit ∞-norms of every column of [P Aᵀ] and every row
+    /// of A). Clarabel's own equilibration is off (its scaling is the first problem's of a kept
+    /// solver, so a result would depend on what came before); this one is each problem's.
     fn scaled(mut self) -> (Triplets, Vec<f64>) {
         let (nz, m) = (self.nz, self.n_eq + self.n_in);
         let (mut d, mut e) = (vec![1.0f64; nz], vec![1.0f64; m]);
@@ -709,7 +709,7 @@ impl Workspace {
         let n_main = stride * n;
         // Variables past the joints' and vestibular states: the dead zones' σ, then the
         // envelope's outputs in the QP (see below).
-        let n_sigma = n_main + dead.len() * n;
+        let envelope_base = n_main + dead.len() * n;
         let base = |k: usize| (k - 1) * stride;
         let (iq, iqd, iqdd, is) = (
             |k: usize, j: usize| base(k) + j,
@@ -754,8 +754,8 @@ impl Workspace {
             // its linearisation (one dense row) and bounded by two rows of one variable each,
             // rather than two dense rows (8-axis steps 10–17 % faster).
             let in_qp: Vec<usize> = limited.iter().copied().filter(|i| watch[*i]).collect();
-            let nz = n_sigma + in_qp.len() * n;
-            let envelope = |k: usize, m: usize| n_sigma + (k - 1) * in_qp.len() + m;
+            let nz = envelope_base + in_qp.len() * n;
+            let envelope = |k: usize, m: usize| envelope_base + (k - 1) * in_qp.len() + m;
             let mut qp =
                 Qp { pi: Vec::new(), pj: Vec::new(), pv: Vec::new(), q: vec![0.0; nz], eq: Rows::default(), ineq: Rows::default() };
             // The error at node 0, known.
