@@ -9,7 +9,9 @@ every process is stopped and the summary printed: samples received and their rat
 sent, the daemon's late replies and braking cycles, the cabin's tracking error and the
 perceived-motion score of what the robot stand-in did, against FlightGear's samples as they
 arrived (a second copy of the stream, time-stamped on arrival: where FlightGear stalls, its
-pilot too sees the aircraft stand still).
+pilot too sees the aircraft stand still); and, as anchors, the same samples cued offline:
+the bound (the whole flight known), the joint-space MPC with 2 s of the future and without
+it, the washout.
 
     python tools/flightgear/chain.py [--seconds 60] [--out out/flightgear]
 
@@ -200,6 +202,33 @@ def summarize(out: pathlib.Path) -> None:
     print(f"FlightGear: {len(taps)} samples over {wall[-1] - wall[0]:.1f} s of wall time and {sim[-1] - sim[0]:.1f} s of its sim time; {len(stalls)} stalls over 1 s (longest {stalls.max() if len(stalls) else 0:.1f} s)")
     felt = regler.cue_score(acc_g, om_g, path[ok], 0.004)["combined"]
     print(f"perceived: {felt:.3f} (a still cabin 1, perfect 0), over {ok.sum() * 0.004:.1f} s")
+    print("offline, the same samples over the same span:", offline(out, acc_g, om_g))
+
+
+def offline(out: pathlib.Path, acc: np.ndarray, omega: np.ndarray) -> str:
+    """What the live figure is up against: FlightGear's samples as scored above (linear
+    between arrivals, every 4 ms), cued offline by `regler cue` with the whole flight known (the
+    bound), with 2 s of it (the joint-space MPC), with none of it (as live, but with no stall
+    and no gap between samples), and by the washout."""
+    csv = out / "samples.csv"
+    with open(csv, "w") as fh:
+        fh.write("t_s,ax_m_s2,ay_m_s2,az_m_s2,wx_rad_s,wy_rad_s,wz_rad_s\n")
+        for k in range(len(acc)):
+            fh.write(",".join(f"{x:.6f}" for x in (k * 0.004, *acc[k], *omega[k])) + "\n")
+    figures = {}
+    for name, args in [("preview", ["--bound"]), ("none", ["--preview", "decaying"]), ("washout", ["--algorithm", "washout"])]:
+        where = out / f"offline-{name}"
+        r = subprocess.run([str(REGLER), "cue", "--vehicle", str(csv), *args, "--force", "--out", str(where)], capture_output=True, text=True)
+        if r.returncode != 0:
+            return f"regler cue failed: {r.stderr.strip()}"
+        d = json.loads((where / "cue.json").read_text())
+        figures[name] = d["score"]["combined"]
+        if d.get("bound"):
+            figures["bound"] = d["bound"]["combined"]
+    return (
+        f"the bound {figures['bound']:.3f}, the joint-space MPC with 2 s of the future {figures['preview']:.3f} "
+        f"and without it {figures['none']:.3f}, the washout {figures['washout']:.3f}"
+    )
 
 
 if __name__ == "__main__":
