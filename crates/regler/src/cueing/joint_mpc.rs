@@ -189,6 +189,22 @@ pub fn bounds<const N: usize>(model: &Model<N>, q0: &JointsN<N>, margin_deg: f64
     }
 }
 
+/// `b` narrowed to keep every joint with a singular angle ([`crate::model::Joint::singular`])
+/// on the side `q0` is on, at least its margin from it (or as near as `q0` is). The bound
+/// ([`super::bound`]) does not narrow: it may cross a singularity, as the plant may.
+pub fn off_singularities<const N: usize>(model: &Model<N>, q0: &JointsN<N>, mut b: Bounds<N>) -> Bounds<N> {
+    for i in 0..N {
+        if let Some((s, m)) = model.joints[i].singular {
+            if q0[i] >= s {
+                b.q_lo[i] = b.q_lo[i].max((s + m).min(q0[i]));
+            } else {
+                b.q_hi[i] = b.q_hi[i].min((s - m).max(q0[i]));
+            }
+        }
+    }
+    b
+}
+
 /// The cost's weights of `p` on `model` (no dead zones); each joint's washout, velocity,
 /// acceleration and jerk weights scaled by its step weight ([`crate::model::Joint::step_weight`]).
 pub fn weights<const N: usize>(model: &Model<N>, b: &Bounds<N>, p: &JointMpcParams) -> Weights<N> {
@@ -265,8 +281,11 @@ pub struct Setup<const N: usize> {
 impl<const N: usize> Setup<N> {
     /// The MPC of `p` on `model` at a cycle of `dt` s from rest at `q0` (the neutral joints).
     pub fn new(model: &Model<N>, p: &JointMpcParams, dt: f64, q0: &JointsN<N>) -> Setup<N> {
-        let bounds = Bounds { lead: p.setpoint_lead, ..bounds(model, q0, p.range_margin_deg, p.limit_fraction) };
-        let weights = weights(model, &bounds, p);
+        let plain = Bounds { lead: p.setpoint_lead, ..bounds(model, q0, p.range_margin_deg, p.limit_fraction) };
+        // The washout weighs each joint by its whole (barrier-narrowed) range, the plan keeps
+        // off the singular angles too.
+        let weights = weights(model, &plain, p);
+        let bounds = off_singularities(model, q0, plain);
         Setup {
             model: model.clone(),
             params: *p,
@@ -649,9 +668,10 @@ mod tests {
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();
         let v = VehicleMotion::scenario("roundabout", 0.004).unwrap();
-        // The plan of the stronger trust region at 0.98 of the limits (the defaults until
-        // 2026-12-24), which goes that close to A1's range end; today's default stays further.
-        let run = cue(&m, &v, &JointMpcParams { w_trust: 3.0, limit_fraction: 0.98, ..Default::default() }, &q0);
+        // The plan of the stronger trust region (3, the default until 2026-12-24), which goes
+        // that close to A1's range end; today's default stays further. (At 0.98 of the limits,
+        // as then, the plan now rides an acceleration limit: 123 rate-shaped cycles.)
+        let run = cue(&m, &v, &JointMpcParams { w_trust: 3.0, ..Default::default() }, &q0);
         let planned = scored(&v, &run.poses).combined;
         let t: Vec<f64> = (0..run.poses.len()).map(|k| k as f64 * v.dt).collect();
         let felt = |mode: Mode| {
@@ -666,6 +686,26 @@ mod tests {
         assert!((null_space - planned).abs() < 0.005 && shaped == 0, "planned {planned:.3}, felt {null_space:.3}, {shaped} shaped");
         let (paper, shaped) = felt(Mode::Paper);
         assert!(paper > planned + 0.02 && shaped > 100, "planned {planned:.3}, felt {paper:.3}, {shaped} shaped");
+    }
+
+    #[test]
+    fn the_plan_keeps_off_the_wrist_singularity_on_the_side_it_starts_on() {
+        // Braking without preview: with A5's singular angle (the KR 500's wrist, A5 = 0) every
+        // sample of the plan keeps A5 at 5° or more, on the side it starts on (35°); without it
+        // the plan comes within 1° of A5 = 0 (at 4 ms it crosses), where a controller following
+        // its poses cannot know how it splits A4 and A6.
+        let m = Model::kr500();
+        let q0 = neutral_joints(&m).unwrap();
+        assert!(q0[4] > 0.3, "A5 starts at {:.1}°", q0[4].to_degrees());
+        let v = VehicleMotion::scenario("braking", 0.012).unwrap();
+        let p = JointMpcParams { preview: mpc::Preview::Decaying, ..Default::default() };
+        let lowest = |m: &Model| cue(m, &v, &p, &q0).q.iter().map(|q| q[4]).fold(f64::INFINITY, f64::min).to_degrees();
+        let kept = lowest(&m);
+        assert!(kept >= 4.9, "A5 down to {kept:.2}°");
+        let mut free = m.clone();
+        free.joints[4].singular = None;
+        let crossed = lowest(&free);
+        assert!(crossed < 1.0, "without the singular angle A5 stays at {crossed:.2}° or more: the check is idle");
     }
 
     #[test]

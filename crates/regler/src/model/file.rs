@@ -3,7 +3,7 @@
 //! line and the field of whatever is wrong, and the reading of model files from disk. The model
 //! itself is [`super::Model`]; [`super::urdf`] reads URDF and uses this file's side-file parts.
 
-use super::{CabinEnvelope, Joint, JointKind, Model, ModelError, StartSearch, DEFAULT_BARRIER_MARGIN_DEG};
+use super::{CabinEnvelope, Joint, JointKind, Model, ModelError, StartSearch, DEFAULT_BARRIER_MARGIN_DEG, DEFAULT_SINGULAR_MARGIN_DEG};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
@@ -101,6 +101,8 @@ struct RawJoint {
     in_objectives: Option<bool>,
     barrier_deg: Option<toml::Spanned<f64>>,
     barrier_margin_deg: Option<toml::Spanned<f64>>,
+    singular_deg: Option<toml::Spanned<f64>>,
+    singular_margin_deg: Option<toml::Spanned<f64>>,
     /// Default 1.
     step_weight: Option<toml::Spanned<f64>>,
 }
@@ -319,6 +321,9 @@ pub(crate) fn parse_toml<const N: usize>(text: &str, file: &str) -> Result<Model
             if let Some(b) = &j.barrier_deg {
                 return ck.fail(b.span(), f("barrier_deg"), "a prismatic joint has no barrier");
             }
+            if let Some(b) = &j.singular_deg {
+                return ck.fail(b.span(), f("singular_deg"), "a prismatic joint has no singular angle");
+            }
         }
         let centre = match centre_raw {
             Some(c) => {
@@ -362,6 +367,21 @@ pub(crate) fn parse_toml<const N: usize>(text: &str, file: &str) -> Result<Model
                     let margin = match m {
                         Some(m) => ck.positive(m, f("barrier_margin_deg"))?,
                         None => DEFAULT_BARRIER_MARGIN_DEG,
+                    };
+                    Some((bv.to_radians(), margin.to_radians()))
+                }
+            },
+            singular: match (&j.singular_deg, &j.singular_margin_deg) {
+                (None, None) => None,
+                (None, Some(m)) => return ck.fail(m.span(), f("singular_margin_deg"), "needs singular_deg"),
+                (Some(b), m) => {
+                    let bv = *b.get_ref();
+                    if !bv.is_finite() {
+                        return ck.fail(b.span(), f("singular_deg"), "not a finite number");
+                    }
+                    let margin = match m {
+                        Some(m) => ck.positive(m, f("singular_margin_deg"))?,
+                        None => DEFAULT_SINGULAR_MARGIN_DEG,
                     };
                     Some((bv.to_radians(), margin.to_radians()))
                 }

@@ -91,6 +91,11 @@ pub struct Joint {
     /// An angle the controller never lets the joint cross, with the distance it keeps from it
     /// (rad): a singularity such as the KR 500's stretched elbow on A3. `None`: no barrier.
     pub barrier: Option<(f64, f64)>,
+    /// An angle at which the arm is singular, with a distance (rad): the controller may cross
+    /// it (ω′ steers it away), the joint-space MPC plans on the side the joint starts on, at
+    /// least that far from it ([`crate::cueing::joint_mpc::Setup::new`]): the KR 500's wrist,
+    /// A5 = 0, where its pose fixes only A4 + A6. `None`: none.
+    pub singular: Option<(f64, f64)>,
     /// Weight wᵢ of this joint's velocity in the controller's minimum-norm step (> 0, default
     /// 1): of the joint velocities that make the task's motion, the controller takes the one
     /// with the smallest Σ wᵢ·q̇ᵢ² (q̇ in rad/s, or m/s for a prismatic joint). A joint with a
@@ -112,6 +117,10 @@ impl Joint {
 
 /// Distance kept from a joint barrier when the model file gives none (deg).
 pub const DEFAULT_BARRIER_MARGIN_DEG: f64 = 2.0;
+
+/// Distance the joint-space MPC keeps from a singular angle when the model file gives none
+/// (deg; [`Joint::singular`]).
+pub const DEFAULT_SINGULAR_MARGIN_DEG: f64 = 5.0;
 
 /// Where the cabin may be asked to go (base frame; m, rad, m/s, rad/s).
 ///
@@ -388,6 +397,25 @@ mod tests {
         assert!((margin.to_degrees() - 2.0).abs() < 1e-12);
         let e = err_of(&with_edit("barrier_margin_deg = 2", "barrier_margin_deg = -2"));
         assert!(e.contains("joint[3].barrier_margin_deg") && e.contains("positive"), "{e}");
+    }
+
+    #[test]
+    fn singular_angle_is_read_and_checked() {
+        // The KR 500's wrist: A5 = 0, the MPC 5° from it; in the URDF's side file the same.
+        let m = Model::kr500();
+        let (s, margin) = m.joints[4].singular.expect("A5 has the wrist singularity");
+        assert_eq!(s, 0.0);
+        assert!((margin.to_degrees() - 5.0).abs() < 1e-12);
+        assert!(m.joints.iter().enumerate().all(|(i, j)| (i == 4) == j.singular.is_some()));
+        let urdf = Model::<6>::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/kr500.urdf")).unwrap();
+        assert_eq!(urdf.joints[4].singular, m.joints[4].singular);
+        let e = err_of(&with_edit("singular_margin_deg = 5", "singular_margin_deg = 0"));
+        assert!(e.contains("joint[5].singular_margin_deg") && e.contains("positive"), "{e}");
+        let e = err_of(&with_edit("singular_deg = 0\n", ""));
+        assert!(e.contains("joint[5].singular_margin_deg") && e.contains("needs singular_deg"), "{e}");
+        // Without the margin the default, 5°.
+        let m = Model::from_toml_str(&with_edit("singular_margin_deg = 5\n", ""), "s.toml").unwrap();
+        assert!((m.joints[4].singular.unwrap().1.to_degrees() - DEFAULT_SINGULAR_MARGIN_DEG).abs() < 1e-12);
     }
 
     #[test]

@@ -49,6 +49,8 @@ struct SideJoint {
     in_objectives: Option<bool>,
     barrier_deg: Option<f64>,
     barrier_margin_deg: Option<f64>,
+    singular_deg: Option<f64>,
+    singular_margin_deg: Option<f64>,
     step_weight: Option<f64>,
 }
 
@@ -74,7 +76,9 @@ impl SideJoint {
                 .or(given(self.range_deg.is_some(), "range_deg", "range_m"))
                 .or(given(self.centre_deg.is_some(), "centre_deg", "centre_m"))
                 .or(given(self.barrier_deg.is_some(), "barrier_deg", "(none: a prismatic joint has no barrier)"))
-                .or(given(self.barrier_margin_deg.is_some(), "barrier_margin_deg", "(none: a prismatic joint has no barrier)")),
+                .or(given(self.barrier_margin_deg.is_some(), "barrier_margin_deg", "(none: a prismatic joint has no barrier)"))
+                .or(given(self.singular_deg.is_some(), "singular_deg", "(none: a prismatic joint has no singular angle)"))
+                .or(given(self.singular_margin_deg.is_some(), "singular_margin_deg", "(none: a prismatic joint has no singular angle)")),
         }
     }
 
@@ -180,6 +184,19 @@ fn movable_joint(
         let margin = extra.and_then(|e| e.barrier_margin_deg).unwrap_or(crate::model::DEFAULT_BARRIER_MARGIN_DEG);
         (b.to_radians(), margin.to_radians())
     });
+    if extra.is_some_and(|e| e.singular_deg.is_none() && e.singular_margin_deg.is_some()) {
+        return Err(("singular_margin_deg", "needs singular_deg"));
+    }
+    let singular = match extra.and_then(|e| e.singular_deg) {
+        None => None,
+        Some(b) => {
+            let margin = extra.and_then(|e| e.singular_margin_deg).unwrap_or(crate::model::DEFAULT_SINGULAR_MARGIN_DEG);
+            if !(b.is_finite() && margin.is_finite() && margin > 0.0) {
+                return Err(("singular_deg", "needs a finite angle and a positive singular_margin_deg"));
+            }
+            Some((b.to_radians(), margin.to_radians()))
+        }
+    };
     Ok(Joint {
         name: j.name.clone(),
         kind,
@@ -192,6 +209,7 @@ fn movable_joint(
         max_acceleration,
         in_objectives: extra.and_then(|e| e.in_objectives).unwrap_or(true),
         barrier,
+        singular,
         step_weight,
     })
 }
