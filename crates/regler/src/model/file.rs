@@ -144,6 +144,31 @@ impl Checker<'_> {
         }
         Ok(x)
     }
+    /// An angle (deg) with the distance kept from it (deg, positive; `default` if not given),
+    /// both in rad; none if neither is given. `field` names a field of this joint.
+    fn angle_and_margin(
+        &self,
+        (angle, margin): (&Option<toml::Spanned<f64>>, &Option<toml::Spanned<f64>>),
+        (angle_field, margin_field): (&str, &str),
+        default: f64,
+        field: &dyn Fn(&str) -> String,
+    ) -> Result<Option<(f64, f64)>, ModelError> {
+        match (angle, margin) {
+            (None, None) => Ok(None),
+            (None, Some(m)) => self.fail(m.span(), field(margin_field), format!("needs {angle_field}")),
+            (Some(a), m) => {
+                let v = *a.get_ref();
+                if !v.is_finite() {
+                    return self.fail(a.span(), field(angle_field), "not a finite number");
+                }
+                let margin = match m {
+                    Some(m) => self.positive(m, field(margin_field))?,
+                    None => default,
+                };
+                Ok(Some((v.to_radians(), margin.to_radians())))
+            }
+        }
+    }
     fn frame(&self, f: &RawFrame, name: &str) -> Result<Isometry3<f64>, ModelError> {
         let o = self.finite(&f.origin, format!("{name}.origin"))?;
         let rpy = match &f.rpy_deg {
@@ -356,36 +381,18 @@ pub(crate) fn parse_toml<const N: usize>(text: &str, file: &str) -> Result<Model
                 Some(w) => ck.positive(w, f("step_weight"))?,
                 None => 1.0,
             },
-            barrier: match (&j.barrier_deg, &j.barrier_margin_deg) {
-                (None, None) => None,
-                (None, Some(m)) => return ck.fail(m.span(), f("barrier_margin_deg"), "needs barrier_deg"),
-                (Some(b), m) => {
-                    let bv = *b.get_ref();
-                    if !bv.is_finite() {
-                        return ck.fail(b.span(), f("barrier_deg"), "not a finite number");
-                    }
-                    let margin = match m {
-                        Some(m) => ck.positive(m, f("barrier_margin_deg"))?,
-                        None => DEFAULT_BARRIER_MARGIN_DEG,
-                    };
-                    Some((bv.to_radians(), margin.to_radians()))
-                }
-            },
-            singular: match (&j.singular_deg, &j.singular_margin_deg) {
-                (None, None) => None,
-                (None, Some(m)) => return ck.fail(m.span(), f("singular_margin_deg"), "needs singular_deg"),
-                (Some(b), m) => {
-                    let bv = *b.get_ref();
-                    if !bv.is_finite() {
-                        return ck.fail(b.span(), f("singular_deg"), "not a finite number");
-                    }
-                    let margin = match m {
-                        Some(m) => ck.positive(m, f("singular_margin_deg"))?,
-                        None => DEFAULT_SINGULAR_MARGIN_DEG,
-                    };
-                    Some((bv.to_radians(), margin.to_radians()))
-                }
-            },
+            barrier: ck.angle_and_margin(
+                (&j.barrier_deg, &j.barrier_margin_deg),
+                ("barrier_deg", "barrier_margin_deg"),
+                DEFAULT_BARRIER_MARGIN_DEG,
+                &f,
+            )?,
+            singular: ck.angle_and_margin(
+                (&j.singular_deg, &j.singular_margin_deg),
+                ("singular_deg", "singular_margin_deg"),
+                DEFAULT_SINGULAR_MARGIN_DEG,
+                &f,
+            )?,
         });
     }
     let joints: [Joint; N] = joints.try_into().expect("length checked");
