@@ -57,8 +57,9 @@ pub struct JointMpcParams {
     /// the rest is the controller's to correct with. 0.95: the MPC's poses through the
     /// controller (full pose, a servo lagging 12 ms behind 2 cycles of dead time, K = 20) are
     /// followed within 3.0 mm one second in and felt within 0.003 of the plan's score on every
-    /// built-in scenario (with [`Self::setpoint_lead`]); at 0.96 lane-change-120 has one
-    /// shaped cycle, at 0.98 it falls 23 mm behind. Without the lead 0.9 was needed, and the
+    /// built-in scenario (with [`Self::setpoint_lead`]); lane-change-120 at 0.96 is followed
+    /// within 2.0 mm too, at 0.98 it falls 10 mm behind (53 rate-shaped cycles; with the cabin's
+    /// speed bounded per axis, until 2026-12-24: one shaped cycle at 0.96, 23 mm at 0.98). Without the lead 0.9 was needed, and the
     /// felt scores summed 2.020 over the ten scenarios against 1.952.
     pub limit_fraction: f64,
     /// How far (s) the controller's set-points run ahead of the plan when they follow it on a
@@ -186,6 +187,7 @@ pub fn bounds<const N: usize>(model: &Model<N>, q0: &JointsN<N>, margin_deg: f64
         qdd_max: std::array::from_fn(|i| model.joints[i].max_acceleration * fraction),
         y_max,
         lead: 0.0,
+        norms: true,
     }
 }
 
@@ -649,9 +651,10 @@ mod tests {
         assert_eq!((s.last_line_interventions, s.rate_shaped_cycles, s.contact_cycles), (0, 0, 0));
         assert!(s.max_pos_error_after_1s < 0.005, "{:.1} mm behind", s.max_pos_error_after_1s * 1e3);
         assert!((followed - planned).abs() < 0.01, "planned {planned:.3}, felt {followed:.3}");
-        // Without the set-points' lead, nearer the limits: a change of acceleration leaves
-        // the controller nothing to correct with.
-        let (planned, followed, s) = through_controller(0.98, 0.0);
+        // Without the set-points' lead, at the whole limits: a change of acceleration leaves
+        // the controller nothing to correct with (at 0.98 without the lead: 58 shaped cycles,
+        // 5.1 mm behind, felt 0.008 worse than planned).
+        let (planned, followed, s) = through_controller(1.0, 0.0);
         assert!(s.rate_shaped_cycles > 50 && s.max_pos_error_after_1s > 0.01, "{s:?}");
         assert!(followed > planned + 0.02, "planned {planned:.3}, felt {followed:.3}");
     }
@@ -690,22 +693,23 @@ mod tests {
 
     #[test]
     fn the_plan_keeps_off_the_wrist_singularity_on_the_side_it_starts_on() {
-        // Braking without preview: with A5's singular angle (the KR 500's wrist, A5 = 0) every
+        // Braking with preview: with A5's singular angle (the KR 500's wrist, A5 = 0) every
         // sample of the plan keeps A5 at 5° or more, on the side it starts on (35°); without it
-        // the plan comes within 1° of A5 = 0 (at 4 ms it crosses), where a controller following
-        // its poses cannot know how it splits A4 and A6.
+        // the plan crosses A5 = 0 (to −2.4°), where a controller following its poses cannot
+        // know how it splits A4 and A6. (Without preview it came within 1° until the cabin's
+        // speed was bounded in magnitude; now 2.3°. Take-off without preview crosses to −4.3°.)
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();
         assert!(q0[4] > 0.3, "A5 starts at {:.1}°", q0[4].to_degrees());
         let v = VehicleMotion::scenario("braking", 0.012).unwrap();
-        let p = JointMpcParams { preview: mpc::Preview::Decaying, ..Default::default() };
+        let p = JointMpcParams { preview: mpc::Preview::Perfect, ..Default::default() };
         let lowest = |m: &Model| cue(m, &v, &p, &q0).q.iter().map(|q| q[4]).fold(f64::INFINITY, f64::min).to_degrees();
         let kept = lowest(&m);
         assert!(kept >= 4.9, "A5 down to {kept:.2}°");
         let mut free = m.clone();
         free.joints[4].singular = None;
         let crossed = lowest(&free);
-        assert!(crossed < 1.0, "without the singular angle A5 stays at {crossed:.2}° or more: the check is idle");
+        assert!(crossed < 0.0, "without the singular angle A5 stays at {crossed:.2}° or more: the check is idle");
     }
 
     #[test]
@@ -762,6 +766,12 @@ mod tests {
                         worst = worst.max(yi.abs() / lim);
                     }
                 }
+                // The cabin point's speed and acceleration as vectors (the plan bounds their
+                // magnitudes).
+                for i in [Y_V, Y_A] {
+                    let norm = (y[i].powi(2) + y[i + 1].powi(2) + y[i + 2].powi(2)).sqrt();
+                    worst = worst.max(norm / whole.y_max[i]);
+                }
                 for j in 0..6 {
                     worst = worst.max(x.qd[j].abs() / whole.qd_max[j]).max(x.qdd[j].abs() / whole.qdd_max[j]);
                     assert!(x.q[j] >= whole.q_lo[j] && x.q[j] <= whole.q_hi[j], "{sc}: A{} out of its range", j + 1);
@@ -790,12 +800,14 @@ mod tests {
 
     #[test]
     fn at_the_whole_limits_the_plan_keeps_the_velocity_limit_between_its_nodes_and_the_arm_follows_it() {
-        // The slalom with every limit at its whole value (nothing left to the controller): with
+        // Every limit at its whole value (nothing left to the controller). On the slalom, with
         // the velocity bounded at the nodes only, A4 passed its 70°/s by 0.8°/s between two of
         // them, the last line slowed every joint with it and the cabin ended 2.8 m off its path.
+        // With the cabin's speed bounded in magnitude the slalom's joints stay at 0.96 of their
+        // limits; the roundabout takes one to 0.994.
         let m = Model::kr500();
         let q0 = neutral_joints(&m).unwrap();
-        let v = VehicleMotion::scenario("slalom", 0.004).unwrap();
+        let v = VehicleMotion::scenario("roundabout", 0.004).unwrap();
         let p = JointMpcParams { limit_fraction: 1.0, w_trust: 0.3, ..Default::default() };
         let run = cue(&m, &v, &p, &q0);
         assert_eq!(run.failures, 0);

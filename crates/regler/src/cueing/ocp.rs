@@ -317,6 +317,10 @@ pub struct Bounds<const N: usize> {
     /// the joint limits as well, at the nodes and (q̈ linear, q⃛ constant over a step) at both
     /// ends of every step.
     pub lead: f64,
+    /// The cabin point's velocity and acceleration limits ([`Y_V`], [`Y_A`]) bound their
+    /// norms (the speed, the acceleration's magnitude: second-order cones), not each base-frame
+    /// component (a box, through which a cabin moving diagonally would go √2–√3 times as fast).
+    pub norms: bool,
 }
 
 /// The cost's weights. The perceived error per channel is charged `perceived[c]·p²` at every
@@ -403,6 +407,8 @@ struct Qp {
     q: Vec<f64>,
     eq: Rows,
     ineq: Rows,
+    /// Second-order cones of four rows each: (t, x) with t ≥ |x|.
+    soc: Rows,
 }
 
 #[derive(Default)]
@@ -468,11 +474,13 @@ pub fn solve<const N: usize>(p: &Problem<N>) -> Result<Plan<N>, OcpError> {
 }
 
 /// The QP as triplets: ½ zᵀPz + qᵀz (P's upper triangle, duplicates summed), A z + s = b with
-/// s = 0 on the first `n_eq` rows and s ≥ 0 on the `n_in` after them.
+/// s = 0 on the first `n_eq` rows, s ≥ 0 on the `n_in` after them and s in a second-order
+/// cone of dimension 4 on each of the `n_soc` blocks of four rows after those.
 struct Triplets {
     nz: usize,
     n_eq: usize,
     n_in: usize,
+    n_soc: usize,
     pi: Vec<usize>,
     pj: Vec<usize>,
     pv: Vec<f64>,
@@ -490,7 +498,8 @@ impl Triplets {
     /// of A). Clarabel's own equilibration is off (its scaling is the first problem's of a kept
     /// solver, so a result would depend on what came before); this one is each problem's.
     fn scaled(mut self) -> (Triplets, Vec<f64>) {
-        let (nz, m) = (self.nz, self.n_eq + self.n_in);
+        let (nz, m) = (self.nz, self.n_eq + self.n_in + 4 * self.n_soc);
+        let cones = self.n_eq + self.n_in;
         let (mut d, mut e) = (vec![1.0f64; nz], vec![1.0f64; m]);
         let mut col = vec![0.0f64; nz];
         let mut row = vec![0.0f64; m];
@@ -509,6 +518,11 @@ impl Triplets {
             }
             for (dj, c) in d.iter_mut().zip(&col) {
                 *dj /= c.clamp(RUIZ_MIN, RUIZ_MAX).sqrt();
+            }
+            // A cone's rows are scaled alike (a cone scaled unevenly is another cone).
+            for block in row[cones..].chunks_mut(4) {
+                let x = block.iter().copied().fold(0.0, f64::max);
+                block.iter_mut().for_each(|r| *r = x);
             }
             for (er, r) in e.iter_mut().zip(&row) {
                 *er /= r.clamp(RUIZ_MIN, RUIZ_MAX).sqrt();
@@ -605,7 +619,7 @@ pub struct Workspace {
 const KEPT: usize = 8;
 
 struct Kept {
-    shape: (usize, usize, usize),
+    shape: (usize, usize, usize, usize),
     p: Pattern,
     a: Pattern,
     solver: DefaultSolver<f64>,
@@ -615,10 +629,11 @@ impl Kept {
     fn new(t: &Triplets) -> Result<Kept, OcpError> {
         let fail = |e: &dyn std::fmt::Debug| OcpError::Solver(format!("{e:?}"));
         let mut p = Pattern::new(t.nz, t.nz, &t.pi, &t.pj);
-        let mut a = Pattern::new(t.n_eq + t.n_in, t.nz, &t.ai, &t.aj);
+        let mut a = Pattern::new(t.n_eq + t.n_in + 4 * t.n_soc, t.nz, &t.ai, &t.aj);
         p.matrix.nzval = p.values(&t.pv);
         a.matrix.nzval = a.values(&t.av);
-        let cones = [SupportedConeT::ZeroConeT(t.n_eq), SupportedConeT::NonnegativeConeT(t.n_in)];
+        let mut cones = vec![SupportedConeT::ZeroConeT(t.n_eq), SupportedConeT::NonnegativeConeT(t.n_in)];
+        cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(4), t.n_soc));
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(60)
@@ -634,11 +649,11 @@ impl Kept {
             .build()
             .map_err(|e| fail(&e))?;
         let solver = DefaultSolver::new(&p.matrix, &t.q, &a.matrix, &t.b, &cones, settings).map_err(|e| fail(&e))?;
-        Ok(Kept { shape: (t.nz, t.n_eq, t.n_in), p, a, solver })
+        Ok(Kept { shape: (t.nz, t.n_eq, t.n_in, t.n_soc), p, a, solver })
     }
 
     fn fits(&self, t: &Triplets) -> bool {
-        self.shape == (t.nz, t.n_eq, t.n_in) && self.p.fits(&t.pi, &t.pj) && self.a.fits(&t.ai, &t.aj)
+        self.shape == (t.nz, t.n_eq, t.n_in, t.n_soc) && self.p.fits(&t.pi, &t.pj) && self.a.fits(&t.ai, &t.aj)
     }
 
     fn update(&mut self, t: &Triplets) -> Result<(), OcpError> {
@@ -738,8 +753,19 @@ impl Workspace {
         // dense row per node); if the solution takes one beyond its limit, it joins and the
         // QP is solved again. A convex QP's solution that keeps the left-out rows is the
         // solution with them, so this changes the time, not the plan.
-        let limited: Vec<usize> = (Y_V..NY).filter(|i| p.bounds.y_max[*i].is_finite()).collect();
+        // With norms, the cabin point's velocity and acceleration are bounded as vectors, each
+        // a lifted triple in every QP (their components lie within the norm).
+        let normed: Vec<(usize, f64)> = if p.bounds.norms {
+            [Y_V, Y_A].into_iter().map(|i| (i, p.bounds.y_max[i])).filter(|(_, l)| l.is_finite()).collect()
+        } else {
+            Vec::new()
+        };
+        let limited: Vec<usize> =
+            (Y_V..NY).filter(|i| p.bounds.y_max[*i].is_finite() && !normed.iter().any(|(g, _)| (*g..*g + 3).contains(i))).collect();
         let mut watch = ws.watch;
+        for (g, _) in &normed {
+            watch[*g..*g + 3].iter_mut().for_each(|w| *w = true);
+        }
         for &i in &limited {
             let near = lin.iter().map(|l| l.y[i].abs()).fold(0.0, f64::max) / p.bounds.y_max[i];
             if near >= WATCH_ON || ws.all {
@@ -754,10 +780,19 @@ impl Workspace {
             // its linearisation (one dense row) and bounded by two rows of one variable each,
             // rather than two dense rows (8-axis steps 10–17 % faster).
             let in_qp: Vec<usize> = limited.iter().copied().filter(|i| watch[*i]).collect();
-            let nz = envelope_base + in_qp.len() * n;
+            let norm_base = envelope_base + in_qp.len() * n;
+            let nz = norm_base + 3 * normed.len() * n;
             let envelope = |k: usize, m: usize| envelope_base + (k - 1) * in_qp.len() + m;
-            let mut qp =
-                Qp { pi: Vec::new(), pj: Vec::new(), pv: Vec::new(), q: vec![0.0; nz], eq: Rows::default(), ineq: Rows::default() };
+            let normed_var = |k: usize, g: usize, c: usize| norm_base + ((k - 1) * normed.len() + g) * 3 + c;
+            let mut qp = Qp {
+                pi: Vec::new(),
+                pj: Vec::new(),
+                pv: Vec::new(),
+                q: vec![0.0; nz],
+                eq: Rows::default(),
+                ineq: Rows::default(),
+                soc: Rows::default(),
+            };
             // The error at node 0, known.
             let y0 = output(p.model, &p.x0).y;
             let e0: [f64; 6] = std::array::from_fn(|c| y0[c] - p.vehicle[0][c]);
@@ -921,6 +956,17 @@ impl Workspace {
                     qp.eq.push(&r, c);
                     qp.ineq.push_within(&[(w, 1.0)], -lim, lim);
                 }
+                for (g, &(i0, lim)) in normed.iter().enumerate() {
+                    qp.soc.push(&[], lim);
+                    for c in 0..3 {
+                        let (row, cst) = y_row(k1, i0 + c);
+                        let w = normed_var(k1, g, c);
+                        let mut r: Vec<(usize, f64)> = vec![(w, 1.0)];
+                        r.extend(row.iter().map(|&(j, x)| (j, -x)));
+                        qp.eq.push(&r, cst);
+                        qp.soc.push(&[(w, -1.0)], 0.0);
+                    }
+                }
             }
             if p.terminal_rest {
                 for j in 0..N {
@@ -935,13 +981,17 @@ impl Workspace {
                 qp.pj.push(z);
                 qp.pv.push(1e-9);
             }
-            let (n_eq, n_in) = (qp.eq.b.len(), qp.ineq.b.len());
+            let (n_eq, n_in, n_soc) = (qp.eq.b.len(), qp.ineq.b.len(), qp.soc.b.len() / 4);
             let (mut ai, mut aj, mut av, mut b) = (qp.eq.i, qp.eq.j, qp.eq.v, qp.eq.b);
             ai.extend(qp.ineq.i.iter().map(|r| r + n_eq));
             aj.extend(qp.ineq.j);
             av.extend(qp.ineq.v);
             b.extend(qp.ineq.b);
-            let qp = Triplets { nz, n_eq, n_in, pi: qp.pi, pj: qp.pj, pv: qp.pv, q: qp.q, ai, aj, av, b };
+            ai.extend(qp.soc.i.iter().map(|r| r + n_eq + n_in));
+            aj.extend(qp.soc.j);
+            av.extend(qp.soc.v);
+            b.extend(qp.soc.b);
+            let qp = Triplets { nz, n_eq, n_in, n_soc, pi: qp.pi, pj: qp.pj, pv: qp.pv, q: qp.q, ai, aj, av, b };
             let (qp, d) = qp.scaled();
             let (mut z, it) = ws.solve_qp(qp)?;
             z.iter_mut().zip(&d).for_each(|(x, d)| *x *= d);
@@ -1054,6 +1104,65 @@ mod tests {
     }
 
     #[test]
+    fn a_second_order_cone_keeps_its_shape_through_the_scaling() {
+        // min Σ w_j (z_j − t_j)² subject to |z| ≤ r, the weights 16 times apart (so the
+        // scaling divides the cone's rows by different norms unless it keeps them alike). By
+        // hand: z_j = w_j t_j / (w_j + λ), λ ≥ 0 where |z| = r (found by bisection).
+        let (w, t, r) = ([4.0, 1.0, 0.25], [3.0, -4.0, 12.0], 2.0);
+        let z_of = |l: f64| -> [f64; 3] { std::array::from_fn(|j| w[j] * t[j] / (w[j] + l)) };
+        let norm = |z: &[f64]| z.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let (mut lo, mut hi) = (0.0, 1e9);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if norm(&z_of(mid)) > r {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let want = z_of(0.5 * (lo + hi));
+        let t3 = Triplets {
+            nz: 3,
+            n_eq: 0,
+            n_in: 0,
+            n_soc: 1,
+            pi: vec![0, 1, 2],
+            pj: vec![0, 1, 2],
+            pv: w.iter().map(|w| 2.0 * w).collect(),
+            q: (0..3).map(|j| -2.0 * w[j] * t[j]).collect(),
+            // (r, z) in the cone: the first row constant, then s = z.
+            ai: vec![1, 2, 3],
+            aj: vec![0, 1, 2],
+            av: vec![-1.0; 3],
+            b: vec![r, 0.0, 0.0, 0.0],
+        };
+        let copy = Triplets {
+            pi: t3.pi.clone(),
+            pj: t3.pj.clone(),
+            pv: t3.pv.clone(),
+            q: t3.q.clone(),
+            ai: t3.ai.clone(),
+            aj: t3.aj.clone(),
+            av: t3.av.clone(),
+            b: t3.b.clone(),
+            ..t3
+        };
+        let (plain, _) = Workspace::default().solve_qp(copy).unwrap();
+        let (scaled, d) = t3.scaled();
+        assert!(d.iter().fold(0.0f64, |a, x| a.max(*x)) > 2.0 * d.iter().fold(f64::INFINITY, |a, x| a.min(*x)), "{d:?}: even");
+        let (mut z, _) = Workspace::default().solve_qp(scaled).unwrap();
+        z.iter_mut().zip(&d).for_each(|(x, d)| *x *= d);
+        // On the cone's surface to the solver's tolerance (|z| = 0.9999 r seen; a cone scaled
+        // unevenly is an ellipsoid's: off it by up to a factor of the scales) and, to the
+        // QP's relative gap, at the least cost.
+        let cost = |z: &[f64]| (0..3).map(|j| w[j] * (z[j] - t[j]).powi(2)).sum::<f64>();
+        for got in [&plain, &z] {
+            assert!((norm(got) - r).abs() < 1e-3 * r, "{got:?}: |z| = {} against {r}", norm(got));
+            assert!((cost(got) - cost(&want)).abs() < 2.0 * TOL * cost(&want), "{got:?} against {want:?}");
+        }
+    }
+
+    #[test]
     fn the_scaled_qp_has_the_same_solution_and_more_even_norms() {
         // An equality-constrained QP with badly scaled columns and rows (as the MPC's: cost
         // weights of 1/threshold², rows in rad, m/s and m/s²), solved densely through its KKT
@@ -1067,6 +1176,7 @@ mod tests {
             nz,
             n_eq,
             n_in: 0,
+            n_soc: 0,
             pi: Vec::new(),
             pj: Vec::new(),
             pv: Vec::new(),
@@ -1217,10 +1327,17 @@ mod tests {
             left_out += (Y_V..NY).filter(|i| !screened.watch[*i]).count();
             assert!((Y_V..NY).all(|i| all.watch[i]));
             // The same plan to the QP's tolerances (relative gap 1e-3): accelerations within
-            // 0.5 % of their limits (at most 0.2 % seen), joints within 1e-4 rad (2.5e-5 seen).
+            // 0.5 % of their limits (at most 0.3 % seen), joints within 3e-4 rad (1.0e-4 seen
+            // with the cabin's speed and acceleration bounded in magnitude, 2.5e-5 without).
             for (x, y) in a.nodes.iter().zip(&c.nodes) {
                 let dqdd = (0..6).map(|j| (x.qdd[j] - y.qdd[j]).abs() / b.qdd_max[j]).fold(0.0, f64::max);
-                assert!(dqdd < 5e-3 && (x.q - y.q).amax() < 1e-4, "{dqdd:.2e} of a limit: {:?} against {:?}", x.qdd, y.qdd);
+                assert!(
+                    dqdd < 5e-3 && (x.q - y.q).amax() < 3e-4,
+                    "{dqdd:.2e} of a limit, {:.2e} rad: {:?} against {:?}",
+                    (x.q - y.q).amax(),
+                    x.qdd,
+                    y.qdd
+                );
             }
             nominal = a.nodes;
         }
@@ -1297,16 +1414,21 @@ mod tests {
             let mut worst: f64 = 0.0;
             for (x, xb) in plan.nodes.iter().zip(nominal) {
                 let l = linearise(&m, xb);
-                for i in Y_A..Y_A + 3 {
+                // The cabin's acceleration is bounded as a vector (its magnitude).
+                let pred: [f64; 3] = std::array::from_fn(|c| {
+                    let i = Y_A + c;
                     let mut pred = l.y[i];
                     for j in 0..6 {
                         pred +=
                             l.dq[i][j] * (x.q[j] - xb.q[j]) + l.dqd[i][j] * (x.qd[j] - xb.qd[j]) + l.dqdd[i][j] * (x.qdd[j] - xb.qdd[j]);
                     }
-                    // Clarabel keeps a constraint to its feasibility tolerance (relative).
-                    assert!(pred.abs() <= b.y_max[i] * (1.0 + TOL), "linearised acceleration {pred}");
-                    worst = worst.max(output(&m, x).y[i].abs());
-                }
+                    pred
+                });
+                let norm = pred.iter().map(|x| x * x).sum::<f64>().sqrt();
+                // Clarabel keeps a constraint to its feasibility tolerance (relative).
+                assert!(norm <= b.y_max[Y_A] * (1.0 + TOL), "linearised acceleration {norm}");
+                let y = output(&m, x).y;
+                worst = worst.max((y[Y_A].powi(2) + y[Y_A + 1].powi(2) + y[Y_A + 2].powi(2)).sqrt());
             }
             worst
         };
@@ -1335,8 +1457,10 @@ mod tests {
         let last = plan.nodes.last().unwrap();
         assert!(last.qd.amax() < 1e-6 && last.qdd.amax() < 1e-6);
         // It cues: once the vehicle brakes the planned specific force points its way (before
-        // that the plan may move the other way to gain room), within the envelope.
+        // that the plan may move the other way to gain room), within the envelope: from the
+        // fifth step after the vehicle brakes on (the seventh node; the fifth with the cabin's
+        // acceleration bounded per component instead of in magnitude).
         let f: Vec<f64> = plan.nodes.iter().map(|x| output(&m, x).y[Y_F]).collect();
-        assert!(f[5..18].iter().all(|fx| *fx < -3.0), "f_x {f:?}");
+        assert!(f[7..18].iter().all(|fx| *fx < -3.0), "f_x {f:?}");
     }
 }
