@@ -439,11 +439,13 @@ pub struct EmulateArgs {
 
 fn print_emulator(r: &EmulatorReport) {
     println!(
-        "emulator: {} cycles, {} replies on time, {} late or missing, {} bad; round trip p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs{}",
+        "emulator: {} cycles, {} replies on time, {} late or missing, {} bad, {} clamped to AxisCorr's limits (by at most {:.6}°); round trip p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs{}",
         r.cycles,
         r.on_time,
         r.late,
         r.bad_replies,
+        r.clamped,
+        r.clamped_by_deg,
         r.round_trip.p50_us,
         r.round_trip.p99_us,
         r.round_trip.p999_us,

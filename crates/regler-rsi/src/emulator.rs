@@ -37,8 +37,17 @@ pub struct EmulatorConfig {
     pub holdon: bool,
     /// Stop RSI after this many late replies.
     pub max_late: u64,
-    /// Largest |correction| accepted per axis (deg); beyond it RSI stops.
-    pub max_correction_deg: f64,
+    /// AxisCorr's limits per axis (deg, lower and upper, relative to the start): a correction
+    /// beyond them is clamped to them, as KUKA's AxisCorr saturates (the robot files set them
+    /// to each range minus the start; [`crate::robot_config`]). Source: ros-industrial
+    /// kuka_experimental, `kuka_rsi_hw_interface/krl/README.md` ("these limits are in reference
+    /// to the start position"), and a KSS hardware interface's RSI guide ("AxisCorr Limits …
+    /// If this limit is exceeded, further adjustments are ignored (saturation behavior)").
+    pub axis_corr_deg: [(f64, f64); 6],
+    /// AxisCorrMon's bound per axis (deg, ±, on the overall correction): beyond it RSI stops
+    /// (kuka_experimental's README: "If this limit is exceeded in either of the joint
+    /// directions, RSI is stopped"). The robot files give each range's width.
+    pub monitor_deg: [f64; 6],
     /// Largest change of the correction in one cycle per axis (deg); beyond it RSI stops.
     pub max_step_deg: f64,
     /// Names and correction mode (must match the daemon).
@@ -62,8 +71,14 @@ pub struct EmulatorConfig {
 
 impl EmulatorConfig {
     /// KR C4 defaults toward `target`: 4 ms, IPOC in ms, lag plant, HOLDON = 1, 100 late
-    /// replies, corrections up to ±180° and 2° per cycle.
+    /// replies, the robot files' correction limits (AxisCorr: each range minus `start`,
+    /// clamped; AxisCorrMon: each range's width, stops) and 2° per cycle.
     pub fn kr_c4(target: SocketAddr, model: Model, start: Joints, cycles: u64) -> EmulatorConfig {
+        let monitor_deg = crate::robot_config::correction_limits(&model);
+        let axis_corr_deg = std::array::from_fn(|i| match model.joints[i].range {
+            Some((lo, hi)) => ((lo - start[i]).to_degrees(), (hi - start[i]).to_degrees()),
+            None => (-monitor_deg[i], monitor_deg[i]),
+        });
         EmulatorConfig {
             target,
             bind: "127.0.0.1:0".parse().expect("address"),
@@ -75,7 +90,8 @@ impl EmulatorConfig {
             plant: PlantKind::kuka_like(),
             holdon: true,
             max_late: 100,
-            max_correction_deg: 180.0,
+            axis_corr_deg,
+            monitor_deg,
             max_step_deg: 2.0,
             protocol: ProtocolConfig::default(),
             cycles,
@@ -127,6 +143,11 @@ pub struct EmulatorReport {
     pub bad_replies: u64,
     /// Why RSI stopped early, if it did.
     pub stopped: Option<String>,
+    /// Replies whose correction AxisCorr clamped to its limits (a daemon that keeps the ranges
+    /// never asks for one).
+    pub clamped: u64,
+    /// The most any of them asked beyond a limit (deg).
+    pub clamped_by_deg: f64,
     /// Send-to-reply round trip.
     pub round_trip: Percentiles,
     /// How long after its tick the emulator sent each packet (its own wake-up delay).
@@ -187,6 +208,8 @@ impl EmulatorReport {
             dropped: 0,
             bad_replies: 0,
             stopped: None,
+            clamped: 0,
+            clamped_by_deg: 0.0,
             round_trip: none,
             send_delay: none,
             samples,
@@ -372,14 +395,30 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                     CorrectionMode::Absolute => ak,
                     CorrectionMode::Relative => std::array::from_fn(|i| correction[i] + ak[i]),
                 };
-                if let Some(i) =
-                    (0..6).find(|&i| new[i].abs() > cfg.max_correction_deg || (new[i] - correction[i]).abs() > cfg.max_step_deg)
-                {
+                // AxisCorr saturates; the step the axis is then asked to make is checked, and
+                // AxisCorrMon stops on the overall correction beyond its bound.
+                let clamped: [f64; 6] = std::array::from_fn(|i| new[i].clamp(cfg.axis_corr_deg[i].0, cfg.axis_corr_deg[i].1));
+                if let Some(i) = (0..6).find(|&i| (clamped[i] - correction[i]).abs() > cfg.max_step_deg) {
                     rep.stopped =
                         Some(format!("correction refused at IPOC {ipoc}: A{} {:.4}° (previous {:.4}°)", i + 1, new[i], correction[i]));
                     break;
                 }
-                correction = new;
+                if clamped != new {
+                    rep.clamped += 1;
+                    for i in 0..6 {
+                        rep.clamped_by_deg = rep.clamped_by_deg.max((new[i] - clamped[i]).abs());
+                    }
+                }
+                if let Some(i) = (0..6).find(|&i| clamped[i].abs() > cfg.monitor_deg[i]) {
+                    rep.stopped = Some(format!(
+                        "overall correction beyond AxisCorrMon's ±{:.4}° at IPOC {ipoc}: A{} {:.4}°",
+                        cfg.monitor_deg[i],
+                        i + 1,
+                        clamped[i]
+                    ));
+                    break;
+                }
+                correction = clamped;
             }
             None if !cfg.holdon => {
                 rep.missed += 1;

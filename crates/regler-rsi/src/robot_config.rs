@@ -83,7 +83,7 @@ pub enum Controller {
 
 /// Correction limit per axis (deg): the width of the model's range, 360° for an unlimited
 /// joint.
-fn correction_limits(model: &Model) -> [f64; 6] {
+pub(crate) fn correction_limits(model: &Model) -> [f64; 6] {
     std::array::from_fn(|i| match model.joints[i].range {
         Some((lo, hi)) => (hi - lo).to_degrees(),
         None => 360.0,

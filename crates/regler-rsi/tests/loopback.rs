@@ -301,6 +301,64 @@ fn dropped_robot_packets_do_not_upset_the_daemon() {
     assert_within_limits(&m, &start, &er, 0.004);
 }
 
+/// A peer that answers every packet with A1's correction `a1(k)` (deg) for the k-th packet,
+/// up to `packets` of them or until none comes for a second (RSI stopped).
+fn ramping_peer(a1: fn(usize) -> f64, packets: usize) -> (SocketAddr, JoinHandle<()>) {
+    let peer = UdpSocket::bind("127.0.0.1:0").unwrap();
+    peer.set_read_timeout(Some(Duration::from_secs(1))).unwrap();
+    let addr = peer.local_addr().unwrap();
+    let h = std::thread::spawn(move || {
+        let mut b = [0u8; 2048];
+        let mut out = regler_rsi::protocol::ReplyBuffer::default();
+        for k in 0..packets {
+            let Ok((n, from)) = peer.recv_from(&mut b) else { return };
+            let Ok(regler_rsi::protocol::Parsed::Packet(p)) = regler_rsi::protocol::parse(&b[..n], &ProtocolConfig::default()) else {
+                panic!()
+            };
+            regler_rsi::protocol::build_reply(&mut out, &ProtocolConfig::default(), &[a1(k), 0.0, 0.0, 0.0, 0.0, 0.0], p.ipoc, false)
+                .unwrap();
+            peer.send_to(out.as_bytes(), from).unwrap();
+        }
+    });
+    (addr, h)
+}
+
+#[test]
+fn the_emulator_clamps_a_correction_at_axis_corr_s_limits_and_stops_beyond_axis_corr_mon_s() {
+    // As the robot files configure a KR C4: AxisCorr's limits are each range minus the start
+    // and saturate; AxisCorrMon's bound is each range's width and stops RSI.
+    let _g = serial();
+    let m = Model::kr500();
+    let start = eq12_start(&m);
+    let (lo, hi) = m.joints[0].range.unwrap();
+    let ec = |addr, cycles| {
+        let mut ec = EmulatorConfig::kr_c4(addr, m.clone(), start, cycles);
+        ec.lockstep = true;
+        ec
+    };
+    let up = (hi - start[0]).to_degrees();
+    assert_eq!(ec("127.0.0.1:9".parse().unwrap(), 1).axis_corr_deg[0], ((lo - start[0]).to_degrees(), up));
+    assert_eq!(ec("127.0.0.1:9".parse().unwrap(), 1).monitor_deg[0], (hi - lo).to_degrees());
+    // A1 asked 1.5° a cycle past its range end: held there, every such reply counted.
+    let n = (up / 1.5).ceil() as usize + 20;
+    let (addr, h) = ramping_peer(|k| 1.5 * (k + 1) as f64, n);
+    let er = emulate(ec(addr, n as u64));
+    h.join().unwrap();
+    assert!(er.stopped.is_none(), "{:?}", er.stopped);
+    let last = er.samples.last().unwrap().setpoint[0];
+    assert!((last - hi).abs() < 1e-9, "A1's set-point {:.4}° against its range end {:.4}°", last.to_degrees(), hi.to_degrees());
+    assert!(er.samples.iter().all(|s| s.setpoint[0] <= hi + 1e-12));
+    assert!(er.clamped >= 19 && er.clamped <= 21, "{} clamped", er.clamped);
+    // AxisCorrMon narrower than AxisCorr (a hand-edited file): RSI stops when it is passed.
+    let (addr, h) = ramping_peer(|k| 1.5 * (k + 1) as f64, 10);
+    let mut c = ec(addr, 10);
+    c.monitor_deg[0] = 5.0;
+    let er = emulate(c);
+    h.join().unwrap();
+    assert!(er.stopped.as_deref().unwrap().contains("AxisCorrMon"), "{:?}", er.stopped);
+    assert_eq!(er.cycles, 3, "stopped at the reply asking 6.0°");
+}
+
 #[test]
 fn emulator_stops_after_too_many_late_replies_and_refuses_wild_corrections() {
     let _g = serial();

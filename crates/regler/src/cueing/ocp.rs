@@ -320,6 +320,8 @@ pub struct Bounds<const N: usize> {
     /// The cabin point's velocity and acceleration limits ([`Y_V`], [`Y_A`]) bound their
     /// norms (the speed, the acceleration's magnitude: second-order cones), not each base-frame
     /// component (a box, through which a cabin moving diagonally would go √2–√3 times as fast).
+    /// The norm's limit is the triple's first entry of `y_max` ([`super::joint_mpc::bounds`]
+    /// gives the three the same).
     pub norms: bool,
 }
 
