@@ -403,11 +403,10 @@ pub fn run(cfg: &EmulatorConfig, stop: Arc<AtomicBool>) -> std::io::Result<Emula
                         Some(format!("correction refused at IPOC {ipoc}: A{} {:.4}° (previous {:.4}°)", i + 1, new[i], correction[i]));
                     break;
                 }
-                if clamped != new {
+                let excess = (0..6).map(|i| (new[i] - clamped[i]).abs()).fold(0.0, f64::max);
+                if excess > 0.0 {
                     rep.clamped += 1;
-                    for i in 0..6 {
-                        rep.clamped_by_deg = rep.clamped_by_deg.max((new[i] - clamped[i]).abs());
-                    }
+                    rep.clamped_by_deg = rep.clamped_by_deg.max(excess);
                 }
                 if let Some(i) = (0..6).find(|&i| clamped[i].abs() > cfg.monitor_deg[i]) {
                     rep.stopped = Some(format!(

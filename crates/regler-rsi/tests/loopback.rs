@@ -337,8 +337,9 @@ fn the_emulator_clamps_a_correction_at_axis_corr_s_limits_and_stops_beyond_axis_
         ec
     };
     let up = (hi - start[0]).to_degrees();
-    assert_eq!(ec("127.0.0.1:9".parse().unwrap(), 1).axis_corr_deg[0], ((lo - start[0]).to_degrees(), up));
-    assert_eq!(ec("127.0.0.1:9".parse().unwrap(), 1).monitor_deg[0], (hi - lo).to_degrees());
+    let files = ec("127.0.0.1:9".parse().unwrap(), 1);
+    assert_eq!(files.axis_corr_deg[0], ((lo - start[0]).to_degrees(), up));
+    assert_eq!(files.monitor_deg[0], (hi - lo).to_degrees());
     // A1 asked 1.5° a cycle past its range end: held there, every such reply counted.
     let n = (up / 1.5).ceil() as usize + 20;
     let (addr, h) = ramping_peer(|k| 1.5 * (k + 1) as f64, n);
@@ -372,18 +373,7 @@ fn emulator_stops_after_too_many_late_replies_and_refuses_wild_corrections() {
     assert_eq!(er.cycles, 6);
     assert!(er.stopped.as_deref().unwrap().contains("6 late replies"), "{:?}", er.stopped);
     // A peer that answers with a 50° correction.
-    let wild = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = wild.local_addr().unwrap();
-    let h = std::thread::spawn(move || {
-        let mut b = [0u8; 2048];
-        let (n, from) = wild.recv_from(&mut b).unwrap();
-        let Ok(regler_rsi::protocol::Parsed::Packet(p)) = regler_rsi::protocol::parse(&b[..n], &ProtocolConfig::default()) else {
-            panic!()
-        };
-        let mut out = regler_rsi::protocol::ReplyBuffer::default();
-        regler_rsi::protocol::build_reply(&mut out, &ProtocolConfig::default(), &[50.0, 0.0, 0.0, 0.0, 0.0, 0.0], p.ipoc, false).unwrap();
-        wild.send_to(out.as_bytes(), from).unwrap();
-    });
+    let (addr, h) = ramping_peer(|_| 50.0, 1);
     let er = emulate(EmulatorConfig::kr_c4(addr, m.clone(), start, 10));
     h.join().unwrap();
     assert!(er.stopped.as_deref().unwrap().contains("correction refused"), "{:?}", er.stopped);

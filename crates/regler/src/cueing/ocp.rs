@@ -439,6 +439,15 @@ impl Rows {
         self.b.push(b);
     }
 
+    /// `other`'s rows below these.
+    fn append(&mut self, other: Rows) {
+        let offset = self.b.len();
+        self.i.extend(other.i.iter().map(|r| r + offset));
+        self.j.extend(other.j);
+        self.v.extend(other.v);
+        self.b.extend(other.b);
+    }
+
     /// lo ≤ row · z ≤ hi as inequality rows (an infinite side left out).
     fn push_within(&mut self, row: &[(usize, f64)], lo: f64, hi: f64) {
         if hi.is_finite() {
@@ -950,22 +959,23 @@ impl Workspace {
                         within(c, 1.0 - c);
                     }
                 }
-                for (m, &i) in in_qp.iter().enumerate() {
-                    let (lim, w) = (b.y_max[i], envelope(k1, m));
+                // Output i at node k1 as variable w: w − (its linearisation's row) = constant.
+                let lift = |eq: &mut Rows, w: usize, i: usize| {
                     let (row, c) = y_row(k1, i);
                     let mut r: Vec<(usize, f64)> = vec![(w, 1.0)];
                     r.extend(row.iter().map(|&(j, x)| (j, -x)));
-                    qp.eq.push(&r, c);
-                    qp.ineq.push_within(&[(w, 1.0)], -lim, lim);
+                    eq.push(&r, c);
+                };
+                for (m, &i) in in_qp.iter().enumerate() {
+                    let w = envelope(k1, m);
+                    lift(&mut qp.eq, w, i);
+                    qp.ineq.push_within(&[(w, 1.0)], -b.y_max[i], b.y_max[i]);
                 }
                 for (g, &(i0, lim)) in normed.iter().enumerate() {
                     qp.soc.push(&[], lim);
                     for c in 0..3 {
-                        let (row, cst) = y_row(k1, i0 + c);
                         let w = normed_var(k1, g, c);
-                        let mut r: Vec<(usize, f64)> = vec![(w, 1.0)];
-                        r.extend(row.iter().map(|&(j, x)| (j, -x)));
-                        qp.eq.push(&r, cst);
+                        lift(&mut qp.eq, w, i0 + c);
                         qp.soc.push(&[(w, -1.0)], 0.0);
                     }
                 }
@@ -984,16 +994,10 @@ impl Workspace {
                 qp.pv.push(1e-9);
             }
             let (n_eq, n_in, n_soc) = (qp.eq.b.len(), qp.ineq.b.len(), qp.soc.b.len() / 4);
-            let (mut ai, mut aj, mut av, mut b) = (qp.eq.i, qp.eq.j, qp.eq.v, qp.eq.b);
-            ai.extend(qp.ineq.i.iter().map(|r| r + n_eq));
-            aj.extend(qp.ineq.j);
-            av.extend(qp.ineq.v);
-            b.extend(qp.ineq.b);
-            ai.extend(qp.soc.i.iter().map(|r| r + n_eq + n_in));
-            aj.extend(qp.soc.j);
-            av.extend(qp.soc.v);
-            b.extend(qp.soc.b);
-            let qp = Triplets { nz, n_eq, n_in, n_soc, pi: qp.pi, pj: qp.pj, pv: qp.pv, q: qp.q, ai, aj, av, b };
+            let mut a = qp.eq;
+            a.append(qp.ineq);
+            a.append(qp.soc);
+            let qp = Triplets { nz, n_eq, n_in, n_soc, pi: qp.pi, pj: qp.pj, pv: qp.pv, q: qp.q, ai: a.i, aj: a.j, av: a.v, b: a.b };
             let (qp, d) = qp.scaled();
             let (mut z, it) = ws.solve_qp(qp)?;
             z.iter_mut().zip(&d).for_each(|(x, d)| *x *= d);
